@@ -1,0 +1,15 @@
+"""jaxik: kinematics of planar 3-RRR parallel manipulators in JAX.
+
+Pure, jitted, batched functions over (x, y, alpha) grids; gradients flow through the
+pose and the geometry. Conventions: CONVENTIONS.md (shipped as ``jaxik.CONVENTIONS``).
+"""
+
+from ._manipulator import Manipulator as Manipulator
+from ._manipulator import elbows as elbows
+from ._manipulator import platform_vertices as platform_vertices
+from ._ik import MODES as MODES
+from ._ik import IKSolution as IKSolution
+from ._ik import closure_residual as closure_residual
+from ._ik import ik as ik
+
+__version__ = "0.1.0"

@@ -1,0 +1,55 @@
+"""Test helpers: closeness that fails on NaN, angle differences, random geometries."""
+
+import numpy as np
+
+import jaxik
+
+
+def assert_close(actual, expected, atol, rtol=0.0, what=""):
+    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
+    assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
+    assert np.all(np.isfinite(actual)), f"{what}: non-finite values in actual"
+    assert np.all(np.isfinite(expected)), f"{what}: non-finite values in expected"
+    err = np.abs(actual - expected)
+    bound = atol + rtol * np.abs(expected)
+    assert np.all(err <= bound), f"{what}: max error {err.max():.3e} (bound {np.max(bound):.1e})"
+
+
+def angle_diff(a, b):
+    """Signed difference a - b wrapped to [-pi, pi)."""
+    return np.mod(np.asarray(a) - np.asarray(b) + np.pi, 2 * np.pi) - np.pi
+
+
+def random_geometry(rng):
+    """A random, non-symmetric 3-RRR (base, cranks, couplers, platform all arbitrary)."""
+    while True:
+        base = rng.uniform(-1.5, 1.5, (3, 2))
+        if min(np.linalg.norm(base[i] - base[j]) for i, j in ((0, 1), (0, 2), (1, 2))) > 0.2:
+            break
+    return jaxik.Manipulator(base=base, crank=rng.uniform(0.3, 1.5, 3),
+                             coupler=rng.uniform(0.3, 1.5, 3), platform=rng.uniform(-0.5, 0.5, (3, 2)))
+
+
+def constructed_configuration(rng, min_elbow=0.05):
+    """A random geometry built around a random configuration, so the pose is reachable.
+
+    Returns (robot, pose (3,), q (3,), sigma (3,)): the mode signs are those of the
+    relative elbow angles drawn, so IK must return exactly ``q`` in mode ``sigma``.
+    """
+    S = rng.uniform(-1, 1, 2)
+    alpha = rng.uniform(-np.pi, np.pi)
+    p = rng.uniform(-0.5, 0.5, (3, 2))
+    l1, l2 = rng.uniform(0.3, 1.5, 3), rng.uniform(0.3, 1.5, 3)
+    q = rng.uniform(-np.pi, np.pi, 3)
+    sigma = rng.choice([-1.0, 1.0], 3)
+    phi = sigma * rng.uniform(min_elbow, np.pi - min_elbow, 3)
+    R = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+    a = S + p @ R.T
+    A = a - l2[:, None] * np.stack([np.cos(q + phi), np.sin(q + phi)], -1)
+    B = A - l1[:, None] * np.stack([np.cos(q), np.sin(q)], -1)
+    robot = jaxik.Manipulator(base=B, crank=l1, coupler=l2, platform=p)
+    return robot, np.array([S[0], S[1], alpha]), q, sigma
+
+
+def mode_index(sigma):
+    return [tuple(r) for r in jaxik.MODES.tolist()].index(tuple(int(s) for s in sigma))
