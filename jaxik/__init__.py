@@ -13,3 +13,10 @@ from ._ik import closure_residual as closure_residual
 from ._ik import ik as ik
 
 __version__ = "0.1.0"
+from ._jacobians import POSITIONING_ERRORS as POSITIONING_ERRORS
+from ._jacobians import Singularity as Singularity
+from ._jacobians import characteristic_length as characteristic_length
+from ._jacobians import forward_jacobian as forward_jacobian
+from ._jacobians import jacobians as jacobians
+from ._jacobians import positioning_error as positioning_error
+from ._jacobians import singularity as singularity

@@ -1,0 +1,173 @@
+"""Velocity Jacobians, singularity measures and the positioning error per unit joint error."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._ik import check_robot, prepare_pose
+from ._manipulator import Manipulator, elbows, platform_vertices
+
+POSITIONING_ERRORS = ("rms", "worst")
+_SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
+
+
+def _perp(v):
+    """E v: rotation by +90 degrees. (..., 2) -> (..., 2)."""
+    return jnp.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _jacobians(robot, q, x, y, alpha):
+    a = platform_vertices(robot, x, y, alpha)           # (*b, 3, 2)
+    A = elbows(robot, q)                                # (*b, 3, 2)
+    u = a - A                                           # coupler vectors a_i - A_i
+    S = jnp.stack(jnp.broadcast_arrays(x, y), -1)[..., None, :]
+    Rp = a - S                                          # R(alpha) p_i
+    rot = jnp.sum(u * _perp(Rp), -1)                    # u^T E R p
+    mat_a = jnp.concatenate([u, rot[..., None]], -1)    # (*b, 3, 3)
+    b_diag = jnp.sum(u * _perp(A - jnp.asarray(robot.base, q.dtype)), -1)  # u^T E (A - B)
+    return mat_a, b_diag
+
+
+def _adjugate_det(m):
+    """Adjugate and determinant of (..., 3, 3) matrices (closed form, differentiable)."""
+    c = lambda i, j: m[..., i, j]
+    cof = jnp.stack([
+        jnp.stack([c(1, 1) * c(2, 2) - c(1, 2) * c(2, 1), c(0, 2) * c(2, 1) - c(0, 1) * c(2, 2),
+                   c(0, 1) * c(1, 2) - c(0, 2) * c(1, 1)], -1),
+        jnp.stack([c(1, 2) * c(2, 0) - c(1, 0) * c(2, 2), c(0, 0) * c(2, 2) - c(0, 2) * c(2, 0),
+                   c(0, 2) * c(1, 0) - c(0, 0) * c(1, 2)], -1),
+        jnp.stack([c(1, 0) * c(2, 1) - c(1, 1) * c(2, 0), c(0, 1) * c(2, 0) - c(0, 0) * c(2, 1),
+                   c(0, 0) * c(1, 1) - c(0, 1) * c(1, 0)], -1),
+    ], -2)
+    det = c(0, 0) * cof[..., 0, 0] + c(0, 1) * cof[..., 1, 0] + c(0, 2) * cof[..., 2, 0]
+    return cof, det
+
+
+def characteristic_length(robot: Manipulator):
+    """Default length that scales the orientation row: the RMS platform radius sqrt(mean |p_i|^2)."""
+    p = jnp.asarray(robot.platform)
+    return jnp.sqrt(jnp.mean(jnp.sum(p * p, -1)))
+
+
+class Singularity(NamedTuple):
+    """Singularity measures of a configuration (see :func:`singularity`).
+
+    det_a:  (*batch,) det A, length^3; zero at a type-II (parallel) singularity.
+    b_diag: (*batch, 3) B_ii = (a_i - A_i)^T E (A_i - B_i), length^2; zero where leg i
+            is stretched or folded (type-I, serial singularity).
+    cond:   (*batch,) 2-norm condition number of J = A^-1 B with the orientation row
+            scaled by the characteristic length (1 is isotropic; inf at a singularity).
+    """
+
+    det_a: jax.Array
+    b_diag: jax.Array
+    cond: jax.Array
+
+
+def _prepare(robot, q, x, y, alpha, fn):
+    check_robot(robot, fn)
+    x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
+    q = jnp.asarray(q, x.dtype)
+    if q.ndim < 1 or q.shape[-1] != 3:
+        raise ValueError(f"{fn}: q must have shape (*batch, 3), got {q.shape}")
+    try:
+        shape = np.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
+    except ValueError:
+        raise ValueError(f"{fn}: q batch {q.shape[:-1]} does not broadcast with the pose") from None
+    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
+    return robot.astype(x.dtype), jnp.broadcast_to(q, shape + (3,)), x, y, alpha
+
+
+@jax.jit
+def _jacobians_jit(robot, q, x, y, alpha):
+    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
+    return mat_a, b_diag[..., None] * jnp.eye(3, dtype=q.dtype)
+
+
+def jacobians(robot: Manipulator, q, x, y, alpha):
+    """Velocity Jacobians of the closure equations: A @ (xdot, ydot, alphadot) = B @ qdot.
+
+    Row i of A is [(a_i - A_i)^T, (a_i - A_i)^T E R(alpha) p_i]; B is diagonal with
+    B_ii = (a_i - A_i)^T E (A_i - B_i), E the +90 degree rotation. The forward Jacobian
+    is J = A^-1 B (:func:`forward_jacobian`).
+
+    q: (*batch, 3); x, y, alpha broadcast against batch. Returns A, B: (*batch, 3, 3).
+    """
+    return _jacobians_jit(*_prepare(robot, q, x, y, alpha, "jacobians"))
+
+
+@jax.jit
+def _forward_jacobian(robot, q, x, y, alpha):
+    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
+    adj, det = _adjugate_det(mat_a)
+    return adj * b_diag[..., None, :] / det[..., None, None]
+
+
+def forward_jacobian(robot: Manipulator, q, x, y, alpha):
+    """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot. Shape (*batch, 3, 3); inf/NaN at det A = 0."""
+    return _forward_jacobian(*_prepare(robot, q, x, y, alpha, "forward_jacobian"))
+
+
+def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
+    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
+    adj, det = _adjugate_det(mat_a)
+    js = adj[..., :2, :] * b_diag[..., None, :]          # det * J_S, (*b, 2, 3)
+    if kind == "rms":
+        num = jnp.sqrt(jnp.sum(js * js, axis=(-2, -1)))
+    else:
+        v = jnp.einsum("...ij,sj->...si", js, jnp.asarray(_SIGNS, js.dtype))
+        num = jnp.max(jnp.sqrt(jnp.sum(v * v, -1)), -1)
+    return num / jnp.abs(det)
+
+
+@functools.partial(jax.jit, static_argnames=("kind",))
+def _positioning_error(robot, q, x, y, alpha, kind):
+    return positioning_error_from_jacobian(*_jacobians(robot, q, x, y, alpha), kind)
+
+
+def positioning_error(robot: Manipulator, q, x, y, alpha, kind: str = "rms"):
+    """Error of the working point S per unit joint error (length per radian).
+
+    kind="rms" (default): |J_S|_F, J_S the first two rows of J = A^-1 B; the RMS error of S
+      for independent joint errors of unit standard deviation. Smooth: fit for gradients.
+    kind="worst": max over s in {-1, +1}^3 of |J_S s|; the worst case for |dq_i| <= 1.
+
+    q: (*batch, 3); x, y, alpha broadcast. Returns (*batch,); inf at a type-II singularity.
+    """
+    if kind not in POSITIONING_ERRORS:
+        raise ValueError(f"positioning_error: kind must be one of {POSITIONING_ERRORS}, got {kind!r}")
+    return _positioning_error(*_prepare(robot, q, x, y, alpha, "positioning_error"), kind)
+
+
+def condition_from_jacobian(mat_a, b_diag, length):
+    """cond(D J) = cond(B^-1 A D^-1), D = diag(1, 1, length): singular values of the inverse map."""
+    serial = jnp.any(b_diag == 0, -1)
+    safe_b = jnp.where(serial[..., None], 1.0, b_diag)
+    inv = (mat_a / safe_b[..., :, None]).at[..., 2].divide(length)
+    sv = jnp.linalg.svd(inv, compute_uv=False)
+    return jnp.where(serial, jnp.inf, sv[..., 0] / sv[..., -1])
+
+
+@jax.jit
+def _singularity(robot, q, x, y, alpha, length):
+    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
+    _, det = _adjugate_det(mat_a)
+    return Singularity(det, b_diag, condition_from_jacobian(mat_a, b_diag, length))
+
+
+def singularity(robot: Manipulator, q, x, y, alpha, length=None) -> Singularity:
+    """Type-I and type-II singularity measures and the condition number (see :class:`Singularity`).
+
+    ``length`` scales the orientation row of J (default :func:`characteristic_length`).
+    """
+    robot_c, q, x, y, alpha = _prepare(robot, q, x, y, alpha, "singularity")
+    length = characteristic_length(robot_c) if length is None else jnp.asarray(length, x.dtype)
+    if not isinstance(length, jax.core.Tracer) and not float(length) > 0:
+        raise ValueError(f"singularity: length must be positive, got {float(length)}")
+    return _singularity(robot_c, q, x, y, alpha, length)

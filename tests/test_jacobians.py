@@ -1,0 +1,108 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+import jaxik
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
+
+seeds = st.integers(0, 2**32 - 1)
+
+
+def well_conditioned(seed):
+    rng = np.random.default_rng(seed)
+    while True:
+        robot, pose, q, sigma = constructed_configuration(rng, min_elbow=0.5)
+        A, B = jaxik.jacobians(robot, q, *pose)
+        if abs(np.linalg.det(A)) > 1e-2:
+            return robot, pose, q, sigma
+
+
+@given(seeds)
+def test_formula_matches_autodiff_of_closure(seed):
+    robot, pose, q, _ = well_conditioned(seed)
+    A, B = (np.asarray(m) for m in jaxik.jacobians(robot, q, *pose))
+    F = lambda q, p: jaxik.closure_residual(robot, q, p[0], p[1], p[2])
+    dF_dq = np.asarray(jax.jacfwd(F, 0)(jnp.asarray(q), jnp.asarray(pose)))
+    dF_dp = np.asarray(jax.jacfwd(F, 1)(jnp.asarray(q), jnp.asarray(pose)))
+    l2 = np.asarray(robot.coupler)[:, None]
+    # F_i = |u_i| - l2_i: its derivatives are the rows of A and -B divided by |u_i| = l2_i.
+    assert_close(dF_dp * l2, A, atol=1e-12, what="A")
+    assert_close(-dF_dq * l2, B, atol=1e-12, what="B")
+    J = np.asarray(jaxik.forward_jacobian(robot, q, *pose))
+    assert_close(J, -np.linalg.solve(dF_dp, dF_dq), atol=1e-9, rtol=1e-9, what="J implicit")
+
+
+@given(seeds)
+def test_forward_jacobian_matches_finite_differences_of_ik(seed):
+    robot, pose, q, sigma = well_conditioned(seed)
+    m = mode_index(sigma)
+    J = np.asarray(jaxik.forward_jacobian(robot, q, *pose))
+    h = 1e-6
+    cols = []
+    for k in range(3):
+        dp = np.zeros(3)
+        dp[k] = h
+        qp = np.asarray(jaxik.ik(robot, *(pose + dp), mode=m).q)
+        qm = np.asarray(jaxik.ik(robot, *(pose - dp), mode=m).q)
+        cols.append(angle_diff(qp, qm) / (2 * h))
+    Jinv_fd = np.stack(cols, -1)  # dq/dpose
+    assert_close(Jinv_fd @ J, np.eye(3), atol=1e-6, what="J^-1 by finite differences of ik")
+
+
+def test_positioning_error_definitions(rng):
+    robot = jaxik.Manipulator.paper()
+    x, y, a = rng.uniform(0.2, 0.8, 50), rng.uniform(0.2, 0.6, 50), rng.uniform(-1, 1, 50)
+    q = jaxik.ik(robot, x, y, a, mode=0).q
+    ok = np.asarray(jaxik.ik(robot, x, y, a, mode=0).valid)
+    J = np.asarray(jaxik.forward_jacobian(robot, q, x, y, a))[ok]
+    Js = J[:, :2, :]
+    rms = np.asarray(jaxik.positioning_error(robot, q, x, y, a))[ok]
+    assert_close(rms, np.linalg.norm(Js, axis=(1, 2)), atol=0, rtol=1e-10)
+    # Monte-Carlo: RMS error of S for unit-variance independent joint errors.
+    dq = np.random.default_rng(0).standard_normal((20000, 3))
+    mc = np.sqrt(np.mean(np.sum((dq @ Js[0].T) ** 2, -1)))
+    assert abs(mc / rms[0] - 1) < 0.03
+    worst = np.asarray(jaxik.positioning_error(robot, q, x, y, a, kind="worst"))[ok]
+    corners = np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T
+    brute = np.max(np.linalg.norm(np.einsum("nij,sj->nsi", Js, corners), axis=-1), -1)
+    assert_close(worst, brute, atol=0, rtol=1e-10)
+    assert np.all(worst >= rms / np.sqrt(3) - 1e-12)
+    with pytest.raises(ValueError, match="kind"):
+        jaxik.positioning_error(robot, q, x, y, a, kind="max")
+
+
+def test_singularity_measures(rng):
+    robot = jaxik.Manipulator.paper()
+    x, y, a = 0.5, 0.3, 0.2
+    sol = jaxik.ik(robot, x, y, a)
+    sing = jaxik.singularity(robot, sol.q, x, y, a)
+    A, B = (np.asarray(m) for m in jaxik.jacobians(robot, sol.q, x, y, a))
+    assert_close(sing.det_a, np.linalg.det(A), atol=1e-13)
+    assert_close(sing.b_diag, np.diagonal(B, axis1=-2, axis2=-1), atol=0)
+    L = float(jaxik.characteristic_length(robot))
+    assert abs(L - 0.3) < 1e-15
+    J = np.linalg.solve(A, B)
+    DJ = J * np.array([1, 1, L])[:, None]
+    assert_close(sing.cond, np.linalg.cond(DJ), atol=0, rtol=1e-9)
+    # A stretched leg is a type-I singularity: B_ii = 0 and cond = inf.
+    s1 = jaxik.singularity(robot, np.array([0.0, 2.0, 2.0]), 2.0 + 0.3 * np.cos(0.0), 0.0, 0.0)
+    assert abs(float(s1.b_diag[0])) < 1e-15
+    assert float(s1.cond) > 1e12
+
+
+def test_det_a_is_the_concurrency_determinant_of_the_coupler_lines():
+    robot = jaxik.Manipulator.paper()
+    c = np.array([0.5, np.sqrt(3) / 6])
+    sol = jaxik.ik(robot, c[0], c[1], np.pi / 6)
+    A, _ = jaxik.jacobians(robot, sol.q, c[0], c[1], np.pi / 6)
+    # Independent check: det A = 0 iff the three coupler lines are concurrent (or parallel).
+    a = np.asarray(jaxik.platform_vertices(robot, c[0], c[1], np.pi / 6))
+    El = np.asarray(jaxik.elbows(robot, sol.q))
+    for m in range(8):
+        u = a - El[m]
+        n = np.stack([-u[:, 1], u[:, 0]], -1)  # line normal
+        M = np.concatenate([n, -np.sum(n * a, -1, keepdims=True)], -1)
+        assert_close(np.linalg.det(np.asarray(A)[m]) / np.prod(np.linalg.norm(u, axis=-1)),
+                     np.linalg.det(M) / np.prod(np.linalg.norm(u, axis=-1)), atol=1e-12)
