@@ -20,3 +20,11 @@ from ._jacobians import forward_jacobian as forward_jacobian
 from ._jacobians import jacobians as jacobians
 from ._jacobians import positioning_error as positioning_error
 from ._jacobians import singularity as singularity
+from ._workspace import Workspace as Workspace
+from ._workspace import grid_axis as grid_axis
+from ._workspace import sweep as sweep
+from ._criteria import CRITERIA as CRITERIA
+from ._position import RULES as RULES
+from ._position import PositionSolution as PositionSolution
+from ._position import chain_orientations as chain_orientations
+from ._position import ik_position as ik_position

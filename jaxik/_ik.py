@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._manipulator import Manipulator, elbows, platform_vertices
-from ._numerics import pose_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt, wrap_half_open
+from ._numerics import pose_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt, wrap_once
 
 #: Working modes: row m holds the elbow signs (sigma_1, sigma_2, sigma_3) of mode m,
 #: in ``itertools.product((+1, -1), repeat=3)`` order: mode 0 = (+,+,+) ... mode 7 = (-,-,-).
@@ -96,19 +96,20 @@ def leg_geometry(robot: Manipulator, x, y, alpha):
     return dx, dy, r2, K, h, reach, margin
 
 
-def branch_angles(robot: Manipulator, dx, dy, r2, K, h, sigma):
-    """Crank and passive elbow angles of the branch ``sigma`` (+1 / -1, broadcast over legs).
+def branch_angles(robot: Manipulator, dx, dy, r2, K, h):
+    """Crank and passive elbow angles of both branches, each (*batch, 3).
 
-    q = atan2(d) - sigma arccos(K / (2 l1 |d|)), composed as one atan2 of d rotated by the
-    closed-form cosine K and sine sigma h of the elbow angle (no arccos, no division).
-    The passive angle is atan2(sigma h, |d|^2 - l1^2 - l2^2).
+    q = atan2(d) - sigma theta with theta = arccos(K / (2 l1 |d|)) = atan2(h, K) in [0, pi]
+    (no arccos, no division); the passive angle is sigma atan2(h, |d|^2 - l1^2 - l2^2).
+    Returns (q_plus, q_minus, elbow_plus, elbow_minus), wrapped to (-pi, pi] by selects.
     """
     dt = dx.dtype
     l1, l2 = jnp.asarray(robot.crank, dt), jnp.asarray(robot.coupler, dt)
-    sh = sigma * h
-    q = wrap_half_open(safe_atan2(K * dy - sh * dx, K * dx + sh * dy))
-    elbow = wrap_half_open(safe_atan2(sh, r2 - l1 * l1 - l2 * l2))
-    return q, elbow
+    phi = safe_atan2(dy, dx)
+    theta = safe_atan2(h, K)
+    elbow = safe_atan2(h, r2 - l1 * l1 - l2 * l2)  # in [0, pi]
+    return (wrap_once(phi - theta), wrap_once(phi + theta),
+            elbow, jnp.where(elbow == jnp.pi, elbow, -elbow))
 
 
 def within_limits(robot: Manipulator, q):
@@ -122,26 +123,36 @@ def within_limits(robot: Manipulator, q):
     return inside(q) | inside(q + two_pi) | inside(q - two_pi)
 
 
+def select_mode(robot, q_p, q_m, e_p, e_m, reach, plus):
+    """Angles (*b, 3) and validity (*b,) of the mode whose legs have sigma=+1 where ``plus``."""
+    q, elbow = jnp.where(plus, q_p, q_m), jnp.where(plus, e_p, e_m)
+    return q, elbow, jnp.all(reach & within_limits(robot, q), axis=-1)
+
+
+def solve_signed(robot, x, y, alpha, plus):
+    """Raw (not NaN-masked) q, elbow (*b, 3) and valid (*b,) of the mode given by ``plus``
+    (bool, broadcast to (*b, 3)); x, y, alpha already of one float dtype."""
+    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, alpha)
+    return select_mode(robot, *branch_angles(robot, dx, dy, r2, K, h), reach, plus)
+
+
 @functools.partial(jax.jit, static_argnames=("mode",))
 def _ik(robot, x, y, alpha, mode):
     dx, dy, r2, K, h, reach, margin = leg_geometry(robot, x, y, alpha)
+    q_p, q_m, e_p, e_m = branch_angles(robot, dx, dy, r2, K, h)
     nan = jnp.asarray(jnp.nan, x.dtype)
     if mode is not None:
-        sigma = jnp.asarray(MODES[mode], x.dtype)
-        q, elbow = branch_angles(robot, dx, dy, r2, K, h, sigma)
-        valid = jnp.all(reach & within_limits(robot, q), axis=-1)
+        q, elbow, valid = select_mode(robot, q_p, q_m, e_p, e_m, reach, MODES[mode] > 0)
         keep = lambda v: jnp.where(valid[..., None], v, nan)
         return IKSolution(keep(q), valid, keep(elbow), margin)
-    sigma = jnp.asarray([[1.0], [-1.0]], x.dtype)  # (2, 1): branch, broadcast over legs
-    expand = lambda v: v[..., None, :]
-    q, elbow = branch_angles(robot, *(expand(v) for v in (dx, dy, r2, K, h)), sigma)  # (*b, 2, 3)
-    ok = expand(reach) & within_limits(robot, q)
-    branch = (1 - MODES) // 2  # (8, 3): 0 for sigma=+1, 1 for sigma=-1
-    legs = np.arange(3)
-    q, elbow, ok = (v[..., branch, legs] for v in (q, elbow, ok))  # (*b, 8, 3)
-    valid = jnp.all(ok, axis=-1)
-    keep = lambda v: jnp.where(valid[..., None], v, nan)
-    return IKSolution(keep(q), valid, keep(elbow), margin)
+    if robot.joint_limits is None:
+        valid = jnp.broadcast_to(jnp.all(reach, axis=-1)[..., None], reach.shape[:-1] + (8,))
+    else:
+        ok_p, ok_m = (reach & within_limits(robot, v) for v in (q_p, q_m))
+        valid = jnp.all(jnp.where(MODES > 0, ok_p[..., None, :], ok_m[..., None, :]), axis=-1)
+    plus = MODES > 0  # (8, 3)
+    pick = lambda p, m: jnp.where(valid[..., None], jnp.where(plus, p[..., None, :], m[..., None, :]), nan)
+    return IKSolution(pick(q_p, q_m), valid, pick(e_p, e_m), margin)
 
 
 def ik(robot: Manipulator, x, y, alpha, mode=None) -> IKSolution:

@@ -145,13 +145,47 @@ def positioning_error(robot: Manipulator, q, x, y, alpha, kind: str = "rms"):
     return _positioning_error(*_prepare(robot, q, x, y, alpha, "positioning_error"), kind)
 
 
-def condition_from_jacobian(mat_a, b_diag, length):
-    """cond(D J) = cond(B^-1 A D^-1), D = diag(1, 1, length): singular values of the inverse map."""
+def _scaled_inverse_jacobian(mat_a, b_diag, length):
+    """(D J)^-1 = B^-1 A D^-1 with D = diag(1, 1, length), and where B is singular (type I)."""
     serial = jnp.any(b_diag == 0, -1)
     safe_b = jnp.where(serial[..., None], 1.0, b_diag)
-    inv = (mat_a / safe_b[..., :, None]).at[..., 2].divide(length)
+    return (mat_a / safe_b[..., :, None]).at[..., 2].divide(length), serial
+
+
+def condition_from_jacobian(mat_a, b_diag, length):
+    """cond(D J) from the singular values of (D J)^-1 (SVD: accurate at any conditioning)."""
+    inv, serial = _scaled_inverse_jacobian(mat_a, b_diag, length)
     sv = jnp.linalg.svd(inv, compute_uv=False)
     return jnp.where(serial, jnp.inf, sv[..., 0] / sv[..., -1])
+
+
+def _sym_eig3(g):
+    """Eigenvalues (descending) of symmetric (..., 3, 3) matrices, closed form (Smith 1961)."""
+    p1 = g[..., 0, 1] ** 2 + g[..., 0, 2] ** 2 + g[..., 1, 2] ** 2
+    tr = g[..., 0, 0] + g[..., 1, 1] + g[..., 2, 2]
+    m = tr / 3
+    p2 = sum((g[..., i, i] - m) ** 2 for i in range(3)) + 2 * p1
+    p = jnp.sqrt(p2 / 6)
+    safe_p = jnp.where(p > 0, p, 1.0)
+    b = (g - m[..., None, None] * jnp.eye(3, dtype=g.dtype)) / safe_p[..., None, None]
+    detb = (b[..., 0, 0] * (b[..., 1, 1] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 1])
+            - b[..., 0, 1] * (b[..., 1, 0] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 0])
+            + b[..., 0, 2] * (b[..., 1, 0] * b[..., 2, 1] - b[..., 1, 1] * b[..., 2, 0]))
+    phi = jnp.arccos(jnp.clip(detb / 2, -1.0, 1.0)) / 3
+    e1 = m + 2 * p * jnp.cos(phi)
+    e3 = m + 2 * p * jnp.cos(phi + 2 * jnp.pi / 3)
+    e2 = 3 * m - e1 - e3
+    return e1, e2, e3
+
+
+def condition_closed_form(mat_a, b_diag, length):
+    """cond(D A^-1 B) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
+    form (fast for sweeps; relative accuracy of the smallest eigenvalue limits it to cond < 1e6
+    in float64 and < 1e2 in float32, beyond which it only says "large")."""
+    inv, serial = _scaled_inverse_jacobian(mat_a, b_diag, length)
+    e1, _, e3 = _sym_eig3(jnp.swapaxes(inv, -1, -2) @ inv)
+    cond = jnp.sqrt(e1 / jnp.maximum(e3, 0.0))
+    return jnp.where(serial, jnp.inf, cond)
 
 
 @jax.jit

@@ -61,6 +61,7 @@ def wrap_angle(q):
     return jnp.where(w <= -jnp.pi, w + 2 * jnp.pi, w)
 
 
-def wrap_half_open(q):
-    """Map an atan2 result in [-pi, pi] to (-pi, pi] with one select (no modulo)."""
-    return jnp.where(q <= -jnp.pi, q + 2 * jnp.pi, q)
+def wrap_once(q):
+    """Map angles in [-2 pi, 2 pi] to (-pi, pi] with selects (no modulo)."""
+    two_pi = 2 * jnp.pi
+    return jnp.where(q > jnp.pi, q - two_pi, jnp.where(q <= -jnp.pi, q + two_pi, q))

@@ -1,0 +1,248 @@
+"""Workspace sweeps over dense (x, y, alpha) grids, reduced chunk by chunk, on every device."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import time
+from typing import Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ._ik import MODES, _ik, check_robot
+from ._io import atomic_path
+from ._jacobians import _jacobians, characteristic_length, condition_closed_form, positioning_error_from_jacobian
+from ._manipulator import Manipulator
+
+
+def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
+    """n cell centres of [lo, hi]: lo + (k + 1/2) (hi - lo) / n. Cell area = product of widths."""
+    lo, hi, n = float(lo), float(hi), int(n)
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise ValueError(f"grid axis needs finite lo < hi, got [{lo}, {hi}]")
+    if n < 1:
+        raise ValueError(f"grid axis needs n >= 1 points, got {n}")
+    return lo + (np.arange(n) + 0.5) * (hi - lo) / n
+
+
+def _axis(name, spec, centres: bool) -> np.ndarray:
+    if isinstance(spec, tuple) and len(spec) == 3:
+        lo, hi, n = spec
+        if centres:
+            return grid_axis(lo, hi, n)
+        if int(n) < 1 or not hi >= lo:
+            raise ValueError(f"{name}: need n >= 1 and lo <= hi, got {spec}")
+        return np.linspace(float(lo), float(hi), int(n))
+    arr = np.atleast_1d(np.asarray(spec, dtype=np.float64))
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected (lo, hi, n) or a non-empty 1-D array of finite values")
+    return arr
+
+
+@jax.tree_util.register_pytree_node_class
+@dataclasses.dataclass(frozen=True, eq=False)
+class Workspace:
+    """Reduced maps of a sweep over (x, y, alpha) and a set of working modes.
+
+    Coordinates: x (nx,), y (ny,) cell centres; alpha (na,); modes (nm,) mode numbers.
+    reachable:   (nx, ny, na) uint8 bitmask, bit k set where modes[k] reaches the pose.
+    alpha_share: (nx, ny, nm) fraction of the alpha samples reachable in each mode.
+    q_min/q_max: (nx, ny, nm, 3) float32 range of each joint over the reachable alphas
+                 (angles in (-pi, pi]); NaN where the mode never reaches the cell.
+    best_error:  (nx, ny) least RMS positioning error |J_S|_F over alpha and modes, length
+                 per radian; inf where unreachable. best_alpha, best_mode: where it occurs
+                 (NaN / -1 where unreachable). best_cond: (nx, ny) least condition number of
+                 J (orientation row scaled by ``length``). The error maps are NaN when the sweep
+                 ran with ``error_maps=False``.
+    """
+
+    robot: Manipulator
+    x: np.ndarray
+    y: np.ndarray
+    alpha: np.ndarray
+    modes: np.ndarray
+    reachable: np.ndarray
+    alpha_share: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    best_error: np.ndarray
+    best_alpha: np.ndarray
+    best_mode: np.ndarray
+    best_cond: np.ndarray
+    length: float = 1.0
+    seconds: float = 0.0
+
+    _ARRAYS = ("x", "y", "alpha", "modes", "reachable", "alpha_share", "q_min", "q_max",
+               "best_error", "best_alpha", "best_mode", "best_cond")
+
+    def tree_flatten(self):
+        return (self.robot,) + tuple(getattr(self, n) for n in self._ARRAYS), (self.length, self.seconds)
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        return cls(children[0], *children[1:], length=aux[0], seconds=aux[1])
+
+    @property
+    def cell_area(self) -> float:
+        dx = (self.x[-1] - self.x[0]) / (len(self.x) - 1) if len(self.x) > 1 else 1.0
+        dy = (self.y[-1] - self.y[0]) / (len(self.y) - 1) if len(self.y) > 1 else 1.0
+        return float(dx * dy)
+
+    @property
+    def n_poses(self) -> int:
+        return self.reachable.size
+
+    def _bits(self, mode):
+        if mode is None:
+            return self.reachable != 0
+        idx = self._mode_index(mode)
+        return (self.reachable >> np.uint8(idx)) & 1 == 1
+
+    def _mode_index(self, mode):
+        hits = np.flatnonzero(self.modes == mode)
+        if hits.size == 0:
+            raise ValueError(f"mode {mode!r} was not swept (modes: {self.modes.tolist()})")
+        return int(hits[0])
+
+    def constant_orientation(self, k: int, mode: Optional[int] = None) -> np.ndarray:
+        """(nx, ny) bool: reachable at alpha[k] in ``mode`` (None: in some swept mode)."""
+        return self._bits(mode)[:, :, k]
+
+    def maximal(self, mode: Optional[int] = None) -> np.ndarray:
+        """(nx, ny) bool: reachable for some swept alpha."""
+        return self._bits(mode).any(axis=2)
+
+    def dexterous(self, mode: Optional[int] = None) -> np.ndarray:
+        """(nx, ny) bool: reachable for every swept alpha (mode None: switching modes allowed)."""
+        return self._bits(mode).all(axis=2)
+
+    def area(self, mask: np.ndarray) -> float:
+        """Area of a (nx, ny) mask in the user's units squared (cell count x cell area)."""
+        return float(np.count_nonzero(mask)) * self.cell_area
+
+    def summary(self) -> dict:
+        reach = self.reachable
+        per_mode = {int(m): float(((reach >> np.uint8(k)) & 1).mean()) for k, m in enumerate(self.modes)}
+        return {"poses": int(reach.size), "reachable_any": float((reach != 0).mean()),
+                "reachable_per_mode": per_mode, "seconds": self.seconds,
+                "maximal_area": self.area(self.maximal()), "dexterous_area": self.area(self.dexterous())}
+
+    def save(self, path) -> None:
+        """Write an .npz (atomically) with the maps, the grid and the robot geometry."""
+        meta = {"robot": self.robot.to_dict(), "length": self.length, "seconds": self.seconds,
+                "format": "jaxik.Workspace/1"}
+        arrays = {n: np.asarray(getattr(self, n)) for n in self._ARRAYS}
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays)
+
+    @classmethod
+    def load(cls, path) -> "Workspace":
+        with np.load(path, allow_pickle=False) as f:
+            meta = json.loads(str(f["meta"]))
+            if meta.get("format") != "jaxik.Workspace/1":
+                raise ValueError(f"{path}: not a jaxik workspace file")
+            arrays = {n: f[n] for n in cls._ARRAYS}
+        return cls(Manipulator(**meta["robot"]), **arrays, length=meta["length"], seconds=meta["seconds"])
+
+
+@functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
+def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
+    sol = _ik(robot, xs[:, None, None], ys[None, :, None], alphas[None, None, :], None)
+    sel = np.asarray(modes)
+    q, valid = sol.q[..., sel, :], sol.valid[..., sel]          # (cx, ny, na, nm, 3), (..., nm)
+    weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
+    bits = jnp.sum(jnp.where(valid, weights, 0).astype(jnp.uint8), axis=-1, dtype=jnp.uint8)
+    share = jnp.mean(valid, axis=2, dtype=xs.dtype)
+    inf = jnp.asarray(jnp.inf, xs.dtype)
+    vq = valid[..., None]
+    q_min = jnp.min(jnp.where(vq, q, inf), axis=2)
+    q_max = jnp.max(jnp.where(vq, q, -inf), axis=2)
+    never = ~jnp.any(valid, axis=2)[..., None]
+    q_min, q_max = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
+    shape2 = bits.shape[:2]
+    if not error_maps:
+        nan = jnp.full(shape2, jnp.nan, xs.dtype)
+        return bits, share, q_min, q_max, nan, nan, jnp.full(shape2, -1, jnp.int8), nan
+    X = xs[:, None, None, None]
+    Y = ys[None, :, None, None]
+    AL = alphas[None, None, :, None]
+    mat_a, b_diag = _jacobians(robot, jnp.where(vq, q, 0.0), X, Y, AL)
+    err = jnp.where(valid, positioning_error_from_jacobian(mat_a, b_diag, "rms"), inf)
+    cond = jnp.where(valid, condition_closed_form(mat_a, b_diag, length), inf)
+    flat = err.reshape(shape2 + (-1,))
+    k = jnp.argmin(flat, axis=-1)
+    best = jnp.take_along_axis(flat, k[..., None], -1)[..., 0]
+    found = jnp.isfinite(best)
+    nm = len(modes)
+    best_alpha = jnp.where(found, alphas[k // nm], jnp.nan)
+    best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[k % nm], -1).astype(jnp.int8)
+    best_cond = jnp.min(cond.reshape(shape2 + (-1,)), axis=-1)
+    return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
+
+
+def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np.pi, np.pi, 36), *,
+          modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: int = 1 << 16,
+          devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
+    """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
+
+    Args:
+      x, y: (lo, hi, n) for n cell centres of [lo, hi], or explicit 1-D arrays.
+      alpha: (lo, hi, n) for ``np.linspace(lo, hi, n)`` (ends included), or a 1-D array.
+      modes: working modes to sweep (default all 8, at most 8).
+      error_maps: also compute the positioning-error and condition maps (about 3x the work).
+      chunk_poses: poses per chunk; memory is bounded by the maps plus one chunk.
+      devices: devices to shard each chunk over along x (default: all of ``jax.devices()``).
+      progress: show a tqdm progress bar.
+      length: characteristic length for the condition number (default RMS platform radius).
+      dtype: computation dtype (default: float64 if x64 is enabled, else float32).
+
+    Returns a :class:`Workspace`. Memory: O(nx ny na / 8 + nx ny nm) for the maps.
+    """
+    check_robot(robot, "sweep")
+    xs, ys = _axis("x", x, True), _axis("y", y, True)
+    alphas = _axis("alpha", alpha, False)
+    modes = tuple(range(8)) if modes is None else tuple(int(m) for m in modes)
+    if not modes or len(set(modes)) != len(modes) or not all(0 <= m < 8 for m in modes):
+        raise ValueError(f"sweep: modes must be distinct ints in 0..7, got {modes}")
+    if int(chunk_poses) < 1:
+        raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
+    devices = list(jax.devices() if devices is None else devices)
+    dtype = jnp.dtype(dtype or jnp.result_type(float))
+    length = float(characteristic_length(robot) if length is None else length)
+    if not length > 0:
+        raise ValueError(f"sweep: length must be positive, got {length}")
+    nx, ny, na, nm = len(xs), len(ys), len(alphas), len(modes)
+    ndev = len(devices)
+    rows = max(1, int(chunk_poses) // (ny * na))
+    rows = -(-rows // ndev) * ndev  # a multiple of the device count
+    mesh = Mesh(np.array(devices), ("x",))
+    row_sharding = NamedSharding(mesh, PartitionSpec("x"))
+    replicated = NamedSharding(mesh, PartitionSpec())
+    put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
+    robot_d = jax.device_put(robot.astype(dtype), replicated)
+    ys_d, al_d, len_d = put(ys, replicated), put(alphas, replicated), put(length, replicated)
+
+    out = dict(reachable=np.zeros((nx, ny, na), np.uint8), alpha_share=np.zeros((nx, ny, nm), dtype),
+               q_min=np.zeros((nx, ny, nm, 3), np.float32), q_max=np.zeros((nx, ny, nm, 3), np.float32),
+               best_error=np.zeros((nx, ny), dtype), best_alpha=np.zeros((nx, ny), dtype),
+               best_mode=np.zeros((nx, ny), np.int8), best_cond=np.zeros((nx, ny), dtype))
+    starts = range(0, nx, rows)
+    if progress:
+        from tqdm.auto import tqdm
+
+        starts = tqdm(starts, desc="sweep", unit="chunk")
+    t0 = time.perf_counter()
+    for i0 in starts:
+        chunk = xs[i0:i0 + rows]
+        n = len(chunk)
+        padded = np.concatenate([chunk, np.full(rows - n, chunk[-1])])
+        res = _reduce_chunk(robot_d, put(padded, row_sharding), ys_d, al_d, len_d, modes, error_maps)
+        for key, val in zip(out, res):
+            out[key][i0:i0 + n] = np.asarray(val)[:n]
+    seconds = time.perf_counter() - t0
+    return Workspace(robot, xs, ys, alphas, np.asarray(modes, np.int8), **out, length=length, seconds=seconds)

@@ -1,0 +1,301 @@
+"""The ``jaxik`` command line: ik, fk, position, sweep, figures.
+
+Bad input exits with status 2 and a one-line message; nothing partial is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+
+class UsageError(Exception):
+    """A user mistake: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2, no usage dump
+        raise UsageError(message)
+
+
+def _finite(text):
+    try:
+        v = float(eval_number(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return v
+
+
+def eval_number(text: str) -> float:
+    """A float, also written with pi: '0.5', 'pi/4', '-pi', '2*pi/3'."""
+    t = text.strip().lower().replace(" ", "")
+    allowed = set("0123456789.e+-*/()pi")
+    if not t or not set(t) <= allowed:
+        raise ValueError(text)
+    try:
+        return float(eval(t, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307 - filtered above
+    except Exception:
+        raise ValueError(text) from None
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be positive, got {v}")
+    return v
+
+
+def _add_robot_args(p):
+    g = p.add_argument_group("robot (default: the paper robot, s = l1 = l2 = 1, l3 = 0.3)")
+    g.add_argument("--robot", metavar="TOML", help="geometry file (see README, 'Robot files')")
+    g.add_argument("--base-side", type=_finite, help="symmetric robot: base side s")
+    g.add_argument("--crank", type=_finite, help="symmetric robot: crank length l1")
+    g.add_argument("--coupler", type=_finite, help="symmetric robot: coupler length l2")
+    g.add_argument("--platform-radius", type=_finite, help="symmetric robot: platform circumradius l3")
+    p.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+
+
+def load_robot(args):
+    import jaxik
+
+    flags = {k: getattr(args, k) for k in ("base_side", "crank", "coupler", "platform_radius")}
+    given = {k: v for k, v in flags.items() if v is not None}
+    try:
+        if args.robot:
+            if given:
+                raise UsageError("give either --robot or the symmetric-robot flags, not both")
+            return robot_from_toml(args.robot)
+        if given:
+            return jaxik.Manipulator.symmetric(**given)
+        return jaxik.Manipulator.paper()
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def robot_from_toml(path):
+    """A Manipulator from a TOML file: either a [symmetric] table or base/crank/coupler/platform."""
+    import jaxik
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ModuleNotFoundError:
+            raise UsageError("reading TOML needs Python >= 3.11 or the tomli package") from None
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise UsageError(f"robot file not found: {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise UsageError(f"malformed TOML in {path}: {err}") from None
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror}") from None
+    if "symmetric" in doc:
+        extra = set(doc) - {"symmetric"}
+        table = doc["symmetric"]
+        known = {"base_side", "crank", "coupler", "platform_radius", "joint_limits"}
+        if extra or not isinstance(table, dict) or set(table) - known:
+            raise UsageError(f"{path}: [symmetric] takes only {sorted(known)}; unknown: "
+                             f"{sorted(extra | (set(table) - known if isinstance(table, dict) else set()))}")
+        try:
+            return jaxik.Manipulator.symmetric(**table)
+        except (TypeError, ValueError) as err:
+            raise UsageError(f"{path}: {err}") from None
+    known = {"base", "crank", "coupler", "platform", "joint_limits"}
+    if set(doc) - known or not {"base", "crank", "coupler", "platform"} <= set(doc):
+        raise UsageError(f"{path}: expected keys base, crank, coupler, platform (and joint_limits) "
+                         f"or a [symmetric] table; got {sorted(doc)}")
+    try:
+        return jaxik.Manipulator(**doc)
+    except (TypeError, ValueError) as err:
+        raise UsageError(f"{path}: {err}") from None
+
+
+def _setup_jax(args):
+    import jax
+
+    if not args.float32:
+        jax.config.update("jax_enable_x64", True)
+
+
+def _fmt(v):
+    return "nan" if v != v else f"{v: .10f}"
+
+
+def cmd_ik(args):
+    import numpy as np
+
+    import jaxik
+
+    robot = load_robot(args)
+    sol = jaxik.ik(robot, args.x, args.y, args.alpha)
+    print(f"# ik at x={args.x} y={args.y} alpha={args.alpha} (radians)")
+    print(f"{'mode':>4} {'signs':>6} {'valid':>5} {'q1':>14} {'q2':>14} {'q3':>14}")
+    for m, signs in enumerate(jaxik.MODES):
+        s = "".join("+" if v > 0 else "-" for v in signs)
+        q = np.asarray(sol.q[m])
+        print(f"{m:>4} {s:>6} {str(bool(sol.valid[m])):>5} " + " ".join(f"{_fmt(v):>14}" for v in q))
+    margin = ", ".join(f"{v:.6g}" for v in np.asarray(sol.margin))
+    print(f"# reach margins per leg: {margin}")
+    return 0
+
+
+def cmd_fk(args):
+    import numpy as np
+
+    import jaxik
+
+    robot = load_robot(args)
+    dk = jaxik.fk(robot, np.array([args.q1, args.q2, args.q3]))
+    print(f"# fk at q=({args.q1}, {args.q2}, {args.q3}): {int(np.sum(dk.valid))} assembly modes")
+    print(f"{'k':>2} {'x':>14} {'y':>14} {'alpha':>14}")
+    for k in np.flatnonzero(np.asarray(dk.valid)):
+        print(f"{k:>2} " + " ".join(f"{_fmt(v):>14}" for v in np.asarray(dk.pose[k])))
+    return 0
+
+
+def cmd_position(args):
+    import numpy as np
+
+    import jaxik
+
+    robot = load_robot(args)
+    kw = {"q1": args.q1} if args.method == "hold" else {}
+    if args.method == "hold" and args.q1 is None:
+        raise UsageError("--method hold needs --q1")
+    try:
+        pos = jaxik.ik_position(robot, args.x, args.y, method=args.method, mode=args.mode,
+                                criterion=args.criterion, **kw)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if not bool(pos.valid):
+        print(f"# position x={args.x} y={args.y}: unreachable")
+        return 0
+    q = np.asarray(pos.q)
+    print(f"# position x={args.x} y={args.y} method={args.method} rule={jaxik.RULES[int(pos.rule)]}")
+    print(f"alpha {_fmt(float(pos.alpha))}  mode {int(pos.mode)}  cost({args.criterion}) {float(pos.cost):.10g}")
+    print("q     " + " ".join(_fmt(v) for v in q))
+    return 0
+
+
+def cmd_sweep(args):
+    import jaxik
+
+    robot = load_robot(args)
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out must end in .npz, got {args.out}")
+    from ._io import check_writable_dir
+
+    try:
+        check_writable_dir(out.parent if str(out.parent) else ".")
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    try:
+        ws = jaxik.sweep(robot, x=(args.x[0], args.x[1], args.nx), y=(args.y[0], args.y[1], args.ny),
+                         alpha=(args.alpha[0], args.alpha[1], args.nalpha), modes=args.modes,
+                         error_maps=not args.no_error_maps, progress=not args.quiet,
+                         dtype="float32" if args.float32 else "float64")
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    ws.save(out)
+    s = ws.summary()
+    per_mode = " ".join(f"{m}:{v:.3f}" for m, v in s["reachable_per_mode"].items())
+    print(f"sweep: {s['poses']} poses in {s['seconds']:.2f} s ({s['poses'] / max(s['seconds'], 1e-9):.3g} poses/s); "
+          f"reachable any mode {s['reachable_any']:.3f}; per mode {per_mode}; "
+          f"maximal area {s['maximal_area']:.4g}, dexterous area {s['dexterous_area']:.4g}; wrote {out}")
+    return 0
+
+
+def cmd_figures(args):
+    try:
+        from . import plot
+    except ImportError as err:
+        raise UsageError(f"figures need matplotlib (pip install 'jaxik[plot]'): {err}") from None
+    from ._io import check_writable_dir
+
+    robot = load_robot(args)
+    try:
+        folder = check_writable_dir(args.out)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    written = plot.write_all(robot, folder, resolution=args.resolution, progress=not args.quiet)
+    print(f"figures: wrote {len(written)} files to {folder}")
+    return 0
+
+
+def build_parser():
+    p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
+
+    s = sub.add_parser("ik", help="inverse kinematics of a pose, all 8 working modes")
+    s.add_argument("x", type=_finite)
+    s.add_argument("y", type=_finite)
+    s.add_argument("alpha", type=_finite, help="orientation, radians (pi allowed: pi/4)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_ik)
+
+    s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
+    for name in ("q1", "q2", "q3"):
+        s.add_argument(name, type=_finite)
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_fk)
+
+    s = sub.add_parser("position", help="position-only IK: the orientation is chosen")
+    s.add_argument("x", type=_finite)
+    s.add_argument("y", type=_finite)
+    s.add_argument("--method", default="optimal", choices=["optimal", "crank", "hold"])
+    s.add_argument("--mode", type=int, default=None, help="working mode 0..7 (default: best)")
+    s.add_argument("--q1", type=_finite, help="held crank angle for --method hold")
+    s.add_argument("--criterion", default="rms", help="criterion name (see jaxik.CRITERIA)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_position)
+
+    s = sub.add_parser("sweep", help="sweep an (x, y, alpha) grid and write workspace maps (.npz)")
+    s.add_argument("--nx", type=_positive_int, default=200)
+    s.add_argument("--ny", type=_positive_int, default=200)
+    s.add_argument("--nalpha", type=_positive_int, default=36)
+    s.add_argument("--x", type=_finite, nargs=2, default=(-1.5, 2.5), metavar=("LO", "HI"))
+    s.add_argument("--y", type=_finite, nargs=2, default=(-1.5, 2.5), metavar=("LO", "HI"))
+    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"))
+    s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes (default all)")
+    s.add_argument("--no-error-maps", action="store_true", help="skip positioning-error/condition maps")
+    s.add_argument("--out", default="sweep.npz", help="output .npz (written atomically)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_sweep)
+
+    s = sub.add_parser("figures", help="write the paper's figures (Figs. 5-14) and extra maps as PNG")
+    s.add_argument("--out", default="figures", help="output folder")
+    s.add_argument("--resolution", type=_positive_int, default=121, help="grid points per axis")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_figures)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        _setup_jax(args)
+        return args.func(args)
+    except UsageError as err:
+        print(f"jaxik: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxik: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
