@@ -114,70 +114,107 @@ def reach_interval_ends(robot, x, y):
     return jnp.where(ok[..., None], wrap_angle(ends), jnp.nan).reshape(-1)
 
 
-def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton):
-    dt = x.dtype
-    width = hi - lo
-    steps = jnp.arange(n_scan, dtype=dt)
-    scan = lo + steps * width / (n_scan if periodic else n_scan - 1)
+def _newton_on_bracket(f, left, right, u0, c0, n_newton):
+    """Safeguarded Newton for min f over [left, right] (elementwise over runs).
 
-    def cost_modes(alpha):  # alpha (..., 8) -> q (..., 8, 3), cost (..., 8), valid (..., 8)
-        q, _, valid = solve_signed(robot, x, y, alpha, _PLUS)
-        inside = periodic | ((alpha >= lo) & (alpha <= hi))
-        valid = valid & mode_mask & inside
-        return q, _cost(robot, crit, q, x, y, alpha, valid, ref), valid
+    Works in u in [0, 1] with alpha = left + (right - left)(1 - cos(pi u)) / 2: near a reach
+    end the cost behaves like sqrt(alpha - end), which this map makes smooth in u.
+    Returns the best alpha seen (u0's alpha if nothing beat c0) and its cost.
+    """
+    span = right - left
+    to_alpha = lambda u: left + span * (1 - jnp.cos(jnp.pi * u)) / 2
+    g_u = lambda u: f(to_alpha(u))
+    g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
 
-    # The scan shares each orientation's leg geometry between the 8 modes.
-    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, scan)     # (n_scan, 3)
-    branches = (v[:, None, :] for v in branch_angles(robot, dx, dy, r2, K, h))
-    q_scan, _, v_scan = select_mode(robot, *branches, reach[:, None, :], _PLUS)  # (n_scan, 8, 3)
-    v_scan = v_scan & mode_mask & (periodic | ((scan >= lo) & (scan <= hi)))[:, None]
-    c_scan = _cost(robot, crit, q_scan, x, y, scan[:, None], v_scan, ref)     # (n_scan, 8)
-    k = jnp.argmin(c_scan, axis=0)                         # best sample per mode
-    step = width / (n_scan if periodic else n_scan - 1)
-    a0 = scan[k]
-    c0 = c_scan[k, jnp.arange(8)]
-    lo_b, hi_b = a0 - step, a0 + step
-    if not periodic:
-        lo_b, hi_b = jnp.maximum(lo_b, lo), jnp.minimum(hi_b, hi)
-
-    f = lambda a: cost_modes(a)[1]
-    f_df = lambda a: jax.jvp(f, (a,), (jnp.ones_like(a),))
-
-    def derivatives(a):  # cost and its first two derivatives, elementwise, in one pass
-        (c, g), (_, h) = jax.jvp(f_df, (a,), (jnp.ones_like(a),))
-        return c, g, h
-
-    def newton(state, _):
-        a, lo_b, hi_b, best_a, best_c = state
-        c, g, h = derivatives(a)
+    def step(state, _):
+        u, lo_b, hi_b, best_u, best_c = state
+        (c, g), (_, h) = jax.jvp(g_dg, (u,), (jnp.ones_like(u),))  # cost, d/du, d2/du2
         better = c < best_c
-        best_a, best_c = jnp.where(better, a, best_a), jnp.where(better, c, best_c)
+        best_u, best_c = jnp.where(better, u, best_u), jnp.where(better, c, best_c)
         finite = jnp.isfinite(c) & jnp.isfinite(g)
         # Shrink the bracket on the side the derivative points away from; an infeasible
         # point moves back toward the best one seen.
-        toward_lo = jnp.where(finite, g > 0, a > best_a)
-        hi_b = jnp.where(toward_lo, a, hi_b)
-        lo_b = jnp.where(toward_lo, lo_b, a)
-        trial = a - g / h
+        toward_lo = jnp.where(finite, g > 0, u > best_u)
+        hi_b = jnp.where(toward_lo, u, hi_b)
+        lo_b = jnp.where(toward_lo, lo_b, u)
+        trial = u - g / h
         ok = finite & jnp.isfinite(h) & (h > 0) & (trial > lo_b) & (trial < hi_b)
-        a = jnp.where(ok, trial, 0.5 * (lo_b + hi_b))
-        return (a, lo_b, hi_b, best_a, best_c), None
+        return (jnp.where(ok, trial, 0.5 * (lo_b + hi_b)), lo_b, hi_b, best_u, best_c), None
 
-    init = (a0, lo_b, hi_b, a0, c0)
-    (a, _, _, best_a, best_c), _ = jax.lax.scan(newton, init, None, length=n_newton)
-    c_last = f(a)
-    best_a = jnp.where(c_last < best_c, a, best_a)
-    # Constrained optima: the closed-form ends of the feasible intervals (and the bounds).
-    ends = reach_interval_ends(robot, x, y)
+    init = (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0)
+    (u, _, _, best_u, best_c), _ = jax.lax.scan(step, init, None, length=n_newton)
+    c_last = g_u(u)
+    best_u, best_c = jnp.where(c_last < best_c, u, best_u), jnp.minimum(c_last, best_c)
+    return to_alpha(best_u), best_c
+
+
+def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton):
+    dt = x.dtype
+    width = hi - lo
+    step = width / (n_scan if periodic else n_scan - 1)
+    scan = lo + jnp.arange(n_scan, dtype=dt) * step
+    inside = lambda a: periodic | ((a >= lo) & (a <= hi))
+
+    def cost_at(alpha, modes):  # alpha, modes (n,) -> q (n, 3), cost (n,), valid (n,)
+        q, _, valid = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[modes])
+        valid = valid & mode_mask[modes] & inside(alpha)
+        return q, _cost(robot, crit, q, x, y, alpha, valid, ref), valid
+
+    # 1. Scan; it shares each orientation's leg geometry between the 8 modes.
+    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, scan)     # (n_scan, 3)
+    branches = (v[:, None, :] for v in branch_angles(robot, dx, dy, r2, K, h))
+    q_scan, _, v_scan = select_mode(robot, *branches, reach[:, None, :], _PLUS)  # (n_scan, 8, 3)
+    v_scan = v_scan & mode_mask & inside(scan)[:, None]
+    c_scan = _cost(robot, crit, q_scan, x, y, scan[:, None], v_scan, ref)     # (n_scan, 8)
+    # The 8 best local minima of the scan (over samples and modes) seed the refinement.
+    prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
+    if not periodic:
+        prev, nxt = prev.at[0].set(jnp.inf), nxt.at[-1].set(jnp.inf)
+    local = (c_scan <= prev) & (c_scan <= nxt) & jnp.isfinite(c_scan)
+    seeds = jnp.argsort(jnp.where(local, c_scan, jnp.inf).reshape(-1))[:8]
+    a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
+
+    # 2. Closed-form ends of the feasible intervals (a leg stretched or folded), every mode.
+    ends = reach_interval_ends(robot, x, y)                           # (12,)
     if not periodic:
         ends = jnp.concatenate([ends, jnp.stack([lo, hi]).astype(dt)])
-    cand = jnp.concatenate([best_a[None, :], jnp.broadcast_to(ends[:, None], (ends.shape[0], 8))], 0)
-    missing = jnp.isnan(cand)
-    q, cost, valid = cost_modes(jnp.where(missing, 0.0, cand))  # (n_cand, 8, ...)
-    cost, valid = jnp.where(missing, jnp.inf, cost), valid & ~missing
-    n = cand.shape[0] * 8
-    modes = jnp.broadcast_to(jnp.arange(8, dtype=jnp.int8), cand.shape)
-    return _pick(q.reshape(n, 3), cand.reshape(n), cost.reshape(n), valid.reshape(n), modes.reshape(n))
+    n_ends = ends.shape[0]
+    missing = jnp.isnan(ends)
+    e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
+    e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)
+    q_e, c_e, v_e = cost_at(e_alpha, e_modes)
+    gone = jnp.repeat(missing, 8)
+    c_e, v_e = jnp.where(gone, jnp.inf, c_e), v_e & ~gone
+
+    def gaps(centre):  # distance to the nearest end above and below each centre
+        rel = wrap_angle(jnp.where(missing, jnp.nan, ends)[None, :] - centre[:, None])
+        above = jnp.min(jnp.where(rel > 0, rel, jnp.inf), -1)
+        below = jnp.max(jnp.where(rel < 0, rel, -jnp.inf), -1)
+        return below, above
+
+    # 3. Refine: around each seed, and on both sides of the 4 best ends.
+    below, above = gaps(a0)
+    left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
+    u_a = jnp.arccos(jnp.clip(1 - 2 * (a0 - left) / jnp.where(right > left, right - left, 1.0),
+                              -1.0, 1.0)) / jnp.pi
+    top = jnp.argsort(c_e)[:4]
+    t_alpha, t_modes = e_alpha[top], e_modes[top]
+    t_below, t_above = gaps(t_alpha)
+    s_left = jnp.concatenate([t_alpha, t_alpha + jnp.maximum(t_below, -step)])
+    s_right = jnp.concatenate([t_alpha + jnp.minimum(t_above, step), t_alpha])
+    left, right = jnp.concatenate([left, s_left]), jnp.concatenate([right, s_right])
+    if not periodic:
+        left, right = jnp.maximum(left, lo), jnp.minimum(right, hi)
+    r_modes = jnp.concatenate([s_modes, t_modes, t_modes])
+    u0 = jnp.concatenate([u_a, jnp.full(8, 0.5, dt)])
+    f = lambda a: cost_at(a, r_modes)[1]
+    c_start = jnp.concatenate([c0, jnp.full(8, jnp.inf, dt)])
+    r_alpha, _ = _newton_on_bracket(f, left, right, u0, c_start, n_newton)
+    q_r, c_r, v_r = cost_at(r_alpha, r_modes)
+
+    q = jnp.concatenate([q_r, q_e])
+    return _pick(q, jnp.concatenate([r_alpha, e_alpha]), jnp.concatenate([c_r, c_e]),
+                 jnp.concatenate([v_r, v_e]), jnp.concatenate([r_modes, e_modes]).astype(jnp.int8))
 
 
 @functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton",
@@ -185,7 +222,10 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
 def _ik_position(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton, batch_size):
     mode_mask = jnp.ones(8, bool) if mode is None else jnp.arange(8) == mode
     shape = x.shape
-    flat = [v.reshape(-1) for v in (x, y, q1, ref)]
+    n = int(np.prod(shape))
+    batch_size = min(batch_size, n)
+    pad = -n % batch_size  # whole batches only: lax.map then compiles one body, no remainder
+    flat = [jnp.pad(v.reshape(-1), (0, pad), mode="edge") for v in (x, y, q1, ref)]
     b1 = jnp.asarray(robot.base[0], x.dtype)
 
     def point(args):
@@ -202,7 +242,8 @@ def _ik_position(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_s
         res = tuple(jnp.where(use if v.ndim == 0 else use[..., None], a, b) for v, a, b in zip(held, held, crank))
         return res + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
-    q, alpha, m, valid, cost, rule = jax.lax.map(point, flat, batch_size=batch_size)
+    out = jax.lax.map(point, flat, batch_size=batch_size)
+    q, alpha, m, valid, cost, rule = (v[:n] for v in out)
     nan = jnp.asarray(jnp.nan, x.dtype)
     q = jnp.where(valid[:, None], q, nan)
     alpha = jnp.where(valid, wrap_angle(alpha), nan)
@@ -212,7 +253,7 @@ def _ik_position(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_s
 
 
 def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, criterion="rms", reference=0.0,
-                alpha_bounds=None, n_scan: int = 72, n_newton: int = 8, batch_size: int = 256) -> PositionSolution:
+                alpha_bounds=None, n_scan: int = 72, n_newton: int = 10, batch_size: int = 256) -> PositionSolution:
     """Position-only IK: the working point (x, y) is given, the orientation is chosen.
 
     Methods:

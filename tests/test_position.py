@@ -1,0 +1,165 @@
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxik
+from helpers import angle_diff, random_geometry
+
+
+def brute_force(robot, x, y, n_alpha=4000, kind="rms"):
+    """Least positioning error over a dense alpha grid and all 8 modes, per point: (n,) cost."""
+    al = np.linspace(-np.pi, np.pi, n_alpha, endpoint=False)
+    X, Y, A = np.broadcast_arrays(x[:, None], y[:, None], al[None, :])
+    sol = jaxik.ik(robot, X, Y, A)
+    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
+    e = jaxik.positioning_error(robot, q, X[..., None], Y[..., None], A[..., None], kind=kind)
+    e = np.where(np.asarray(sol.valid), np.asarray(e), np.inf)
+    return e.reshape(len(x), -1).min(-1)
+
+
+def closes(robot, pos, x, y):
+    res = np.asarray(jaxik.closure_residual(robot, pos.q, x, y, pos.alpha))
+    return np.abs(res[np.asarray(pos.valid)]).max(initial=0.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_optimal_reaches_the_global_optimum(seed):
+    rng = np.random.default_rng(seed)
+    robot = random_geometry(rng)
+    centre = np.asarray(robot.base).mean(0)
+    x, y = centre[0] + rng.uniform(-1.5, 1.5, 400), centre[1] + rng.uniform(-1.5, 1.5, 400)
+    pos = jaxik.ik_position(robot, x, y)
+    best = brute_force(robot, x, y)
+    found = np.isfinite(best)
+    assert found.sum() >= 30
+    assert np.all(np.asarray(pos.valid)[found]), "a configuration wherever the sweep finds one"
+    cost = np.asarray(pos.cost)
+    ok = cost[found] <= best[found] * (1 + 1e-6)
+    assert ok.mean() >= 0.99, f"worse than the sweep on {np.sum(~ok)} of {found.sum()} points"
+    assert closes(robot, pos, x, y) <= 1e-12
+    # Reported cost is the criterion at the reported configuration.
+    v = np.asarray(pos.valid)
+    recomputed = jaxik.positioning_error(robot, pos.q[v], x[v], y[v], pos.alpha[v])
+    np.testing.assert_allclose(cost[v], recomputed, rtol=1e-12)
+    modes = np.asarray(pos.mode)[v]
+    sol = jaxik.ik(robot, x[v], y[v], pos.alpha[v])
+    np.testing.assert_allclose(np.asarray(sol.q)[np.arange(v.sum()), modes], pos.q[v], atol=1e-12)
+
+
+def test_optimal_with_fixed_mode_and_worst_criterion():
+    robot = jaxik.Manipulator.paper()
+    rng = np.random.default_rng(5)
+    x, y = rng.uniform(-0.5, 1.5, 100), rng.uniform(-0.5, 1.3, 100)
+    pos = jaxik.ik_position(robot, x, y, mode=3, criterion="worst", n_newton=40)  # kinks: bisection
+    v = np.asarray(pos.valid)
+    assert v.mean() > 0.5 and np.all(np.asarray(pos.mode)[v] == 3)
+    # Dense mode-3 sweep of the worst-case error.
+    al = np.linspace(-np.pi, np.pi, 3000, endpoint=False)
+    X, Y, A = np.broadcast_arrays(x[:, None], y[:, None], al)
+    s = jaxik.ik(robot, X, Y, A, mode=3)
+    e = np.where(s.valid, jaxik.positioning_error(robot, jnp.where(s.valid[..., None], s.q, 0), X, Y, A,
+                                                  kind="worst"), np.inf).min(-1)
+    assert np.mean(np.asarray(pos.cost)[v] <= e[v] * (1 + 1e-6)) >= 0.99
+
+
+def test_crank_rule_definition():
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        robot = random_geometry(rng)
+        b1 = np.asarray(robot.base)[0]
+        x, y = b1[0] + rng.uniform(-2.5, 2.5, 400), b1[1] + rng.uniform(-2.5, 2.5, 400)
+        pos = jaxik.ik_position(robot, x, y, method="crank")
+        v = np.asarray(pos.valid)
+        if not v.any():
+            continue
+        assert np.all(np.asarray(pos.rule)[v] == jaxik.RULES.index("crank"))
+        # Eq. (6): crank 1 points at the target.
+        np.testing.assert_allclose(angle_diff(pos.q[v, 0], np.arctan2(y - b1[1], x - b1[0])[v]), 0, atol=1e-10)
+        assert closes(robot, pos, x, y) <= 1e-12
+        # Feasible exactly where |l2 - l3| <= |S - A| <= l2 + l3 allows a chain and legs 2, 3 reach.
+        l1, l2, l3 = float(robot.crank[0]), float(robot.coupler[0]), float(np.linalg.norm(robot.platform[0]))
+        dist = np.abs(np.hypot(x - b1[0], y - b1[1]) - l1)
+        chain = (dist >= abs(l2 - l3) + 1e-9) & (dist <= l2 + l3 - 1e-9)
+        assert not np.any(v & ~chain & (np.abs(dist - abs(l2 - l3)) > 1e-9) & (np.abs(dist - l2 - l3) > 1e-9))
+        for m in range(8):
+            one = jaxik.ik_position(robot, x, y, method="crank", mode=m)
+            vm = np.asarray(one.valid)
+            assert np.all(np.asarray(one.mode)[vm] == m)
+            assert np.all(v[vm]), "a mode-m solution means the best-of-modes search finds one"
+            assert np.all(np.asarray(pos.cost)[vm] <= np.asarray(one.cost)[vm] + 1e-12)
+        return
+    pytest.fail("no random geometry admitted the crank rule")
+
+
+def test_hold_rule_and_fallback():
+    robot = jaxik.Manipulator.symmetric(crank=0.8, coupler=1.0, platform_radius=0.3)
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(-0.5, 1.5, 300), rng.uniform(-0.5, 1.5, 300)
+    q1 = 0.9
+    pos = jaxik.ik_position(robot, x, y, method="hold", q1=q1)
+    v, rule = np.asarray(pos.valid), np.asarray(pos.rule)
+    held = v & (rule == jaxik.RULES.index("hold"))
+    fell = rule == jaxik.RULES.index("crank")
+    assert held.any() and fell.any()
+    np.testing.assert_allclose(angle_diff(pos.q[held, 0], q1), 0, atol=1e-10)
+    assert closes(robot, pos, x, y) <= 1e-12
+    # The corrected reach test: |l2 - l3| <= |S - A(q1)| <= l2 + l3.
+    A = np.asarray(robot.base)[0] + 0.8 * np.array([np.cos(q1), np.sin(q1)])
+    dist = np.hypot(x - A[0], y - A[1])
+    outside = (dist < 0.7 - 1e-9) | (dist > 1.3 + 1e-9)
+    assert np.all(fell[outside]), "out of reach with the held q1: the crank rule is used"
+    crank = jaxik.ik_position(robot, x, y, method="crank")
+    np.testing.assert_array_equal(np.asarray(pos.q)[fell], np.asarray(crank.q)[fell])
+    # Per-point q1 (a path holding the previous value).
+    per = jaxik.ik_position(robot, x, y, method="hold", q1=np.full(300, q1))
+    np.testing.assert_array_equal(per.q, pos.q)
+
+
+def test_named_and_user_criteria():
+    robot = jaxik.Manipulator.paper()
+    x, y = np.array([0.5, 0.2, 0.7]), np.array([0.3, 0.5, 0.4])
+    for name in jaxik.CRITERIA:
+        if name == "limits":
+            continue
+        pos = jaxik.ik_position(robot, x, y, criterion=name)
+        assert np.all(np.asarray(pos.valid)), name
+    ref = jaxik.ik_position(robot, x, y, criterion="reference", reference=0.4)
+    np.testing.assert_allclose(ref.alpha, 0.4, atol=1e-8)
+    user = jaxik.ik_position(robot, x, y, criterion=lambda r, q, x, y, a: (a - 0.4) ** 2)
+    np.testing.assert_allclose(user.alpha, 0.4, atol=1e-8)
+    limited = jaxik.Manipulator.symmetric(joint_limits=[[-3, 3]] * 3)
+    lim = jaxik.ik_position(limited, x, y, criterion="limits")
+    assert np.all(np.asarray(lim.valid))
+    with pytest.raises(ValueError, match="joint_limits"):
+        jaxik.ik_position(robot, x, y, criterion="limits")
+    with pytest.raises(ValueError, match="unknown criterion"):
+        jaxik.ik_position(robot, x, y, criterion="fastest")
+
+
+def test_alpha_bounds_and_shapes():
+    robot = jaxik.Manipulator.paper()
+    x, y = np.linspace(0.2, 0.8, 6)[:, None], np.linspace(0.2, 0.6, 2)[None, :]
+    pos = jaxik.ik_position(robot, x, y, alpha_bounds=(0.0, 0.5))
+    assert pos.q.shape == (6, 2, 3) and pos.alpha.shape == (6, 2)
+    a = np.asarray(pos.alpha)[np.asarray(pos.valid)]
+    assert a.size and np.all((a >= -1e-12) & (a <= 0.5 + 1e-12))
+    scalar = jaxik.ik_position(robot, 0.5, 0.3)
+    assert scalar.q.shape == (3,) and scalar.valid.shape == ()
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(method="best"), "method"), (dict(method="hold"), "q1"), (dict(q1=0.3), "q1"),
+    (dict(alpha_bounds=(1.0, 0.0)), "alpha_bounds"), (dict(mode=9), "mode"), (dict(n_scan=1), "n_scan"),
+])
+def test_bad_options(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        jaxik.ik_position(jaxik.Manipulator.paper(), 0.5, 0.3, **kw)
+
+
+def test_float32_optimal():
+    robot = jaxik.Manipulator.paper()
+    x = np.linspace(0.1, 0.9, 20, dtype=np.float32)
+    pos = jaxik.ik_position(robot, x, np.float32(0.4))
+    assert pos.q.dtype == jnp.float32 and np.all(np.asarray(pos.valid))
+    ref = jaxik.ik_position(robot, x.astype(float), 0.4)
+    np.testing.assert_allclose(pos.cost, ref.cost, rtol=1e-3)
