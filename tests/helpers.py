@@ -53,3 +53,27 @@ def constructed_configuration(rng, min_elbow=0.05):
 
 def mode_index(sigma):
     return [tuple(r) for r in jaxik.MODES.tolist()].index(tuple(int(s) for s in sigma))
+
+
+def disc_intersection_area(centres, radius):
+    """Exact area of the intersection of discs of one radius (Green's theorem on the arcs)."""
+    centres = np.asarray(centres, float)
+    area = 0.0
+    for k, c in enumerate(centres):
+        angles = [0.0, 2 * np.pi]
+        for j, o in enumerate(centres):
+            if j == k:
+                continue
+            d = np.linalg.norm(o - c)
+            if 0 < d < 2 * radius:
+                base = np.arctan2(o[1] - c[1], o[0] - c[0])
+                half = np.arccos(d / (2 * radius))
+                angles += [np.mod(base + half, 2 * np.pi), np.mod(base - half, 2 * np.pi)]
+        angles = np.sort(angles)
+        for t1, t2 in zip(angles[:-1], angles[1:]):
+            mid = 0.5 * (t1 + t2)
+            p = c + radius * np.array([np.cos(mid), np.sin(mid)])
+            if all(np.linalg.norm(p - o) <= radius for j, o in enumerate(centres) if j != k):
+                area += 0.5 * (radius**2 * (t2 - t1)
+                               + radius * (c[0] * (np.sin(t2) - np.sin(t1)) - c[1] * (np.cos(t2) - np.cos(t1))))
+    return area

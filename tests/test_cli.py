@@ -1,0 +1,82 @@
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import jaxik
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "jaxik", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_ik_table_matches_library():
+    out = run("ik", "0.5", "0.3", "pi/4")
+    assert out.returncode == 0, out.stderr
+    rows = [line.split() for line in out.stdout.splitlines() if line and not line.startswith("#")][1:]
+    assert len(rows) == 8
+    sol = jaxik.ik(jaxik.Manipulator.paper(), 0.5, 0.3, np.pi / 4)
+    for m, row in enumerate(rows):
+        assert int(row[0]) == m and row[2] == "True"
+        np.testing.assert_allclose([float(v) for v in row[3:]], sol.q[m], atol=1e-9)
+
+
+def test_sweep_writes_npz_and_summary(tmp_path):
+    out = run("sweep", "--nx", "20", "--ny", "15", "--nalpha", "4", "--out", str(tmp_path / "s.npz"), "--quiet",
+              "--crank", "1.2")
+    assert out.returncode == 0, out.stderr
+    assert "reachable any mode" in out.stdout and "poses" in out.stdout
+    ws = jaxik.Workspace.load(tmp_path / "s.npz")
+    assert ws.reachable.shape == (20, 15, 4)
+    assert ws.robot.to_dict() == jaxik.Manipulator.symmetric(crank=1.2).to_dict()
+
+
+def test_position_and_robot_file(tmp_path):
+    toml = tmp_path / "robot.toml"
+    toml.write_text("base = [[0, 0], [1, 0], [0.5, 0.8]]\ncrank = [1, 1, 1]\ncoupler = [1, 1, 1]\n"
+                    "platform = [[-0.3, 0], [0.15, -0.26], [0.15, 0.26]]\n")
+    out = run("position", "0.5", "0.3", "--robot", str(toml))
+    assert out.returncode == 0, out.stderr
+    assert "alpha" in out.stdout and "mode" in out.stdout
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["sweep", "--nx", "-3"], "must be positive"),
+    (["sweep", "--out", "/proc/no/such/dir/s.npz"], "output folder"),
+    (["sweep", "--out", "s.txt"], ".npz"),
+    (["sweep", "--modes", "9", "--out", "x.npz"], "modes"),
+    (["ik", "1", "2"], "required"),
+    (["ik", "1", "2", "three"], "not a number"),
+    (["ik", "0", "0", "0", "--crank", "-1"], "positive"),
+    (["position", "0.5", "0.3", "--criterion", "fast"], "unknown criterion"),
+    (["position", "0.5", "0.3", "--method", "hold"], "q1"),
+    (["figures", "--out", "/proc/forbidden"], "output folder"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_exits_2_with_one_line(args, msg, tmp_path):
+    out = run(*args, cwd=tmp_path)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and msg in lines[0] and "Traceback" not in out.stderr, out.stderr
+    assert os.listdir(tmp_path) == [], "nothing written"
+
+
+@pytest.mark.parametrize("content, msg", [
+    ("base = [[0, 0], [1, 0]\n", "malformed TOML"),
+    ("[symmetric]\ncrank = 1\nlength = 3\n", "unknown"),
+    ("crank = [1, 1, 1]\n", "expected keys"),
+    ("[symmetric]\ncoupler = -1.0\n", "positive"),
+])
+def test_bad_robot_files(tmp_path, content, msg):
+    f = tmp_path / "r.toml"
+    f.write_text(content)
+    out = run("ik", "0", "0", "0", "--robot", str(f))
+    assert out.returncode == 2 and msg in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
+def test_help_for_every_subcommand():
+    for sub in ("ik", "fk", "position", "sweep", "figures"):
+        out = run(sub, "--help")
+        assert out.returncode == 0 and "usage" in out.stdout
