@@ -28,3 +28,7 @@ from ._position import RULES as RULES
 from ._position import PositionSolution as PositionSolution
 from ._position import chain_orientations as chain_orientations
 from ._position import ik_position as ik_position
+from ._fk import FKSolution as FKSolution
+from ._fk import TrackResult as TrackResult
+from ._fk import fk as fk
+from ._fk import fk_track as fk_track
