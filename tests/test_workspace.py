@@ -126,10 +126,11 @@ def test_four_devices_equal_one_device():
 
 
 MEMORY = textwrap.dedent("""
-    import resource, jaxik, numpy as np, json
+    import jaxik, json
+    from jaxik._io import peak_rss_mb
     ws = jaxik.sweep(jaxik.Manipulator.paper(), x=(-1.5, 2.5, 400), y=(-1.5, 2.5, 400), alpha=(-3.1, 3.1, 50),
                      error_maps=False)
-    print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "poses": ws.n_poses}))
+    print(json.dumps({"rss_mb": peak_rss_mb(), "poses": ws.n_poses}))
 """)
 
 
