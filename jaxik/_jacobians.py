@@ -12,6 +12,7 @@ import numpy as np
 
 from ._ik import check_robot, prepare_pose
 from ._manipulator import Manipulator, elbows, platform_vertices
+from ._numerics import fast_atan2
 
 POSITIONING_ERRORS = ("rms", "worst")
 _SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
@@ -32,6 +33,21 @@ def _jacobians(robot, q, x, y, alpha):
     mat_a = jnp.concatenate([u, rot[..., None]], -1)    # (*b, 3, 3)
     b_diag = jnp.sum(u * _perp(A - jnp.asarray(robot.base, q.dtype)), -1)  # u^T E (A - B)
     return mat_a, b_diag
+
+
+def jacobians_from_legs(dx, dy, r2, K, h, rpx, rpy, plus):
+    """A (..., 3, 3) and diag(B) (..., 3) from the IK's leg quantities, without trigonometry.
+
+    The crank vector of branch sigma is A_i - B_i = (K d + sigma h E^T d) / (2 |d|^2) (the
+    law of cosines), the coupler vector u = d - (A_i - B_i); (rpx, rpy) = R(alpha) p_i.
+    Leg arrays are (..., 3); ``plus`` (True for sigma = +1) broadcasts against them.
+    """
+    sh = jnp.where(plus, h, -h)
+    inv = 1 / jnp.where(r2 > 0, 2 * r2, 1.0)
+    cx, cy = (K * dx + sh * dy) * inv, (K * dy - sh * dx) * inv
+    ux, uy = dx - cx, dy - cy
+    mat_a = jnp.stack([ux, uy, rpx * uy - rpy * ux], -1)
+    return mat_a, cx * uy - cy * ux
 
 
 def _adjugate_det(m):
@@ -114,15 +130,34 @@ def forward_jacobian(robot: Manipulator, q, x, y, alpha):
     return _forward_jacobian(*_prepare(robot, q, x, y, alpha, "forward_jacobian"))
 
 
+def _rows(mat_a):
+    return [[mat_a[..., i, j] for j in range(3)] for i in range(3)]
+
+
+def _cross(u, v):
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
 def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
-    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
-    adj, det = _adjugate_det(mat_a)
-    js = adj[..., :2, :] * b_diag[..., None, :]          # det * J_S, (*b, 2, 3)
+    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3).
+
+    Column j of adj(A) is the cross product of the other two rows of A (cyclic), so
+    J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops.
+    """
+    r = _rows(mat_a)
+    cols = [_cross(r[1], r[2]), _cross(r[2], r[0]), _cross(r[0], r[1])]
+    det = r[0][0] * cols[0][0] + r[0][1] * cols[0][1] + r[0][2] * cols[0][2]
+    b = [b_diag[..., j] for j in range(3)]
+    jx, jy = [b[j] * cols[j][0] for j in range(3)], [b[j] * cols[j][1] for j in range(3)]  # det * J_S
     if kind == "rms":
-        num = jnp.sqrt(jnp.sum(js * js, axis=(-2, -1)))
+        num = jnp.sqrt(sum(v * v for v in jx) + sum(v * v for v in jy))
     else:
-        v = jnp.einsum("...ij,sj->...si", js, jnp.asarray(_SIGNS, js.dtype))
-        num = jnp.max(jnp.sqrt(jnp.sum(v * v, -1)), -1)
+        norms = []
+        for s1, s2, s3 in _SIGNS:
+            vx = s1 * jx[0] + s2 * jx[1] + s3 * jx[2]
+            vy = s1 * jy[0] + s2 * jy[1] + s3 * jy[2]
+            norms.append(vx * vx + vy * vy)
+        num = jnp.sqrt(functools.reduce(jnp.maximum, norms))
     return num / jnp.abs(det)
 
 
@@ -149,7 +184,8 @@ def _scaled_inverse_jacobian(mat_a, b_diag, length):
     """(D J)^-1 = B^-1 A D^-1 with D = diag(1, 1, length), and where B is singular (type I)."""
     serial = jnp.any(b_diag == 0, -1)
     safe_b = jnp.where(serial[..., None], 1.0, b_diag)
-    return (mat_a / safe_b[..., :, None]).at[..., 2].divide(length), serial
+    scale = jnp.stack([jnp.ones_like(length), jnp.ones_like(length), 1 / length])
+    return mat_a / safe_b[..., :, None] * scale, serial
 
 
 def condition_from_jacobian(mat_a, b_diag, length):
@@ -159,33 +195,32 @@ def condition_from_jacobian(mat_a, b_diag, length):
     return jnp.where(serial, jnp.inf, sv[..., 0] / sv[..., -1])
 
 
-def _sym_eig3(g):
-    """Eigenvalues (descending) of symmetric (..., 3, 3) matrices, closed form (Smith 1961)."""
-    p1 = g[..., 0, 1] ** 2 + g[..., 0, 2] ** 2 + g[..., 1, 2] ** 2
-    tr = g[..., 0, 0] + g[..., 1, 1] + g[..., 2, 2]
-    m = tr / 3
-    p2 = sum((g[..., i, i] - m) ** 2 for i in range(3)) + 2 * p1
-    p = jnp.sqrt(p2 / 6)
-    safe_p = jnp.where(p > 0, p, 1.0)
-    b = (g - m[..., None, None] * jnp.eye(3, dtype=g.dtype)) / safe_p[..., None, None]
-    detb = (b[..., 0, 0] * (b[..., 1, 1] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 1])
-            - b[..., 0, 1] * (b[..., 1, 0] * b[..., 2, 2] - b[..., 1, 2] * b[..., 2, 0])
-            + b[..., 0, 2] * (b[..., 1, 0] * b[..., 2, 1] - b[..., 1, 1] * b[..., 2, 0]))
-    phi = jnp.arccos(jnp.clip(detb / 2, -1.0, 1.0)) / 3
-    e1 = m + 2 * p * jnp.cos(phi)
-    e3 = m + 2 * p * jnp.cos(phi + 2 * jnp.pi / 3)
-    e2 = 3 * m - e1 - e3
-    return e1, e2, e3
+def _sym_eig3(g00, g11, g22, g01, g02, g12):
+    """Largest and smallest eigenvalues of symmetric 3x3 matrices, closed form (Smith 1961)."""
+    p1 = g01 * g01 + g02 * g02 + g12 * g12
+    m = (g00 + g11 + g22) / 3
+    a00, a11, a22 = g00 - m, g11 - m, g22 - m
+    p = jnp.sqrt((a00 * a00 + a11 * a11 + a22 * a22 + 2 * p1) / 6)
+    inv_p = 1 / jnp.where(p > 0, p, 1.0)
+    b00, b11, b22, b01, b02, b12 = (v * inv_p for v in (a00, a11, a22, g01, g02, g12))
+    detb = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    half = jnp.clip(detb / 2, -1.0, 1.0)
+    phi = fast_atan2(jnp.sqrt(jnp.maximum(1 - half * half, 0.0)), half) / 3  # arccos, fast
+    return m + 2 * p * jnp.cos(phi), m + 2 * p * jnp.cos(phi + 2 * jnp.pi / 3)
 
 
 def condition_closed_form(mat_a, b_diag, length):
-    """cond(D A^-1 B) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
-    form (fast for sweeps; relative accuracy of the smallest eigenvalue limits it to cond < 1e6
-    in float64 and < 1e2 in float32, beyond which it only says "large")."""
-    inv, serial = _scaled_inverse_jacobian(mat_a, b_diag, length)
-    e1, _, e3 = _sym_eig3(jnp.swapaxes(inv, -1, -2) @ inv)
-    cond = jnp.sqrt(e1 / jnp.maximum(e3, 0.0))
-    return jnp.where(serial, jnp.inf, cond)
+    """cond(D J) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
+    form, M = (D J)^-1 (fast for sweeps; the smallest eigenvalue's relative accuracy limits it
+    to cond < 1e6 in float64 and < 1e2 in float32, beyond which it only says "large")."""
+    serial = jnp.any(b_diag == 0, -1)
+    safe_b = jnp.where(serial[..., None], 1.0, b_diag)
+    r = _rows(mat_a)
+    m = [[r[i][0] / safe_b[..., i], r[i][1] / safe_b[..., i], r[i][2] / (safe_b[..., i] * length)]
+         for i in range(3)]
+    g = lambda k, l: m[0][k] * m[0][l] + m[1][k] * m[1][l] + m[2][k] * m[2][l]
+    e1, e3 = _sym_eig3(g(0, 0), g(1, 1), g(2, 2), g(0, 1), g(0, 2), g(1, 2))
+    return jnp.where(serial, jnp.inf, jnp.sqrt(e1 / jnp.maximum(e3, 0.0)))
 
 
 @jax.jit

@@ -13,9 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._ik import MODES, _ik, check_robot
+from ._ik import MODES, branch_angles, check_robot, leg_geometry, within_limits
 from ._io import atomic_path
-from ._jacobians import _jacobians, characteristic_length, condition_closed_form, positioning_error_from_jacobian
+from ._jacobians import (characteristic_length, condition_closed_form, jacobians_from_legs,
+                         positioning_error_from_jacobian)
 from ._manipulator import Manipulator
 
 
@@ -152,9 +153,14 @@ class Workspace:
 
 @functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
 def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
-    sol = _ik(robot, xs[:, None, None], ys[None, :, None], alphas[None, None, :], None)
+    X, Y, AL = xs[:, None, None], ys[None, :, None], alphas[None, None, :]
+    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, X, Y, AL)      # (cx, ny, na, 3)
+    q_p, q_m, _, _ = branch_angles(robot, dx, dy, r2, K, h)
     sel = np.asarray(modes)
-    q, valid = sol.q[..., sel, :], sol.valid[..., sel]          # (cx, ny, na, nm, 3), (..., nm)
+    plus = MODES[sel] > 0                                              # (nm, 3)
+    expand = lambda v: v[..., None, :]
+    q = jnp.where(plus, expand(q_p), expand(q_m))                      # (cx, ny, na, nm, 3)
+    valid = jnp.all(expand(reach) & within_limits(robot, q), axis=-1)  # (cx, ny, na, nm)
     weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
     bits = jnp.sum(jnp.where(valid, weights, 0).astype(jnp.uint8), axis=-1, dtype=jnp.uint8)
     share = jnp.mean(valid, axis=2, dtype=xs.dtype)
@@ -168,10 +174,11 @@ def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
     if not error_maps:
         nan = jnp.full(shape2, jnp.nan, xs.dtype)
         return bits, share, q_min, q_max, nan, nan, jnp.full(shape2, -1, jnp.int8), nan
-    X = xs[:, None, None, None]
-    Y = ys[None, :, None, None]
-    AL = alphas[None, None, :, None]
-    mat_a, b_diag = _jacobians(robot, jnp.where(vq, q, 0.0), X, Y, AL)
+    p = jnp.asarray(robot.platform, xs.dtype)
+    c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
+    rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
+    legs = (expand(v) for v in (dx, dy, r2, K, h, rpx[None, None], rpy[None, None]))
+    mat_a, b_diag = jacobians_from_legs(*legs, plus)                   # (cx, ny, na, nm, 3, 3)
     err = jnp.where(valid, positioning_error_from_jacobian(mat_a, b_diag, "rms"), inf)
     cond = jnp.where(valid, condition_closed_form(mat_a, b_diag, length), inf)
     flat = err.reshape(shape2 + (-1,))
