@@ -40,9 +40,9 @@ def reach_tol(dtype) -> float:
 
 
 def safe_sqrt(v):
-    """sqrt(max(v, 0)) with a finite (zero) gradient where v <= 0."""
+    """sqrt(max(v, 0)) with a finite (zero) gradient where v <= 0; NaN stays NaN."""
     pos = v > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, v, 1.0)), 0.0)
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, v, 1.0)), jnp.where(jnp.isnan(v), v, 0.0))
 
 
 def safe_norm(v, axis=-1):

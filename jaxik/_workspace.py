@@ -153,32 +153,33 @@ class Workspace:
 
 @functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
 def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
-    X, Y, AL = xs[:, None, None], ys[None, :, None], alphas[None, None, :]
-    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, X, Y, AL)      # (cx, ny, na, 3)
+    """Maps for a chunk of cells (x, y) = (xs[k], ys[k]), k < c, over all alphas (na,)."""
+    X, Y, AL = xs[:, None], ys[:, None], alphas[None, :]
+    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, X, Y, AL)      # (c, na, 3)
     q_p, q_m, _, _ = branch_angles(robot, dx, dy, r2, K, h)
     sel = np.asarray(modes)
     plus = MODES[sel] > 0                                              # (nm, 3)
     expand = lambda v: v[..., None, :]
-    q = jnp.where(plus, expand(q_p), expand(q_m))                      # (cx, ny, na, nm, 3)
-    valid = jnp.all(expand(reach) & within_limits(robot, q), axis=-1)  # (cx, ny, na, nm)
+    q = jnp.where(plus, expand(q_p), expand(q_m))                      # (c, na, nm, 3)
+    valid = jnp.all(expand(reach) & within_limits(robot, q), axis=-1)  # (c, na, nm)
     weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
     bits = jnp.sum(jnp.where(valid, weights, 0).astype(jnp.uint8), axis=-1, dtype=jnp.uint8)
-    share = jnp.mean(valid, axis=2, dtype=xs.dtype)
+    share = jnp.mean(valid, axis=1, dtype=xs.dtype)
     inf = jnp.asarray(jnp.inf, xs.dtype)
     vq = valid[..., None]
-    q_min = jnp.min(jnp.where(vq, q, inf), axis=2)
-    q_max = jnp.max(jnp.where(vq, q, -inf), axis=2)
-    never = ~jnp.any(valid, axis=2)[..., None]
+    q_min = jnp.min(jnp.where(vq, q, inf), axis=1)
+    q_max = jnp.max(jnp.where(vq, q, -inf), axis=1)
+    never = ~jnp.any(valid, axis=1)[..., None]
     q_min, q_max = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
-    shape2 = bits.shape[:2]
+    shape2 = bits.shape[:1]
     if not error_maps:
         nan = jnp.full(shape2, jnp.nan, xs.dtype)
         return bits, share, q_min, q_max, nan, nan, jnp.full(shape2, -1, jnp.int8), nan
     p = jnp.asarray(robot.platform, xs.dtype)
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
-    legs = (expand(v) for v in (dx, dy, r2, K, h, rpx[None, None], rpy[None, None]))
-    mat_a, b_diag = jacobians_from_legs(*legs, plus)                   # (cx, ny, na, nm, 3, 3)
+    legs = (expand(v) for v in (dx, dy, r2, K, h, rpx[None], rpy[None]))
+    mat_a, b_diag = jacobians_from_legs(*legs, plus)                   # (c, na, nm, 3, 3)
     err = jnp.where(valid, positioning_error_from_jacobian(mat_a, b_diag, "rms"), inf)
     cond = jnp.where(valid, condition_closed_form(mat_a, b_diag, length), inf)
     flat = err.reshape(shape2 + (-1,))
@@ -193,7 +194,7 @@ def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
 
 
 def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np.pi, np.pi, 36), *,
-          modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: int = 1 << 16,
+          modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
           devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 
@@ -202,8 +203,12 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
       alpha: (lo, hi, n) for ``np.linspace(lo, hi, n)`` (ends included), or a 1-D array.
       modes: working modes to sweep (default all 8, at most 8).
       error_maps: also compute the positioning-error and condition maps (about 3x the work).
-      chunk_poses: poses per chunk; memory is bounded by the maps plus one chunk.
-      devices: devices to shard each chunk over along x (default: all of ``jax.devices()``).
+      chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^15
+        without, measured best on a 2-core CPU); memory is the maps plus one chunk.
+        Small chunks stay in cache and avoid page faults on fresh buffers.
+      devices: devices to shard each chunk's cells over (default: all of ``jax.devices()``). On a
+        CPU, one XLA device runs a fused loop on one core: set XLA_FLAGS=
+        --xla_force_host_platform_device_count=<cores> before importing JAX to use them all.
       progress: show a tqdm progress bar.
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
@@ -216,6 +221,8 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
     modes = tuple(range(8)) if modes is None else tuple(int(m) for m in modes)
     if not modes or len(set(modes)) != len(modes) or not all(0 <= m < 8 for m in modes):
         raise ValueError(f"sweep: modes must be distinct ints in 0..7, got {modes}")
+    if chunk_poses is None:
+        chunk_poses = 1 << 14 if error_maps else 1 << 15
     if int(chunk_poses) < 1:
         raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
     devices = list(jax.devices() if devices is None else devices)
@@ -225,31 +232,34 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
         raise ValueError(f"sweep: length must be positive, got {length}")
     nx, ny, na, nm = len(xs), len(ys), len(alphas), len(modes)
     ndev = len(devices)
-    rows = max(1, int(chunk_poses) // (ny * na))
-    rows = -(-rows // ndev) * ndev  # a multiple of the device count
-    mesh = Mesh(np.array(devices), ("x",))
-    row_sharding = NamedSharding(mesh, PartitionSpec("x"))
+    cells = max(1, int(chunk_poses) // na)
+    cells = -(-cells // ndev) * ndev  # a multiple of the device count
+    mesh = Mesh(np.array(devices), ("cells",))
+    cell_sharding = NamedSharding(mesh, PartitionSpec("cells"))
     replicated = NamedSharding(mesh, PartitionSpec())
     put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
     robot_d = jax.device_put(robot.astype(dtype), replicated)
-    ys_d, al_d, len_d = put(ys, replicated), put(alphas, replicated), put(length, replicated)
+    al_d, len_d = put(alphas, replicated), put(length, replicated)
+    cell_x, cell_y = (v.ravel() for v in np.meshgrid(xs, ys, indexing="ij"))
 
-    out = dict(reachable=np.zeros((nx, ny, na), np.uint8), alpha_share=np.zeros((nx, ny, nm), dtype),
-               q_min=np.zeros((nx, ny, nm, 3), np.float32), q_max=np.zeros((nx, ny, nm, 3), np.float32),
-               best_error=np.zeros((nx, ny), dtype), best_alpha=np.zeros((nx, ny), dtype),
-               best_mode=np.zeros((nx, ny), np.int8), best_cond=np.zeros((nx, ny), dtype))
-    starts = range(0, nx, rows)
+    n_cells = nx * ny
+    out = dict(reachable=np.zeros((n_cells, na), np.uint8), alpha_share=np.zeros((n_cells, nm), dtype),
+               q_min=np.zeros((n_cells, nm, 3), np.float32), q_max=np.zeros((n_cells, nm, 3), np.float32),
+               best_error=np.zeros(n_cells, dtype), best_alpha=np.zeros(n_cells, dtype),
+               best_mode=np.zeros(n_cells, np.int8), best_cond=np.zeros(n_cells, dtype))
+    starts = range(0, n_cells, cells)
     if progress:
         from tqdm.auto import tqdm
 
         starts = tqdm(starts, desc="sweep", unit="chunk")
     t0 = time.perf_counter()
-    for i0 in starts:
-        chunk = xs[i0:i0 + rows]
-        n = len(chunk)
-        padded = np.concatenate([chunk, np.full(rows - n, chunk[-1])])
-        res = _reduce_chunk(robot_d, put(padded, row_sharding), ys_d, al_d, len_d, modes, error_maps)
+    for k0 in starts:
+        n = min(cells, n_cells - k0)
+        idx = np.minimum(np.arange(k0, k0 + cells), n_cells - 1)  # the last chunk repeats its last cell
+        res = _reduce_chunk(robot_d, put(cell_x[idx], cell_sharding), put(cell_y[idx], cell_sharding), al_d, len_d,
+                            modes, error_maps)
         for key, val in zip(out, res):
-            out[key][i0:i0 + n] = np.asarray(val)[:n]
+            out[key][k0:k0 + n] = np.asarray(val)[:n]
+    out = {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
     seconds = time.perf_counter() - t0
     return Workspace(robot, xs, ys, alphas, np.asarray(modes, np.int8), **out, length=length, seconds=seconds)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -122,6 +123,11 @@ def robot_from_toml(path):
 
 
 def _setup_jax(args):
+    # One XLA host device per core, so sweeps shard over all of them (a single CPU device
+    # runs each fused loop on one core). Only where the user has not set XLA_FLAGS, and
+    # before JAX creates its backend.
+    if "XLA_FLAGS" not in os.environ and (os.cpu_count() or 1) > 1:
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={os.cpu_count()}"
     import jax
 
     if not args.float32:

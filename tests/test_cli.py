@@ -23,6 +23,14 @@ def test_ik_table_matches_library():
         np.testing.assert_allclose([float(v) for v in row[3:]], sol.q[m], atol=1e-9)
 
 
+def test_fk_lists_the_assembly_modes():
+    out = run("fk", "-1.1234781432", "0.9109618645", "3.0115624031")  # mode 0 of ik 0.5 0.3 pi/4
+    assert out.returncode == 0, out.stderr
+    rows = [line.split() for line in out.stdout.splitlines()[2:]]
+    assert any(abs(float(r[1]) - 0.5) < 1e-8 and abs(float(r[2]) - 0.3) < 1e-8 and abs(float(r[3]) - np.pi / 4) < 1e-8
+               for r in rows), out.stdout
+
+
 def test_sweep_writes_npz_and_summary(tmp_path):
     out = run("sweep", "--nx", "20", "--ny", "15", "--nalpha", "4", "--out", str(tmp_path / "s.npz"), "--quiet",
               "--crank", "1.2")

@@ -275,3 +275,13 @@ def test_bad_pose_shapes_and_robot():
         jaxik.ik("paper", 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="q must have shape"):
         jaxik.closure_residual(jaxik.Manipulator.paper(), np.zeros(2), 0.0, 0.0, 0.0)
+
+
+def test_nan_in_nan_out():
+    robot = jaxik.Manipulator.paper()
+    res = np.asarray(jaxik.closure_residual(robot, np.full(3, np.nan), 0.5, 0.3, 0.1))
+    assert np.all(np.isnan(res)), "a NaN configuration must not look like a residual of -l2"
+    sol = jaxik.ik(robot, np.nan, 0.3, 0.1)
+    assert not np.any(sol.valid) and np.all(np.isnan(sol.q)) and np.all(np.isnan(sol.margin))
+    dk = jaxik.fk(robot, np.array([np.nan, 0.0, 0.0]))
+    assert not np.any(dk.valid)

@@ -1,0 +1,60 @@
+"""Shared benchmark helpers: machine description, timing, tables."""
+
+import os
+import platform
+import statistics
+import sys
+import time
+
+import jax
+import numpy as np
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            names = [line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    import scipy
+
+    return (f"{cpu}; {os.cpu_count()} cores; {jax.devices()[0].platform} x{len(jax.devices())}; "
+            f"Python {sys.version.split()[0]}, jax {jax.__version__}, numpy {np.__version__}, scipy {scipy.__version__}")
+
+
+def block(out):
+    jax.block_until_ready(out)
+    return out
+
+
+def timeit(fn, repeat=5):
+    """Median wall time of fn() over ``repeat`` runs (after one warm-up), seconds."""
+    block(fn())
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        block(fn())
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def alternate(fns: dict, repeat=5):
+    """Time several functions alternately in the same process (median each), seconds."""
+    for fn in fns.values():
+        block(fn())
+    times = {k: [] for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            block(fn())
+            times[k].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def table(rows, headers):
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
+    line = lambda r: "| " + " | ".join(str(v).ljust(w) for v, w in zip(r, widths)) + " |"
+    out = [line(headers), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    return "\n".join(out + [line(r) for r in rows])

@@ -1,0 +1,68 @@
+"""Baselines: the same formulas in vectorised NumPy and in the paper's scalar-Python style."""
+
+import itertools
+import math
+
+import numpy as np
+
+MODES = np.array(list(itertools.product((1, -1), repeat=3)))
+
+
+def ik_numpy(robot, x, y, alpha):
+    """All 8 modes with the conventions' formula q = atan2(d) - sigma arccos(...): (n, 8, 3), (n, 8)."""
+    B, p = np.asarray(robot.base), np.asarray(robot.platform)
+    l1, l2 = np.asarray(robot.crank), np.asarray(robot.coupler)
+    c, s = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
+    dx = x[:, None] + c * p[:, 0] - s * p[:, 1] - B[:, 0]
+    dy = y[:, None] + s * p[:, 0] + c * p[:, 1] - B[:, 1]
+    r2 = dx * dx + dy * dy
+    r = np.sqrt(r2)
+    arg = (l1 * l1 - l2 * l2 + r2) / (2 * l1 * r)
+    ok = np.abs(arg) <= 1
+    th = np.arccos(np.clip(arg, -1, 1))
+    phi = np.arctan2(dy, dx)
+    q = phi[:, None, :] - MODES * th[:, None, :]
+    q = np.mod(q + np.pi, 2 * np.pi) - np.pi
+    valid = np.broadcast_to(np.all(ok, -1)[:, None], q.shape[:2])
+    return np.where(valid[..., None], q, np.nan), valid
+
+
+def ik_scalar(robot, x, y, alpha):
+    """One pose, all 8 modes, math module only (the paper's style). Returns a list of 8 (q or None)."""
+    B, p = np.asarray(robot.base).tolist(), np.asarray(robot.platform).tolist()
+    l1, l2 = np.asarray(robot.crank).tolist(), np.asarray(robot.coupler).tolist()
+    c, s = math.cos(alpha), math.sin(alpha)
+    legs = []
+    for i in range(3):
+        dx = x + c * p[i][0] - s * p[i][1] - B[i][0]
+        dy = y + s * p[i][0] + c * p[i][1] - B[i][1]
+        r = math.hypot(dx, dy)
+        arg = (l1[i] ** 2 - l2[i] ** 2 + r * r) / (2 * l1[i] * r) if r > 0 else 2.0
+        if abs(arg) > 1:
+            return [None] * 8
+        legs.append((math.atan2(dy, dx), math.acos(arg)))
+    return [[legs[i][0] - sg[i] * legs[i][1] for i in range(3)] for sg in MODES.tolist()]
+
+
+def positioning_error_numpy(robot, q, x, y, alpha):
+    """RMS positioning error |J_S|_F from A and B, vectorised: q (..., 3), pose broadcast."""
+    B0, p, l1 = np.asarray(robot.base), np.asarray(robot.platform), np.asarray(robot.crank)
+    c, s = np.cos(alpha)[..., None], np.sin(alpha)[..., None]
+    rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]
+    ax, ay = x[..., None] + rpx, y[..., None] + rpy
+    cx, cy = l1 * np.cos(q), l1 * np.sin(q)
+    ux, uy = ax - B0[:, 0] - cx, ay - B0[:, 1] - cy
+    A = np.stack([ux, uy, rpx * uy - rpy * ux], -1)
+    b = cx * uy - cy * ux
+    J = np.linalg.solve(A, b[..., :, None] * np.eye(3))
+    return np.sqrt(np.sum(J[..., :2, :] ** 2, axis=(-2, -1)))
+
+
+def position_error_scalar(robot, x, y, alpha):
+    """min over modes of the RMS error at one (x, y, alpha), scalar style; inf if unreachable."""
+    qs = ik_scalar(robot, x, y, alpha)
+    if qs[0] is None:
+        return math.inf
+    q = np.array(qs)
+    e = positioning_error_numpy(robot, q, np.full(8, x), np.full(8, y), np.full(8, alpha))
+    return float(np.min(e))
