@@ -52,10 +52,13 @@ def positioning_error_numpy(robot, q, x, y, alpha):
     ax, ay = x[..., None] + rpx, y[..., None] + rpy
     cx, cy = l1 * np.cos(q), l1 * np.sin(q)
     ux, uy = ax - B0[:, 0] - cx, ay - B0[:, 1] - cy
-    A = np.stack([ux, uy, rpx * uy - rpy * ux], -1)
+    rows = [np.stack([ux[..., i], uy[..., i], (rpx * uy - rpy * ux)[..., i]], -1) for i in range(3)]
     b = cx * uy - cy * ux
-    J = np.linalg.solve(A, b[..., :, None] * np.eye(3))
-    return np.sqrt(np.sum(J[..., :2, :] ** 2, axis=(-2, -1)))
+    cols = [np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])]  # adj(A)
+    det = np.sum(rows[0] * cols[0], -1)
+    num = sum(b[..., j] ** 2 * (cols[j][..., 0] ** 2 + cols[j][..., 1] ** 2) for j in range(3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sqrt(num) / np.abs(det)
 
 
 def position_error_scalar(robot, x, y, alpha):
