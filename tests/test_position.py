@@ -118,17 +118,23 @@ def test_hold_rule_and_fallback():
 def test_named_and_user_criteria():
     robot = jaxik.Manipulator.paper()
     x, y = np.array([0.5, 0.2, 0.7]), np.array([0.3, 0.5, 0.4])
+    # Every named criterion ranks the candidates of a rule (cheap to compile) ...
+    far = np.array([1.75, 1.8, 0.2]), np.array([0.1, 0.3, 0.05])  # where the crank rule is feasible
     for name in jaxik.CRITERIA:
         if name == "limits":
             continue
-        pos = jaxik.ik_position(robot, x, y, criterion=name)
+        pos = jaxik.ik_position(robot, *far, method="crank", criterion=name)
         assert np.all(np.asarray(pos.valid)), name
+        assert np.all(np.isfinite(np.asarray(pos.cost))), name
+    # ... and the optimiser runs with a non-default one.
+    pos = jaxik.ik_position(robot, x, y, criterion="rms_safe")
+    assert np.all(np.asarray(pos.valid))
     ref = jaxik.ik_position(robot, x, y, criterion="reference", reference=0.4)
     np.testing.assert_allclose(ref.alpha, 0.4, atol=1e-8)
     user = jaxik.ik_position(robot, x, y, criterion=lambda r, q, x, y, a: (a - 0.4) ** 2)
     np.testing.assert_allclose(user.alpha, 0.4, atol=1e-8)
     limited = jaxik.Manipulator.symmetric(joint_limits=[[-3, 3]] * 3)
-    lim = jaxik.ik_position(limited, x, y, criterion="limits")
+    lim = jaxik.ik_position(limited, *far, method="crank", criterion="limits")
     assert np.all(np.asarray(lim.valid))
     with pytest.raises(ValueError, match="joint_limits"):
         jaxik.ik_position(robot, x, y, criterion="limits")
