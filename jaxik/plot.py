@@ -25,7 +25,7 @@ Q_LABEL = "angle (rad, wrapped to (-π, π])"
 
 
 def _figure(w=12.0, h=4.0):
-    fig = Figure(figsize=(w, h), dpi=100)
+    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 

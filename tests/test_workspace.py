@@ -84,6 +84,9 @@ def test_save_load_roundtrip_and_atomicity(tmp_path, monkeypatch):
     for name in jaxik.Workspace._ARRAYS:
         np.testing.assert_array_equal(getattr(back, name), getattr(ws, name))
     assert back.robot.to_dict() == robot.to_dict()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (path.stat().st_mode & 0o777) == 0o666 & ~umask
 
     def broken(*a, **k):
         raise OSError("disk full")
