@@ -21,6 +21,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--scaling", action="store_true", help="also poses/s against batch size")
+    ap.add_argument("--plot", help="with --scaling: write the scaling plot to this PNG")
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(0)
@@ -74,6 +75,18 @@ def main():
             rows.append((f"1e{k}", f"{c:.2f}", f"{tt * 1e3:.3f}", f"{nb / tt / 1e6:.2f}"))
         print("# scaling, mode=0 (one mode, (n, 3) output), float64")
         print(table(rows, ["poses", "compile+first s", "run ms", "Mposes/s"]))
+        if args.plot:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(6, 4), layout="constrained")
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot(1, 1, 1)
+            ax.semilogx([10 ** (k + 2) for k in range(len(rows))], [float(r[3]) for r in rows], "o-", label="run")
+            ax.set(xlabel="poses per call", ylabel="Mposes/s", title=f"jaxik.ik scaling (float64, mode=0)\n{machine()[:60]}")
+            ax.grid(True, alpha=0.3)
+            fig.savefig(args.plot, dpi=100)
+            print(f"# wrote {args.plot}")
 
 
 if __name__ == "__main__":

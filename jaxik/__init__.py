@@ -1,7 +1,8 @@
 """jaxik: kinematics of planar 3-RRR parallel manipulators in JAX.
 
 Pure, jitted, batched functions over (x, y, alpha) grids; gradients flow through the
-pose and the geometry. Conventions: CONVENTIONS.md (shipped as ``jaxik.CONVENTIONS``).
+pose and the geometry. Conventions (geometry, angles, working modes, the paper's typos):
+CONVENTIONS.md in the source repository. Plotting lives in ``jaxik.plot`` (matplotlib).
 """
 
 from ._manipulator import Manipulator as Manipulator
