@@ -94,22 +94,22 @@ def _aberth(c, iters):
     n = c.shape[0] - 1
     dc = c[1:] * jnp.arange(1, n + 1)
     horner = lambda coef, z: functools.reduce(lambda acc, ck: acc * z + ck, coef[::-1][1:], coef[-1] + 0 * z)
-    k = jnp.arange(n)
-    z0 = (1.0 + 0.1 * (k % 2)) * jnp.exp(1j * (2 * jnp.pi * k / n + 0.4))
-    off = 1.0 - jnp.eye(n)
+    real = jnp.finfo(c.dtype).dtype
+    k = jnp.arange(n, dtype=real)
+    z0 = ((1.0 + 0.1 * (k % 2)) * jnp.exp(1j * (2 * jnp.pi * k / n + 0.4))).astype(c.dtype)
+    eye = jnp.eye(n, dtype=real)
 
     def body(z, _):
         p, dp = horner(c, z), horner(dc, z)
-        ratio = p / jnp.where(dp == 0, 1e-300, dp)
-        diff = z[:, None] - z[None, :] + jnp.eye(n)
-        s = jnp.sum(off / diff, axis=1)
-        w = ratio / (1 - ratio * s)
-        z_new = z - w
+        ratio = p / jnp.where(dp == 0, jnp.finfo(real).tiny, dp)
+        diff = z[:, None] - z[None, :] + eye
+        s = jnp.sum((1 - eye) / diff, axis=1)
+        z_new = z - ratio / (1 - ratio * s)
         mag = jnp.abs(z_new)
         z_new = jnp.where(mag > 1e6, z_new / mag * 1e6, z_new)      # roots at infinity stay bounded
-        return jnp.where(jnp.isfinite(z_new), z_new, z), None
+        return jnp.where(jnp.isfinite(z_new), z_new, z).astype(c.dtype), None
 
-    z, _ = jax.lax.scan(body, z0.astype(c.dtype), None, length=iters)
+    z, _ = jax.lax.scan(body, z0, None, length=iters)
     return z
 
 
@@ -154,7 +154,8 @@ def _fk_one(robot, q, newton_iters=6, aberth_iters=60):
     # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
     d = pose[:, None, :] - pose[None, :, :]
     d = d.at[..., 2].set(wrap_angle(d[..., 2]) * size)
-    same = jnp.max(jnp.abs(d), -1) <= 1e3 * jnp.sqrt(eps(dt)) * size
+    # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
+    same = jnp.max(jnp.abs(d), -1) <= 30 * jnp.sqrt(eps(dt)) * size
     earlier = jnp.tril(same & ok[None, :] & ok[:, None], k=-1)
     ok = ok & ~jnp.any(earlier, axis=1)
     key = jnp.where(ok, pose[:, 2], jnp.inf)

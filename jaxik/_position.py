@@ -85,7 +85,7 @@ def _rule_point(robot, x, y, q1, ref, crit, mode_mask):
     plus = jnp.tile(_PLUS, (2, 1))                      # (16, 3)
     q, _, valid = solve_signed(robot, x, y, alpha, plus)
     # The IK's leg-1 branch must be the held crank angle (not its mirror image).
-    same_q1 = jnp.abs(wrap_angle(q[:, 0] - q1)) <= 1e3 * jnp.sqrt(jnp.finfo(x.dtype).eps)
+    same_q1 = jnp.abs(wrap_angle(q[:, 0] - q1)) <= 30 * jnp.sqrt(jnp.finfo(x.dtype).eps)
     valid = valid & ok & same_q1 & jnp.tile(mode_mask, 2)
     cost = _cost(robot, crit, q, x, y, alpha, valid, ref)
     return _pick(q, alpha, cost, valid, jnp.tile(jnp.arange(8, dtype=jnp.int8), 2))

@@ -171,3 +171,20 @@ def test_near_a_type_two_singularity():
     assert match(np.array([[x, y, alpha]]), found, 1e-6)[0], found
     res = np.asarray(jaxik.closure_residual(robot, np.broadcast_to(q, found.shape), *found.T))
     assert np.abs(res).max() <= 1e-10
+
+
+def test_float32_fk_recovers_the_pose():
+    robot = jaxik.Manipulator.paper()
+    rng = np.random.default_rng(0)
+    P = np.stack([rng.uniform(0, 1, 500), rng.uniform(0, 0.8, 500), rng.uniform(-3, 3, 500)], -1).astype(np.float32)
+    s = jaxik.ik(robot, P[:, 0], P[:, 1], P[:, 2], mode=0)
+    v = np.asarray(s.valid)
+    dk = jaxik.fk(robot, np.asarray(s.q)[v])
+    assert dk.pose.dtype == jnp.float32
+    pose = np.asarray(dk.pose, float)
+    d = np.abs(pose - P[v][:, None, :])
+    d[..., 2] = np.abs(angle_diff(pose[..., 2], P[v][:, None, 2]))
+    err = np.min(np.where(np.asarray(dk.valid), np.max(d, -1), np.inf), -1)
+    # Documented float32 accuracy of fk: every pose found to 1e-2, 99% of them to 1e-3 (the
+    # rest sit near a type-II singularity, where float32 loses about sqrt(eps) x the conditioning).
+    assert np.all(err < 1e-2) and np.mean(err < 1e-3) >= 0.99, np.sort(err)[-5:]
