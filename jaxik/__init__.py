@@ -23,6 +23,8 @@ from ._jacobians import positioning_error as positioning_error
 from ._jacobians import singularity as singularity
 from ._workspace import Workspace as Workspace
 from ._workspace import grid_axis as grid_axis
+from ._workspace import SingularityLoci as SingularityLoci
+from ._workspace import singularity_loci as singularity_loci
 from ._workspace import sweep as sweep
 from ._criteria import CRITERIA as CRITERIA
 from ._position import RULES as RULES

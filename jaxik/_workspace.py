@@ -6,16 +6,16 @@ import dataclasses
 import functools
 import json
 import time
-from typing import Optional, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._ik import MODES, branch_angles, check_robot, leg_geometry, within_limits
+from ._ik import MODES, _ik, branch_angles, check_robot, leg_geometry, normalize_mode, within_limits
 from ._io import atomic_path
-from ._jacobians import (characteristic_length, condition_closed_form, jacobians_from_legs,
+from ._jacobians import (_adjugate_det, _jacobians, characteristic_length, condition_closed_form, jacobians_from_legs,
                          positioning_error_from_jacobian)
 from ._manipulator import Manipulator
 
@@ -263,3 +263,37 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
     out = {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
     seconds = time.perf_counter() - t0
     return Workspace(robot, xs, ys, alphas, np.asarray(modes, np.int8), **out, length=length, seconds=seconds)
+
+
+class SingularityLoci(NamedTuple):
+    """Fields on an (x, y) grid whose zero level sets are the singularity curves.
+
+    x (nx,), y (ny,): cell centres. det_a (nx, ny): det A (type II where it crosses 0).
+    b_min (nx, ny): min_i |B_ii| (type I, a leg stretched or folded, where it reaches 0; it is
+    also the reach boundary). margin (nx, ny): least per-leg reach margin (0 on the boundary).
+    All NaN where the pose is unreachable in the mode. Contour det_a at 0 to draw the type-II
+    curve, e.g. ``plt.contour(loci.x, loci.y, loci.det_a.T, [0])``.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    det_a: np.ndarray
+    b_min: np.ndarray
+    margin: np.ndarray
+
+
+def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=(-1.5, 2.5, 241),
+                     y=(-1.5, 2.5, 241)) -> SingularityLoci:
+    """Type-I and type-II singularity fields at a fixed orientation and working mode."""
+    check_robot(robot, "singularity_loci")
+    mode = normalize_mode(mode)
+    if mode is None:
+        raise ValueError("singularity_loci: give one working mode (0..7 or a sign triple)")
+    xs, ys = _axis("x", x, True), _axis("y", y, True)
+    sol = _ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
+              jnp.asarray(float(alpha)), mode)
+    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
+    mat_a, b_diag = _jacobians(robot.astype(q.dtype), q, xs[:, None], ys[None, :], float(alpha))
+    det = _adjugate_det(mat_a)[1]
+    keep = lambda v: np.where(np.asarray(sol.valid), np.asarray(v), np.nan)
+    return SingularityLoci(xs, ys, keep(det), keep(jnp.min(jnp.abs(b_diag), -1)), keep(jnp.min(sol.margin, -1)))

@@ -16,9 +16,9 @@ from matplotlib.figure import Figure
 
 from . import _ik, _position
 from ._io import atomic_path, check_writable_dir
-from ._jacobians import jacobians, positioning_error
+from ._jacobians import positioning_error
 from ._manipulator import Manipulator, elbows, platform_vertices
-from ._workspace import grid_axis, sweep
+from ._workspace import grid_axis, singularity_loci, sweep
 
 PI_LABELS = {np.pi / 2: "π/2", np.pi / 4: "π/4", np.pi / 6: "π/6"}
 Q_LABEL = "angle (rad, wrapped to (-π, π])"
@@ -239,21 +239,17 @@ def workspace_maps(robot, n=161, n_alpha=72, alphas=(0.0, np.pi / 6, np.pi / 4, 
 
 def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241):
     """Type-I (a leg stretched or folded: B_ii = 0) and type-II (det A = 0) loci at fixed alpha."""
-    xs, ys = _grid(robot, n)
-    sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha)
+    xlo, xhi, ylo, yhi = default_box(robot)
     fig = _figure(4.4 * len(modes), 4.6)
     for k, m in enumerate(modes):
-        v = np.asarray(sol.valid[..., m])
-        q = jnp.where(sol.valid[..., m, None], sol.q[..., m, :], 0.0)
-        A, B = jacobians(robot, q, xs[:, None], ys[None, :], alpha)
-        det = np.where(v, np.linalg.det(np.asarray(A)), np.nan)
+        loci = singularity_loci(robot, alpha, m, x=(xlo, xhi, n), y=(ylo, yhi, n))
+        xs, ys, det = loci.x, loci.y, loci.det_a
         ax = fig.add_subplot(1, len(modes), k + 1)
         ax.pcolormesh(xs, ys, np.ma.masked_invalid(np.sign(det)).T, cmap="coolwarm", vmin=-3, vmax=3,
                       shading="nearest")
         if np.nanmin(det) < 0 < np.nanmax(det):
             ax.contour(xs, ys, det.T, levels=[0], colors="k", linewidths=1.2)
-        ax.contour(xs, ys, np.min(np.asarray(_ik.ik(robot, xs[:, None], ys[None, :], alpha).margin), -1).T,
-                   levels=[0], colors="tab:green", linewidths=1.2)
+        ax.contour(xs, ys, np.nan_to_num(loci.margin, nan=-1.0).T, levels=[0], colors="tab:green", linewidths=1.2)
         _draw_base(ax, robot)
         ax.set(xlabel="xS", ylabel="yS", aspect="equal",
                title=f"mode {m} ({_mode_signs(m)})\nblack: type II, green: type I (reach edge)")

@@ -143,3 +143,19 @@ def test_memory_is_bounded_by_the_maps():
     assert res["poses"] == 8_000_000
     # The (n, 8, 3) float array of all poses alone would be 8e6 * 24 * 4 bytes = 768 MB.
     assert res["rss_mb"] < 700, res
+
+
+def test_singularity_loci_fields():
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
+    loci = jaxik.singularity_loci(robot, 0.4, 2, x=(-1, 2, 31), y=(-1, 2, 29))
+    assert loci.det_a.shape == (31, 29)
+    X, Y = np.meshgrid(loci.x, loci.y, indexing="ij")
+    sol = jaxik.ik(robot, X, Y, 0.4, mode=2)
+    v = np.asarray(sol.valid)
+    A, B = jaxik.jacobians(robot, jnp.where(sol.valid[..., None], sol.q, 0.0), X, Y, 0.4)
+    np.testing.assert_allclose(loci.det_a[v], np.linalg.det(np.asarray(A))[v], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(loci.b_min[v], np.abs(np.diagonal(np.asarray(B), axis1=-2, axis2=-1)).min(-1)[v])
+    assert np.all(np.isnan(loci.det_a[~v])) and v.any() and not v.all()
+    assert np.nanmin(loci.det_a) < 0 < np.nanmax(loci.det_a), "mode 2 has a type-II curve here"
+    with pytest.raises(ValueError, match="one working mode"):
+        jaxik.singularity_loci(robot, 0.4, None)
