@@ -68,25 +68,26 @@ def _linear_system(robot, A, alpha):
     return M, b
 
 
-def eliminant(robot, A, alpha):
-    """F(alpha) = |adj(M) b|^2 - l2_1^2 det(M)^2 for elbows A (3, 2); alpha any shape."""
-    M, b = _linear_system(robot, A, alpha)
+def _cramer(M, b):
+    """det M and adj(M) b (the numerators of Cramer's rule) for (..., 2, 2) systems."""
     det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
     nx = M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]
     ny = -M[..., 1, 0] * b[..., 0] + M[..., 0, 0] * b[..., 1]
+    return det, nx, ny
+
+
+def eliminant(robot, A, alpha):
+    """F(alpha) = |adj(M) b|^2 - l2_1^2 det(M)^2 for elbows A (3, 2); alpha any shape."""
+    det, nx, ny = _cramer(*_linear_system(robot, A, alpha))
     return nx * nx + ny * ny - robot.coupler[0] ** 2 * det * det
 
 
 def _translation(robot, A, alpha):
-    """S from the linear equations at alpha (Cramer), and |det M| relative to its scale."""
-    M, b = _linear_system(robot, A, alpha)
-    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    """S (..., 2) from the linear equations at alpha by Cramer's rule (a start for Newton)."""
+    det, nx, ny = _cramer(*_linear_system(robot, A, alpha))
     safe = jnp.where(det == 0, 1.0, det)
-    ux = (M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]) / safe
-    uy = (-M[..., 1, 0] * b[..., 0] + M[..., 0, 0] * b[..., 1]) / safe
-    P = A[0] + jnp.stack([ux, uy], -1)
-    S = P - jnp.einsum("...ij,j->...i", _rot(alpha), robot.platform[0])
-    return S
+    P = A[0] + jnp.stack([nx / safe, ny / safe], -1)
+    return P - jnp.einsum("...ij,j->...i", _rot(alpha), robot.platform[0])
 
 
 def _aberth(c, iters):
@@ -113,10 +114,14 @@ def _aberth(c, iters):
     return z
 
 
+def _coupler_vectors(robot, A, pose):
+    """a_i - A_i for pose (..., 3) as (x, y, alpha): (..., 3, 2)."""
+    return pose[..., None, :2] + jnp.einsum("...ij,kj->...ki", _rot(pose[..., 2]), robot.platform) - A
+
+
 def closure_sq(robot, A, pose):
-    """|a_i - A_i|^2 - l2_i^2 for pose (..., 3): (..., 3)."""
-    a = pose[..., None, :2] + jnp.einsum("...ij,kj->...ki", _rot(pose[..., 2]), robot.platform)
-    d = a - A
+    """|a_i - A_i|^2 - l2_i^2 for pose (..., 3): (..., 3); smooth, for Newton."""
+    d = _coupler_vectors(robot, A, pose)
     return jnp.sum(d * d, -1) - robot.coupler ** 2
 
 
@@ -172,8 +177,7 @@ def _size(robot):
 
 def safe_closure(robot, A, pose):
     """|a_i - A_i| - l2_i (length units) for pose (..., 3)."""
-    a = pose[..., None, :2] + jnp.einsum("...ij,kj->...ki", _rot(pose[..., 2]), robot.platform)
-    return jnp.sqrt(jnp.sum((a - A) ** 2, -1)) - robot.coupler
+    return jnp.sqrt(jnp.sum(_coupler_vectors(robot, A, pose) ** 2, -1)) - robot.coupler
 
 
 @jax.custom_jvp
@@ -238,8 +242,8 @@ def fk(robot: Manipulator, q) -> FKSolution:
 
 
 class TrackResult(NamedTuple):
-    """Result of :func:`fk_track`: pose (*batch, 3), converged (*batch,), residual (*batch,)
-    (max |closure| in length units), iterations used."""
+    """Result of :func:`fk_track`: pose (*batch, 3) (NaN where not converged), converged
+    (*batch,), residual (*batch,): the largest |closure| in length units."""
 
     pose: jax.Array
     converged: jax.Array
