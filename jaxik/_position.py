@@ -217,19 +217,13 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
                  jnp.concatenate([v_r, v_e]), jnp.concatenate([r_modes, e_modes]).astype(jnp.int8))
 
 
-@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton",
-                                             "batch_size"))
-def _ik_position(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton, batch_size):
+@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton"))
+def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton):
+    """One block of points (B,): every batch shape reuses this one compiled kernel."""
     mode_mask = jnp.ones(8, bool) if mode is None else jnp.arange(8) == mode
-    shape = x.shape
-    n = int(np.prod(shape))
-    batch_size = min(batch_size, n)
-    pad = -n % batch_size  # whole batches only: lax.map then compiles one body, no remainder
-    flat = [jnp.pad(v.reshape(-1), (0, pad), mode="edge") for v in (x, y, q1, ref)]
     b1 = jnp.asarray(robot.base[0], x.dtype)
 
-    def point(args):
-        x, y, q1, ref = args
+    def point(x, y, q1, ref):
         crank_q1 = jnp.arctan2(y - b1[1], x - b1[0])
         if method == "optimal":
             res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton)
@@ -242,14 +236,10 @@ def _ik_position(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_s
         res = tuple(jnp.where(use if v.ndim == 0 else use[..., None], a, b) for v, a, b in zip(held, held, crank))
         return res + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
-    out = jax.lax.map(point, flat, batch_size=batch_size)
-    q, alpha, m, valid, cost, rule = (v[:n] for v in out)
+    q, alpha, m, valid, cost, rule = jax.vmap(point)(x, y, q1, ref)
     nan = jnp.asarray(jnp.nan, x.dtype)
-    q = jnp.where(valid[:, None], q, nan)
-    alpha = jnp.where(valid, wrap_angle(alpha), nan)
-    m = jnp.where(valid, m, jnp.int8(-1))
-    return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape),
-                            valid.reshape(shape), cost.reshape(shape), rule.reshape(shape))
+    return (jnp.where(valid[:, None], q, nan), jnp.where(valid, wrap_angle(alpha), nan),
+            jnp.where(valid, m, jnp.int8(-1)), valid, cost, rule)
 
 
 def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, criterion="rms", reference=0.0,
@@ -272,7 +262,8 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
       criterion: a name in :data:`jaxik.CRITERIA` or ``criterion(robot, q, x, y, alpha) -> scalar``.
       reference: reference orientation for ``criterion="reference"`` (scalar or per point).
       alpha_bounds: optional (lo, hi) with lo < hi <= lo + 2 pi restricting the orientation.
-      batch_size: points evaluated together (memory ~ batch_size * n_scan * 8 poses).
+      batch_size: points per compiled block (memory ~ batch_size * n_scan * 8 poses); every batch
+        shape reuses one compiled kernel, small batches are padded to one block.
 
     Returns a :class:`PositionSolution`.
     """
@@ -304,6 +295,18 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
     except ValueError:
         raise ValueError(f"ik_position: shapes of x {x.shape}, y {y.shape}, q1 {q1.shape}, reference "
                          f"{ref.shape} do not broadcast") from None
-    x, y, q1, ref = (jnp.broadcast_to(v, shape) for v in (x, y, q1, ref))
-    return _ik_position(robot.astype(dt), x, y, q1, ref, jnp.asarray(lo, dt), jnp.asarray(hi, dt),
-                        method, crit, mode, periodic, int(n_scan), int(n_newton), int(batch_size))
+    n = int(np.prod(shape))
+    block = int(batch_size)
+    flat = [jnp.broadcast_to(v, shape).reshape(-1) for v in (x, y, q1, ref)]
+    flat = [jnp.pad(v, (0, -n % block), mode="edge") if n else v for v in flat]  # whole blocks
+    robot, lo, hi = robot.astype(dt), jnp.asarray(lo, dt), jnp.asarray(hi, dt)
+    parts = [_ik_position_block(robot, *(v[k:k + block] for v in flat), lo, hi, method, crit, mode, periodic,
+                                int(n_scan), int(n_newton))
+             for k in range(0, n, block)]
+    if not parts:  # an empty batch
+        parts = [_ik_position_block(robot, *(jnp.zeros(block, dt) for _ in range(4)), lo, hi, method, crit, mode,
+                                    periodic, int(n_scan), int(n_newton))]
+    out = [jnp.concatenate(vs)[:n] for vs in zip(*parts)]
+    q, alpha, m, valid, cost, rule = out
+    return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape), valid.reshape(shape),
+                            cost.reshape(shape), rule.reshape(shape))

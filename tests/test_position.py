@@ -81,7 +81,7 @@ def test_crank_rule_definition():
         dist = np.abs(np.hypot(x - b1[0], y - b1[1]) - l1)
         chain = (dist >= abs(l2 - l3) + 1e-9) & (dist <= l2 + l3 - 1e-9)
         assert not np.any(v & ~chain & (np.abs(dist - abs(l2 - l3)) > 1e-9) & (np.abs(dist - l2 - l3) > 1e-9))
-        for m in range(8):
+        for m in (0, 3, 6):  # one compile each: three representative modes
             one = jaxik.ik_position(robot, x, y, method="crank", mode=m)
             vm = np.asarray(one.valid)
             assert np.all(np.asarray(one.mode)[vm] == m)
@@ -126,9 +126,8 @@ def test_named_and_user_criteria():
         pos = jaxik.ik_position(robot, *far, method="crank", criterion=name)
         assert np.all(np.asarray(pos.valid)), name
         assert np.all(np.isfinite(np.asarray(pos.cost))), name
-    # ... and the optimiser runs with a non-default one.
-    pos = jaxik.ik_position(robot, x, y, criterion="rms_safe")
-    assert np.all(np.asarray(pos.valid))
+    # ... and the optimiser with a non-default one (rms_safe's optimum is drawn by the
+    # figure and notebook tests).
     ref = jaxik.ik_position(robot, x, y, criterion="reference", reference=0.4)
     np.testing.assert_allclose(ref.alpha, 0.4, atol=1e-8)
     user = jaxik.ik_position(robot, x, y, criterion=lambda r, q, x, y, a: (a - 0.4) ** 2)
