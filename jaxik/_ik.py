@@ -145,14 +145,10 @@ def _ik(robot, x, y, alpha, mode):
         q, elbow, valid = select_mode(robot, q_p, q_m, e_p, e_m, reach, MODES[mode] > 0)
         keep = lambda v: jnp.where(valid[..., None], v, nan)
         return IKSolution(keep(q), valid, keep(elbow), margin)
-    if robot.joint_limits is None:
-        valid = jnp.broadcast_to(jnp.all(reach, axis=-1)[..., None], reach.shape[:-1] + (8,))
-    else:
-        ok_p, ok_m = (reach & within_limits(robot, v) for v in (q_p, q_m))
-        valid = jnp.all(jnp.where(MODES > 0, ok_p[..., None, :], ok_m[..., None, :]), axis=-1)
-    plus = MODES > 0  # (8, 3)
-    pick = lambda p, m: jnp.where(valid[..., None], jnp.where(plus, p[..., None, :], m[..., None, :]), nan)
-    return IKSolution(pick(q_p, q_m), valid, pick(e_p, e_m), margin)
+    expand = lambda v: v[..., None, :]  # a mode axis before the legs
+    q, elbow, valid = select_mode(robot, *(expand(v) for v in (q_p, q_m, e_p, e_m, reach)), MODES > 0)
+    keep = lambda v: jnp.where(valid[..., None], v, nan)
+    return IKSolution(keep(q), valid, keep(elbow), margin)
 
 
 def ik(robot: Manipulator, x, y, alpha, mode=None) -> IKSolution:

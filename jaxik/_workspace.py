@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._ik import MODES, _ik, branch_angles, check_robot, leg_geometry, normalize_mode, within_limits
+from ._ik import MODES, _ik, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode
 from ._io import atomic_path
 from ._jacobians import (_adjugate_det, _jacobians, characteristic_length, condition_closed_form, jacobians_from_legs,
                          positioning_error_from_jacobian)
@@ -156,12 +156,11 @@ def _reduce_chunk(robot, xs, ys, alphas, length, modes, error_maps):
     """Maps for a chunk of cells (x, y) = (xs[k], ys[k]), k < c, over all alphas (na,)."""
     X, Y, AL = xs[:, None], ys[:, None], alphas[None, :]
     dx, dy, r2, K, h, reach, _ = leg_geometry(robot, X, Y, AL)      # (c, na, 3)
-    q_p, q_m, _, _ = branch_angles(robot, dx, dy, r2, K, h)
     sel = np.asarray(modes)
     plus = MODES[sel] > 0                                              # (nm, 3)
     expand = lambda v: v[..., None, :]
-    q = jnp.where(plus, expand(q_p), expand(q_m))                      # (c, na, nm, 3)
-    valid = jnp.all(expand(reach) & within_limits(robot, q), axis=-1)  # (c, na, nm)
+    branches = (expand(v) for v in branch_angles(robot, dx, dy, r2, K, h))
+    q, _, valid = select_mode(robot, *branches, expand(reach), plus)   # (c, na, nm, 3), (c, na, nm)
     weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
     bits = jnp.sum(jnp.where(valid, weights, 0).astype(jnp.uint8), axis=-1, dtype=jnp.uint8)
     share = jnp.mean(valid, axis=1, dtype=xs.dtype)
