@@ -71,6 +71,22 @@ def prepare_pose(robot, x, y, alpha, fn: str):
     return x, y, alpha
 
 
+def prepare_configuration(robot, q, x, y, alpha, fn: str):
+    """Check q (*batch, 3) against a pose; return the robot in the pose dtype and q, x, y,
+    alpha broadcast to one batch shape."""
+    check_robot(robot, fn)
+    x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
+    q = jnp.asarray(q, x.dtype)
+    if q.ndim < 1 or q.shape[-1] != 3:
+        raise ValueError(f"{fn}: q must have shape (*batch, 3), got {q.shape}")
+    try:
+        shape = np.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
+    except ValueError:
+        raise ValueError(f"{fn}: q batch {q.shape[:-1]} does not broadcast with the pose") from None
+    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
+    return robot.astype(x.dtype), jnp.broadcast_to(q, shape + (3,)), x, y, alpha
+
+
 def leg_geometry(robot: Manipulator, x, y, alpha):
     """Per-leg squared distances and the reach discriminant, broadcast over the pose.
 
@@ -179,9 +195,7 @@ def ik(robot: Manipulator, x, y, alpha, mode=None) -> IKSolution:
 
 @jax.jit
 def _closure_residual(robot, q, x, y, alpha):
-    a = platform_vertices(robot.astype(q.dtype), x, y, alpha)
-    A = elbows(robot.astype(q.dtype), q)
-    return safe_norm(a - A) - jnp.asarray(robot.coupler, q.dtype)
+    return safe_norm(platform_vertices(robot, x, y, alpha) - elbows(robot, q)) - robot.coupler
 
 
 def closure_residual(robot: Manipulator, q, x, y, alpha):
@@ -190,13 +204,4 @@ def closure_residual(robot: Manipulator, q, x, y, alpha):
     q: (*batch, 3) actuated angles; x, y, alpha broadcast against ``batch``.
     Returns (*batch, 3); zero for a configuration that closes.
     """
-    check_robot(robot, "closure_residual")
-    x, y, alpha = prepare_pose(robot, x, y, alpha, "closure_residual")
-    q = jnp.asarray(q, x.dtype)
-    if q.ndim < 1 or q.shape[-1] != 3:
-        raise ValueError(f"closure_residual: q must have shape (*batch, 3), got {q.shape}")
-    try:
-        np.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
-    except ValueError:
-        raise ValueError(f"closure_residual: q batch {q.shape[:-1]} does not broadcast with the pose") from None
-    return _closure_residual(robot, q, x, y, alpha)
+    return _closure_residual(*prepare_configuration(robot, q, x, y, alpha, "closure_residual"))

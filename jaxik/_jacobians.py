@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ik import check_robot, prepare_pose
+from ._ik import prepare_configuration
 from ._manipulator import Manipulator, elbows, platform_vertices
 from ._numerics import fast_atan2
 
@@ -86,20 +86,6 @@ class Singularity(NamedTuple):
     cond: jax.Array
 
 
-def _prepare(robot, q, x, y, alpha, fn):
-    check_robot(robot, fn)
-    x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
-    q = jnp.asarray(q, x.dtype)
-    if q.ndim < 1 or q.shape[-1] != 3:
-        raise ValueError(f"{fn}: q must have shape (*batch, 3), got {q.shape}")
-    try:
-        shape = np.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
-    except ValueError:
-        raise ValueError(f"{fn}: q batch {q.shape[:-1]} does not broadcast with the pose") from None
-    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
-    return robot.astype(x.dtype), jnp.broadcast_to(q, shape + (3,)), x, y, alpha
-
-
 @jax.jit
 def _jacobians_jit(robot, q, x, y, alpha):
     mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
@@ -115,7 +101,7 @@ def jacobians(robot: Manipulator, q, x, y, alpha):
 
     q: (*batch, 3); x, y, alpha broadcast against batch. Returns A, B: (*batch, 3, 3).
     """
-    return _jacobians_jit(*_prepare(robot, q, x, y, alpha, "jacobians"))
+    return _jacobians_jit(*prepare_configuration(robot, q, x, y, alpha, "jacobians"))
 
 
 @jax.jit
@@ -127,7 +113,7 @@ def _forward_jacobian(robot, q, x, y, alpha):
 
 def forward_jacobian(robot: Manipulator, q, x, y, alpha):
     """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot. Shape (*batch, 3, 3); inf/NaN at det A = 0."""
-    return _forward_jacobian(*_prepare(robot, q, x, y, alpha, "forward_jacobian"))
+    return _forward_jacobian(*prepare_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
 def _rows(mat_a):
@@ -177,7 +163,7 @@ def positioning_error(robot: Manipulator, q, x, y, alpha, kind: str = "rms"):
     """
     if kind not in POSITIONING_ERRORS:
         raise ValueError(f"positioning_error: kind must be one of {POSITIONING_ERRORS}, got {kind!r}")
-    return _positioning_error(*_prepare(robot, q, x, y, alpha, "positioning_error"), kind)
+    return _positioning_error(*prepare_configuration(robot, q, x, y, alpha, "positioning_error"), kind)
 
 
 def _scaled_inverse_jacobian(mat_a, b_diag, length):
@@ -235,7 +221,7 @@ def singularity(robot: Manipulator, q, x, y, alpha, length=None) -> Singularity:
 
     ``length`` scales the orientation row of J (default :func:`characteristic_length`).
     """
-    robot_c, q, x, y, alpha = _prepare(robot, q, x, y, alpha, "singularity")
+    robot_c, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "singularity")
     length = characteristic_length(robot_c) if length is None else jnp.asarray(length, x.dtype)
     if not isinstance(length, jax.core.Tracer) and not float(length) > 0:
         raise ValueError(f"singularity: length must be positive, got {float(length)}")
