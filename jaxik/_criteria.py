@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from typing import Callable, NamedTuple, Optional
 
 import jax.numpy as jnp
 
@@ -14,32 +15,46 @@ from ._numerics import wrap_angle
 SAFE_COND = 10.0
 
 
-def _rms(robot, q, x, y, alpha, ref):
-    return positioning_error_from_jacobian(*_jacobians(robot, q, x, y, alpha), "rms")
+def _rms_j(mat_a, b_diag, length):
+    return positioning_error_from_jacobian(mat_a, b_diag, "rms")
 
 
-def _worst(robot, q, x, y, alpha, ref):
-    return positioning_error_from_jacobian(*_jacobians(robot, q, x, y, alpha), "worst")
+def _worst_j(mat_a, b_diag, length):
+    return positioning_error_from_jacobian(mat_a, b_diag, "worst")
 
 
-def _cond(robot, q, x, y, alpha, ref):
-    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
-    return condition_closed_form(mat_a, b_diag, characteristic_length(robot))
+def _cond_j(mat_a, b_diag, length):
+    return condition_closed_form(mat_a, b_diag, length)
 
 
-def _rms_safe(robot, q, x, y, alpha, ref):
-    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
-    cond = condition_closed_form(mat_a, b_diag, characteristic_length(robot))
+def _rms_safe_j(mat_a, b_diag, length):
+    cond = condition_closed_form(mat_a, b_diag, length)
     return positioning_error_from_jacobian(mat_a, b_diag, "rms") * (1 + (cond / SAFE_COND) ** 2)
 
 
-def _type2(robot, q, x, y, alpha, ref):
+def _type2_j(mat_a, b_diag, length):
     """-|det A_n|: A with each row scaled to unit force direction and moment arm / L."""
-    mat_a, _ = _jacobians(robot, q, x, y, alpha)
-    length = characteristic_length(robot)
     u = jnp.sqrt(jnp.sum(mat_a[..., :2] ** 2, -1, keepdims=True))
     scaled = jnp.concatenate([mat_a[..., :2], mat_a[..., 2:] / length], -1) / u
     return -jnp.abs(_adjugate_det(scaled)[1])
+
+
+#: The criteria that depend on the configuration only through A and diag(B):
+#: cost(mat_a (..., 3, 3), b_diag (..., 3), length) -> (...). The optimiser evaluates these
+#: from the IK's leg quantities, without the crank angles' trigonometry.
+FROM_JACOBIANS = {"rms": _rms_j, "worst": _worst_j, "cond": _cond_j, "rms_safe": _rms_safe_j, "type2": _type2_j}
+
+
+def _on_configuration(from_jacobians):
+    def cost(robot, q, x, y, alpha, ref):
+        return from_jacobians(*_jacobians(robot, q, x, y, alpha), characteristic_length(robot))
+
+    cost.__doc__ = from_jacobians.__doc__
+    return cost
+
+
+_rms, _worst, _cond, _rms_safe, _type2 = (_on_configuration(FROM_JACOBIANS[k])
+                                          for k in ("rms", "worst", "cond", "rms_safe", "type2"))
 
 
 def _limits(robot, q, x, y, alpha, ref):
@@ -79,12 +94,20 @@ def _user_criterion(criterion):
     return user
 
 
-def resolve_criterion(criterion, robot, fn="ik_position"):
-    """A vectorised cost(robot, q, x, y, alpha, ref) for a name or a user callable."""
+class Criterion(NamedTuple):
+    """A resolved criterion: ``on_configuration(robot, q, x, y, alpha, ref)``, vectorised, and
+    ``from_jacobians(mat_a, b_diag, length)`` where the cost depends on A and B only (else None)."""
+
+    on_configuration: Callable
+    from_jacobians: Optional[Callable] = None
+
+
+def resolve_criterion(criterion, robot, fn="ik_position") -> Criterion:
+    """The :class:`Criterion` for a name or a user callable."""
     if callable(criterion):
-        return _user_criterion(criterion)
+        return Criterion(_user_criterion(criterion))
     if criterion not in CRITERIA:
         raise ValueError(f"{fn}: unknown criterion {criterion!r}; choose one of {sorted(CRITERIA)} or a callable")
     if criterion == "limits" and robot.joint_limits is None:
         raise ValueError(f"{fn}: criterion 'limits' needs a robot with joint_limits")
-    return CRITERIA[criterion]
+    return Criterion(CRITERIA[criterion], FROM_JACOBIANS.get(criterion))

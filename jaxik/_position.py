@@ -10,8 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._criteria import resolve_criterion
+from ._jacobians import characteristic_length, jacobians_from_legs
 from ._ik import MODES, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode, solve_signed
-from ._numerics import float_dtype, reach_tol, safe_atan2, safe_sqrt, sincos_xla, wrap_angle
+from ._numerics import SINCOS_LIMIT, float_dtype, reach_tol, safe_atan2, safe_sqrt, sincos_cephes, sincos_xla, wrap_angle
 
 #: Which rule produced a configuration (``PositionSolution.rule`` indexes this).
 RULES = ("optimal", "crank", "hold")
@@ -66,8 +67,23 @@ def chain_orientations(robot, x, y, q1):
 
 
 def _cost(robot, crit, q, x, y, alpha, valid, ref):
-    c = crit(robot, jnp.where(valid[..., None], q, 0.0), x, y, alpha, ref)
+    c = crit.on_configuration(robot, jnp.where(valid[..., None], q, 0.0), x, y, alpha, ref)
+    return _finite_where(valid, c)
+
+
+def _finite_where(valid, c):
     return jnp.where(valid & ~jnp.isnan(c), c, jnp.inf)
+
+
+def _argsmallest(v, k):
+    """Indices of the k smallest entries of v (n,), smallest first: k argmin passes (XLA's CPU
+    sort took about 150 us per point for n = 576, the passes about 10)."""
+    out = []
+    for _ in range(k):
+        i = jnp.argmin(v)
+        out.append(i)
+        v = v.at[i].set(jnp.inf)
+    return jnp.stack(out)
 
 
 def _pick(q, alpha, cost, valid, modes):
@@ -122,7 +138,7 @@ def _newton_on_bracket(f, left, right, u0, c0, n_newton):
     Returns the best alpha seen (u0's alpha if nothing beat c0) and its cost.
     """
     span = right - left
-    to_alpha = lambda u: left + span * (1 - jnp.cos(jnp.pi * u)) / 2
+    to_alpha = lambda u: left + span * (1 - sincos_cephes(jnp.pi * u)[1]) / 2
     g_u = lambda u: f(to_alpha(u))
     g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
 
@@ -148,32 +164,48 @@ def _newton_on_bracket(f, left, right, u0, c0, n_newton):
     return to_alpha(best_u), best_c
 
 
-def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton):
-    # XLA's sin and cos here, not fast_sincos: under vmap its batch-wide branch becomes a
-    # select of both, and the inlined polynomial is slower in this scan + Newton kernel (measured).
+def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos):
+    # ``sincos`` is chosen per call, not per batch by fast_sincos: under vmap that branch
+    # becomes a select that evaluates both (measured slower).
     dt = x.dtype
     width = hi - lo
     step = width / (n_scan if periodic else n_scan - 1)
     scan = lo + jnp.arange(n_scan, dtype=dt) * step
     inside = lambda a: periodic | ((a >= lo) & (a <= hi))
+    p = jnp.asarray(robot.platform, dt)
+    length = characteristic_length(robot)
+    # Criteria of A and B alone are evaluated from the leg quantities: no crank angles (and
+    # their atan2, cos, sin) unless joint limits need them.
+    need_q = crit.from_jacobians is None or robot.joint_limits is not None
 
-    def cost_at(alpha, modes):  # alpha, modes (n,) -> q (n, 3), cost (n,), valid (n,)
-        q, valid = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[modes], sincos_xla)
-        valid = valid & mode_mask[modes] & inside(alpha)
-        return q, _cost(robot, crit, q, x, y, alpha, valid, ref), valid
+    def legs_at(alpha):  # (...,) -> leg arrays (..., 3)
+        dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, alpha, sincos)
+        s, c = (v[..., None] for v in sincos(alpha))
+        return dx, dy, r2, K, h, reach, c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]
+
+    def cost_from(alpha, legs, plus, mode_ok):  # legs broadcast against plus (..., 3) -> (...)
+        dx, dy, r2, K, h, reach, rpx, rpy = legs
+        valid = jnp.all(reach, -1) & mode_ok & inside(alpha)
+        if need_q:
+            q, v_q = select_mode(robot, *branch_angles(dx, dy, K, h), reach, plus)
+            valid = valid & v_q
+        if crit.from_jacobians is None:
+            return _cost(robot, crit, q, x, y, alpha, valid, ref)
+        mat_a, b_diag = jacobians_from_legs(dx, dy, r2, K, h, rpx, rpy, plus)
+        return _finite_where(valid, crit.from_jacobians(mat_a, b_diag, length))
+
+    def cost_at(alpha, modes):  # alpha, modes (n,) -> cost (n,)
+        return cost_from(alpha, legs_at(alpha), jnp.asarray(_PLUS)[modes], mode_mask[modes])
 
     # 1. Scan; it shares each orientation's leg geometry between the 8 modes.
-    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, scan, sincos_xla)  # (n_scan, 3)
-    branches = (v[:, None, :] for v in branch_angles(dx, dy, K, h))
-    q_scan, v_scan = select_mode(robot, *branches, reach[:, None, :], _PLUS)  # (n_scan, 8, 3)
-    v_scan = v_scan & mode_mask & inside(scan)[:, None]
-    c_scan = _cost(robot, crit, q_scan, x, y, scan[:, None], v_scan, ref)     # (n_scan, 8)
+    legs = tuple(v[:, None, :] for v in legs_at(scan))                 # (n_scan, 1, 3)
+    c_scan = cost_from(scan[:, None], legs, _PLUS, mode_mask)         # (n_scan, 8)
     # The 8 best local minima of the scan (over samples and modes) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
     if not periodic:
         prev, nxt = prev.at[0].set(jnp.inf), nxt.at[-1].set(jnp.inf)
     local = (c_scan <= prev) & (c_scan <= nxt) & jnp.isfinite(c_scan)
-    seeds = jnp.argsort(jnp.where(local, c_scan, jnp.inf).reshape(-1))[:8]
+    seeds = _argsmallest(jnp.where(local, c_scan, jnp.inf).reshape(-1), 8)
     a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
 
     # 2. Closed-form ends of the feasible intervals (a leg stretched or folded), every mode.
@@ -184,9 +216,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     missing = jnp.isnan(ends)
     e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
     e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)
-    q_e, c_e, v_e = cost_at(e_alpha, e_modes)
-    gone = jnp.repeat(missing, 8)
-    c_e, v_e = jnp.where(gone, jnp.inf, c_e), v_e & ~gone
+    c_e = jnp.where(jnp.repeat(missing, 8), jnp.inf, cost_at(e_alpha, e_modes))
 
     def gaps(centre):  # distance to the nearest end above and below each centre
         rel = wrap_angle(jnp.where(missing, jnp.nan, ends)[None, :] - centre[:, None])
@@ -199,7 +229,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
     u_a = jnp.arccos(jnp.clip(1 - 2 * (a0 - left) / jnp.where(right > left, right - left, 1.0),
                               -1.0, 1.0)) / jnp.pi
-    top = jnp.argsort(c_e)[:4]
+    top = _argsmallest(c_e, 4)
     t_alpha, t_modes = e_alpha[top], e_modes[top]
     t_below, t_above = gaps(t_alpha)
     s_left = jnp.concatenate([t_alpha, t_alpha + jnp.maximum(t_below, -step)])
@@ -209,18 +239,22 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         left, right = jnp.maximum(left, lo), jnp.minimum(right, hi)
     r_modes = jnp.concatenate([s_modes, t_modes, t_modes])
     u0 = jnp.concatenate([u_a, jnp.full(8, 0.5, dt)])
-    f = lambda a: cost_at(a, r_modes)[1]
     c_start = jnp.concatenate([c0, jnp.full(8, jnp.inf, dt)])
-    r_alpha, _ = _newton_on_bracket(f, left, right, u0, c_start, n_newton)
-    q_r, c_r, v_r = cost_at(r_alpha, r_modes)
+    r_alpha, _ = _newton_on_bracket(lambda a: cost_at(a, r_modes), left, right, u0, c_start, n_newton)
+    c_r = cost_at(r_alpha, r_modes)
 
-    q = jnp.concatenate([q_r, q_e])
-    return _pick(q, jnp.concatenate([r_alpha, e_alpha]), jnp.concatenate([c_r, c_e]),
-                 jnp.concatenate([v_r, v_e]), jnp.concatenate([r_modes, e_modes]).astype(jnp.int8))
+    # The best candidate; its crank angles are solved once.
+    alpha_all = jnp.concatenate([r_alpha, e_alpha])
+    cost_all = jnp.concatenate([c_r, c_e])
+    modes_all = jnp.concatenate([r_modes, e_modes])
+    k = jnp.argmin(cost_all)
+    alpha, mode, cost = alpha_all[k], modes_all[k], cost_all[k]
+    q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[mode], sincos_xla)
+    return q, alpha, mode.astype(jnp.int8), jnp.isfinite(cost), cost
 
 
-@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton"))
-def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton):
+@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton", "sincos"))
+def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton, sincos):
     """One block of points (B,): every batch shape reuses this one compiled kernel."""
     mode_mask = jnp.ones(8, bool) if mode is None else jnp.arange(8) == mode
     b1 = jnp.asarray(robot.base[0], x.dtype)
@@ -228,7 +262,7 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
     def point(x, y, q1, ref):
         crank_q1 = jnp.arctan2(y - b1[1], x - b1[0])
         if method == "optimal":
-            res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton)
+            res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos)
             return res + (jnp.int8(0),)
         crank = _rule_point(robot, x, y, crank_q1, ref, crit, mode_mask)
         if method == "crank":
@@ -301,13 +335,14 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
     block = int(batch_size)
     flat = [jnp.broadcast_to(v, shape).reshape(-1) for v in (x, y, q1, ref)]
     flat = [jnp.pad(v, (0, -n % block), mode="edge") if n else v for v in flat]  # whole blocks
+    # Every orientation tried lies within 2 pi of the bounds: the polynomial sin/cos is exact there
+    # unless the bounds are huge.
+    sincos = sincos_cephes if max(abs(lo), abs(hi)) + 2 * np.pi <= SINCOS_LIMIT[jnp.dtype(dt)] else sincos_xla
     robot, lo, hi = robot.astype(dt), jnp.asarray(lo, dt), jnp.asarray(hi, dt)
-    parts = [_ik_position_block(robot, *(v[k:k + block] for v in flat), lo, hi, method, crit, mode, periodic,
-                                int(n_scan), int(n_newton))
-             for k in range(0, n, block)]
+    static = (method, crit, mode, periodic, int(n_scan), int(n_newton), sincos)
+    parts = [_ik_position_block(robot, *(v[k:k + block] for v in flat), lo, hi, *static) for k in range(0, n, block)]
     if not parts:  # an empty batch
-        parts = [_ik_position_block(robot, *(jnp.zeros(block, dt) for _ in range(4)), lo, hi, method, crit, mode,
-                                    periodic, int(n_scan), int(n_newton))]
+        parts = [_ik_position_block(robot, *(jnp.zeros(block, dt) for _ in range(4)), lo, hi, *static)]
     out = [jnp.concatenate(vs)[:n] for vs in zip(*parts)]
     q, alpha, m, valid, cost, rule = out
     return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape), valid.reshape(shape),
