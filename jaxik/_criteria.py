@@ -8,7 +8,7 @@ from typing import Callable, NamedTuple, Optional
 import jax.numpy as jnp
 
 from ._jacobians import (_adjugate_det, _jacobians, characteristic_length, condition_closed_form,
-                         positioning_error_from_jacobian)
+                         positioning_error_from_jacobian, rms_every_mode)
 from ._numerics import wrap_angle
 
 #: cond0 of the "rms_safe" criterion: |J_S|_F (1 + (cond / SAFE_COND) ** 2).
@@ -43,6 +43,14 @@ def _type2_j(mat_a, b_diag, length):
 #: cost(mat_a (..., 3, 3), b_diag (..., 3), length) -> (...). The optimiser evaluates these
 #: from the IK's leg quantities, without the crank angles' trigonometry.
 FROM_JACOBIANS = {"rms": _rms_j, "worst": _worst_j, "cond": _cond_j, "rms_safe": _rms_safe_j, "type2": _type2_j}
+
+
+def _rms_every_mode(rows, b, length):
+    return rms_every_mode(rows, b)
+
+
+#: Forms over all 8 modes at once (..., 8), sharing work between modes (see :class:`Criterion`).
+EVERY_MODE = {"rms": _rms_every_mode}
 
 
 def _on_configuration(from_jacobians):
@@ -96,10 +104,13 @@ def _user_criterion(criterion):
 
 class Criterion(NamedTuple):
     """A resolved criterion: ``on_configuration(robot, q, x, y, alpha, ref)``, vectorised, and
-    ``from_jacobians(mat_a, b_diag, length)`` where the cost depends on A and B only (else None)."""
+    ``from_jacobians(mat_a, b_diag, length)`` where the cost depends on A and B only (else None),
+    and ``every_mode(rows, b, length) -> (..., 8)`` from :func:`branch_rows` where the modes can
+    share work (else None)."""
 
     on_configuration: Callable
     from_jacobians: Optional[Callable] = None
+    every_mode: Optional[Callable] = None
 
 
 def resolve_criterion(criterion, robot, fn="ik_position") -> Criterion:
@@ -110,4 +121,4 @@ def resolve_criterion(criterion, robot, fn="ik_position") -> Criterion:
         raise ValueError(f"{fn}: unknown criterion {criterion!r}; choose one of {sorted(CRITERIA)} or a callable")
     if criterion == "limits" and robot.joint_limits is None:
         raise ValueError(f"{fn}: criterion 'limits' needs a robot with joint_limits")
-    return Criterion(CRITERIA[criterion], FROM_JACOBIANS.get(criterion))
+    return Criterion(CRITERIA[criterion], FROM_JACOBIANS.get(criterion), EVERY_MODE.get(criterion))

@@ -50,6 +50,47 @@ def jacobians_from_legs(dx, dy, r2, K, h, rpx, rpy, plus):
     return mat_a, cx * uy - cy * ux
 
 
+def branch_rows(dx, dy, r2, K, h, rpx, rpy):
+    """Rows of A and diag(B) of both branches of every leg, for sharing between the modes.
+
+    Leg arrays (..., 3) as for :func:`jacobians_from_legs`. Returns rows[i][s] = (A_i0, A_i1,
+    A_i2) and b[i][s] = B_ii, each (...), for leg i and branch s (0: sigma = +1, 1: sigma = -1).
+    """
+    rows, b = [], []
+    for i in range(3):
+        leg = [v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)]
+        r_i, b_i = [], []
+        for plus in (True, False):
+            mat_a, b_ii = jacobians_from_legs(*leg, plus)
+            r_i.append(tuple(mat_a[..., k] for k in range(3)))
+            b_i.append(b_ii)
+        rows.append(r_i)
+        b.append(b_i)
+    return rows, b
+
+
+def rms_every_mode(rows, b):
+    """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
+    :func:`branch_rows`: the modes share the 12 cross products of row pairs (24 if each mode
+    built its own adjugate) and the 6 squared B_ii."""
+    pairs = {}  # (i, s_j, s_k): column i of adj(A) = r_j x r_k, (i, j, k) cyclic
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for sj in (0, 1):
+            for sk in (0, 1):
+                pairs[i, sj, sk] = _cross(rows[j][sj], rows[k][sk])
+    col2 = {key: c[0] * c[0] + c[1] * c[1] for key, c in pairs.items()}
+    b2 = [[v * v for v in leg] for leg in b]
+    out = []
+    for m in itertools.product((0, 1), repeat=3):  # the order of MODES
+        c0 = pairs[0, m[1], m[2]]
+        r0 = rows[0][m[0]]
+        det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
+        num = sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3))
+        out.append(jnp.sqrt(num) / jnp.abs(det))
+    return jnp.stack(out, -1)
+
+
 def _adjugate_det(m):
     """Adjugate and determinant of (..., 3, 3) matrices (closed form, differentiable)."""
     c = lambda i, j: m[..., i, j]

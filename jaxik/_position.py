@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._criteria import resolve_criterion
-from ._jacobians import characteristic_length, jacobians_from_legs
+from ._jacobians import branch_rows, characteristic_length, jacobians_from_legs
 from ._ik import MODES, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode, solve_signed
 from ._numerics import SINCOS_LIMIT, float_dtype, reach_tol, safe_atan2, safe_sqrt, sincos_cephes, sincos_xla, wrap_angle
 
@@ -197,9 +197,16 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     def cost_at(alpha, modes):  # alpha, modes (n,) -> cost (n,)
         return cost_from(alpha, legs_at(alpha), jnp.asarray(_PLUS)[modes], mode_mask[modes])
 
-    # 1. Scan; it shares each orientation's leg geometry between the 8 modes.
-    legs = tuple(v[:, None, :] for v in legs_at(scan))                 # (n_scan, 1, 3)
-    c_scan = cost_from(scan[:, None], legs, _PLUS, mode_mask)         # (n_scan, 8)
+    def cost_every_mode(alpha):  # (m,) -> (m, 8), each orientation's legs shared by the modes
+        legs = legs_at(alpha)
+        if need_q or crit.every_mode is None:
+            return cost_from(alpha[:, None], tuple(v[:, None, :] for v in legs), _PLUS, mode_mask)
+        dx, dy, r2, K, h, reach, rpx, rpy = legs
+        c = crit.every_mode(*branch_rows(dx, dy, r2, K, h, rpx, rpy), length)
+        return _finite_where(jnp.all(reach, -1)[:, None] & mode_mask & inside(alpha)[:, None], c)
+
+    # 1. Scan.
+    c_scan = cost_every_mode(scan)                                     # (n_scan, 8)
     # The 8 best local minima of the scan (over samples and modes) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
     if not periodic:
@@ -216,7 +223,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     missing = jnp.isnan(ends)
     e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
     e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)
-    c_e = jnp.where(jnp.repeat(missing, 8), jnp.inf, cost_at(e_alpha, e_modes))
+    c_e = jnp.where(missing[:, None], jnp.inf, cost_every_mode(jnp.where(missing, 0.0, ends))).reshape(-1)
 
     def gaps(centre):  # distance to the nearest end above and below each centre
         rel = wrap_angle(jnp.where(missing, jnp.nan, ends)[None, :] - centre[:, None])
@@ -333,8 +340,11 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
                          f"{ref.shape} do not broadcast") from None
     n = int(np.prod(shape))
     block = int(batch_size)
-    flat = [jnp.broadcast_to(v, shape).reshape(-1) for v in (x, y, q1, ref)]
-    flat = [jnp.pad(v, (0, -n % block), mode="edge") if n else v for v in flat]  # whole blocks
+    # Whole blocks, cut on the host unless traced: slicing device arrays queues each slice behind
+    # the running block (measured: 30 ms of a 100 ms call at 2048 points).
+    xp = jnp if any(isinstance(v, jax.core.Tracer) for v in (x, y, q1, ref)) else np
+    flat = [xp.broadcast_to(xp.asarray(v), shape).reshape(-1) for v in (x, y, q1, ref)]
+    flat = [xp.pad(v, (0, -n % block), mode="edge") if n else v for v in flat]
     # Every orientation tried lies within 2 pi of the bounds: the polynomial sin/cos is exact there
     # unless the bounds are huge.
     sincos = sincos_cephes if max(abs(lo), abs(hi)) + 2 * np.pi <= SINCOS_LIMIT[jnp.dtype(dt)] else sincos_xla
