@@ -237,20 +237,39 @@ def _sym_eig3(g00, g11, g22, g01, g02, g12):
     return m + 2 * p * c, m + 2 * p * (-0.5 * c - (np.sqrt(3) / 2) * s)  # cos(phi + 2 pi / 3)
 
 
+def _gram_terms(row, b_ii, length):
+    """Leg i's share of M^T M, M = (D J)^-1 = B^-1 A D^-1: the 6 entries of m m^T with
+    m = (A_i0, A_i1, A_i2 / length) / B_ii, and whether B_ii = 0 (type I)."""
+    serial = b_ii == 0
+    safe_b = jnp.where(serial, 1.0, b_ii)
+    m = (row[0] / safe_b, row[1] / safe_b, row[2] / (safe_b * length))
+    return (m[0] * m[0], m[1] * m[1], m[2] * m[2], m[0] * m[1], m[0] * m[2], m[1] * m[2]), serial
+
+
+def _condition_from_gram(terms):
+    """cond from the per-leg (gram terms, serial) of one mode's three legs."""
+    g = [terms[0][0][k] + terms[1][0][k] + terms[2][0][k] for k in range(6)]
+    serial = terms[0][1] | terms[1][1] | terms[2][1]
+    e1, e3 = _sym_eig3(*g)
+    return jnp.where(serial, jnp.inf, jnp.sqrt(e1 / jnp.maximum(e3, 0.0)))
+
+
 def condition_closed_form(mat_a, b_diag, length):
     """cond(D J) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
     form, M = (D J)^-1 (fast for sweeps; the smallest eigenvalue's relative accuracy limits it
     to cond < 1e6 in float64 and < 1e2 in float32, beyond which it only says "large")."""
-    # M entry by entry rather than through _scaled_inverse_jacobian: that tensor form made the
+    # Entry by entry rather than through _scaled_inverse_jacobian: that tensor form made the
     # sweep's error maps about 20% slower (XLA fuses the components better).
-    serial = jnp.any(b_diag == 0, -1)
-    safe_b = jnp.where(serial[..., None], 1.0, b_diag)
     r = _rows(mat_a)
-    m = [[r[i][0] / safe_b[..., i], r[i][1] / safe_b[..., i], r[i][2] / (safe_b[..., i] * length)]
-         for i in range(3)]
-    g = lambda k, l: m[0][k] * m[0][l] + m[1][k] * m[1][l] + m[2][k] * m[2][l]
-    e1, e3 = _sym_eig3(g(0, 0), g(1, 1), g(2, 2), g(0, 1), g(0, 2), g(1, 2))
-    return jnp.where(serial, jnp.inf, jnp.sqrt(e1 / jnp.maximum(e3, 0.0)))
+    return _condition_from_gram([_gram_terms(r[i], b_diag[..., i], length) for i in range(3)])
+
+
+def condition_every_mode(rows, b, length):
+    """:func:`condition_closed_form` of all 8 modes (..., 8) in :data:`jaxik.MODES` order, from
+    :func:`branch_rows`: the modes share the 6 legs' divisions and Gram terms."""
+    terms = [[_gram_terms(rows[i][s], b[i][s], length) for s in (0, 1)] for i in range(3)]
+    return jnp.stack([_condition_from_gram([terms[i][m[i]] for i in range(3)])
+                      for m in itertools.product((0, 1), repeat=3)], -1)
 
 
 @jax.jit

@@ -15,8 +15,8 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._ik import MODES, _ik, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode
 from ._io import atomic_path
-from ._jacobians import (_adjugate_det, _jacobians, characteristic_length, condition_closed_form, jacobians_from_legs,
-                         positioning_error_from_jacobian)
+from ._jacobians import (_adjugate_det, _jacobians, branch_rows, characteristic_length, condition_every_mode,
+                         rms_every_mode)
 from ._manipulator import Manipulator
 from ._numerics import with_fast_sincos
 
@@ -197,10 +197,9 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     p = jnp.asarray(robot.platform, dt)
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
-    legs = (expand(v) for v in (dx, dy, r2, K, h, rpx[None], rpy[None]))
-    mat_a, b_diag = jacobians_from_legs(*legs, plus)                   # (c, na, nm, 3, 3)
-    err = jnp.where(valid, positioning_error_from_jacobian(mat_a, b_diag, "rms"), inf)
-    cond = jnp.where(valid, condition_closed_form(mat_a, b_diag, length), inf)
+    rows, b = branch_rows(dx, dy, r2, K, h, rpx[None], rpy[None])      # (c, na) each
+    err = jnp.where(valid, rms_every_mode(rows, b)[..., sel], inf)     # (c, na, nm)
+    cond = jnp.where(valid, condition_every_mode(rows, b, length)[..., sel], inf)
     flat = err.reshape(shape2 + (-1,))
     k = jnp.argmin(flat, axis=-1)
     best = jnp.take_along_axis(flat, k[..., None], -1)[..., 0]
