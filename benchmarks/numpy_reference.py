@@ -44,8 +44,8 @@ def ik_scalar(robot, x, y, alpha):
     return [[legs[i][0] - sg[i] * legs[i][1] for i in range(3)] for sg in MODES.tolist()]
 
 
-def positioning_error_numpy(robot, q, x, y, alpha):
-    """RMS positioning error |J_S|_F from A and B, vectorised: q (..., 3), pose broadcast."""
+def jacobians_numpy(robot, q, x, y, alpha):
+    """Rows of A (3 arrays (..., 3)) and diag(B) (..., 3), vectorised: q (..., 3), pose broadcast."""
     B0, p, l1 = np.asarray(robot.base), np.asarray(robot.platform), np.asarray(robot.crank)
     c, s = np.cos(alpha)[..., None], np.sin(alpha)[..., None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]
@@ -53,12 +53,36 @@ def positioning_error_numpy(robot, q, x, y, alpha):
     cx, cy = l1 * np.cos(q), l1 * np.sin(q)
     ux, uy = ax - B0[:, 0] - cx, ay - B0[:, 1] - cy
     rows = [np.stack([ux[..., i], uy[..., i], (rpx * uy - rpy * ux)[..., i]], -1) for i in range(3)]
-    b = cx * uy - cy * ux
+    return rows, cx * uy - cy * ux
+
+
+def positioning_error_numpy(robot, q, x, y, alpha):
+    """RMS positioning error |J_S|_F from A and B, vectorised: q (..., 3), pose broadcast."""
+    rows, b = jacobians_numpy(robot, q, x, y, alpha)
     cols = [np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])]  # adj(A)
     det = np.sum(rows[0] * cols[0], -1)
     num = sum(b[..., j] ** 2 * (cols[j][..., 0] ** 2 + cols[j][..., 1] ** 2) for j in range(3))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(num) / np.abs(det)
+
+
+def condition_numpy(robot, q, x, y, alpha, length):
+    """cond(D J) by the same closed form as jaxik's sweep: eigenvalues of M^T M, M = B^-1 A D^-1."""
+    rows, b = jacobians_numpy(robot, q, x, y, alpha)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = np.stack(rows, -2) / b[..., :, None] * np.array([1.0, 1.0, 1.0 / length])
+        g = np.einsum("...ki,...kj->...ij", m, m)
+        mean = np.trace(g, axis1=-2, axis2=-1) / 3
+        a = g - mean[..., None, None] * np.eye(3)
+        p = np.sqrt(np.sum(a * a, axis=(-2, -1)) / 6)
+        bm = a / np.where(p > 0, p, 1.0)[..., None, None]
+        e = lambda i, j: bm[..., i, j]
+        det = (e(0, 0) * (e(1, 1) * e(2, 2) - e(1, 2) * e(2, 1)) - e(0, 1) * (e(1, 0) * e(2, 2) - e(1, 2) * e(2, 0))
+               + e(0, 2) * (e(1, 0) * e(2, 1) - e(1, 1) * e(2, 0)))  # by components: np.linalg.det is slower
+        half = np.clip(det / 2, -1, 1)
+        phi = np.arccos(half) / 3
+        e1, e3 = mean + 2 * p * np.cos(phi), mean + 2 * p * np.cos(phi + 2 * np.pi / 3)
+        return np.where(np.any(b == 0, -1), np.inf, np.sqrt(e1 / np.maximum(e3, 0.0)))
 
 
 def position_error_scalar(robot, x, y, alpha):

@@ -5,6 +5,7 @@ python benchmarks/sweep.py [--big]      (--big: the 10^8-pose sweep, 1000 x 1000
 
 import argparse
 import time
+import warnings
 
 import jax
 
@@ -13,28 +14,56 @@ import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
 from _common import machine, run_child, table  # noqa: E402
-from numpy_reference import ik_numpy, positioning_error_numpy  # noqa: E402
+from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
 
 
-def numpy_sweep(robot, xs, ys, al, error_maps):
-    """Same reductions as jaxik.sweep (bitmask, shares, joint ranges, best error), one x row at a time."""
+def numpy_sweep(robot, xs, ys, al, error_maps, length):
+    """The maps of jaxik.sweep (bitmask, alpha shares, joint ranges, best error with its alpha and
+    mode, best condition number), reduced one x row at a time."""
     nx, ny, na = len(xs), len(ys), len(al)
-    bits = np.zeros((nx, ny, na), np.uint8)
-    best = np.full((nx, ny), np.inf)
-    qmin = np.zeros((nx, ny, 8, 3), np.float32)
+    out = dict(reachable=np.zeros((nx, ny, na), np.uint8), alpha_share=np.zeros((nx, ny, 8)),
+               q_min=np.zeros((nx, ny, 8, 3), np.float32), q_max=np.zeros((nx, ny, 8, 3), np.float32),
+               best_error=np.full((nx, ny), np.nan), best_alpha=np.full((nx, ny), np.nan),
+               best_mode=np.full((nx, ny), -1, np.int8), best_cond=np.full((nx, ny), np.nan))
     Y, A = np.meshgrid(ys, al, indexing="ij")
     Y, A = Y.ravel(), A.ravel()
     for i, x in enumerate(xs):
         X = np.full(Y.shape, x)
         q, v = ik_numpy(robot, X, Y, A)
-        bits[i] = (v.astype(np.uint8) << np.arange(8, dtype=np.uint8)).sum(-1).reshape(ny, na)
-        with np.errstate(invalid="ignore"):
-            qmin[i] = np.nanmin(q.reshape(ny, na, 8, 3), axis=1)
+        out["reachable"][i] = (v.astype(np.uint8) << np.arange(8, dtype=np.uint8)).sum(-1).reshape(ny, na)
+        out["alpha_share"][i] = v.reshape(ny, na, 8).mean(1)
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices: never reached
+            out["q_min"][i] = np.nanmin(q.reshape(ny, na, 8, 3), axis=1)
+            out["q_max"][i] = np.nanmax(q.reshape(ny, na, 8, 3), axis=1)
         if error_maps:
+            args = (robot, np.where(v[..., None], q, 0.0), X[:, None], Y[:, None], A[:, None])
             with np.errstate(all="ignore"):
-                e = positioning_error_numpy(robot, np.where(v[..., None], q, 0.0), X[:, None], Y[:, None], A[:, None])
-            best[i] = np.where(v, e, np.inf).reshape(ny, na * 8).min(-1)
-    return bits, best
+                e = np.where(v, positioning_error_numpy(*args), np.inf).reshape(ny, na * 8)
+                c = np.where(v, condition_numpy(*args, length), np.inf).reshape(ny, na * 8)
+            k = np.argmin(e, -1)
+            best = e[np.arange(ny), k]
+            found = np.isfinite(best)
+            out["best_error"][i] = best
+            out["best_alpha"][i] = np.where(found, al[k // 8], np.nan)
+            out["best_mode"][i] = np.where(found, k % 8, -1)
+            out["best_cond"][i] = c.min(-1)
+    return out
+
+
+def check_maps(ours, ws, error_maps):
+    """The NumPy maps equal jaxik's (to rounding where they are floating point)."""
+    assert np.array_equal(ours["reachable"], ws.reachable)
+    assert np.allclose(ours["alpha_share"], ws.alpha_share)
+    for key in ("q_min", "q_max"):
+        assert np.allclose(ours[key], getattr(ws, key), atol=1e-6, equal_nan=True), key
+    if error_maps:
+        f = np.isfinite(ours["best_error"])
+        assert np.array_equal(f, np.isfinite(ws.best_error))
+        assert np.allclose(ours["best_error"][f], ws.best_error[f], rtol=1e-9)
+        assert np.mean(ours["best_mode"] == ws.best_mode) > 0.999  # near-ties may differ
+        g = np.isfinite(ours["best_cond"]) & (ours["best_cond"] < 1e6)
+        assert np.allclose(ours["best_cond"][g], ws.best_cond[g], rtol=1e-6)
 
 
 BIG = """
@@ -69,12 +98,9 @@ def main():
         jaxik.sweep(robot, **kw)  # compile
         ws = jaxik.sweep(robot, **kw)
         t0 = time.perf_counter()
-        bits, best = numpy_sweep(robot, xs, ys, al, err)
+        ours = numpy_sweep(robot, xs, ys, al, err, ws.length)
         t_np = time.perf_counter() - t0
-        assert np.array_equal(bits, ws.reachable)
-        if err:
-            f = np.isfinite(best)
-            assert np.allclose(best[f], ws.best_error[f], rtol=1e-9)
+        check_maps(ours, ws, err)
         rows.append((f"{n:.0e} poses, error maps {err}", f"{n / ws.seconds / 1e6:.2f}", f"{n / t_np / 1e6:.3f}",
                      f"{t_np / ws.seconds:.1f}x"))
     print(table(rows, ["sweep", "jaxik Mposes/s", "numpy Mposes/s", "ratio"]))
