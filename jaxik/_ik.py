@@ -120,9 +120,33 @@ def branch_angles(dx, dy, K, h):
     one atan2 of d rotated by -sigma theta: the vector (dx, dy) (K - i sigma h) in complex
     form (no arccos, no division, no wrap). Returns (q_plus, q_minus).
     """
-    half_open = lambda q: jnp.where(q <= -jnp.pi, jnp.pi, q)  # atan2(-0, x < 0) = -pi
-    return (half_open(safe_atan2(dy * K - dx * h, dx * K + dy * h)),
-            half_open(safe_atan2(dy * K + dx * h, dx * K - dy * h)))
+    return tuple(half_open_atan2(*v) for v in branch_vectors(dx, dy, K, h))
+
+
+def branch_vectors(dx, dy, K, h):
+    """(y, x) of the crank direction of each branch (see :func:`branch_angles`), unnormalised."""
+    return (dy * K - dx * h, dx * K + dy * h), (dy * K + dx * h, dx * K - dy * h)
+
+
+def half_open_atan2(y, x):
+    """atan2 in (-pi, pi]: atan2(-0, x < 0) = -pi becomes pi."""
+    q = safe_atan2(y, x)
+    return jnp.where(q <= -jnp.pi, jnp.pi, q)
+
+
+def pseudo_angle(y, x):
+    """A cheap increasing function of half_open_atan2(y, x), in (-2, 2] (one division, no
+    polynomial): y / (|x| + |y|) on the right half-plane, +-2 - that on the left."""
+    s = jnp.abs(x) + jnp.abs(y)
+    t = y / jnp.where(s > 0, s, 1.0)
+    return jnp.where(x >= 0, t, jnp.where(y >= 0, 2 - t, -2 - t))
+
+
+def angle_of_pseudo(p):
+    """The angle in (-pi, pi] whose :func:`pseudo_angle` is p (inverse, to a few ulp)."""
+    t = jnp.where(p > 1, 2 - p, jnp.where(p < -1, -2 - p, p))
+    x = 1 - jnp.abs(t)
+    return half_open_atan2(t, jnp.where(jnp.abs(p) > 1, -x, x))
 
 
 def elbow_magnitude(robot: Manipulator, r2, h):

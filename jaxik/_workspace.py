@@ -13,7 +13,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._ik import MODES, _ik, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode
+from ._ik import (MODES, _ik, angle_of_pseudo, branch_angles, branch_vectors, check_robot, leg_geometry, normalize_mode,
+                  pseudo_angle, select_mode)
 from ._io import atomic_path
 from ._jacobians import (_adjugate_det, _jacobians, branch_rows, characteristic_length, condition_every_mode,
                          rms_every_mode)
@@ -154,9 +155,14 @@ class Workspace:
 
 def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
     # Inside the sincos branch, so XLA materialises the branch angles once instead of
-    # recomputing them for every mode.
+    # recomputing them for every mode. Without joint limits the ranges need only the order of
+    # the angles: a pseudo-angle per pose, and atan2 only for each cell's extremes.
     dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, alpha, sincos)
-    return branch_angles(dx, dy, K, h) + (reach,) + ((dx, dy, r2, K, h) if error_maps else ())
+    if robot.joint_limits is None:
+        branches = tuple(pseudo_angle(*v) for v in branch_vectors(dx, dy, K, h))
+    else:
+        branches = branch_angles(dx, dy, K, h)
+    return branches + (reach,) + ((dx, dy, r2, K, h) if error_maps else ())
 
 
 @functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
@@ -177,8 +183,8 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         valid_any = jnp.all(reach, -1)                                 # (c, na)
         valid = jnp.broadcast_to(valid_any[..., None], valid_any.shape + (len(modes),))
         v = valid_any[..., None]
-        lo, hi = ([f(jnp.where(v, b, fill), axis=1) for b in (q_p, q_m)]
-                  for f, fill in ((jnp.min, inf), (jnp.max, -inf)))    # [(c, 3), (c, 3)] each
+        lo, hi = ([angle_of_pseudo(f(jnp.where(v, b, fill), axis=1)) for b in (q_p, q_m)]
+                  for f, fill in ((jnp.min, 3.0), (jnp.max, -3.0)))    # [(c, 3), (c, 3)] each; |pseudo| <= 2
         q_min, q_max = (jnp.where(plus, e[0][:, None, :], e[1][:, None, :]) for e in (lo, hi))
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
