@@ -139,7 +139,8 @@ def pseudo_angle(y, x):
     polynomial): y / (|x| + |y|) on the right half-plane, +-2 - that on the left."""
     s = jnp.abs(x) + jnp.abs(y)
     t = y / jnp.where(s > 0, s, 1.0)
-    return jnp.where(x >= 0, t, jnp.where(y >= 0, 2 - t, -2 - t))
+    p = jnp.where(x >= 0, t, jnp.where(y >= 0, 2 - t, -2 - t))
+    return jnp.where(p <= -2, 2.0, p)  # -2 - tiny rounds to -2: pi, as half_open_atan2 says
 
 
 def angle_of_pseudo(p):

@@ -89,3 +89,29 @@ def test_safe_sqrt_values_and_derivatives():
     for point in (0.0, -1.0, 4.0):
         assert np.isfinite(float(jax.grad(jax.grad(safe_sqrt))(point)))
     assert float(jax.grad(jax.grad(safe_sqrt))(4.0)) == pytest.approx(-1 / 32, rel=1e-14)
+
+
+def test_pseudo_angle_orders_like_atan2_and_inverts():
+    from jaxik._ik import angle_of_pseudo, half_open_atan2, pseudo_angle
+
+    rng = np.random.default_rng(4)
+    v = rng.normal(size=(2, 50000)) * 10.0 ** rng.uniform(-6, 6, (1, 50000))
+    special = [[0.0, -0.0, 1, -1, 0, 0, 1e-300, -1e-300, 2.0], [-1, -1, 0, 0, 1, -1, -1, -1, 2.0]]
+    y, x = (jnp.asarray(a) for a in np.concatenate([v, special], 1))
+    exact = np.arctan2(np.asarray(y), np.asarray(x))
+    exact = np.where(exact <= -np.pi, np.pi, exact)  # (-pi, pi]
+    p = np.asarray(pseudo_angle(y, x))
+    assert np.all(np.abs(p) <= 2)
+    assert np.max(np.abs(np.asarray(angle_of_pseudo(jnp.asarray(p))) - exact)) <= 4e-15
+    np.testing.assert_array_equal(np.asarray(half_open_atan2(y, x))[-9:], exact[-9:])
+    # Increasing in the angle: sorted by the exact angle, p never falls by more than rounding.
+    order = np.argsort(exact, kind="stable")
+    assert np.diff(p[order]).min() >= -1e-15
+
+
+def test_argsmallest_matches_argsort():
+    from jaxik._position import _argsmallest
+
+    v = np.random.default_rng(0).permutation(np.linspace(0, 1, 576))
+    v[::7] = np.inf
+    np.testing.assert_array_equal(np.asarray(_argsmallest(jnp.asarray(v), 8)), np.argsort(v)[:8])

@@ -171,6 +171,11 @@ def test_alpha_bounds_across_pi_match_a_dense_scan():
     assert np.all(np.asarray(pos.cost)[found] <= best[found] * (1 + 1e-9))
     a = np.mod(np.asarray(pos.alpha)[found] - lo, 2 * np.pi) + lo  # reported wrapped to (-pi, pi]
     assert np.all((a >= lo - 1e-12) & (a <= hi + 1e-12))
+    # Far-away bounds (beyond the polynomial sin/cos range: XLA's are used) give the same optimum.
+    turns = 2 * np.pi * 400000
+    far = jaxik.ik_position(robot, x, y, alpha_bounds=(lo + turns, hi + turns))
+    np.testing.assert_array_equal(np.asarray(far.valid), np.asarray(pos.valid))
+    np.testing.assert_allclose(np.asarray(far.cost)[found], np.asarray(pos.cost)[found], rtol=1e-8)
 
 
 @pytest.mark.parametrize("kw, msg", [
