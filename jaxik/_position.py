@@ -76,13 +76,14 @@ def _finite_where(valid, c):
 
 
 def _argsmallest(v, k):
-    """Indices of the k smallest entries of v (n,), smallest first: k argmin passes (XLA's CPU
-    sort took about 150 us per point for n = 576, the passes about 10)."""
+    """Indices of the k smallest entries along axis 0, smallest first: (n, ...) -> (k, ...).
+    k argmin passes (XLA's CPU sort took about 150 us per point for n = 576, the passes 10)."""
+    rows = jnp.arange(v.shape[0]).reshape((-1,) + (1,) * (v.ndim - 1))
     out = []
     for _ in range(k):
-        i = jnp.argmin(v)
+        i = jnp.argmin(v, 0)
         out.append(i)
-        v = v.at[i].set(jnp.inf)
+        v = jnp.where(rows == i, jnp.inf, v)
     return jnp.stack(out)
 
 
@@ -130,6 +131,11 @@ def reach_interval_ends(robot, x, y):
     return jnp.where(ok[..., None], wrap_angle(ends), jnp.nan).reshape(-1)
 
 
+#: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
+#: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 13% less time).
+SEEDS_PER_MODE = 2
+
+
 def _newton_on_bracket(f, left, right, u0, c0, n_newton):
     """Safeguarded Newton for min f over [left, right] (elementwise over runs).
 
@@ -164,7 +170,7 @@ def _newton_on_bracket(f, left, right, u0, c0, n_newton):
     return to_alpha(best_u), best_c
 
 
-def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos):
+def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos, free_mode):
     # ``sincos`` is chosen per call, not per batch by fast_sincos: under vmap that branch
     # becomes a select that evaluates both (measured slower).
     dt = x.dtype
@@ -207,12 +213,17 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
 
     # 1. Scan.
     c_scan = cost_every_mode(scan)                                     # (n_scan, 8)
-    # The 8 best local minima of the scan (over samples and modes) seed the refinement.
+    # The 8 best local minima of the scan (over samples and modes; with a free mode, at most
+    # SEEDS_PER_MODE of each mode) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
     if not periodic:
         prev, nxt = prev.at[0].set(jnp.inf), nxt.at[-1].set(jnp.inf)
-    local = (c_scan <= prev) & (c_scan <= nxt) & jnp.isfinite(c_scan)
-    seeds = _argsmallest(jnp.where(local, c_scan, jnp.inf).reshape(-1), 8)
+    local = jnp.where((c_scan <= prev) & (c_scan <= nxt) & jnp.isfinite(c_scan), c_scan, jnp.inf)
+    if free_mode:  # the best minima of each mode first: fewer argmin passes over all samples
+        cand = (_argsmallest(local, SEEDS_PER_MODE) * 8 + jnp.arange(8)).reshape(-1)
+    else:
+        cand = jnp.arange(n_scan * 8)
+    seeds = cand[_argsmallest(local.reshape(-1)[cand], 8)]
     a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
 
     # 2. Closed-form ends of the feasible intervals (a leg stretched or folded), every mode.
@@ -269,7 +280,8 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
     def point(x, y, q1, ref):
         crank_q1 = jnp.arctan2(y - b1[1], x - b1[0])
         if method == "optimal":
-            res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos)
+            res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos,
+                                 mode is None)
             return res + (jnp.int8(0),)
         crank = _rule_point(robot, x, y, crank_q1, ref, crit, mode_mask)
         if method == "crank":
@@ -291,8 +303,9 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
 
     Methods:
       "optimal" (default): alpha (and, with ``mode=None``, the working mode) minimising
-        ``criterion``: a scan of ``n_scan`` orientations, safeguarded Newton on the autodiff
-        derivatives around the best sample of each mode, and the closed-form ends of the
+        ``criterion``: a scan of ``n_scan`` orientations in every mode, safeguarded Newton on
+        the autodiff derivatives from the 8 best local minima of the scan (at most
+        SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed) and next to the 4 best ends of the
         feasible alpha intervals (where a leg is stretched or folded), all compared.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S
         fixes alpha (two coupler elbows); legs 2 and 3 follow.

@@ -115,3 +115,7 @@ def test_argsmallest_matches_argsort():
     v = np.random.default_rng(0).permutation(np.linspace(0, 1, 576))
     v[::7] = np.inf
     np.testing.assert_array_equal(np.asarray(_argsmallest(jnp.asarray(v), 8)), np.argsort(v)[:8])
+    # Along axis 0 of a (samples, modes) table: per column, as the optimiser's seed selection uses it.
+    table = np.random.default_rng(1).permutation(np.linspace(0, 1, 72 * 8)).reshape(72, 8)
+    table[::5, 3] = np.inf
+    np.testing.assert_array_equal(np.asarray(_argsmallest(jnp.asarray(table), 3)), np.argsort(table, 0)[:3])
