@@ -134,6 +134,9 @@ def reach_interval_ends(robot, x, y):
 #: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
 #: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 13% less time).
 SEEDS_PER_MODE = 2
+#: Newton runs: from the N_SEEDS best scan minima, and on both sides of the N_TOP_ENDS best
+#: reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
+N_SEEDS, N_TOP_ENDS = 8, 4
 
 
 def _newton_on_bracket(f, left, right, u0, c0, n_newton):
@@ -223,7 +226,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         cand = (_argsmallest(local, SEEDS_PER_MODE) * 8 + jnp.arange(8)).reshape(-1)
     else:
         cand = jnp.arange(n_scan * 8)
-    seeds = cand[_argsmallest(local.reshape(-1)[cand], 8)]
+    seeds = cand[_argsmallest(local.reshape(-1)[cand], N_SEEDS)]
     a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
 
     # 2. Closed-form ends of the feasible intervals (a leg stretched or folded), every mode.
@@ -247,7 +250,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
     u_a = jnp.arccos(jnp.clip(1 - 2 * (a0 - left) / jnp.where(right > left, right - left, 1.0),
                               -1.0, 1.0)) / jnp.pi
-    top = _argsmallest(c_e, 4)
+    top = _argsmallest(c_e, N_TOP_ENDS)
     t_alpha, t_modes = e_alpha[top], e_modes[top]
     t_below, t_above = gaps(t_alpha)
     s_left = jnp.concatenate([t_alpha, t_alpha + jnp.maximum(t_below, -step)])
@@ -256,8 +259,8 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     if not periodic:
         left, right = jnp.maximum(left, lo), jnp.minimum(right, hi)
     r_modes = jnp.concatenate([s_modes, t_modes, t_modes])
-    u0 = jnp.concatenate([u_a, jnp.full(8, 0.5, dt)])
-    c_start = jnp.concatenate([c0, jnp.full(8, jnp.inf, dt)])
+    u0 = jnp.concatenate([u_a, jnp.full(2 * N_TOP_ENDS, 0.5, dt)])
+    c_start = jnp.concatenate([c0, jnp.full(2 * N_TOP_ENDS, jnp.inf, dt)])
     r_alpha, _ = _newton_on_bracket(lambda a: cost_at(a, r_modes), left, right, u0, c_start, n_newton)
     c_r = cost_at(r_alpha, r_modes)
 

@@ -166,6 +166,13 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
 
 
 @functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
+def _reduce_chunks(robot, cells_xy, alphas, length, modes, error_maps):
+    """Maps for G chunks of cells, cells_xy (G, 2, c), one after another in one call: each
+    output gets a leading (G,) axis. One call per chunk cost host time on the cores that
+    compute."""
+    return jax.lax.map(lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps), cells_xy)
+
+
 def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     """Maps for a chunk of cells (x, y) = cells_xy[:, k], k < c, over all alphas (na,)."""
     dt = cells_xy.dtype
@@ -217,6 +224,10 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
 
 
+#: Poses per compiled call of a sweep (whole chunks; see ``sweep``).
+GROUP_POSES = 1 << 20
+
+
 def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np.pi, np.pi, 36), *,
           modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
           devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
@@ -229,8 +240,9 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
       error_maps: also compute the positioning-error and condition maps (about 8-9x the time on a
         2-core CPU, measured: 2.2-2.5 against 20-21 Mposes/s).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
-        without, measured best on a 2-core CPU); memory is the maps plus one chunk.
-        Small chunks stay in cache and avoid page faults on fresh buffers.
+        without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
+        on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
+        loop. Memory is the maps plus one call's outputs.
       devices: devices to shard each chunk's cells over (default: all of ``jax.devices()``). On a
         CPU one device already spreads its fused loops over the cores; forced host devices
         (``jax_num_cpu_devices``) were slower on 2 cores, but the maps are identical.
@@ -260,7 +272,7 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
     cells = max(1, int(chunk_poses) // na)
     cells = -(-cells // ndev) * ndev  # a multiple of the device count
     mesh = Mesh(np.array(devices), ("cells",))
-    cell_sharding = NamedSharding(mesh, PartitionSpec(None, "cells"))
+    cell_sharding = NamedSharding(mesh, PartitionSpec(None, None, "cells"))
     replicated = NamedSharding(mesh, PartitionSpec())
     put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
     robot_d = jax.device_put(robot.astype(dtype), replicated)
@@ -268,28 +280,38 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
     cell_xy = np.stack([v.ravel() for v in np.meshgrid(xs, ys, indexing="ij")])  # (2, nx ny)
 
     n_cells = nx * ny
+    n_chunks = -(-n_cells // cells)
+    # Whole groups of chunks per call, then the remaining chunks one per call: two compiled
+    # shapes for every sweep with this chunk size, none padded beyond the last chunk.
+    group = max(1, GROUP_POSES // (cells * na))
+    n_full = n_chunks // group if group > 1 else 0
+    calls = [(k * group * cells, group) for k in range(n_full)]
+    calls += [(k * cells, 1) for k in range(n_full * group, n_chunks)]
     out = dict(reachable=np.zeros((n_cells, na), np.uint8), alpha_share=np.zeros((n_cells, nm), dtype),
                q_min=np.zeros((n_cells, nm, 3), np.float32), q_max=np.zeros((n_cells, nm, 3), np.float32),
                best_error=np.full(n_cells, np.nan, dtype), best_alpha=np.full(n_cells, np.nan, dtype),
                best_mode=np.full(n_cells, -1, np.int8), best_cond=np.full(n_cells, np.nan, dtype))
-    starts = range(0, n_cells, cells)
     if progress:
         from tqdm.auto import tqdm
 
-        starts = tqdm(starts, desc="sweep", unit="chunk")
-    def collect(k0, res):
-        n = min(cells, n_cells - k0)
+        calls = tqdm(calls, desc="sweep", unit="call")
+
+    def collect(k0, g, res):
+        n = min(cells * g, n_cells - k0)
         for key, val in zip(out, res):
-            out[key][k0:k0 + n] = np.asarray(val)[:n]
+            val = np.asarray(val)
+            out[key][k0:k0 + n] = val.reshape((-1,) + val.shape[2:])[:n]
 
     t0 = time.perf_counter()
     pending = None
-    for k0 in starts:
-        idx = np.minimum(np.arange(k0, k0 + cells), n_cells - 1)  # the last chunk repeats its last cell
-        res = _reduce_chunk(robot_d, put(cell_xy[:, idx], cell_sharding), al_d, len_d, modes, error_maps)
+    for k0, g in calls:
+        # The last chunk repeats the last cell to fill it.
+        idx = np.minimum(np.arange(k0, k0 + cells * g), n_cells - 1)
+        xy = cell_xy[:, idx].reshape(2, g, cells).transpose(1, 0, 2)   # (G, 2, c)
+        res = _reduce_chunks(robot_d, put(xy, cell_sharding), al_d, len_d, modes, error_maps)
         if pending is not None:
-            collect(*pending)  # the previous chunk, while this one computes
-        pending = (k0, res)
+            collect(*pending)  # the previous call, while this one computes
+        pending = (k0, g, res)
     if pending is not None:
         collect(*pending)
     out = {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}

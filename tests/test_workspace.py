@@ -115,11 +115,34 @@ MULTI = textwrap.dedent("""
     kw = dict(x=(-1.5, 2.5, 37), y=(-1.5, 2.5, 23), alpha=(-3, 3, 9), chunk_poses=2000)
     one = jaxik.sweep(robot, devices=jax.devices()[:1], **kw)
     four = jaxik.sweep(robot, **kw)
-    for name in jaxik.Workspace._ARRAYS:
-        a, b = getattr(one, name), getattr(four, name)
-        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
+    jaxik._workspace.GROUP_POSES = 3 * 224 * 9  # 4 chunks of 224 cells: one call of 3, then 1
+    grouped = jaxik.sweep(robot, **kw)
+    for other in (four, grouped):
+        for name in jaxik.Workspace._ARRAYS:
+            a, b = getattr(one, name), getattr(other, name)
+            assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
     print("EQUAL", one.reachable.mean())
 """)
+
+
+@pytest.mark.parametrize("error_maps", [False, True])
+def test_grouped_calls_equal_one_chunk_per_call(monkeypatch, error_maps):
+    """Chunks run G per compiled call, then one per call for the rest: the same maps as one
+    chunk per call (8 chunks of 20 cells for 143 cells: two calls of 3, then two of 1)."""
+    import jaxik._workspace as W
+
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.05)
+    kw = dict(x=(-1.5, 2.5, 13), y=(-1.5, 2.5, 11), alpha=(-3, 3, 10), chunk_poses=200, error_maps=error_maps)
+    monkeypatch.setattr(W, "GROUP_POSES", 1)
+    single = jaxik.sweep(robot, **kw)
+    monkeypatch.setattr(W, "GROUP_POSES", 3 * 200)
+    groups, run = [], W._reduce_chunks
+    monkeypatch.setattr(W, "_reduce_chunks", lambda robot, xy, *a: groups.append(xy.shape[0]) or run(robot, xy, *a))
+    grouped = jaxik.sweep(robot, **kw)
+    assert groups == [3, 3, 1, 1]
+    for name in jaxik.Workspace._ARRAYS:
+        a, b = getattr(single, name), getattr(grouped, name)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
 
 
 def test_four_devices_equal_one_device():
