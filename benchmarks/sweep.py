@@ -74,7 +74,8 @@ from jaxik._io import peak_rss_mb
 robot = jaxik.Manipulator.paper()
 kw = dict(alpha=(-3.14159, 3.14159, {na}), error_maps={err})
 t0 = time.perf_counter()
-jaxik.sweep(robot, x=(-1.5, 2.5, 20), y=(-1.5, 2.5, 20), **kw)  # compiles the chunk kernel
+# Compiles both call shapes (a group of chunks per call, and one chunk per call for the rest).
+jaxik.sweep(robot, x=(-1.5, 2.5, 20), y=(-1.5, 2.5, 600), **kw)
 compile_s = time.perf_counter() - t0
 ws = jaxik.sweep(robot, x=(-1.5, 2.5, {n}), y=(-1.5, 2.5, {n}), **kw)
 print(json.dumps(dict(poses=ws.n_poses, seconds=ws.seconds, compile=compile_s, rss_mb=peak_rss_mb(),
@@ -88,7 +89,7 @@ def main():
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     print(f"# machine: {machine()}")
-    rows = []
+    rows, numpy_rate = [], {}
     xs = jaxik.grid_axis(-1.5, 2.5, 40)
     ys = jaxik.grid_axis(-1.5, 2.5, 100)
     al = np.linspace(-np.pi, np.pi, 100)
@@ -101,6 +102,7 @@ def main():
         ours = numpy_sweep(robot, xs, ys, al, err, ws.length)
         t_np = time.perf_counter() - t0
         check_maps(ours, ws, err)
+        numpy_rate[err] = n / t_np
         rows.append((f"{n:.0e} poses, error maps {err}", f"{n / ws.seconds / 1e6:.2f}", f"{n / t_np / 1e6:.3f}",
                      f"{t_np / ws.seconds:.1f}x"))
     print(table(rows, ["sweep", "jaxik Mposes/s", "numpy Mposes/s", "ratio"]))
@@ -116,10 +118,11 @@ def main():
         rows = []
         for err in (False, True):
             res = run_child(BIG.format(n=1000, na=100, err=err))
-            rows.append((f"{res['poses']:.0e}", err, f"{res['seconds']:.1f}", f"{res['poses'] / res['seconds'] / 1e6:.2f}",
-                         f"{res['rss_mb']:.0f}"))
-        print("# the 10^8-pose sweep (1000 x 1000 x 100), 1 device, compile excluded")
-        print(table(rows, ["poses", "error maps", "seconds", "Mposes/s", "peak RSS MiB"]))
+            rate = res["poses"] / res["seconds"]
+            rows.append((f"{res['poses']:.0e}", err, f"{res['seconds']:.1f}", f"{rate / 1e6:.2f}",
+                         f"{rate / numpy_rate[err]:.1f}x", f"{res['rss_mb']:.0f}"))
+        print("# the 10^8-pose sweep (1000 x 1000 x 100), 1 device, compile excluded; against the NumPy rate above")
+        print(table(rows, ["poses", "error maps", "seconds", "Mposes/s", "vs NumPy", "peak RSS MiB"]))
 
 
 if __name__ == "__main__":

@@ -166,11 +166,15 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
 
 
 @functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
-def _reduce_chunks(robot, cells_xy, alphas, length, modes, error_maps):
-    """Maps for G chunks of cells, cells_xy (G, 2, c), one after another in one call: each
-    output gets a leading (G,) axis. One call per chunk cost host time on the cores that
-    compute."""
-    return jax.lax.map(lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps), cells_xy)
+def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps):
+    """Maps for the first n of G chunks of cells, cells_xy (G, 2, c), one after another in one
+    call: each output gets a leading (G,) axis (rows from n on are zeros). One call per chunk
+    cost host time on the cores that compute; a traced n keeps one compiled shape per sweep."""
+    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps)
+    shapes = jax.eval_shape(chunk, cells_xy[0])
+    init = tuple(jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for v in shapes)
+    body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k])))
+    return jax.lax.fori_loop(0, n, body, init)
 
 
 def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
@@ -281,12 +285,10 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
 
     n_cells = nx * ny
     n_chunks = -(-n_cells // cells)
-    # Whole groups of chunks per call, then the remaining chunks one per call: two compiled
-    # shapes for every sweep with this chunk size, none padded beyond the last chunk.
-    group = max(1, GROUP_POSES // (cells * na))
-    n_full = n_chunks // group if group > 1 else 0
-    calls = [(k * group * cells, group) for k in range(n_full)]
-    calls += [(k * cells, 1) for k in range(n_full * group, n_chunks)]
+    # Up to GROUP_POSES poses of chunks per call (at most 64 chunks), the last call running
+    # fewer of its chunks: one compiled shape for every grid with this chunk size.
+    group = max(1, min(64, GROUP_POSES // (cells * na)))
+    calls = [(k * cells, min(group, n_chunks - k)) for k in range(0, n_chunks, group)]
     out = dict(reachable=np.zeros((n_cells, na), np.uint8), alpha_share=np.zeros((n_cells, nm), dtype),
                q_min=np.zeros((n_cells, nm, 3), np.float32), q_max=np.zeros((n_cells, nm, 3), np.float32),
                best_error=np.full(n_cells, np.nan, dtype), best_alpha=np.full(n_cells, np.nan, dtype),
@@ -296,7 +298,7 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
 
         calls = tqdm(calls, desc="sweep", unit="call")
 
-    def collect(k0, g, res):
+    def collect(k0, g, res):  # g chunks of cells from k0
         n = min(cells * g, n_cells - k0)
         for key, val in zip(out, res):
             val = np.asarray(val)
@@ -305,10 +307,10 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
     t0 = time.perf_counter()
     pending = None
     for k0, g in calls:
-        # The last chunk repeats the last cell to fill it.
-        idx = np.minimum(np.arange(k0, k0 + cells * g), n_cells - 1)
-        xy = cell_xy[:, idx].reshape(2, g, cells).transpose(1, 0, 2)   # (G, 2, c)
-        res = _reduce_chunks(robot_d, put(xy, cell_sharding), al_d, len_d, modes, error_maps)
+        # The last chunk repeats the last cell to fill it; the chunks past g are not computed.
+        idx = np.minimum(np.arange(k0, k0 + cells * group), n_cells - 1)
+        xy = cell_xy[:, idx].reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
+        res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, error_maps)
         if pending is not None:
             collect(*pending)  # the previous call, while this one computes
         pending = (k0, g, res)

@@ -115,7 +115,7 @@ MULTI = textwrap.dedent("""
     kw = dict(x=(-1.5, 2.5, 37), y=(-1.5, 2.5, 23), alpha=(-3, 3, 9), chunk_poses=2000)
     one = jaxik.sweep(robot, devices=jax.devices()[:1], **kw)
     four = jaxik.sweep(robot, **kw)
-    jaxik._workspace.GROUP_POSES = 3 * 224 * 9  # 4 chunks of 224 cells: one call of 3, then 1
+    jaxik._workspace.GROUP_POSES = 3 * 224 * 9  # 4 chunks of 224 cells: calls of 3 and 1 chunks
     grouped = jaxik.sweep(robot, **kw)
     for other in (four, grouped):
         for name in jaxik.Workspace._ARRAYS:
@@ -128,7 +128,7 @@ MULTI = textwrap.dedent("""
 @pytest.mark.parametrize("error_maps", [False, True])
 def test_grouped_calls_equal_one_chunk_per_call(monkeypatch, error_maps):
     """Chunks run G per compiled call, then one per call for the rest: the same maps as one
-    chunk per call (8 chunks of 20 cells for 143 cells: two calls of 3, then two of 1)."""
+    chunk per call (8 chunks of 20 cells for 143 cells: calls of 3, 3 and 2 chunks)."""
     import jaxik._workspace as W
 
     robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.05)
@@ -137,9 +137,10 @@ def test_grouped_calls_equal_one_chunk_per_call(monkeypatch, error_maps):
     single = jaxik.sweep(robot, **kw)
     monkeypatch.setattr(W, "GROUP_POSES", 3 * 200)
     groups, run = [], W._reduce_chunks
-    monkeypatch.setattr(W, "_reduce_chunks", lambda robot, xy, *a: groups.append(xy.shape[0]) or run(robot, xy, *a))
+    monkeypatch.setattr(W, "_reduce_chunks", lambda robot, xy, n, *a: groups.append((xy.shape[0], n))
+                        or run(robot, xy, n, *a))
     grouped = jaxik.sweep(robot, **kw)
-    assert groups == [3, 3, 1, 1]
+    assert groups == [(3, 3), (3, 3), (3, 2)]
     for name in jaxik.Workspace._ARRAYS:
         a, b = getattr(single, name), getattr(grouped, name)
         assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
