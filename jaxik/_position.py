@@ -134,9 +134,13 @@ def reach_interval_ends(robot, x, y):
 #: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
 #: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 13% less time).
 SEEDS_PER_MODE = 2
-#: Newton runs: from the N_SEEDS best scan minima, and on both sides of the N_TOP_ENDS best
-#: reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
-N_SEEDS, N_TOP_ENDS = 8, 4
+#: Newton runs: from the N_SEEDS best scan minima, and on the feasible side of each of the
+#: N_TOP_ENDS best reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
+N_SEEDS, N_TOP_ENDS = 8, 8
+#: The side of each end of reach_interval_ends (then lo, hi) on which that leg reaches: +1 above.
+#: |a_i - B_i|^2 falls with alpha at delta + arccos(t) and rises at delta - arccos(t); a leg
+#: reaches below the stretched length (l1 + l2)^2 and above the folded (l1 - l2)^2.
+_END_SIDES = np.array([1, -1, -1, 1] * 3 + [1, -1])
 
 
 def _newton_on_bracket(f, left, right, u0, c0, n_newton):
@@ -245,22 +249,22 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         below = jnp.max(jnp.where(rel < 0, rel, -jnp.inf), -1)
         return below, above
 
-    # 3. Refine: around each seed, and on both sides of the 4 best ends.
+    # 3. Refine: around each seed, and on the feasible side of each of the best ends.
     below, above = gaps(a0)
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
     u_a = jnp.arccos(jnp.clip(1 - 2 * (a0 - left) / jnp.where(right > left, right - left, 1.0),
                               -1.0, 1.0)) / jnp.pi
     top = _argsmallest(c_e, N_TOP_ENDS)
     t_alpha, t_modes = e_alpha[top], e_modes[top]
+    t_right = jnp.repeat(jnp.asarray(_END_SIDES[:n_ends] > 0), 8)[top]
     t_below, t_above = gaps(t_alpha)
-    s_left = jnp.concatenate([t_alpha, t_alpha + jnp.maximum(t_below, -step)])
-    s_right = jnp.concatenate([t_alpha + jnp.minimum(t_above, step), t_alpha])
-    left, right = jnp.concatenate([left, s_left]), jnp.concatenate([right, s_right])
+    left = jnp.concatenate([left, jnp.where(t_right, t_alpha, t_alpha + jnp.maximum(t_below, -step))])
+    right = jnp.concatenate([right, jnp.where(t_right, t_alpha + jnp.minimum(t_above, step), t_alpha)])
     if not periodic:
         left, right = jnp.maximum(left, lo), jnp.minimum(right, hi)
-    r_modes = jnp.concatenate([s_modes, t_modes, t_modes])
-    u0 = jnp.concatenate([u_a, jnp.full(2 * N_TOP_ENDS, 0.5, dt)])
-    c_start = jnp.concatenate([c0, jnp.full(2 * N_TOP_ENDS, jnp.inf, dt)])
+    r_modes = jnp.concatenate([s_modes, t_modes])
+    u0 = jnp.concatenate([u_a, jnp.full(N_TOP_ENDS, 0.5, dt)])
+    c_start = jnp.concatenate([c0, jnp.full(N_TOP_ENDS, jnp.inf, dt)])
     r_alpha, _ = _newton_on_bracket(lambda a: cost_at(a, r_modes), left, right, u0, c_start, n_newton)
     c_r = cost_at(r_alpha, r_modes)
 
@@ -308,8 +312,9 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
       "optimal" (default): alpha (and, with ``mode=None``, the working mode) minimising
         ``criterion``: a scan of ``n_scan`` orientations in every mode, safeguarded Newton on
         the autodiff derivatives from the 8 best local minima of the scan (at most
-        SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed) and next to the 4 best ends of the
-        feasible alpha intervals (where a leg is stretched or folded), all compared.
+        SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed) and on the feasible side of the 8
+        best closed-form ends of the feasible alpha intervals (where a leg is stretched or
+        folded); the ends themselves compete too.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S
         fixes alpha (two coupler elbows); legs 2 and 3 follow.
       "hold": crank 1 held at ``q1`` (scalar or per point); where no configuration exists

@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -194,3 +195,34 @@ def test_float32_optimal():
     assert pos.q.dtype == jnp.float32 and np.all(np.asarray(pos.valid))
     ref = jaxik.ik_position(robot, x.astype(float), 0.4)
     np.testing.assert_allclose(pos.cost, ref.cost, rtol=1e-3)
+
+
+def test_reach_interval_ends_and_their_feasible_side():
+    """Each closed-form end puts its leg exactly at a stretched or folded length, and the leg
+    reaches on the side _END_SIDES says (checked 1e-6 rad either side), on random robots."""
+    from jaxik._position import _END_SIDES, reach_interval_ends
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(3):
+        robot = random_geometry(rng)
+        base, p = np.asarray(robot.base), np.asarray(robot.platform)
+        l1, l2 = np.asarray(robot.crank), np.asarray(robot.coupler)
+        centre = base.mean(0)
+        x, y = centre[0] + rng.uniform(-1.5, 1.5, 200), centre[1] + rng.uniform(-1.5, 1.5, 200)
+        ends = np.asarray(jax.vmap(lambda x, y: reach_interval_ends(robot, x, y))(jnp.asarray(x), jnp.asarray(y)))
+        for k in range(12):
+            i, bound = k // 4, (l1[k // 4] + l2[k // 4]) ** 2 if k % 4 < 2 else (l1[k // 4] - l2[k // 4]) ** 2
+            e = ends[:, k]
+            f = np.isfinite(e)
+
+            def d2(a):  # |a_i - B_i|^2 at orientation a
+                c, s = np.cos(a), np.sin(a)
+                return ((x[f] + c * p[i, 0] - s * p[i, 1] - base[i, 0]) ** 2
+                        + (y[f] + s * p[i, 0] + c * p[i, 1] - base[i, 1]) ** 2)
+
+            reach = lambda a: ((l1[i] - l2[i]) ** 2 <= d2(a)) & (d2(a) <= (l1[i] + l2[i]) ** 2)
+            np.testing.assert_allclose(d2(e[f]), bound, rtol=1e-10)
+            assert np.all(reach(e[f] + _END_SIDES[k] * 1e-6)) and not np.any(reach(e[f] - _END_SIDES[k] * 1e-6))
+            checked += f.sum()
+    assert checked > 500
