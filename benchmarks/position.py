@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import machine, table, timeit  # noqa: E402
+from _common import machine, table  # noqa: E402
 from numpy_reference import ik_numpy, position_error_scalar, positioning_error_numpy  # noqa: E402
 
 
@@ -52,18 +52,28 @@ def main():
     t0 = time.perf_counter()
     jax.block_until_ready(jaxik.ik_position(robot, x, y))
     compile_s = time.perf_counter() - t0
-    t_opt = timeit(lambda: jaxik.ik_position(robot, x, y).cost, repeat=3)
     ours = np.asarray(jaxik.ik_position(robot, x, y).cost)
     t0 = time.perf_counter()
     brute = brute_numpy(robot, x, y)
     t_brute = time.perf_counter() - t0
-    m = args.n_cobyla
-    t0 = time.perf_counter()
-    cob = np.array([cobyla_point(robot, x[i], y[i])[0] for i in range(m)])
-    t_cob = (time.perf_counter() - t0) / m * args.n
+    # jaxik and COBYLA alternate in rounds (the machine's speed drifts): each round times jaxik on
+    # all points and COBYLA on the next slice of its points; each is the median over the rounds.
+    m, rounds = args.n_cobyla, 5
+    cob, t_opt, t_cob = [], [], []
+    for part in np.array_split(np.arange(m), rounds):
+        t0 = time.perf_counter()
+        jax.block_until_ready(jaxik.ik_position(robot, x, y).cost)
+        t_opt.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        cob += [cobyla_point(robot, x[i], y[i])[0] for i in part]
+        t_cob.append((time.perf_counter() - t0) / len(part) * args.n)
+    cob = np.array(cob)
+    ratios = np.array(t_cob) / np.array(t_opt)
+    t_opt, t_cob = float(np.median(t_opt)), float(np.median(t_cob))
     per = lambda t: t / args.n * 1e3
     print(f"# machine: {machine()}")
-    print(f"# {args.n} points; optimal compile {compile_s:.1f} s (not included); COBYLA timed on {m} points")
+    print(f"# {args.n} points; optimal compile {compile_s:.1f} s (not included); COBYLA timed on {m} points; "
+          f"{rounds} alternating rounds, COBYLA/jaxik per round: {', '.join(f'{r:.0f}x' for r in ratios)}")
     print(table([("jaxik optimal", f"{per(t_opt):.4f}", "1x"),
                  ("numpy brute force, 360 alphas", f"{per(t_brute):.4f}", f"{t_brute / t_opt:.1f}x"),
                  ("scipy COBYLA per point (paper)", f"{per(t_cob):.3f}", f"{t_cob / t_opt:.0f}x")],
