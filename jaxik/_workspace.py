@@ -248,8 +248,9 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
         loop. Memory is the maps plus one call's outputs.
       devices: devices to shard each chunk's cells over (default: all of ``jax.devices()``). On a
-        CPU one device already spreads its fused loops over the cores; forced host devices
-        (``jax_num_cpu_devices``) were slower on 2 cores, but the maps are identical.
+        CPU one device already spreads its fused loops over the cores; 2 forced host devices
+        (``jax_num_cpu_devices``) on 2 cores made 10^8-pose sweeps 8-22% faster (measured), and
+        the maps are identical.
       progress: show a tqdm progress bar.
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).

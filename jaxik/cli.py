@@ -121,8 +121,9 @@ def robot_from_toml(path):
 
 
 def _setup_jax(args):
-    # One XLA device: its fused loops already use every core, and forced host devices made
-    # 2-core sweeps 6-25% slower (benchmarks/sweep.py). XLA_FLAGS from the user still apply.
+    # One XLA device: its fused loops already use every core. Two forced host devices made the
+    # 10^8-pose sweeps 8-22% faster on 2 cores but the figures job 56 -> 73 s slower
+    # (benchmarks/README.md). XLA_FLAGS from the user still apply.
     import jax
 
     if not args.float32:
