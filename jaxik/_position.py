@@ -305,7 +305,7 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
 
 
 def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, criterion="rms", reference=0.0,
-                alpha_bounds=None, n_scan: int = 72, n_newton: int = 10, batch_size: int = 256) -> PositionSolution:
+                alpha_bounds=None, n_scan: int = 72, n_newton: int = 10, batch_size: int = 512) -> PositionSolution:
     """Position-only IK: the working point (x, y) is given, the orientation is chosen.
 
     Methods:
