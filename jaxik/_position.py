@@ -314,7 +314,8 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
         the autodiff derivatives from the 8 best local minima of the scan (at most
         SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed) and on the feasible side of the 8
         best closed-form ends of the feasible alpha intervals (where a leg is stretched or
-        folded); the ends themselves compete too.
+        folded); the ends themselves compete too. Points where some leg is out of reach for
+        every orientation are found on the host and not solved.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S
         fixes alpha (two coupler elbows); legs 2 and 3 follow.
       "hold": crank 1 held at ``q1`` (scalar or per point); where no configuration exists
@@ -363,18 +364,45 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
     block = int(batch_size)
     # Whole blocks, cut on the host unless traced: slicing device arrays queues each slice behind
     # the running block (measured: 30 ms of a 100 ms call at 2048 points).
-    xp = jnp if any(isinstance(v, jax.core.Tracer) for v in (x, y, q1, ref)) else np
+    traced = any(isinstance(v, jax.core.Tracer) for v in (x, y, q1, ref, *jax.tree_util.tree_leaves(robot)))
+    xp = jnp if traced else np
     flat = [xp.broadcast_to(xp.asarray(v), shape).reshape(-1) for v in (x, y, q1, ref)]
-    flat = [xp.pad(v, (0, -n % block), mode="edge") if n else v for v in flat]
+    # The optimiser skips the points that no orientation can reach (no leg can for any alpha).
+    keep = None if traced or method != "optimal" else np.flatnonzero(_maybe_reachable(robot, flat[0], flat[1]))
+    if keep is not None:
+        flat = [v[keep] for v in flat]
+    n_run = flat[0].shape[0]
+    flat = [xp.pad(v, (0, -n_run % block), mode="edge") if n_run else v for v in flat]
     # Every orientation tried lies within 2 pi of the bounds: the polynomial sin/cos is exact there
     # unless the bounds are huge.
     sincos = sincos_cephes if max(abs(lo), abs(hi)) + 2 * np.pi <= SINCOS_LIMIT[jnp.dtype(dt)] else sincos_xla
     robot, lo, hi = robot.astype(dt), jnp.asarray(lo, dt), jnp.asarray(hi, dt)
     static = (method, crit, mode, periodic, int(n_scan), int(n_newton), sincos)
-    parts = [_ik_position_block(robot, *(v[k:k + block] for v in flat), lo, hi, *static) for k in range(0, n, block)]
-    if not parts:  # an empty batch
+    parts = [_ik_position_block(robot, *(v[k:k + block] for v in flat), lo, hi, *static)
+             for k in range(0, n_run, block)]
+    if not parts:  # nothing to solve
         parts = [_ik_position_block(robot, *(jnp.zeros(block, dt) for _ in range(4)), lo, hi, *static)]
-    out = [jnp.concatenate(vs)[:n] for vs in zip(*parts)]
+    out = [jnp.concatenate(vs)[:n_run] for vs in zip(*parts)]
+    if keep is not None and n_run < n:  # the skipped points are unreachable: NaN, -1, False, inf
+        fills = (np.nan, np.nan, -1, False, np.inf, 0)
+        full = [np.full((n,) + v.shape[1:], f, v.dtype) for v, f in zip(out, fills)]
+        for v, o in zip(full, out):
+            v[keep] = np.asarray(o)
+        out = [jnp.asarray(v) for v in full]
     q, alpha, m, valid, cost, rule = out
     return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape), valid.reshape(shape),
                             cost.reshape(shape), rule.reshape(shape))
+
+
+def _maybe_reachable(robot, x, y):
+    """(n,) bool on the host, False only where some leg reaches for no orientation: a_i - B_i
+    sweeps the circle of radius |p_i| about S - B_i, which must meet the annulus
+    |l1 - l2| <= r <= l1 + l2 (a relative margin of 1e-9 keeps borderline points)."""
+    base, p = np.asarray(robot.base, np.float64), np.asarray(robot.platform, np.float64)
+    l1, l2 = np.asarray(robot.crank, np.float64), np.asarray(robot.coupler, np.float64)
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    rp = np.hypot(p[:, 0], p[:, 1])
+    d = np.hypot(x[:, None] - base[:, 0], y[:, None] - base[:, 1])
+    with np.errstate(invalid="ignore"):  # NaN points are kept: the kernel reports them invalid
+        out = (np.abs(d - rp) > (l1 + l2) * (1 + 1e-9)) | (d + rp < np.abs(l1 - l2) * (1 - 1e-9))
+    return ~np.any(out, -1)

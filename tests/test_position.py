@@ -226,3 +226,32 @@ def test_reach_interval_ends_and_their_feasible_side():
             assert np.all(reach(e[f] + _END_SIDES[k] * 1e-6)) and not np.any(reach(e[f] - _END_SIDES[k] * 1e-6))
             checked += f.sum()
     assert checked > 500
+
+
+def test_unreachable_points_are_skipped_exactly():
+    """The host-side reach filter is conservative (never drops a point that the dense sweep
+    reaches), drops far points, and the assembled batch equals solving the kept points alone."""
+    from jaxik._position import _maybe_reachable
+
+    rng = np.random.default_rng(12)
+    for _ in range(2):
+        robot = random_geometry(rng)
+        centre = np.asarray(robot.base).mean(0)
+        x, y = centre[0] + rng.uniform(-2.5, 2.5, 300), centre[1] + rng.uniform(-2.5, 2.5, 300)
+        keep = _maybe_reachable(robot, x, y)
+        reached = np.isfinite(brute_force(robot, x, y, n_alpha=720))
+        assert np.all(keep[reached]) and 0 < keep.sum() < len(x)
+        pos = jaxik.ik_position(robot, x, y)
+        alone = jaxik.ik_position(robot, x[keep], y[keep])
+        for name in jaxik.PositionSolution._fields:
+            a, b = np.asarray(getattr(pos, name))[keep], np.asarray(getattr(alone, name))
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        drop = ~keep
+        assert np.all(np.isnan(np.asarray(pos.q)[drop])) and np.all(np.isnan(np.asarray(pos.alpha)[drop]))
+        assert np.all(np.asarray(pos.mode)[drop] == -1) and not np.any(np.asarray(pos.valid)[drop])
+        assert np.all(np.isinf(np.asarray(pos.cost)[drop])) and np.all(np.asarray(pos.rule)[drop] == 0)
+        assert pos.q.dtype == alone.q.dtype and pos.mode.dtype == jnp.int8
+    # Nothing reachable at all, and NaN input, still give a full batch.
+    far = jaxik.ik_position(robot, np.array([50.0, np.nan]), np.array([50.0, 0.0]))
+    assert far.q.shape == (2, 3) and not np.any(np.asarray(far.valid))
+
