@@ -397,12 +397,14 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
 def _maybe_reachable(robot, x, y):
     """(n,) bool on the host, False only where some leg reaches for no orientation: a_i - B_i
     sweeps the circle of radius |p_i| about S - B_i, which must meet the annulus
-    |l1 - l2| <= r <= l1 + l2 (a relative margin of 1e-9 keeps borderline points)."""
+    |l1 - l2| <= r <= l1 + l2. The margin, 4096 eps of x's dtype times the leg's size, keeps
+    every point the kernel's reach tolerance (64 eps on squared lengths) could accept."""
     base, p = np.asarray(robot.base, np.float64), np.asarray(robot.platform, np.float64)
     l1, l2 = np.asarray(robot.crank, np.float64), np.asarray(robot.coupler, np.float64)
-    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     rp = np.hypot(p[:, 0], p[:, 1])
+    margin = 4096 * np.finfo(x.dtype).eps * (l1 + l2 + rp)
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     d = np.hypot(x[:, None] - base[:, 0], y[:, None] - base[:, 1])
     with np.errstate(invalid="ignore"):  # NaN points are kept: the kernel reports them invalid
-        out = (np.abs(d - rp) > (l1 + l2) * (1 + 1e-9)) | (d + rp < np.abs(l1 - l2) * (1 - 1e-9))
+        out = (np.abs(d - rp) > l1 + l2 + margin) | (d + rp < np.abs(l1 - l2) - margin)
     return ~np.any(out, -1)

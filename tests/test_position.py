@@ -255,3 +255,21 @@ def test_unreachable_points_are_skipped_exactly():
     far = jaxik.ik_position(robot, np.array([50.0, np.nan]), np.array([50.0, 0.0]))
     assert far.q.shape == (2, 3) and not np.any(np.asarray(far.valid))
 
+
+
+def test_reach_filter_keeps_float32_borderline_points():
+    """A point whose leg 1 is stretched by less than float32's reach tolerance is solved, not
+    skipped: the filter's margin covers the kernel's tolerance in either dtype."""
+    from jaxik._position import _maybe_reachable
+
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.05)
+    b, p = np.asarray(robot.base), np.asarray(robot.platform)
+    reach = 0.9 + 1.05 + np.hypot(*p[0])        # farthest S from B_1 with leg 1 stretched
+    u = b.mean(0) - b[0]
+    u /= np.hypot(*u)                           # towards the other bases: their legs reach
+    at = lambda scale, dt: [np.array([v], dt) for v in b[0] + u * reach * scale]
+    for dt, rel in ((np.float32, 3e-6), (np.float64, 1e-13)):
+        assert _maybe_reachable(robot, *at(1 + rel, dt))[0]
+        assert not _maybe_reachable(robot, *at(1.01, dt))[0]
+    sol = jaxik.ik_position(robot, *at(1 - 1e-9, np.float64))
+    assert bool(sol.valid[0])  # just inside: a configuration exists and is found
