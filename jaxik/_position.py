@@ -132,7 +132,7 @@ def reach_interval_ends(robot, x, y):
 
 
 #: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
-#: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 13% less time).
+#: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 18% less time, A/B).
 SEEDS_PER_MODE = 2
 #: Newton runs: from the N_SEEDS best scan minima, and on the feasible side of each of the
 #: N_TOP_ENDS best reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
