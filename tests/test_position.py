@@ -273,3 +273,16 @@ def test_reach_filter_keeps_float32_borderline_points():
         assert not _maybe_reachable(robot, *at(1.01, dt))[0]
     sol = jaxik.ik_position(robot, *at(1 - 1e-9, np.float64))
     assert bool(sol.valid[0])  # just inside: a configuration exists and is found
+
+
+def test_traced_inputs_match_eager():
+    """Under jit the points are sliced on the device and none is skipped by the host filter:
+    the same results as the eager call, unreachable points included."""
+    robot = jaxik.Manipulator.paper()
+    x, y = np.array([0.5, 0.3, 5.0, 1.2, -3.0]), np.array([0.4, 0.5, 5.0, 0.2, 0.1])
+    eager = jaxik.ik_position(robot, x, y)
+    traced = jax.jit(lambda x, y: jaxik.ik_position(robot, x, y, batch_size=8))(x, y)
+    assert not np.all(np.asarray(eager.valid)) and np.any(np.asarray(eager.valid))
+    for name in jaxik.PositionSolution._fields:
+        np.testing.assert_allclose(np.asarray(getattr(traced, name)), np.asarray(getattr(eager, name)),
+                                   rtol=1e-12, atol=1e-12, err_msg=name)
