@@ -7,42 +7,46 @@ from typing import Callable, NamedTuple, Optional
 
 import jax.numpy as jnp
 
-from ._jacobians import (_adjugate_det, _jacobians, characteristic_length, condition_closed_form,
-                         positioning_error_from_jacobian, rms_every_mode)
+from ._jacobians import (_cross, _diag, _jacobians, _rows, characteristic_length, condition_from_rows,
+                         positioning_error_from_rows, rms_every_mode)
 from ._numerics import wrap_angle
 
 #: cond0 of the "rms_safe" criterion: |J_S|_F (1 + (cond / SAFE_COND) ** 2).
 SAFE_COND = 10.0
 
 
-def _rms_j(mat_a, b_diag, length):
-    return positioning_error_from_jacobian(mat_a, b_diag, "rms")
+def _rms_r(rows, b, length):
+    return positioning_error_from_rows(rows, b, "rms")
 
 
-def _worst_j(mat_a, b_diag, length):
-    return positioning_error_from_jacobian(mat_a, b_diag, "worst")
+def _worst_r(rows, b, length):
+    return positioning_error_from_rows(rows, b, "worst")
 
 
-def _cond_j(mat_a, b_diag, length):
-    return condition_closed_form(mat_a, b_diag, length)
+def _cond_r(rows, b, length):
+    return condition_from_rows(rows, b, length)
 
 
-def _rms_safe_j(mat_a, b_diag, length):
-    cond = condition_closed_form(mat_a, b_diag, length)
-    return positioning_error_from_jacobian(mat_a, b_diag, "rms") * (1 + (cond / SAFE_COND) ** 2)
+def _rms_safe_r(rows, b, length):
+    cond = condition_from_rows(rows, b, length)
+    return positioning_error_from_rows(rows, b, "rms") * (1 + (cond / SAFE_COND) ** 2)
 
 
-def _type2_j(mat_a, b_diag, length):
+def _type2_r(rows, b, length):
     """-|det A_n|: A with each row scaled to unit force direction and moment arm / L."""
-    u = jnp.sqrt(jnp.sum(mat_a[..., :2] ** 2, -1, keepdims=True))
-    scaled = jnp.concatenate([mat_a[..., :2], mat_a[..., 2:] / length], -1) / u
-    return -jnp.abs(_adjugate_det(scaled)[1])
+    scaled = []
+    for r in rows:
+        u = jnp.sqrt(r[0] ** 2 + r[1] ** 2)
+        scaled.append((r[0] / u, r[1] / u, (r[2] / length) / u))
+    return -jnp.abs(sum(a * c for a, c in zip(scaled[0], _cross(scaled[1], scaled[2]))))
 
 
 #: The criteria that depend on the configuration only through A and diag(B):
-#: cost(mat_a (..., 3, 3), b_diag (..., 3), length) -> (...). The optimiser evaluates these
-#: from the IK's leg quantities, without the crank angles' trigonometry.
-FROM_JACOBIANS = {"rms": _rms_j, "worst": _worst_j, "cond": _cond_j, "rms_safe": _rms_safe_j, "type2": _type2_j}
+#: cost(rows, b, length) -> (...), rows[i] = (A_i0, A_i1, A_i2) and b[i] = B_ii, each (...).
+#: The optimiser evaluates these from the IK's leg quantities, without the crank angles'
+#: trigonometry, leg by leg (a trailing leg axis made its Newton steps about 20% slower).
+FROM_ROWS = {"rms": _rms_r, "worst": _worst_r, "cond": _cond_r, "rms_safe": _rms_safe_r,
+             "type2": _type2_r}
 
 
 def _rms_every_mode(rows, b, length):
@@ -53,15 +57,16 @@ def _rms_every_mode(rows, b, length):
 EVERY_MODE = {"rms": _rms_every_mode}
 
 
-def _on_configuration(from_jacobians):
+def _on_configuration(from_rows):
     def cost(robot, q, x, y, alpha, ref):
-        return from_jacobians(*_jacobians(robot, q, x, y, alpha), characteristic_length(robot))
+        mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
+        return from_rows(_rows(mat_a), _diag(b_diag), characteristic_length(robot))
 
-    cost.__doc__ = from_jacobians.__doc__
+    cost.__doc__ = from_rows.__doc__
     return cost
 
 
-_rms, _worst, _cond, _rms_safe, _type2 = (_on_configuration(FROM_JACOBIANS[k])
+_rms, _worst, _cond, _rms_safe, _type2 = (_on_configuration(FROM_ROWS[k])
                                           for k in ("rms", "worst", "cond", "rms_safe", "type2"))
 
 
@@ -104,12 +109,13 @@ def _user_criterion(criterion):
 
 class Criterion(NamedTuple):
     """A resolved criterion: ``on_configuration(robot, q, x, y, alpha, ref)``, vectorised, and
-    ``from_jacobians(mat_a, b_diag, length)`` where the cost depends on A and B only (else None),
+    ``from_rows(rows, b, length)`` where the cost depends on A and B only (else None; see
+    :data:`FROM_ROWS`),
     and ``every_mode(rows, b, length) -> (..., 8)`` from :func:`branch_rows` where the modes can
     share work (else None)."""
 
     on_configuration: Callable
-    from_jacobians: Optional[Callable] = None
+    from_rows: Optional[Callable] = None
     every_mode: Optional[Callable] = None
 
 
@@ -121,4 +127,4 @@ def resolve_criterion(criterion, robot, fn="ik_position") -> Criterion:
         raise ValueError(f"{fn}: unknown criterion {criterion!r}; choose one of {sorted(CRITERIA)} or a callable")
     if criterion == "limits" and robot.joint_limits is None:
         raise ValueError(f"{fn}: criterion 'limits' needs a robot with joint_limits")
-    return Criterion(CRITERIA[criterion], FROM_JACOBIANS.get(criterion), EVERY_MODE.get(criterion))
+    return Criterion(CRITERIA[criterion], FROM_ROWS.get(criterion), EVERY_MODE.get(criterion))

@@ -96,11 +96,23 @@ def leg_geometry(robot: Manipulator, x, y, alpha, sincos=fast_sincos):
     = 4 l1^2 |d|^2 - K^2, clipped at 0 within a rounding tolerance. ``sincos`` maps alpha
     to (sin, cos).
     """
-    dt = x.dtype
-    base, l1, l2, p = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler, robot.platform))
     s, c = (v[..., None] for v in sincos(alpha))  # once per pose, then per leg
-    dx = (x[..., None] - base[:, 0]) + (c * p[:, 0] - s * p[:, 1])
-    dy = (y[..., None] - base[:, 1]) + (s * p[:, 0] + c * p[:, 1])
+    dx, dy, r2, K, h, reach, _, _ = leg_terms(robot, x[..., None], y[..., None], s, c)
+    l1, l2 = (jnp.asarray(v, x.dtype) for v in (robot.crank, robot.coupler))
+    r = safe_sqrt(r2)
+    margin = jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r)
+    return dx, dy, r2, K, h, reach, margin
+
+
+def leg_terms(robot: Manipulator, x, y, s, c, leg=slice(None)):
+    """The quantities of :func:`leg_geometry` (less the margin) and R(alpha) p_i:
+    (dx, dy, r2, K, h, reach, rpx, rpy) of leg ``leg`` (an int), or of all three along a
+    trailing axis (the default; x, y, s = sin alpha, c = cos alpha then end in an axis of 1)."""
+    dt = x.dtype
+    base, l1, l2, p = (jnp.asarray(v, dt)[leg] for v in (robot.base, robot.crank, robot.coupler, robot.platform))
+    rpx, rpy = c * p[..., 0] - s * p[..., 1], s * p[..., 0] + c * p[..., 1]
+    dx = (x - base[..., 0]) + rpx
+    dy = (y - base[..., 1]) + rpy
     r2 = dx * dx + dy * dy
     K = l1 * l1 - l2 * l2 + r2
     f_folded = r2 - (l1 - l2) ** 2
@@ -108,9 +120,7 @@ def leg_geometry(robot: Manipulator, x, y, alpha, sincos=fast_sincos):
     tol = reach_tol(dt) * (l1 + l2) ** 2
     reach = (f_folded >= -tol) & (f_stretched >= -tol)
     h = safe_sqrt(jnp.maximum(f_folded, 0.0) * jnp.maximum(f_stretched, 0.0))
-    r = safe_sqrt(r2)
-    margin = jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r)
-    return dx, dy, r2, K, h, reach, margin
+    return dx, dy, r2, K, h, reach, rpx, rpy
 
 
 def branch_angles(dx, dy, K, h):

@@ -35,37 +35,38 @@ def _jacobians(robot, q, x, y, alpha):
     return mat_a, b_diag
 
 
-def jacobians_from_legs(dx, dy, r2, K, h, rpx, rpy, plus):
-    """A (..., 3, 3) and diag(B) (..., 3) from the IK's leg quantities, without trigonometry.
+def leg_rows(dx, dy, r2, K, h, rpx, rpy, plus):
+    """Row (A_i0, A_i1, A_i2) of A and B_ii of one leg from the IK's leg quantities, without
+    trigonometry (each array broadcasts against the others).
 
     The crank vector of branch sigma is A_i - B_i = (K d + sigma h E^T d) / (2 |d|^2) (the
-    law of cosines), the coupler vector u = d - (A_i - B_i); (rpx, rpy) = R(alpha) p_i.
-    Leg arrays are (..., 3); ``plus`` (True for sigma = +1) broadcasts against them.
+    law of cosines), the coupler vector u = d - (A_i - B_i); (rpx, rpy) = R(alpha) p_i;
+    ``plus`` is True for sigma = +1.
     """
     sh = jnp.where(plus, h, -h)
     inv = 1 / jnp.where(r2 > 0, 2 * r2, 1.0)
     cx, cy = (K * dx + sh * dy) * inv, (K * dy - sh * dx) * inv
     ux, uy = dx - cx, dy - cy
-    mat_a = jnp.stack([ux, uy, rpx * uy - rpy * ux], -1)
-    return mat_a, cx * uy - cy * ux
+    return (ux, uy, rpx * uy - rpy * ux), cx * uy - cy * ux
 
 
 def branch_rows(dx, dy, r2, K, h, rpx, rpy):
     """Rows of A and diag(B) of both branches of every leg, for sharing between the modes.
 
-    Leg arrays (..., 3) as for :func:`jacobians_from_legs`. Returns rows[i][s] = (A_i0, A_i1,
-    A_i2) and b[i][s] = B_ii, each (...), for leg i and branch s (0: sigma = +1, 1: sigma = -1).
+    Leg arrays (..., 3) as for :func:`jaxik._ik.leg_geometry`. Returns rows[i][s] = (A_i0,
+    A_i1, A_i2) and b[i][s] = B_ii, each (...), for leg i and branch s (0: sigma = +1, 1:
+    sigma = -1).
     """
+    return branch_rows_of_legs([[v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)] for i in range(3)])
+
+
+def branch_rows_of_legs(legs):
+    """:func:`branch_rows` from legs[i] = (dx, dy, r2, K, h, rpx, rpy) of leg i, each (...)."""
     rows, b = [], []
-    for i in range(3):
-        leg = [v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)]
-        r_i, b_i = [], []
-        for plus in (True, False):
-            mat_a, b_ii = jacobians_from_legs(*leg, plus)
-            r_i.append(tuple(mat_a[..., k] for k in range(3)))
-            b_i.append(b_ii)
-        rows.append(r_i)
-        b.append(b_i)
+    for leg in legs:
+        r_i, b_i = zip(*(leg_rows(*leg, plus) for plus in (True, False)))
+        rows.append(list(r_i))
+        b.append(list(b_i))
     return rows, b
 
 
@@ -161,20 +162,28 @@ def _rows(mat_a):
     return [[mat_a[..., i, j] for j in range(3)] for i in range(3)]
 
 
+def _diag(b_diag):
+    return [b_diag[..., j] for j in range(3)]
+
+
 def _cross(u, v):
     return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
 
 
 def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
-    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3).
+    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
+    return positioning_error_from_rows(_rows(mat_a), _diag(b_diag), kind)
+
+
+def positioning_error_from_rows(r, b, kind="rms"):
+    """:func:`positioning_error_from_jacobian` from the rows r[i] = (A_i0, A_i1, A_i2) of A
+    and b[i] = B_ii, each (*b,).
 
     Column j of adj(A) is the cross product of the other two rows of A (cyclic), so
     J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops.
     """
-    r = _rows(mat_a)
     cols = [_cross(r[1], r[2]), _cross(r[2], r[0]), _cross(r[0], r[1])]
     det = r[0][0] * cols[0][0] + r[0][1] * cols[0][1] + r[0][2] * cols[0][2]
-    b = [b_diag[..., j] for j in range(3)]
     jx, jy = [b[j] * cols[j][0] for j in range(3)], [b[j] * cols[j][1] for j in range(3)]  # det * J_S
     if kind == "rms":
         num = jnp.sqrt(sum(v * v for v in jx) + sum(v * v for v in jy))
@@ -258,10 +267,14 @@ def condition_closed_form(mat_a, b_diag, length):
     """cond(D J) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
     form, M = (D J)^-1 (fast for sweeps; the smallest eigenvalue's relative accuracy limits it
     to cond < 1e6 in float64 and < 1e2 in float32, beyond which it only says "large")."""
+    return condition_from_rows(_rows(mat_a), _diag(b_diag), length)
+
+
+def condition_from_rows(r, b, length):
+    """:func:`condition_closed_form` from rows and B_ii as for :func:`positioning_error_from_rows`."""
     # Entry by entry rather than through _scaled_inverse_jacobian: that tensor form made the
     # sweep's error maps about 20% slower (XLA fuses the components better).
-    r = _rows(mat_a)
-    return _condition_from_gram([_gram_terms(r[i], b_diag[..., i], length) for i in range(3)])
+    return _condition_from_gram([_gram_terms(r[i], b[i], length) for i in range(3)])
 
 
 def condition_every_mode(rows, b, length):

@@ -10,8 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._criteria import resolve_criterion
-from ._jacobians import branch_rows, characteristic_length, jacobians_from_legs
-from ._ik import MODES, branch_angles, check_robot, leg_geometry, normalize_mode, select_mode, solve_signed
+from ._jacobians import branch_rows, characteristic_length, leg_rows
+from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, solve_signed, within_limits
 from ._numerics import SINCOS_LIMIT, float_dtype, reach_tol, safe_atan2, safe_sqrt, sincos_cephes, sincos_xla, wrap_angle
 
 #: Which rule produced a configuration (``PositionSolution.rule`` indexes this).
@@ -146,12 +146,12 @@ _END_SIDES = np.array([1, -1, -1, 1] * 3 + [1, -1])
 def _newton_on_bracket(f, left, right, u0, c0, n_newton):
     """Safeguarded Newton for min f over [left, right] (elementwise over runs).
 
-    Works in u in [0, 1] with alpha = left + (right - left)(1 - cos(pi u)) / 2: near a reach
+    Works in u in [0, 1] with alpha = left + (right - left) S(u), S(u) = 3 u^2 - 2 u^3: near a reach
     end the cost behaves like sqrt(alpha - end), which this map makes smooth in u.
     Returns the best alpha seen (u0's alpha if nothing beat c0) and its cost.
     """
     span = right - left
-    to_alpha = lambda u: left + span * (1 - sincos_cephes(jnp.pi * u)[1]) / 2
+    to_alpha = lambda u: left + span * (u * u * (3 - 2 * u))
     g_u = lambda u: f(to_alpha(u))
     g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
 
@@ -185,36 +185,37 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     step = width / (n_scan if periodic else n_scan - 1)
     scan = lo + jnp.arange(n_scan, dtype=dt) * step
     inside = lambda a: periodic | ((a >= lo) & (a <= hi))
-    p = jnp.asarray(robot.platform, dt)
     length = characteristic_length(robot)
     # Criteria of A and B alone are evaluated from the leg quantities: no crank angles (and
     # their atan2, cos, sin) unless joint limits need them.
-    need_q = crit.from_jacobians is None or robot.joint_limits is not None
+    need_q = crit.from_rows is None or robot.joint_limits is not None
 
-    def legs_at(alpha):  # (...,) -> leg arrays (..., 3)
-        dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, alpha, sincos)
-        s, c = (v[..., None] for v in sincos(alpha))
-        return dx, dy, r2, K, h, reach, c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]
+    def legs_at(alpha):  # (...,) -> per leg, (dx, dy, r2, K, h, reach, rpx, rpy) each (...)
+        s, c = sincos(alpha)
+        return [leg_terms(robot, x, y, s, c, i) for i in range(3)]
 
-    def cost_from(alpha, legs, plus, mode_ok):  # legs broadcast against plus (..., 3) -> (...)
-        dx, dy, r2, K, h, reach, rpx, rpy = legs
-        valid = jnp.all(reach, -1) & mode_ok & inside(alpha)
+    def cost_from(alpha, legs, plus, mode_ok):  # per leg: legs[i] and plus[i] broadcast -> (...)
+        valid = legs[0][5] & legs[1][5] & legs[2][5] & mode_ok & inside(alpha)
         if need_q:
-            q, v_q = select_mode(robot, *branch_angles(dx, dy, K, h), reach, plus)
-            valid = valid & v_q
-        if crit.from_jacobians is None:
+            q = jnp.stack([jnp.where(pl, *branch_angles(dx, dy, K, h))
+                           for (dx, dy, _, K, h, _, _, _), pl in zip(legs, plus)], -1)
+            valid = valid & jnp.all(within_limits(robot, q), -1)
+        if crit.from_rows is None:
             return _cost(robot, crit, q, x, y, alpha, valid, ref)
-        mat_a, b_diag = jacobians_from_legs(dx, dy, r2, K, h, rpx, rpy, plus)
-        return _finite_where(valid, crit.from_jacobians(mat_a, b_diag, length))
+        rows, b = zip(*(leg_rows(dx, dy, r2, K, h, rpx, rpy, pl)
+                        for (dx, dy, r2, K, h, _, rpx, rpy), pl in zip(legs, plus)))
+        return _finite_where(valid, crit.from_rows(rows, b, length))
 
-    def cost_at(alpha, modes):  # alpha, modes (n,) -> cost (n,)
-        return cost_from(alpha, legs_at(alpha), jnp.asarray(_PLUS)[modes], mode_mask[modes])
+    def cost_in_modes(modes):  # modes (n,) -> the cost of alpha (n,) in those modes
+        plus, mode_ok = jnp.asarray(_PLUS)[modes], mode_mask[modes]
+        return lambda alpha: cost_from(alpha, legs_at(alpha), [plus[:, i] for i in range(3)], mode_ok)
 
     def cost_every_mode(alpha):  # (m,) -> (m, 8), each orientation's legs shared by the modes
-        legs = legs_at(alpha)
         if need_q or crit.every_mode is None:
-            return cost_from(alpha[:, None], tuple(v[:, None, :] for v in legs), _PLUS, mode_mask)
-        dx, dy, r2, K, h, reach, rpx, rpy = legs
+            return cost_from(alpha[:, None], [tuple(v[:, None] for v in leg) for leg in legs_at(alpha)],
+                             [_PLUS[:, i] for i in range(3)], mode_mask)
+        sin, cos = (v[:, None] for v in sincos(alpha))
+        dx, dy, r2, K, h, reach, rpx, rpy = leg_terms(robot, x, y, sin, cos)
         c = crit.every_mode(*branch_rows(dx, dy, r2, K, h, rpx, rpy), length)
         return _finite_where(jnp.all(reach, -1)[:, None] & mode_mask & inside(alpha)[:, None], c)
 
@@ -252,8 +253,8 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     # 3. Refine: around each seed, and on the feasible side of each of the best ends.
     below, above = gaps(a0)
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
-    u_a = jnp.arccos(jnp.clip(1 - 2 * (a0 - left) / jnp.where(right > left, right - left, 1.0),
-                              -1.0, 1.0)) / jnp.pi
+    t = jnp.clip((a0 - left) / jnp.where(right > left, right - left, 1.0), 0.0, 1.0)
+    u_a = 0.5 - jnp.sin(jnp.arcsin(1 - 2 * t) / 3)                  # S(u_a) = t
     top = _argsmallest(c_e, N_TOP_ENDS)
     t_alpha, t_modes = e_alpha[top], e_modes[top]
     t_right = jnp.repeat(jnp.asarray(_END_SIDES[:n_ends] > 0), 8)[top]
@@ -265,8 +266,9 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     r_modes = jnp.concatenate([s_modes, t_modes])
     u0 = jnp.concatenate([u_a, jnp.full(N_TOP_ENDS, 0.5, dt)])
     c_start = jnp.concatenate([c0, jnp.full(N_TOP_ENDS, jnp.inf, dt)])
-    r_alpha, _ = _newton_on_bracket(lambda a: cost_at(a, r_modes), left, right, u0, c_start, n_newton)
-    c_r = cost_at(r_alpha, r_modes)
+    run_cost = cost_in_modes(r_modes)
+    r_alpha, _ = _newton_on_bracket(run_cost, left, right, u0, c_start, n_newton)
+    c_r = run_cost(r_alpha)
 
     # The best candidate; its crank angles are solved once.
     alpha_all = jnp.concatenate([r_alpha, e_alpha])
