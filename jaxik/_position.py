@@ -143,38 +143,55 @@ N_SEEDS, N_TOP_ENDS = 8, 8
 _END_SIDES = np.array([1, -1, -1, 1] * 3 + [1, -1])
 
 
-def _newton_on_bracket(f, left, right, u0, c0, n_newton):
-    """Safeguarded Newton for min f over [left, right] (elementwise over runs).
+#: Newton steps taken by every run; the rest are taken only by the N_KEPT runs of each point
+#: with the lowest cost so far (on the benchmark's 2036 reachable points the final winner was
+#: among the 4 best after 4 steps, and the 8 best after 3).
+N_STEPS_ALL, N_KEPT = 5, 4
 
-    Works in u in [0, 1] with alpha = left + (right - left) S(u), S(u) = 3 u^2 - 2 u^3: near a reach
-    end the cost behaves like sqrt(alpha - end), which this map makes smooth in u.
-    Returns the best alpha seen (u0's alpha if nothing beat c0) and its cost.
+
+def _newton_on_bracket(cost_in_modes, modes, left, right, u0, c0, n_newton):
+    """Safeguarded Newton for min over [left, right] of the cost in the run's mode, for runs
+    (n,): N_STEPS_ALL steps on every run, then the rest on the N_KEPT best runs.
+
+    Works in u in [0, 1] with alpha = left + (right - left) S(u), S(u) = 3 u^2 - 2 u^3: near a
+    reach end the cost behaves like sqrt(alpha - end), which this map makes smooth in u.
+    Returns, for the runs kept (all of them if n_newton <= N_STEPS_ALL), the best alpha seen
+    (u0's alpha if nothing beat c0), its cost and the run's mode.
     """
-    span = right - left
+    def steps(runs, state, n):
+        modes, left, span = runs
+        g_u = lambda u: cost_in_modes(modes)(left + span * (u * u * (3 - 2 * u)))
+        g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
+
+        def step(state, _):
+            u, lo_b, hi_b, best_u, best_c = state
+            (c, g), (_, h) = jax.jvp(g_dg, (u,), (jnp.ones_like(u),))  # cost, d/du, d2/du2
+            better = c < best_c
+            best_u, best_c = jnp.where(better, u, best_u), jnp.where(better, c, best_c)
+            finite = jnp.isfinite(c) & jnp.isfinite(g)
+            # Shrink the bracket on the side the derivative points away from; an infeasible
+            # point moves back toward the best one seen.
+            toward_lo = jnp.where(finite, g > 0, u > best_u)
+            hi_b = jnp.where(toward_lo, u, hi_b)
+            lo_b = jnp.where(toward_lo, lo_b, u)
+            trial = u - g / h
+            ok = finite & jnp.isfinite(h) & (h > 0) & (trial > lo_b) & (trial < hi_b)
+            return (jnp.where(ok, trial, 0.5 * (lo_b + hi_b)), lo_b, hi_b, best_u, best_c), None
+
+        return jax.lax.scan(step, state, None, length=n)[0] if n else state
+
+    runs = (modes, left, right - left)
+    state = steps(runs, (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0), min(n_newton, N_STEPS_ALL))
+    if n_newton > N_STEPS_ALL and u0.shape[0] > N_KEPT:
+        kept = _argsmallest(state[4], N_KEPT)
+        runs, state = (tuple(v[kept] for v in part) for part in (runs, state))
+        state = steps(runs, state, n_newton - N_STEPS_ALL)
+    modes, left, span = runs
+    u, _, _, best_u, best_c = state
     to_alpha = lambda u: left + span * (u * u * (3 - 2 * u))
-    g_u = lambda u: f(to_alpha(u))
-    g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
-
-    def step(state, _):
-        u, lo_b, hi_b, best_u, best_c = state
-        (c, g), (_, h) = jax.jvp(g_dg, (u,), (jnp.ones_like(u),))  # cost, d/du, d2/du2
-        better = c < best_c
-        best_u, best_c = jnp.where(better, u, best_u), jnp.where(better, c, best_c)
-        finite = jnp.isfinite(c) & jnp.isfinite(g)
-        # Shrink the bracket on the side the derivative points away from; an infeasible
-        # point moves back toward the best one seen.
-        toward_lo = jnp.where(finite, g > 0, u > best_u)
-        hi_b = jnp.where(toward_lo, u, hi_b)
-        lo_b = jnp.where(toward_lo, lo_b, u)
-        trial = u - g / h
-        ok = finite & jnp.isfinite(h) & (h > 0) & (trial > lo_b) & (trial < hi_b)
-        return (jnp.where(ok, trial, 0.5 * (lo_b + hi_b)), lo_b, hi_b, best_u, best_c), None
-
-    init = (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0)
-    (u, _, _, best_u, best_c), _ = jax.lax.scan(step, init, None, length=n_newton)
-    c_last = g_u(u)
+    c_last = cost_in_modes(modes)(to_alpha(u))
     best_u, best_c = jnp.where(c_last < best_c, u, best_u), jnp.minimum(c_last, best_c)
-    return to_alpha(best_u), best_c
+    return to_alpha(best_u), best_c, modes
 
 
 def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos, free_mode):
@@ -266,9 +283,8 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     r_modes = jnp.concatenate([s_modes, t_modes])
     u0 = jnp.concatenate([u_a, jnp.full(N_TOP_ENDS, 0.5, dt)])
     c_start = jnp.concatenate([c0, jnp.full(N_TOP_ENDS, jnp.inf, dt)])
-    run_cost = cost_in_modes(r_modes)
-    r_alpha, _ = _newton_on_bracket(run_cost, left, right, u0, c_start, n_newton)
-    c_r = run_cost(r_alpha)
+    r_alpha, _, r_modes = _newton_on_bracket(cost_in_modes, r_modes, left, right, u0, c_start, n_newton)
+    c_r = cost_in_modes(r_modes)(r_alpha)
 
     # The best candidate; its crank angles are solved once.
     alpha_all = jnp.concatenate([r_alpha, e_alpha])
@@ -316,8 +332,9 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
         the autodiff derivatives from the 8 best local minima of the scan (at most
         SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed) and on the feasible side of the 8
         best closed-form ends of the feasible alpha intervals (where a leg is stretched or
-        folded); the ends themselves compete too. Points where some leg is out of reach for
-        every orientation are found on the host and not solved.
+        folded), ``n_newton`` steps in all: the first N_STEPS_ALL = 5 on all 16 runs, the
+        rest on each point's N_KEPT = 4 best; the ends themselves compete too. Points where
+        some leg is out of reach for every orientation are found on the host and not solved.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S
         fixes alpha (two coupler elbows); legs 2 and 3 follow.
       "hold": crank 1 held at ``q1`` (scalar or per point); where no configuration exists

@@ -47,6 +47,23 @@ def test_optimal_reaches_the_global_optimum(seed):
     np.testing.assert_allclose(np.asarray(sol.q)[np.arange(v.sum()), modes], pos.q[v], atol=1e-12)
 
 
+def test_more_newton_steps_never_cost_more():
+    """Each run's best cost only falls, and the runs kept after N_STEPS_ALL steps include the
+    best one: the optimum found cannot get worse with more steps."""
+    from jaxik._position import N_STEPS_ALL
+    rng = np.random.default_rng(11)
+    robot = random_geometry(rng)
+    centre = np.asarray(robot.base).mean(0)
+    x, y = centre[0] + rng.uniform(-1.5, 1.5, 300), centre[1] + rng.uniform(-1.5, 1.5, 300)
+    costs = [np.asarray(jaxik.ik_position(robot, x, y, n_newton=n, batch_size=128).cost)
+             for n in (0, N_STEPS_ALL, 10)]
+    fin = np.isfinite(costs[0])
+    assert fin.sum() > 50 and all(np.array_equal(np.isfinite(c), fin) for c in costs)
+    for fewer, more in zip(costs, costs[1:]):
+        assert np.all(more[fin] <= fewer[fin] * (1 + 1e-12))
+    assert np.any(costs[2][fin] < costs[1][fin] * (1 - 1e-9)), "the kept runs' steps improve some points"
+
+
 def test_optimal_with_fixed_mode_and_worst_criterion():
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(5)
