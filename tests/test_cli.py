@@ -84,7 +84,10 @@ def test_bad_robot_files(tmp_path, content, msg):
     assert out.returncode == 2 and msg in out.stderr and "Traceback" not in out.stderr, out.stderr
 
 
-def test_help_for_every_subcommand():
+def test_help_for_every_subcommand(capsys):
+    from jaxik.cli import main  # in process: the other tests run the entry point itself
+
     for sub in ("ik", "fk", "position", "sweep", "figures"):
-        out = run(sub, "--help")
-        assert out.returncode == 0 and "usage" in out.stdout
+        with pytest.raises(SystemExit) as exit_:
+            main([sub, "--help"])
+        assert exit_.value.code == 0 and f"usage: jaxik {sub}" in capsys.readouterr().out

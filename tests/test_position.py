@@ -55,8 +55,7 @@ def test_more_newton_steps_never_cost_more():
     robot = random_geometry(rng)
     centre = np.asarray(robot.base).mean(0)
     x, y = centre[0] + rng.uniform(-1.5, 1.5, 300), centre[1] + rng.uniform(-1.5, 1.5, 300)
-    costs = [np.asarray(jaxik.ik_position(robot, x, y, n_newton=n, batch_size=128).cost)
-             for n in (0, N_STEPS_ALL, 10)]
+    costs = [np.asarray(jaxik.ik_position(robot, x, y, n_newton=n).cost) for n in (0, N_STEPS_ALL, 10)]
     fin = np.isfinite(costs[0])
     assert fin.sum() > 50 and all(np.array_equal(np.isfinite(c), fin) for c in costs)
     for fewer, more in zip(costs, costs[1:]):
