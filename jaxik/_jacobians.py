@@ -57,13 +57,9 @@ def branch_rows(dx, dy, r2, K, h, rpx, rpy):
     A_i1, A_i2) and b[i][s] = B_ii, each (...), for leg i and branch s (0: sigma = +1, 1:
     sigma = -1).
     """
-    return branch_rows_of_legs([[v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)] for i in range(3)])
-
-
-def branch_rows_of_legs(legs):
-    """:func:`branch_rows` from legs[i] = (dx, dy, r2, K, h, rpx, rpy) of leg i, each (...)."""
     rows, b = [], []
-    for leg in legs:
+    for i in range(3):
+        leg = [v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)]
         r_i, b_i = zip(*(leg_rows(*leg, plus) for plus in (True, False)))
         rows.append(list(r_i))
         b.append(list(b_i))

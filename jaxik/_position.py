@@ -149,6 +149,14 @@ _END_SIDES = np.array([1, -1, -1, 1] * 3 + [1, -1])
 N_STEPS_ALL, N_KEPT = 5, 4
 
 
+class _Runs(NamedTuple):
+    """Newton runs (n,): the working mode and the bracket [left, left + span] of each."""
+
+    modes: jax.Array
+    left: jax.Array
+    span: jax.Array
+
+
 def _newton_on_bracket(cost_in_modes, modes, left, right, u0, c0, n_newton):
     """Safeguarded Newton for min over [left, right] of the cost in the run's mode, for runs
     (n,): N_STEPS_ALL steps on every run, then the rest on the N_KEPT best runs.
@@ -158,9 +166,10 @@ def _newton_on_bracket(cost_in_modes, modes, left, right, u0, c0, n_newton):
     Returns, for the runs kept (all of them if n_newton <= N_STEPS_ALL), the best alpha seen
     (u0's alpha if nothing beat c0), its cost and the run's mode.
     """
+    to_alpha = lambda runs, u: runs.left + runs.span * (u * u * (3 - 2 * u))
+
     def steps(runs, state, n):
-        modes, left, span = runs
-        g_u = lambda u: cost_in_modes(modes)(left + span * (u * u * (3 - 2 * u)))
+        g_u = lambda u: cost_in_modes(runs.modes)(to_alpha(runs, u))
         g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
 
         def step(state, _):
@@ -180,18 +189,16 @@ def _newton_on_bracket(cost_in_modes, modes, left, right, u0, c0, n_newton):
 
         return jax.lax.scan(step, state, None, length=n)[0] if n else state
 
-    runs = (modes, left, right - left)
+    runs = _Runs(modes, left, right - left)
     state = steps(runs, (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0), min(n_newton, N_STEPS_ALL))
     if n_newton > N_STEPS_ALL and u0.shape[0] > N_KEPT:
         kept = _argsmallest(state[4], N_KEPT)
-        runs, state = (tuple(v[kept] for v in part) for part in (runs, state))
+        runs, state = _Runs(*(v[kept] for v in runs)), tuple(v[kept] for v in state)
         state = steps(runs, state, n_newton - N_STEPS_ALL)
-    modes, left, span = runs
     u, _, _, best_u, best_c = state
-    to_alpha = lambda u: left + span * (u * u * (3 - 2 * u))
-    c_last = cost_in_modes(modes)(to_alpha(u))
+    c_last = cost_in_modes(runs.modes)(to_alpha(runs, u))
     best_u, best_c = jnp.where(c_last < best_c, u, best_u), jnp.minimum(c_last, best_c)
-    return to_alpha(best_u), best_c, modes
+    return to_alpha(runs, best_u), best_c, runs.modes
 
 
 def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos, free_mode):
