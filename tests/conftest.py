@@ -1,4 +1,17 @@
-import jax
+import atexit
+import os
+import shutil
+import tempfile
+
+# One persistent XLA cache for this test session, inherited by the subprocesses (CLI,
+# notebooks, forced devices), so a kernel compiled in one process is not compiled again in
+# another. Fresh per session; nothing is kept between runs.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    _cache = tempfile.mkdtemp(prefix="jaxik-tests-xla-")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache
+    atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

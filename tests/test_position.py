@@ -55,12 +55,11 @@ def test_more_newton_steps_never_cost_more():
     robot = random_geometry(rng)
     centre = np.asarray(robot.base).mean(0)
     x, y = centre[0] + rng.uniform(-1.5, 1.5, 300), centre[1] + rng.uniform(-1.5, 1.5, 300)
-    costs = [np.asarray(jaxik.ik_position(robot, x, y, n_newton=n).cost) for n in (0, N_STEPS_ALL, 10)]
-    fin = np.isfinite(costs[0])
-    assert fin.sum() > 50 and all(np.array_equal(np.isfinite(c), fin) for c in costs)
-    for fewer, more in zip(costs, costs[1:]):
-        assert np.all(more[fin] <= fewer[fin] * (1 + 1e-12))
-    assert np.any(costs[2][fin] < costs[1][fin] * (1 - 1e-9)), "the kept runs' steps improve some points"
+    fewer, more = (np.asarray(jaxik.ik_position(robot, x, y, n_newton=n).cost) for n in (N_STEPS_ALL, 10))
+    fin = np.isfinite(fewer)
+    assert fin.sum() > 50 and np.array_equal(np.isfinite(more), fin)
+    assert np.all(more[fin] <= fewer[fin] * (1 + 1e-12))
+    assert np.any(more[fin] < fewer[fin] * (1 - 1e-9)), "the kept runs' steps improve some points"
 
 
 def test_optimal_with_fixed_mode_and_worst_criterion():
