@@ -293,14 +293,12 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     r_alpha, _, r_modes = _newton_on_bracket(cost_in_modes, r_modes, left, right, u0, c_start, n_newton)
     c_r = cost_in_modes(r_modes)(r_alpha)
 
-    # The best candidate; its crank angles are solved once.
+    # The best candidate (its configuration is solved by the caller).
     alpha_all = jnp.concatenate([r_alpha, e_alpha])
     cost_all = jnp.concatenate([c_r, c_e])
     modes_all = jnp.concatenate([r_modes, e_modes])
     k = jnp.argmin(cost_all)
-    alpha, mode, cost = alpha_all[k], modes_all[k], cost_all[k]
-    q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[mode], sincos_xla)
-    return q, alpha, mode.astype(jnp.int8), jnp.isfinite(cost), cost
+    return alpha_all[k], modes_all[k].astype(jnp.int8), jnp.isfinite(cost_all[k])
 
 
 @functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton", "sincos"))
@@ -309,12 +307,21 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
     mode_mask = jnp.ones(8, bool) if mode is None else jnp.arange(8) == mode
     b1 = jnp.asarray(robot.base[0], x.dtype)
 
+    if method == "optimal":
+        # The search is not differentiated: alpha and the mode are held at the optimum found,
+        # and q and the cost are differentiated there (for an optimum inside the feasible
+        # interval, the cost's gradient is then that of the optimal cost: envelope theorem).
+        nodiff = functools.partial(jax.tree_util.tree_map, jax.lax.stop_gradient)
+        search = lambda x, y, ref: _optimal_point(*nodiff((robot, x, y, ref)), crit, mode_mask, *nodiff((lo, hi)),
+                                                  periodic, n_scan, n_newton, sincos, mode is None)
+        alpha, m, valid = jax.vmap(search)(x, y, ref)
+        alpha, m = jnp.where(valid, alpha, 0.0), jnp.where(valid, m, 0)
+        q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[m], sincos_xla)
+        cost = _cost(robot, crit, q, x, y, alpha, valid, ref)
+        return _masked(q, alpha, m, valid, cost, jnp.zeros_like(m))
+
     def point(x, y, q1, ref):
         crank_q1 = jnp.arctan2(y - b1[1], x - b1[0])
-        if method == "optimal":
-            res = _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos,
-                                 mode is None)
-            return res + (jnp.int8(0),)
         crank = _rule_point(robot, x, y, crank_q1, ref, crit, mode_mask)
         if method == "crank":
             return crank + (jnp.int8(1),)
@@ -323,8 +330,11 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
         res = tuple(jnp.where(use if v.ndim == 0 else use[..., None], a, b) for v, a, b in zip(held, held, crank))
         return res + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
-    q, alpha, m, valid, cost, rule = jax.vmap(point)(x, y, q1, ref)
-    nan = jnp.asarray(jnp.nan, x.dtype)
+    return _masked(*jax.vmap(point)(x, y, q1, ref))
+
+
+def _masked(q, alpha, m, valid, cost, rule):
+    nan = jnp.asarray(jnp.nan, q.dtype)
     return (jnp.where(valid[:, None], q, nan), jnp.where(valid, wrap_angle(alpha), nan),
             jnp.where(valid, m, jnp.int8(-1)), valid, cost, rule)
 
@@ -347,6 +357,12 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
       "hold": crank 1 held at ``q1`` (scalar or per point); where no configuration exists
         with that q1, the crank rule is used and ``rule`` says "crank".
     With ``mode=m`` only working mode m is considered; otherwise the best under ``criterion``.
+
+    Gradients (with respect to x, y, the geometry, ``reference``): with "optimal", alpha and
+    the mode are held at the optimum found and q and the cost are differentiated there, so
+    the cost's gradient is that of the optimal cost wherever the optimum lies inside the
+    feasible interval (envelope theorem; at a reach end it is the gradient at fixed alpha).
+    The rules' alpha follows x, y and the geometry in closed form.
 
     Args:
       x, y: broadcast like numpy to a batch shape.

@@ -62,6 +62,34 @@ def test_more_newton_steps_never_cost_more():
     assert np.any(more[fin] < fewer[fin] * (1 - 1e-9)), "the kept runs' steps improve some points"
 
 
+def test_optimal_gradients_finite_and_equal_to_those_of_the_optimal_cost():
+    """alpha and the mode are held at the optimum: where it lies inside the feasible
+    interval, d cost / d(x, geometry) equals the central difference of the optimal cost.
+    The points are off the paper robot's mirror lines, where mirror-image optima tie."""
+    paper = jaxik.Manipulator.paper()
+    robot = lambda crank: jaxik.Manipulator(paper.base, crank, paper.coupler, paper.platform)
+    x, y = np.array([0.57, 0.45, 0.62, 0.35, 0.55, 5.0]), np.array([0.27, 0.22, 0.41, 0.3, 0.1, 5.0])
+    crank = jnp.asarray(paper.crank)
+    cost = lambda crank, x: jaxik.ik_position(robot(crank), x, y).cost
+    pos = jaxik.ik_position(paper, x, y)
+    margin = np.asarray(jaxik.ik(paper, x, y, pos.alpha).margin).min(-1)
+    inside = np.asarray(pos.valid) & (margin > 1e-3)
+    assert inside.sum() >= 4 and not inside[-1]
+    # One gradient over all points, the unreachable one included: nothing leaks from it.
+    g_crank, g_x = jax.grad(lambda c, x: jnp.sum(jnp.where(inside, cost(c, x), 0.0)), argnums=(0, 1))(crank, x)
+    assert np.all(np.isfinite(g_crank)) and np.all(np.isfinite(g_x)) and np.all(np.asarray(g_x)[~inside] == 0)
+    eps = 1e-6
+
+    def central(f, d):  # the unreachable point gives inf - inf before it is dropped
+        with np.errstate(invalid="ignore"):
+            return ((np.asarray(f(d)) - np.asarray(f(-d))) / (2 * eps))[inside]
+
+    np.testing.assert_allclose(np.asarray(g_x)[inside], central(lambda d: cost(crank, x + d), eps), rtol=1e-5)
+    for i in range(3):
+        fd = central(lambda d: cost(crank + d * np.eye(3)[i], x), eps)
+        np.testing.assert_allclose(g_crank[i], fd.sum(), rtol=1e-5)
+
+
 def test_optimal_with_fixed_mode_and_worst_criterion():
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(5)
