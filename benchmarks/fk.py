@@ -1,7 +1,9 @@
-"""Direct kinematics throughput: jaxik.fk (batched, all assembly modes) against NumPy:
-the same eliminant's sextic solved with numpy.roots point by point, then Newton-polished.
+"""Direct kinematics throughput: jaxik.fk (batched, all assembly modes) against two NumPy
+versions of the same eliminant's sextic: all companion matrices' eigenvalues in one batched
+numpy.linalg.eigvals call, and numpy.roots point by point. Neither NumPy version polishes the
+roots or checks residuals (jaxik does both, and sorts and de-duplicates the modes).
 
-python benchmarks/fk.py [--n 20000]
+python benchmarks/fk.py [--n 20000] [--rounds 5]
 """
 
 import argparse
@@ -13,40 +15,78 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import machine, table, timeit  # noqa: E402
+from _common import alternate, machine, table  # noqa: E402
+
+_SAMPLES = 2 * np.pi * np.arange(8) / 8
+
+
+def _geometry(robot, q):
+    """Elbows A (n, 3, 2), e_i = p_i - p_1 (2, 2), g_i = A_i - A_1 (n, 2, 2)."""
+    B, p, l1 = (np.asarray(v) for v in (robot.base, robot.platform, robot.crank))
+    A = B + l1[:, None] * np.stack([np.cos(q), np.sin(q)], -1)
+    return A, p[1:] - p[0], A[..., 1:, :] - A[..., :1, :]
+
+
+def _linear(robot, e, g, c, s):
+    """M (n, m, 2, 2) and b (n, m, 2) of the two linear equations at cos/sin c, s (n, m)."""
+    l2 = np.asarray(robot.coupler)
+    Re = np.stack([c[..., None] * e[:, 0] - s[..., None] * e[:, 1], s[..., None] * e[:, 0] + c[..., None] * e[:, 1]], -1)
+    M = 2 * (Re - g[:, None])
+    b = l2[1:] ** 2 - l2[0] ** 2 - np.sum(e * e, -1) - np.sum(g * g, -1)[:, None] + 2 * np.sum(g[:, None] * Re, -1)
+    return M, b
+
+
+def _coefficients(robot, e, g):
+    """Ascending coefficients (n, 7) of z^3 F(z) from 8 samples of the eliminant."""
+    l2 = np.asarray(robot.coupler)
+    n = g.shape[0]
+    M, b = _linear(robot, e, g, np.broadcast_to(np.cos(_SAMPLES), (n, 8)), np.broadcast_to(np.sin(_SAMPLES), (n, 8)))
+    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    nx = M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]
+    ny = -M[..., 1, 0] * b[..., 0] + M[..., 0, 0] * b[..., 1]
+    f = np.fft.fft(nx ** 2 + ny ** 2 - l2[0] ** 2 * det ** 2, axis=-1) / 8
+    return f[:, [-3, -2, -1, 0, 1, 2, 3]]
+
+
+def _poses(robot, A, e, g, z):
+    """(x, y, alpha) (n, k, 3) of roots z (n, k) by Cramer's rule on the linear equations."""
+    p = np.asarray(robot.platform)
+    a = np.angle(z)
+    c, s = np.cos(a), np.sin(a)
+    M, b = _linear(robot, e, g, c, s)
+    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    ux = (M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]) / det
+    uy = (M[..., 0, 0] * b[..., 1] - M[..., 1, 0] * b[..., 0]) / det
+    x = A[:, None, 0, 0] + ux - (c * p[0, 0] - s * p[0, 1])
+    y = A[:, None, 0, 1] + uy - (s * p[0, 0] + c * p[0, 1])
+    return np.stack([x, y, a], -1)
+
+
+def fk_numpy_batched(robot, q):
+    """Every real assembly mode of q (n, 3): poses (n, 6, 3) and near (n, 6), the roots within
+    0.05 of the unit circle (the same test as jaxik's before polishing)."""
+    A, e, g = _geometry(robot, q)
+    coef = _coefficients(robot, e, g)
+    comp = np.zeros((len(q), 6, 6), complex)
+    comp[:, 0, :] = -coef[:, 5::-1] / coef[:, 6:]
+    comp[:, np.arange(1, 6), np.arange(5)] = 1
+    z = np.linalg.eigvals(comp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _poses(robot, A, e, g, z), np.abs(np.abs(z) - 1) < 0.05
 
 
 def fk_numpy_one(robot, q):
-    B, p, l1, l2 = (np.asarray(v) for v in (robot.base, robot.platform, robot.crank, robot.coupler))
-    A = B + l1[:, None] * np.stack([np.cos(q), np.sin(q)], -1)
-    e, g = p[1:] - p[0], A[1:] - A[0]
-    al = 2 * np.pi * np.arange(8) / 8
-    c, s = np.cos(al), np.sin(al)
-    Re = np.stack([c[:, None] * e[:, 0] - s[:, None] * e[:, 1], s[:, None] * e[:, 0] + c[:, None] * e[:, 1]], -1)
-    M = 2 * (Re - g)
-    b = l2[1:] ** 2 - l2[0] ** 2 - np.sum(e * e, -1) - np.sum(g * g, -1) + 2 * np.sum(g * Re, -1)
-    det = M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0]
-    nx = M[:, 1, 1] * b[:, 0] - M[:, 0, 1] * b[:, 1]
-    ny = -M[:, 1, 0] * b[:, 0] + M[:, 0, 0] * b[:, 1]
-    F = nx ** 2 + ny ** 2 - l2[0] ** 2 * det ** 2
-    f = np.fft.fft(F) / 8
-    coef = np.array([f[-3], f[-2], f[-1], f[0], f[1], f[2], f[3]])   # ascending powers of z
-    z = np.roots(coef[::-1])
-    sols = []
-    for zz in z[np.abs(np.abs(z) - 1) < 0.05]:
-        a = np.angle(zz)
-        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-        Mm = 2 * (np.stack([R @ e[0], R @ e[1]]) - g)
-        bb = l2[1:] ** 2 - l2[0] ** 2 - np.sum(e * e, -1) - np.sum(g * g, -1) + 2 * np.array([g[0] @ R @ e[0], g[1] @ R @ e[1]])
-        u = np.linalg.solve(Mm, bb)
-        S = A[0] + u - R @ p[0]
-        sols.append((S[0], S[1], a))
-    return sols
+    """The same for one joint vector (3,), with numpy.roots: a list of poses."""
+    A, e, g = _geometry(robot, q[None])
+    z = np.roots(_coefficients(robot, e, g)[0, ::-1])
+    z = z[np.abs(np.abs(z) - 1) < 0.05]
+    return list(_poses(robot, A, e, g, z[None])[0])
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20000)
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(1)
@@ -55,23 +95,31 @@ def main():
     sol = jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2], mode=0)
     q = np.asarray(sol.q)[np.asarray(sol.valid)]
     q = np.concatenate([q, rng.uniform(-np.pi, np.pi, (n - len(q), 3))])  # fill with random joint vectors
+    qj = jax.device_put(q)
     t0 = time.perf_counter()
-    jax.block_until_ready(jaxik.fk(robot, q))
+    dk = jax.block_until_ready(jaxik.fk(robot, qj))
     compile_s = time.perf_counter() - t0
-    t_jax = timeit(lambda: jaxik.fk(robot, q).pose, repeat=3)
-    m = 1000
-    t0 = time.perf_counter()
-    counts = [len(fk_numpy_one(robot, q[i])) for i in range(m)]
-    t_np = (time.perf_counter() - t0) / m * n
-    dk = jaxik.fk(robot, q[:m])
-    agree = np.mean(np.asarray(dk.valid).sum(-1) == np.array(counts))
+    m = min(1000, n)
+    per_point = lambda: [fk_numpy_one(robot, q[i]) for i in range(m)]
+    t = alternate({"jaxik": lambda: jaxik.fk(robot, qj).pose, "batched": lambda: fk_numpy_batched(robot, q),
+                   "roots": per_point}, repeat=args.rounds)
+    t["roots"] *= n / m
+    # Agreement in the number of modes (NumPy counts every root near the unit circle).
+    np_pose, near = fk_numpy_batched(robot, q)
+    valid = np.asarray(dk.valid)
+    counts_np = near.sum(-1)
+    agree = np.mean(valid.sum(-1) == counts_np)
+    rows = [("jaxik.fk (batched, jit)", f"{t['jaxik']:.3f}", f"{n / t['jaxik']:.0f}", "1x"),
+            ("numpy.linalg.eigvals, batched companion", f"{t['batched']:.3f}", f"{n / t['batched']:.0f}",
+             f"{t['batched'] / t['jaxik']:.1f}x"),
+            (f"numpy.roots per point (on {m}, scaled)", f"{t['roots']:.3f}", f"{n / t['roots']:.0f}",
+             f"{t['roots'] / t['jaxik']:.1f}x")]
     print(f"# machine: {machine()}")
-    print(f"# {n} joint vectors (IK of random poses + random); compile {compile_s:.1f} s (not included)")
-    print(table([("jaxik.fk (batched, jit)", f"{t_jax:.3f}", f"{n / t_jax:.0f}", "1.0x"),
-                 ("numpy.roots per point", f"{t_np:.3f}", f"{n / t_np:.0f}", f"{t_jax / t_np:.3f}x")],
-                ["method", "seconds", "solves/s", "time ratio"]))
-    print(f"# speed-up {t_np / t_jax:.1f}x; same number of assembly modes on {agree:.1%} of {m} points "
-          f"(numpy without polishing or residual check)")
+    print(f"# {n} joint vectors (IK of random poses + random), {args.rounds} alternating rounds, medians; "
+          f"compile {compile_s:.1f} s (not included)")
+    print(table(rows, ["method", "seconds", "solves/s", "time vs jaxik"]))
+    print(f"# same number of assembly modes as NumPy's roots near the unit circle on {agree:.2%} of {n} points "
+          f"(NumPy without polishing or residual check)")
 
 
 if __name__ == "__main__":

@@ -14,8 +14,14 @@ degree 6 (the sextic of Gosselin, Sefrioui and Richard) whose roots on the unit 
 real assembly modes. Its coefficients are computed exactly from 8 samples of F by a discrete
 Fourier transform (no symbolic expansion), its roots by Aberth-Ehrlich iterations (pure jnp:
 runs on CPU and GPU, inside jit and vmap), and each root is polished by Newton on the full
-three-equation system and accepted only if it closes every loop. alpha = pi is an ordinary
-point here (no tan(alpha/2) blow-up); a singular 2x2 system at a root is handled by Newton.
+three-equation system (closed-form Jacobian, 2 A of the kinematics) and accepted only if it
+closes every loop. alpha = pi is an ordinary point here (no tan(alpha/2) blow-up); a
+singular 2x2 system at a root is handled by Newton.
+
+Layout. The kernel works on a flat batch of n joint vectors with the batch as the last axis
+and the 6 roots (and the 3 legs) as leading axes or Python lists, in real arithmetic: every
+operation is then a loop over n that XLA vectorises (about 10x faster on CPU than vmap of a
+per-point solver with complex (6,) arrays and a batched 3x3 LU).
 
 Order: valid solutions by increasing alpha in (-pi, pi], then NaN padding.
 """
@@ -31,13 +37,17 @@ import numpy as np
 
 from ._ik import check_robot
 from ._manipulator import Manipulator, elbows
-from ._numerics import eps, wrap_angle
+from ._numerics import eps, sincos_cephes, sincos_xla, wrap_angle
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
-_K = np.arange(-3, 4)                                                 # harmonics -3..3
 _SAMPLE_ALPHA = 2 * np.pi * np.arange(_N_SAMPLES) / _N_SAMPLES
-_DFT = np.exp(-1j * np.outer(_K, _SAMPLE_ALPHA)) / _N_SAMPLES         # (7, 8)
+_HARMONIC = np.arange(4)[:, None] * _SAMPLE_ALPHA                     # (4, 8): k alpha_j, k = 0..3
+#: Aberth-Ehrlich iterations: at most ABERTH_MAX_ITERS, fewer once no root of any point in
+#: the batch moves by more than sqrt(eps) (relative); then NEWTON_ITERS polishing steps on
+#: the closure equations. On 80,000 random joint vectors of 4 robots every root near the unit
+#: circle had converged to 1e-10 after 16 Aberth iterations.
+ABERTH_MAX_ITERS, NEWTON_ITERS = 60, 6
 
 
 class FKSolution(NamedTuple):
@@ -52,121 +62,147 @@ class FKSolution(NamedTuple):
     valid: jax.Array
 
 
-def _rot(alpha):
-    c, s = jnp.cos(alpha), jnp.sin(alpha)
-    return jnp.stack([jnp.stack([c, -s], -1), jnp.stack([s, c], -1)], -2)
+def _elbow_lists(robot, q):
+    """Elbows A_i of q (..., 3) as per-leg lists Ax[i], Ay[i] of shape (...)."""
+    A = elbows(robot, q)
+    return [A[..., i, 0] for i in range(3)], [A[..., i, 1] for i in range(3)]
 
 
-def _linear_system(robot, A, alpha):
-    """M (..., 2, 2), b (..., 2) of the two linear equations at orientation(s) alpha (...)."""
-    p, l2 = robot.platform, robot.coupler
-    e = p[1:] - p[0]                                                  # (2, 2)
-    g = A[1:] - A[0]                                                  # (2, 2)
-    Re = jnp.einsum("...ij,kj->...ki", _rot(alpha), e)               # (..., 2, 2): R e_i
-    M = 2 * (Re - g)
-    b = l2[1:] ** 2 - l2[0] ** 2 - jnp.sum(e * e, -1) - jnp.sum(g * g, -1) + 2 * jnp.sum(g * Re, -1)
-    return M, b
-
-
-def _cramer(M, b):
-    """det M and adj(M) b (the numerators of Cramer's rule) for (..., 2, 2) systems."""
-    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
-    nx = M[..., 1, 1] * b[..., 0] - M[..., 0, 1] * b[..., 1]
-    ny = -M[..., 1, 0] * b[..., 0] + M[..., 0, 0] * b[..., 1]
-    return det, nx, ny
-
-
-def eliminant(robot, A, alpha):
-    """F(alpha) = |adj(M) b|^2 - l2_1^2 det(M)^2 for elbows A (3, 2); alpha any shape."""
-    det, nx, ny = _cramer(*_linear_system(robot, A, alpha))
+def eliminant(robot, Ax, Ay, c, s):
+    """F(alpha) = |adj(M) b|^2 - l2_1^2 det(M)^2 at cos/sin c, s; Ax, Ay per-leg lists; broadcast."""
+    det, nx, ny = _cramer(robot, Ax, Ay, c, s)
     return nx * nx + ny * ny - robot.coupler[0] ** 2 * det * det
 
 
-def _translation(robot, A, alpha):
-    """S (..., 2) from the linear equations at alpha by Cramer's rule (a start for Newton)."""
-    det, nx, ny = _cramer(*_linear_system(robot, A, alpha))
+def _cramer(robot, Ax, Ay, c, s):
+    """det M and adj(M) b (the numerators of Cramer's rule for u = P - A_1) at cos/sin c, s."""
+    p, l2 = robot.platform, robot.coupler
+    rows = []
+    for i in (1, 2):
+        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
+        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
+        rx, ry = c * ex - s * ey, s * ex + c * ey                     # R e_i
+        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
+        rows.append((2 * (rx - gx), 2 * (ry - gy), b))
+    (m00, m01, b0), (m10, m11, b1) = rows
+    return m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
+
+
+def _translation(robot, Ax, Ay, c, s):
+    """S = a_1 - R p_1 from the linear equations at cos/sin c, s (a start for Newton)."""
+    det, nx, ny = _cramer(robot, Ax, Ay, c, s)
     safe = jnp.where(det == 0, 1.0, det)
-    P = A[0] + jnp.stack([nx / safe, ny / safe], -1)
-    return P - jnp.einsum("...ij,j->...i", _rot(alpha), robot.platform[0])
+    p1 = robot.platform[0]
+    return Ax[0] + nx / safe - (c * p1[0] - s * p1[1]), Ay[0] + ny / safe - (s * p1[0] + c * p1[1])
 
 
-def _aberth(c, iters):
-    """All roots of sum_k c[k] z^k (degree 6, complex ascending coefficients), Aberth-Ehrlich."""
-    n = c.shape[0] - 1
-    dc = c[1:] * jnp.arange(1, n + 1)
-    horner = lambda coef, z: functools.reduce(lambda acc, ck: acc * z + ck, coef[::-1][1:], coef[-1] + 0 * z)
-    real = jnp.finfo(c.dtype).dtype
-    k = jnp.arange(n, dtype=real)
-    z0 = ((1.0 + 0.1 * (k % 2)) * jnp.exp(1j * (2 * jnp.pi * k / n + 0.4))).astype(c.dtype)
-    eye = jnp.eye(n, dtype=real)
+def _aberth(cr, ci, max_iters):
+    """All 6 roots of sum_k c_k z^k (c_k = cr[k] + i ci[k], k = 0..6, each (n,)) by
+    Aberth-Ehrlich in real arithmetic: (zr, zi), each (6, n), and the iterations taken."""
+    dt = cr[0].dtype
+    k = np.arange(6)
+    start = (1.0 + 0.1 * (k % 2)) * np.exp(1j * (2 * np.pi * k / 6 + 0.4))
+    z0 = tuple(jnp.full(cr[0].shape, v, dt) for v in np.concatenate([start.real, start.imag]))
+    # Roots at infinity (a vanishing leading coefficient) stay bounded; the bound keeps
+    # |p'|^2 finite in float32.
+    bound = 1e6 if dt == jnp.float64 else 1e3
+    tiny = jnp.finfo(dt).tiny
+    tol2 = eps(dt)                                                     # (sqrt(eps))^2
 
-    def body(z, _):
-        p, dp = horner(c, z), horner(dc, z)
-        ratio = p / jnp.where(dp == 0, jnp.finfo(real).tiny, dp)
-        diff = z[:, None] - z[None, :] + eye
-        s = jnp.sum((1 - eye) / diff, axis=1)
-        z_new = z - ratio / (1 - ratio * s)
-        mag = jnp.abs(z_new)
-        z_new = jnp.where(mag > 1e6, z_new / mag * 1e6, z_new)      # roots at infinity stay bounded
-        return jnp.where(jnp.isfinite(z_new), z_new, z).astype(c.dtype), None
+    def body(state):
+        it, z, _ = state
+        zr, zi = z[:6], z[6:]
+        # 1 / (z_j - z_k) for the 15 pairs j < k; s_j = sum over k != j.
+        sr, si = [0.0] * 6, [0.0] * 6
+        for j in range(6):
+            for k in range(j + 1, 6):
+                xr, xi = zr[j] - zr[k], zi[j] - zi[k]
+                inv = 1 / (xr * xr + xi * xi)
+                ur, ui = xr * inv, -xi * inv
+                sr[j], si[j], sr[k], si[k] = sr[j] + ur, si[j] + ui, sr[k] - ur, si[k] - ui
+        out_r, out_i, moved = [], [], False
+        for j in range(6):
+            pr, pi, dr, di = cr[6], ci[6], 0.0, 0.0                    # Horner: p and p'
+            for m in range(5, -1, -1):
+                dr, di = dr * zr[j] - di * zi[j] + pr, dr * zi[j] + di * zr[j] + pi
+                pr, pi = pr * zr[j] - pi * zi[j] + cr[m], pr * zi[j] + pi * zr[j] + ci[m]
+            inv = 1 / jnp.maximum(dr * dr + di * di, tiny)
+            wr, wi = (pr * dr + pi * di) * inv, (pi * dr - pr * di) * inv  # w = p / p'
+            er, ei = 1 - (wr * sr[j] - wi * si[j]), -(wr * si[j] + wi * sr[j])
+            inv = 1 / (er * er + ei * ei)
+            nr, ni = zr[j] - (wr * er + wi * ei) * inv, zi[j] - (wi * er - wr * ei) * inv  # z - w / (1 - w s)
+            mag2 = nr * nr + ni * ni
+            shrink = jnp.where(mag2 > bound * bound, bound / jnp.sqrt(mag2), 1.0)
+            nr, ni = nr * shrink, ni * shrink
+            ok = jnp.isfinite(nr) & jnp.isfinite(ni)
+            nr, ni = jnp.where(ok, nr, zr[j]), jnp.where(ok, ni, zi[j])
+            step2 = (nr - zr[j]) ** 2 + (ni - zi[j]) ** 2
+            moved = moved | jnp.any(step2 > tol2 * jnp.maximum(nr * nr + ni * ni, 1.0))
+            out_r.append(nr)
+            out_i.append(ni)
+        return it + 1, tuple(out_r + out_i), moved
 
-    z, _ = jax.lax.scan(body, z0, None, length=iters)
-    return z
+    it, z, _ = jax.lax.while_loop(lambda s: (s[0] < max_iters) & s[2], body, (0, z0, jnp.asarray(True)))
+    return jnp.stack(z[:6]), jnp.stack(z[6:]), it
 
 
-def _coupler_vectors(robot, A, pose):
-    """a_i - A_i for pose (..., 3) as (x, y, alpha): (..., 3, 2)."""
-    return pose[..., None, :2] + jnp.einsum("...ij,kj->...ki", _rot(pose[..., 2]), robot.platform) - A
+def _closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_xla):
+    """Per leg i: d_i = a_i - A_i and R(alpha) p_i as (dx, dy, rx, ry), for a pose broadcast
+    with the elbows."""
+    s, c = sincos(alpha)
+    p = robot.platform
+    legs = []
+    for i in range(3):
+        rx, ry = c * p[i, 0] - s * p[i, 1], s * p[i, 0] + c * p[i, 1]
+        legs.append((x + rx - Ax[i], y + ry - Ay[i], rx, ry))
+    return legs
 
 
-def closure_sq(robot, A, pose):
-    """|a_i - A_i|^2 - l2_i^2 for pose (..., 3): (..., 3); smooth, for Newton."""
-    d = _coupler_vectors(robot, A, pose)
-    return jnp.sum(d * d, -1) - robot.coupler ** 2
+def _squared(robot, legs):
+    return [dx * dx + dy * dy - robot.coupler[i] ** 2 for i, (dx, dy, _, _) in enumerate(legs)]
 
 
-def _newton(robot, A, pose, iters):
-    """Newton on the three closure equations from one pose (3,); the Jacobian is 2 A."""
-    residual = lambda p: closure_sq(robot, A, p)
+def closure_sq(robot, Ax, Ay, x, y, alpha):
+    """|a_i - A_i|^2 - l2_i^2 per leg (a list of 3); smooth, for Newton."""
+    return _squared(robot, _closure_legs(robot, Ax, Ay, x, y, alpha))
+
+
+def safe_closure(robot, Ax, Ay, x, y, alpha):
+    """|a_i - A_i| - l2_i per leg (length units, a list of 3)."""
+    return [jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]
+            for i, (dx, dy, _, _) in enumerate(_closure_legs(robot, Ax, Ay, x, y, alpha))]
+
+
+def _closure_rows(legs):
+    """d closure_sq_i / d(x, y, alpha) = 2 (dx, dy, R p_i x d_i): the rows of 2 A."""
+    return [(2 * dx, 2 * dy, 2 * (rx * dy - ry * dx)) for dx, dy, rx, ry in legs]
+
+
+def _solve3(rows, r):
+    """v with rows . v = r for 3x3 systems given as 3 rows of 3 arrays (adjugate / det;
+    inf or NaN where singular)."""
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    adj = ((e * i - f * h, c * h - b * i, b * f - c * e),
+           (f * g - d * i, a * i - c * g, c * d - a * f),
+           (d * h - e * g, b * g - a * h, a * e - b * d))
+    det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
+    return [(row[0] * r[0] + row[1] * r[1] + row[2] * r[2]) / det for row in adj]
+
+
+def _newton(robot, Ax, Ay, pose, iters):
+    """Newton on the three closure equations from pose (x, y, alpha), arrays broadcast with
+    the elbows; a step that is not finite (singular Jacobian) is not taken. alpha stays
+    wrapped to (-pi, pi], where the polynomial sin/cos is accurate."""
 
     def body(pose, _):
-        new = pose - jnp.linalg.solve(jax.jacfwd(residual)(pose), residual(pose))
-        return jnp.where(jnp.all(jnp.isfinite(new)), new, pose), None
+        legs = _closure_legs(robot, Ax, Ay, *pose, sincos=sincos_cephes)
+        new = [v - d for v, d in zip(pose, _solve3(_closure_rows(legs), _squared(robot, legs)))]
+        new[2] = wrap_angle(new[2])
+        ok = jnp.isfinite(new[0]) & jnp.isfinite(new[1]) & jnp.isfinite(new[2])
+        return tuple(jnp.where(ok, n, v) for n, v in zip(new, pose)), None
 
-    pose, _ = jax.lax.scan(body, pose, None, length=iters)
-    return pose
-
-
-def _fk_one(robot, q, newton_iters=6, aberth_iters=60):
-    dt = q.dtype
-    A = elbows(robot, q)                                               # (3, 2)
-    F = eliminant(robot, A, jnp.asarray(_SAMPLE_ALPHA, dt))           # (8,)
-    ctype = jnp.complex128 if dt == jnp.float64 else jnp.complex64
-    f = jnp.asarray(_DFT, ctype) @ F.astype(ctype)                    # harmonics -3..3
-    scale = jnp.max(jnp.abs(f))
-    degenerate = ~(scale > 0)
-    c = f / jnp.where(degenerate, 1.0, scale)                          # z^3 F: ascending powers
-    z = _aberth(c, aberth_iters)
-    near = jnp.abs(jnp.abs(z) - 1) < 0.05
-    alpha = jnp.angle(z).astype(dt)
-    S = _translation(robot, A, alpha)                                  # (6, 2)
-    pose = jnp.concatenate([S, alpha[:, None]], -1)
-    pose = jax.vmap(lambda p: _newton(robot, A, p, newton_iters))(pose)
-    pose = pose.at[:, 2].set(wrap_angle(pose[:, 2]))
-    size = _size(robot)
-    res = jnp.abs(safe_closure(robot, A, pose))
-    ok = near & jnp.all(res <= 1e4 * eps(dt) * size, -1) & jnp.all(jnp.isfinite(pose), -1) & ~degenerate
-    # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
-    d = pose[:, None, :] - pose[None, :, :]
-    d = d.at[..., 2].set(wrap_angle(d[..., 2]) * size)
-    # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
-    same = jnp.max(jnp.abs(d), -1) <= 30 * jnp.sqrt(eps(dt)) * size
-    earlier = jnp.tril(same & ok[None, :] & ok[:, None], k=-1)
-    ok = ok & ~jnp.any(earlier, axis=1)
-    key = jnp.where(ok, pose[:, 2], jnp.inf)
-    order = jnp.argsort(key)
-    pose, ok = pose[order], ok[order]
-    return jnp.where(ok[:, None], pose, jnp.nan), ok
+    pose = tuple(pose[:2]) + (wrap_angle(pose[2]),)
+    return jax.lax.scan(body, pose, None, length=iters)[0]
 
 
 def _size(robot):
@@ -175,14 +211,57 @@ def _size(robot):
             + jnp.max(jnp.abs(jnp.asarray(robot.platform))))
 
 
-def safe_closure(robot, A, pose):
-    """|a_i - A_i| - l2_i (length units) for pose (..., 3)."""
-    return jnp.sqrt(jnp.sum(_coupler_vectors(robot, A, pose) ** 2, -1)) - robot.coupler
+def _sorted_by(key, values):
+    """values (each (6, n)) reordered along axis 0 by increasing key (ties by position)."""
+    k = jnp.arange(6)[:, None, None]
+    before = (key[None] < key[:, None]) | ((key[None] == key[:, None]) & (k.swapaxes(0, 1) < k))
+    rank = jnp.sum(before, 1)                                          # (6, n): rank of entry j
+    pick = rank[None] == k                                             # (6 ranks, 6 entries, n)
+    return [jnp.any(pick & v[None], 1) if v.dtype == bool else jnp.sum(jnp.where(pick, v[None], 0), 1)
+            for v in values]
+
+
+def _fk_flat(robot, q):
+    """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid."""
+    dt = q.dtype
+    Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (n,)
+    F = eliminant(robot, Ax, Ay, jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt),
+                  jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt))    # (8, n)
+    # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
+    # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
+    fr = jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt) @ F
+    fi = -jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt) @ F
+    scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
+    degenerate = ~(scale > 0)
+    fr, fi = fr / jnp.where(degenerate, 1.0, scale), fi / jnp.where(degenerate, 1.0, scale)
+    cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
+    ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
+    zr, zi, _ = _aberth(cr, ci, ABERTH_MAX_ITERS)                      # (6, n)
+    near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < 0.05
+    alpha = jnp.arctan2(zi, zr)
+    start = _translation(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha)) + (alpha,)
+    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)
+    alpha = wrap_angle(alpha)
+    size = _size(robot)
+    tol = 1e4 * eps(dt) * size
+    ok = near & ~degenerate & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
+    for r in safe_closure(robot, Ax, Ay, x, y, alpha):
+        ok = ok & (jnp.abs(r) <= tol)
+    # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
+    # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
+    gap = jnp.maximum(jnp.maximum(jnp.abs(x[:, None] - x[None]), jnp.abs(y[:, None] - y[None])),
+                      jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) * size)
+    earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
+    dup = jnp.any(earlier & (gap <= 30 * jnp.sqrt(eps(dt)) * size) & ok[None] & ok[:, None], 1)
+    ok = ok & ~dup
+    x, y, alpha, ok = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok])
+    pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
+    return jnp.where(ok.T[..., None], pose, jnp.nan)
 
 
 @jax.custom_jvp
 def _fk_pose(robot, q):
-    return _fk_one(robot, q)[0]
+    return _fk_flat(robot, q)
 
 
 @_fk_pose.defjvp
@@ -190,26 +269,21 @@ def _fk_pose_jvp(primals, tangents):
     """Implicit differentiation of closure(pose, q, robot) = 0: d pose = -(dF/dpose)^-1 dF."""
     robot, q = primals
     d_robot, dq = tangents
-    pose = _fk_pose(robot, q)
-    ok = jnp.all(jnp.isfinite(pose), -1)
-    safe = jnp.where(ok[:, None], pose, 0.0)
-
-    def residual(pose, q, robot):
-        return closure_sq(robot, elbows(robot, q), pose)
-
-    J = jax.vmap(jax.jacfwd(residual), (0, None, None))(safe, q, robot)          # (6, 3, 3)
-    _, dF = jax.vmap(lambda p: jax.jvp(lambda q, r: residual(p, q, r), (q, robot), (dq, d_robot)))(safe)
-    J = jnp.where(ok[:, None, None], J, jnp.eye(3, dtype=q.dtype))
-    d_pose = -jnp.linalg.solve(J, dF[..., None])[..., 0]
-    return pose, jnp.where(ok[:, None], d_pose, 0.0)
+    pose = _fk_pose(robot, q)                                          # (n, 6, 3)
+    ok = jnp.all(jnp.isfinite(pose), -1).T                             # (6, n)
+    x, y, alpha = (jnp.where(ok, pose[..., k].T, 0.0) for k in range(3))
+    rows = _closure_rows(_closure_legs(robot, *_elbow_lists(robot, q), x, y, alpha))
+    eye = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+    rows = [[jnp.where(ok, v, e) for v, e in zip(row, er)] for row, er in zip(rows, eye)]
+    _, dF = jax.jvp(lambda q, r: closure_sq(r, *_elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
+    d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in _solve3(rows, dF)], -1).swapaxes(0, 1)
+    return pose, d_pose
 
 
 @jax.jit
 def _fk(robot, q):
     shape = q.shape[:-1]
-    flat = q.reshape(-1, 3)
-    pose = jax.vmap(_fk_pose, (None, 0))(robot, flat)
-    pose = pose.reshape(shape + (N_SOLUTIONS, 3))
+    pose = _fk_pose(robot, q.reshape(-1, 3)).reshape(shape + (N_SOLUTIONS, 3))
     return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1))
 
 
@@ -252,13 +326,11 @@ class TrackResult(NamedTuple):
 
 @functools.partial(jax.jit, static_argnames=("iters",))
 def _fk_track(robot, q, guess, iters, tol):
-    A = elbows(robot, q)                                              # (*b, 3, 2)
-
-    flat_A, flat_g = A.reshape(-1, 3, 2), guess.reshape(-1, 3)
-    pose = jax.vmap(lambda A, p: _newton(robot, A, p, iters))(flat_A, flat_g).reshape(guess.shape)
-    res = jnp.max(jnp.abs(safe_closure(robot, A, pose)), -1)
-    ok = (res <= tol) & jnp.all(jnp.isfinite(pose), -1)
-    pose = pose.at[..., 2].set(wrap_angle(pose[..., 2]))
+    Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (*b,)
+    x, y, alpha = _newton(robot, Ax, Ay, [guess[..., k] for k in range(3)], iters)
+    res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, alpha)])
+    ok = (res <= tol) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
+    pose = jnp.stack([x, y, wrap_angle(alpha)], -1)
     return TrackResult(jnp.where(ok[..., None], pose, jnp.nan), ok, res)
 
 

@@ -188,3 +188,40 @@ def test_float32_fk_recovers_the_pose():
     # Documented float32 accuracy of fk: every pose found to 1e-2, 99% of them to 1e-3 (the
     # rest sit near a type-II singularity, where float32 loses about sqrt(eps) x the conditioning).
     assert np.all(err < 1e-2) and np.mean(err < 1e-3) >= 0.99, np.sort(err)[-5:]
+
+
+def test_aberth_finds_known_roots_and_stops_early():
+    """Polynomials built from known roots (some on the unit circle, a near-double pair, one
+    large): every root is found, in fewer iterations than the cap."""
+    from jaxik._fk import ABERTH_MAX_ITERS, _aberth
+    rng = np.random.default_rng(11)
+    n = 64
+    on = np.exp(1j * rng.uniform(-np.pi, np.pi, (n, 2)))
+    pair = np.exp(1j * rng.uniform(-np.pi, np.pi, (n, 1))) * (1 + np.array([0.0, 1e-4]))
+    other = rng.uniform(0.2, 3, (n, 1)) * np.exp(1j * rng.uniform(-np.pi, np.pi, (n, 1)))
+    roots = np.concatenate([on, pair, other, 40 * np.exp(1j * rng.uniform(-np.pi, np.pi, (n, 1)))], 1)
+    coef = np.stack([np.poly(r)[::-1] for r in roots], 1)                 # (7, n) ascending
+    coef = coef / np.max(np.abs(coef), 0)
+    zr, zi, iters = _aberth(list(jnp.asarray(coef.real)), list(jnp.asarray(coef.imag)), ABERTH_MAX_ITERS)
+    z = (np.asarray(zr) + 1j * np.asarray(zi)).T                           # (n, 6)
+    assert int(iters) < ABERTH_MAX_ITERS
+    for found, true in zip(z, roots):
+        d = np.abs(found[:, None] - true[None, :])
+        tol = np.where(np.arange(6) == 3, 1e-6, 1e-9) * np.maximum(np.abs(true), 1)
+        assert np.all(d.min(0) <= tol), (found, true)                      # every true root is found
+
+
+def test_solve3_and_sort_against_numpy():
+    from jaxik._fk import _solve3, _sorted_by
+    rng = np.random.default_rng(4)
+    M, r = rng.normal(size=(3, 3, 50)), rng.normal(size=(3, 50))
+    v = np.stack(_solve3([[jnp.asarray(M[i, j]) for j in range(3)] for i in range(3)], list(jnp.asarray(r))))
+    np.testing.assert_allclose(v, np.linalg.solve(M.transpose(2, 0, 1), r.T[..., None])[..., 0].T, rtol=1e-9, atol=1e-12)
+    key = rng.integers(0, 4, (6, 200)).astype(float)
+    key[key == 3] = np.inf                                                 # ties and infinities
+    vals = rng.normal(size=(6, 200))
+    out = _sorted_by(jnp.asarray(key), [jnp.asarray(key), jnp.asarray(vals), jnp.asarray(vals > 0)])
+    order = np.argsort(key, 0, kind="stable")
+    np.testing.assert_array_equal(out[0], np.take_along_axis(key, order, 0))
+    np.testing.assert_array_equal(out[1], np.take_along_axis(vals, order, 0))
+    np.testing.assert_array_equal(out[2], np.take_along_axis(vals > 0, order, 0))
