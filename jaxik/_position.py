@@ -243,8 +243,16 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         c = crit.every_mode(*branch_rows(dx, dy, r2, K, h, rpx, rpy), length)
         return _finite_where(jnp.all(reach, -1)[:, None] & mode_mask & inside(alpha)[:, None], c)
 
-    # 1. Scan.
-    c_scan = cost_every_mode(scan)                                     # (n_scan, 8)
+    # 1. Scan, and the closed-form ends of the feasible intervals (a leg stretched or folded),
+    # every mode, in one evaluation.
+    ends = reach_interval_ends(robot, x, y)                           # (12,)
+    if not periodic:
+        ends = jnp.concatenate([ends, jnp.stack([lo, hi]).astype(dt)])
+    n_ends = ends.shape[0]
+    missing = jnp.isnan(ends)
+    c_both = cost_every_mode(jnp.concatenate([scan, jnp.where(missing, 0.0, ends)]))
+    c_scan = c_both[:n_scan]                                           # (n_scan, 8)
+    c_e = jnp.where(missing[:, None], jnp.inf, c_both[n_scan:]).reshape(-1)
     # The 8 best local minima of the scan (over samples and modes; with a free mode, at most
     # SEEDS_PER_MODE of each mode) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
@@ -258,15 +266,8 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     seeds = cand[_argsmallest(local.reshape(-1)[cand], N_SEEDS)]
     a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
 
-    # 2. Closed-form ends of the feasible intervals (a leg stretched or folded), every mode.
-    ends = reach_interval_ends(robot, x, y)                           # (12,)
-    if not periodic:
-        ends = jnp.concatenate([ends, jnp.stack([lo, hi]).astype(dt)])
-    n_ends = ends.shape[0]
-    missing = jnp.isnan(ends)
     e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
     e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)
-    c_e = jnp.where(missing[:, None], jnp.inf, cost_every_mode(jnp.where(missing, 0.0, ends))).reshape(-1)
 
     def gaps(centre):  # distance to the nearest end above and below each centre
         rel = wrap_angle(jnp.where(missing, jnp.nan, ends)[None, :] - centre[:, None])
@@ -274,9 +275,11 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         below = jnp.max(jnp.where(rel < 0, rel, -jnp.inf), -1)
         return below, above
 
-    # 3. Refine: around each seed, and on the feasible side of each of the best ends.
+    # 2. Refine: around each seed, and on the feasible side of each of the best ends.
     below, above = gaps(a0)
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
+    if not periodic:  # before u_a: the run starts at a0, whose cost is c0
+        left, right = jnp.maximum(left, lo), jnp.minimum(right, hi)
     t = jnp.clip((a0 - left) / jnp.where(right > left, right - left, 1.0), 0.0, 1.0)
     u_a = 0.5 - jnp.sin(jnp.arcsin(1 - 2 * t) / 3)                  # S(u_a) = t
     top = _argsmallest(c_e, N_TOP_ENDS)
@@ -290,8 +293,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     r_modes = jnp.concatenate([s_modes, t_modes])
     u0 = jnp.concatenate([u_a, jnp.full(N_TOP_ENDS, 0.5, dt)])
     c_start = jnp.concatenate([c0, jnp.full(N_TOP_ENDS, jnp.inf, dt)])
-    r_alpha, _, r_modes = _newton_on_bracket(cost_in_modes, r_modes, left, right, u0, c_start, n_newton)
-    c_r = cost_in_modes(r_modes)(r_alpha)
+    r_alpha, c_r, r_modes = _newton_on_bracket(cost_in_modes, r_modes, left, right, u0, c_start, n_newton)
 
     # The best candidate (its configuration is solved by the caller).
     alpha_all = jnp.concatenate([r_alpha, e_alpha])
