@@ -48,6 +48,10 @@ _HARMONIC = np.arange(4)[:, None] * _SAMPLE_ALPHA                     # (4, 8): 
 #: the closure equations. On 80,000 random joint vectors of 4 robots every root near the unit
 #: circle had converged to 1e-10 after 16 Aberth iterations.
 ABERTH_MAX_ITERS, NEWTON_ITERS = 60, 6
+#: Joint vectors solved together (on 2 CPU cores 4096 was as fast as 2048 and faster than 8192
+#: to 65536, and than one block at 2 x 10^4 and 10^6 points); larger batches
+#: run block after block.
+BLOCK = 4096
 
 
 class FKSolution(NamedTuple):
@@ -280,10 +284,17 @@ def _fk_pose_jvp(primals, tangents):
     return pose, d_pose
 
 
-@jax.jit
-def _fk(robot, q):
+@functools.partial(jax.jit, static_argnames=("block",))
+def _fk(robot, q, block=BLOCK):
     shape = q.shape[:-1]
-    pose = _fk_pose(robot, q.reshape(-1, 3)).reshape(shape + (N_SOLUTIONS, 3))
+    flat = q.reshape(-1, 3)
+    n = flat.shape[0]
+    if n <= block:
+        pose = _fk_pose(robot, flat)
+    else:  # blocks in sequence: memory stays bounded and each block's Aberth stops on its own
+        padded = jnp.pad(flat, ((0, -n % block), (0, 0)), mode="edge").reshape(-1, block, 3)
+        pose = jax.lax.map(lambda qb: _fk_pose(robot, qb), padded).reshape(-1, N_SOLUTIONS, 3)[:n]
+    pose = pose.reshape(shape + (N_SOLUTIONS, 3))
     return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1))
 
 

@@ -225,3 +225,24 @@ def test_solve3_and_sort_against_numpy():
     np.testing.assert_array_equal(out[0], np.take_along_axis(key, order, 0))
     np.testing.assert_array_equal(out[1], np.take_along_axis(vals, order, 0))
     np.testing.assert_array_equal(out[2], np.take_along_axis(vals > 0, order, 0))
+
+
+def test_blocks_equal_one_call_and_carry_gradients():
+    """Batches larger than a block run block after block (padded): the same modes and poses,
+    and the Jacobian through the blocks is J = A^-1 B."""
+    from jaxik._fk import _fk
+    rng = np.random.default_rng(21)
+    robot = jaxik.Manipulator.paper()
+    P = np.stack([rng.uniform(0, 1, 11), rng.uniform(0, 0.8, 11), rng.uniform(-3, 3, 11)], -1)
+    q = jnp.asarray(np.asarray(jaxik.ik(robot, *P.T, mode=0).q))
+    one, blocks = _fk(robot, q, block=64), _fk(robot, q, block=4)
+    valid = np.asarray(one.valid)
+    np.testing.assert_array_equal(np.asarray(blocks.valid), valid)
+    np.testing.assert_allclose(np.asarray(blocks.pose), np.asarray(one.pose), atol=1e-10)
+    jac = np.asarray(jax.jacfwd(lambda q: jnp.where(valid[..., None], _fk(robot, q, block=4).pose, 0.0))(q))
+    i, k = np.nonzero(valid)
+    pose = np.asarray(one.pose)[i, k]
+    J = np.asarray(jaxik.forward_jacobian(robot, np.asarray(q)[i], *pose.T))
+    np.testing.assert_allclose(jac[i, k, :, i, :], J, rtol=1e-7, atol=1e-9)
+    other = np.arange(11)[None, :] != i[:, None]                          # (modes, points)
+    assert np.all(jac[i, k].transpose(0, 2, 1, 3)[other] == 0)             # no coupling across points
