@@ -314,6 +314,9 @@ def fk(robot: Manipulator, q) -> FKSolution:
     Returns :class:`FKSolution` with pose (*batch, 6, 3) as (x, y, alpha) by increasing
     alpha, NaN-padded, and valid (*batch, 6). Differentiable with respect to q and the
     geometry (implicit differentiation: d pose / d q = J = A^-1 B). Works for any 3-RRR.
+    Batches are solved in blocks of BLOCK joint vectors; a pose agrees with a single-point
+    call to rounding times the conditioning of the pose (the root finder's iteration count
+    depends on the block).
 
     >>> import jaxik, numpy as np
     >>> robot = jaxik.Manipulator.paper()
