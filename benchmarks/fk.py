@@ -83,6 +83,20 @@ def fk_numpy_one(robot, q):
     return list(_poses(robot, A, e, g, z[None])[0])
 
 
+def track_numpy(robot, q, guess, iters=8):
+    """Newton on the three closure equations from guess (n, 3), batched np.linalg.solve."""
+    A, _, _ = _geometry(robot, q)
+    p, l2 = np.asarray(robot.platform), np.asarray(robot.coupler)
+    pose = np.array(guess, float)
+    for _ in range(iters):
+        c, s = np.cos(pose[:, 2:]), np.sin(pose[:, 2:])
+        rx, ry = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]             # (n, 3) per leg
+        dx, dy = pose[:, :1] + rx - A[..., 0], pose[:, 1:2] + ry - A[..., 1]
+        J = 2 * np.stack([dx, dy, rx * dy - ry * dx], -1)                        # (n, 3 legs, 3)
+        pose = pose - np.linalg.solve(J, (dx * dx + dy * dy - l2 ** 2)[..., None])[..., 0]
+    return pose
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20000)
@@ -120,6 +134,19 @@ def main():
     print(table(rows, ["method", "seconds", "solves/s", "time vs jaxik"]))
     print(f"# same number of assembly modes as NumPy's roots near the unit circle on {agree:.2%} of {n} points "
           f"(NumPy without polishing or residual check)")
+    # Tracking: Newton from a nearby pose (the reachable IK poses, perturbed), 8 steps each.
+    k = int(np.sum(np.asarray(sol.valid)))
+    guess = pose[np.asarray(sol.valid)] + rng.normal(0, 0.01, (k, 3))
+    qk, gk = jax.device_put(q[:k]), jax.device_put(guess)
+    tracked = jaxik.fk_track(robot, qk, gk)
+    err = np.abs(track_numpy(robot, q[:k], guess) - np.asarray(tracked.pose))
+    t = alternate({"jaxik": lambda: jaxik.fk_track(robot, qk, gk).pose,
+                   "numpy": lambda: track_numpy(robot, q[:k], guess)}, repeat=args.rounds)
+    print(table([("jaxik.fk_track (8 Newton steps, residual check)", f"{t['jaxik']:.4f}", f"{k / t['jaxik']:.0f}", "1x"),
+                 ("NumPy Newton, batched np.linalg.solve (8 steps)", f"{t['numpy']:.4f}", f"{k / t['numpy']:.0f}",
+                  f"{t['numpy'] / t['jaxik']:.1f}x")], ["tracking", "seconds", "solves/s", "time vs jaxik"]))
+    print(f"# {k} joint vectors, guesses 0.01 from the pose; {np.mean(np.asarray(tracked.converged)):.2%} converged, "
+          f"NumPy's poses within {np.nanmax(err):.1e} of jaxik's")
 
 
 if __name__ == "__main__":
