@@ -233,8 +233,9 @@ def _fk_flat(robot, q):
                   jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt))    # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
     # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
-    fr = jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt) @ F
-    fi = -jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt) @ F
+    dft = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)  # no TF32 on GPUs
+    fr = dft(jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt), F)
+    fi = -dft(jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt), F)
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
     degenerate = ~(scale > 0)
     fr, fi = fr / jnp.where(degenerate, 1.0, scale), fi / jnp.where(degenerate, 1.0, scale)
