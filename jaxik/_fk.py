@@ -106,7 +106,8 @@ def _aberth(cr, ci, max_iters):
     dt = cr[0].dtype
     k = np.arange(6)
     start = (1.0 + 0.1 * (k % 2)) * np.exp(1j * (2 * np.pi * k / 6 + 0.4))
-    z0 = tuple(jnp.full(cr[0].shape, v, dt) for v in np.concatenate([start.real, start.imag]))
+    shape = (6,) + cr[0].shape
+    z0 = tuple(jnp.broadcast_to(jnp.asarray(v, dt)[:, None], shape) for v in (start.real, start.imag))
     # Roots at infinity (a vanishing leading coefficient) stay bounded; the bound keeps
     # |p'|^2 finite in float32.
     bound = 1e6 if dt == jnp.float64 else 1e3
@@ -114,8 +115,7 @@ def _aberth(cr, ci, max_iters):
     tol2 = eps(dt)                                                     # (sqrt(eps))^2
 
     def body(state):
-        it, z, _ = state
-        zr, zi = z[:6], z[6:]
+        it, (zr, zi), _ = state                                        # (6, n) each
         # 1 / (z_j - z_k) for the 15 pairs j < k; s_j = sum over k != j.
         sr, si = [0.0] * 6, [0.0] * 6
         for j in range(6):
@@ -124,30 +124,26 @@ def _aberth(cr, ci, max_iters):
                 inv = 1 / (xr * xr + xi * xi)
                 ur, ui = xr * inv, -xi * inv
                 sr[j], si[j], sr[k], si[k] = sr[j] + ur, si[j] + ui, sr[k] - ur, si[k] - ui
-        out_r, out_i, moved = [], [], False
-        for j in range(6):
-            pr, pi, dr, di = cr[6], ci[6], 0.0, 0.0                    # Horner: p and p'
-            for m in range(5, -1, -1):
-                dr, di = dr * zr[j] - di * zi[j] + pr, dr * zi[j] + di * zr[j] + pi
-                pr, pi = pr * zr[j] - pi * zi[j] + cr[m], pr * zi[j] + pi * zr[j] + ci[m]
-            inv = 1 / jnp.maximum(dr * dr + di * di, tiny)
-            wr, wi = (pr * dr + pi * di) * inv, (pi * dr - pr * di) * inv  # w = p / p'
-            er, ei = 1 - (wr * sr[j] - wi * si[j]), -(wr * si[j] + wi * sr[j])
-            inv = 1 / (er * er + ei * ei)
-            nr, ni = zr[j] - (wr * er + wi * ei) * inv, zi[j] - (wi * er - wr * ei) * inv  # z - w / (1 - w s)
-            mag2 = nr * nr + ni * ni
-            shrink = jnp.where(mag2 > bound * bound, bound / jnp.sqrt(mag2), 1.0)
-            nr, ni = nr * shrink, ni * shrink
-            ok = jnp.isfinite(nr) & jnp.isfinite(ni)
-            nr, ni = jnp.where(ok, nr, zr[j]), jnp.where(ok, ni, zi[j])
-            step2 = (nr - zr[j]) ** 2 + (ni - zi[j]) ** 2
-            moved = moved | jnp.any(step2 > tol2 * jnp.maximum(nr * nr + ni * ni, 1.0))
-            out_r.append(nr)
-            out_i.append(ni)
-        return it + 1, tuple(out_r + out_i), moved
+        sr, si = jnp.stack(sr), jnp.stack(si)
+        pr, pi, dr, di = cr[6] + 0 * zr, ci[6] + 0 * zr, 0.0, 0.0      # Horner: p and p'
+        for m in range(5, -1, -1):
+            dr, di = dr * zr - di * zi + pr, dr * zi + di * zr + pi
+            pr, pi = pr * zr - pi * zi + cr[m], pr * zi + pi * zr + ci[m]
+        inv = 1 / jnp.maximum(dr * dr + di * di, tiny)
+        wr, wi = (pr * dr + pi * di) * inv, (pi * dr - pr * di) * inv  # w = p / p'
+        er, ei = 1 - (wr * sr - wi * si), -(wr * si + wi * sr)
+        inv = 1 / (er * er + ei * ei)
+        nr, ni = zr - (wr * er + wi * ei) * inv, zi - (wi * er - wr * ei) * inv  # z - w / (1 - w s)
+        mag2 = nr * nr + ni * ni
+        shrink = jnp.where(mag2 > bound * bound, bound / jnp.sqrt(mag2), 1.0)
+        nr, ni = nr * shrink, ni * shrink
+        ok = jnp.isfinite(nr) & jnp.isfinite(ni)
+        nr, ni = jnp.where(ok, nr, zr), jnp.where(ok, ni, zi)
+        moved = jnp.any((nr - zr) ** 2 + (ni - zi) ** 2 > tol2 * jnp.maximum(nr * nr + ni * ni, 1.0))
+        return it + 1, (nr, ni), moved
 
-    it, z, _ = jax.lax.while_loop(lambda s: (s[0] < max_iters) & s[2], body, (0, z0, jnp.asarray(True)))
-    return jnp.stack(z[:6]), jnp.stack(z[6:]), it
+    it, (zr, zi), _ = jax.lax.while_loop(lambda s: (s[0] < max_iters) & s[2], body, (0, z0, jnp.asarray(True)))
+    return zr, zi, it
 
 
 def _closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_xla):
