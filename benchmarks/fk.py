@@ -140,6 +140,7 @@ def main():
     qk, gk = jax.device_put(q[:k]), jax.device_put(guess)
     tracked = jaxik.fk_track(robot, qk, gk)
     err = np.abs(track_numpy(robot, q[:k], guess) - np.asarray(tracked.pose))
+    err[:, 2] = np.abs(np.remainder(err[:, 2] + np.pi, 2 * np.pi) - np.pi)  # alpha modulo 2 pi
     t = alternate({"jaxik": lambda: jaxik.fk_track(robot, qk, gk).pose,
                    "numpy": lambda: track_numpy(robot, q[:k], guess)}, repeat=args.rounds)
     print(table([("jaxik.fk_track (8 Newton steps, residual check)", f"{t['jaxik']:.4f}", f"{k / t['jaxik']:.0f}", "1x"),
