@@ -20,8 +20,9 @@ singular 2x2 system at a root is handled by Newton.
 
 Layout. The kernel works on a flat batch of n joint vectors with the batch as the last axis
 and the 6 roots (and the 3 legs) as leading axes or Python lists, in real arithmetic: every
-operation is then a loop over n that XLA vectorises (about 10x faster on CPU than vmap of a
-per-point solver with complex (6,) arrays and a batched 3x3 LU).
+operation is then a loop over n that XLA vectorises (13x faster on 2 CPU cores than vmap of
+a per-point solver with complex (6,) arrays and a batched 3x3 LU). Batches larger than BLOCK
+run block after block.
 
 Order: valid solutions by increasing alpha in (-pi, pi], then NaN padding.
 """
