@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._ik import check_robot
+from ._jacobians import adjugate_det_rows
 from ._manipulator import Manipulator, elbows
 from ._numerics import eps, sincos_cephes, sincos_xla, wrap_angle
 
@@ -182,11 +183,7 @@ def _closure_rows(legs):
 def _solve3(rows, r):
     """v with rows . v = r for 3x3 systems given as 3 rows of 3 arrays (adjugate / det;
     inf or NaN where singular)."""
-    (a, b, c), (d, e, f), (g, h, i) = rows
-    adj = ((e * i - f * h, c * h - b * i, b * f - c * e),
-           (f * g - d * i, a * i - c * g, c * d - a * f),
-           (d * h - e * g, b * g - a * h, a * e - b * d))
-    det = a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
+    adj, det = adjugate_det_rows(rows)
     return [(row[0] * r[0] + row[1] * r[1] + row[2] * r[2]) / det for row in adj]
 
 

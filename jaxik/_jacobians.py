@@ -88,19 +88,20 @@ def rms_every_mode(rows, b):
     return jnp.stack(out, -1)
 
 
+def adjugate_det_rows(rows):
+    """Adjugate and determinant of 3x3 matrices given as 3 rows of 3 broadcastable arrays:
+    (3 rows of 3 arrays, det), closed form, differentiable."""
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    adj = ((e * i - f * h, c * h - b * i, b * f - c * e),
+           (f * g - d * i, a * i - c * g, c * d - a * f),
+           (d * h - e * g, b * g - a * h, a * e - b * d))
+    return adj, a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
+
+
 def _adjugate_det(m):
     """Adjugate and determinant of (..., 3, 3) matrices (closed form, differentiable)."""
-    c = lambda i, j: m[..., i, j]
-    cof = jnp.stack([
-        jnp.stack([c(1, 1) * c(2, 2) - c(1, 2) * c(2, 1), c(0, 2) * c(2, 1) - c(0, 1) * c(2, 2),
-                   c(0, 1) * c(1, 2) - c(0, 2) * c(1, 1)], -1),
-        jnp.stack([c(1, 2) * c(2, 0) - c(1, 0) * c(2, 2), c(0, 0) * c(2, 2) - c(0, 2) * c(2, 0),
-                   c(0, 2) * c(1, 0) - c(0, 0) * c(1, 2)], -1),
-        jnp.stack([c(1, 0) * c(2, 1) - c(1, 1) * c(2, 0), c(0, 1) * c(2, 0) - c(0, 0) * c(2, 1),
-                   c(0, 0) * c(1, 1) - c(0, 1) * c(1, 0)], -1),
-    ], -2)
-    det = c(0, 0) * cof[..., 0, 0] + c(0, 1) * cof[..., 1, 0] + c(0, 2) * cof[..., 2, 0]
-    return cof, det
+    adj, det = adjugate_det_rows([[m[..., i, j] for j in range(3)] for i in range(3)])
+    return jnp.stack([jnp.stack(row, -1) for row in adj], -2), det
 
 
 def characteristic_length(robot: Manipulator):
