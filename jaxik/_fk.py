@@ -239,8 +239,7 @@ def _fk_flat(robot, q):
     near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < 0.05
     alpha = jnp.arctan2(zi, zr)
     start = _translation(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha)) + (alpha,)
-    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)
-    alpha = wrap_angle(alpha)
+    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
     size = _size(robot)
     tol = 1e4 * eps(dt) * size
     ok = near & ~degenerate & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
@@ -339,7 +338,7 @@ def _fk_track(robot, q, guess, iters, tol):
     x, y, alpha = _newton(robot, Ax, Ay, [guess[..., k] for k in range(3)], iters)
     res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, alpha)])
     ok = (res <= tol) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
-    pose = jnp.stack([x, y, wrap_angle(alpha)], -1)
+    pose = jnp.stack([x, y, alpha], -1)                                # alpha wrapped by _newton
     return TrackResult(jnp.where(ok[..., None], pose, jnp.nan), ok, res)
 
 
