@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -147,78 +147,46 @@ _END_SIDES = np.array([1, -1, -1, 1] * 3 + [1, -1])
 #: with the lowest cost so far (on the benchmark's 2036 reachable points the final winner was
 #: among the 4 best after 4 steps, and the 8 best after 3).
 N_STEPS_ALL, N_KEPT = 5, 4
+assert (N_SEEDS + N_TOP_ENDS) % N_KEPT == 0, "the runs are stepped in groups of N_KEPT"
 
 
 class _Runs(NamedTuple):
-    """Newton runs (n,): the working mode and the bracket [left, left + span] of each."""
+    """Newton runs, (B, n) or flat: the point's (x, y, reference), the working mode and the
+    bracket [left, left + span] of each."""
 
+    x: jax.Array
+    y: jax.Array
+    ref: jax.Array
     modes: jax.Array
     left: jax.Array
     span: jax.Array
 
 
-def _newton_on_bracket(cost_in_modes, modes, left, right, u0, c0, n_newton):
-    """Safeguarded Newton for min over [left, right] of the cost in the run's mode, for runs
-    (n,): N_STEPS_ALL steps on every run, then the rest on the N_KEPT best runs.
+class _Costs(NamedTuple):
+    """The criterion as the optimiser evaluates it (see :func:`_costs`)."""
 
-    Works in u in [0, 1] with alpha = left + (right - left) S(u), S(u) = 3 u^2 - 2 u^3: near a
-    reach end the cost behaves like sqrt(alpha - end), which this map makes smooth in u.
-    Returns, for the runs kept (all of them if n_newton <= N_STEPS_ALL), the best alpha seen
-    (u0's alpha if nothing beat c0), its cost and the run's mode.
+    every_mode: Callable
+    in_modes: Callable
+
+
+def _costs(robot, crit, mode_mask, lo, hi, periodic, sincos) -> _Costs:
+    """The criterion's cost at orientations alpha of points (x, y, ref):
+
+    every_mode(x, y, ref, alpha): one point, alpha (m,) -> (m, 8), each orientation's legs
+      shared by the 8 modes;
+    in_modes(runs, alpha): flat runs, the cost of each run's orientation in its mode.
     """
-    to_alpha = lambda runs, u: runs.left + runs.span * (u * u * (3 - 2 * u))
-
-    def steps(runs, state, n):
-        g_u = lambda u: cost_in_modes(runs.modes)(to_alpha(runs, u))
-        g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
-
-        def step(state, _):
-            u, lo_b, hi_b, best_u, best_c = state
-            (c, g), (_, h) = jax.jvp(g_dg, (u,), (jnp.ones_like(u),))  # cost, d/du, d2/du2
-            better = c < best_c
-            best_u, best_c = jnp.where(better, u, best_u), jnp.where(better, c, best_c)
-            finite = jnp.isfinite(c) & jnp.isfinite(g)
-            # Shrink the bracket on the side the derivative points away from; an infeasible
-            # point moves back toward the best one seen.
-            toward_lo = jnp.where(finite, g > 0, u > best_u)
-            hi_b = jnp.where(toward_lo, u, hi_b)
-            lo_b = jnp.where(toward_lo, lo_b, u)
-            trial = u - g / h
-            ok = finite & jnp.isfinite(h) & (h > 0) & (trial > lo_b) & (trial < hi_b)
-            return (jnp.where(ok, trial, 0.5 * (lo_b + hi_b)), lo_b, hi_b, best_u, best_c), None
-
-        return jax.lax.scan(step, state, None, length=n)[0] if n else state
-
-    runs = _Runs(modes, left, right - left)
-    state = steps(runs, (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0), min(n_newton, N_STEPS_ALL))
-    if n_newton > N_STEPS_ALL and u0.shape[0] > N_KEPT:
-        kept = _argsmallest(state[4], N_KEPT)
-        runs, state = _Runs(*(v[kept] for v in runs)), tuple(v[kept] for v in state)
-        state = steps(runs, state, n_newton - N_STEPS_ALL)
-    u, _, _, best_u, best_c = state
-    c_last = cost_in_modes(runs.modes)(to_alpha(runs, u))
-    best_u, best_c = jnp.where(c_last < best_c, u, best_u), jnp.minimum(c_last, best_c)
-    return to_alpha(runs, best_u), best_c, runs.modes
-
-
-def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos, free_mode):
-    # ``sincos`` is chosen per call, not per batch by fast_sincos: under vmap that branch
-    # becomes a select that evaluates both (measured slower).
-    dt = x.dtype
-    width = hi - lo
-    step = width / (n_scan if periodic else n_scan - 1)
-    scan = lo + jnp.arange(n_scan, dtype=dt) * step
     inside = lambda a: periodic | ((a >= lo) & (a <= hi))
     length = characteristic_length(robot)
     # Criteria of A and B alone are evaluated from the leg quantities: no crank angles (and
     # their atan2, cos, sin) unless joint limits need them.
     need_q = crit.from_rows is None or robot.joint_limits is not None
 
-    def legs_at(alpha):  # (...,) -> per leg, (dx, dy, r2, K, h, reach, rpx, rpy) each (...)
+    def legs_at(x, y, alpha):  # per leg, (dx, dy, r2, K, h, reach, rpx, rpy)
         s, c = sincos(alpha)
         return [leg_terms(robot, x, y, s, c, i) for i in range(3)]
 
-    def cost_from(alpha, legs, plus, mode_ok):  # per leg: legs[i] and plus[i] broadcast -> (...)
+    def cost_from(x, y, ref, alpha, legs, plus, mode_ok):  # in the modes given by plus[i]
         valid = legs[0][5] & legs[1][5] & legs[2][5] & mode_ok & inside(alpha)
         if need_q:
             q = jnp.stack([jnp.where(pl, *branch_angles(dx, dy, K, h))
@@ -230,18 +198,88 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
                         for (dx, dy, r2, K, h, _, rpx, rpy), pl in zip(legs, plus)))
         return _finite_where(valid, crit.from_rows(rows, b, length))
 
-    def cost_in_modes(modes):  # modes (n,) -> the cost of alpha (n,) in those modes
-        plus, mode_ok = jnp.asarray(_PLUS)[modes], mode_mask[modes]
-        return lambda alpha: cost_from(alpha, legs_at(alpha), [plus[:, i] for i in range(3)], mode_ok)
-
-    def cost_every_mode(alpha):  # (m,) -> (m, 8), each orientation's legs shared by the modes
+    def every_mode(x, y, ref, alpha):
         if need_q or crit.every_mode is None:
-            return cost_from(alpha[:, None], [tuple(v[:, None] for v in leg) for leg in legs_at(alpha)],
+            return cost_from(x, y, ref, alpha[:, None], [tuple(v[:, None] for v in leg) for leg in legs_at(x, y, alpha)],
                              [_PLUS[:, i] for i in range(3)], mode_mask)
         sin, cos = (v[:, None] for v in sincos(alpha))
         dx, dy, r2, K, h, reach, rpx, rpy = leg_terms(robot, x, y, sin, cos)
         c = crit.every_mode(*branch_rows(dx, dy, r2, K, h, rpx, rpy), length)
         return _finite_where(jnp.all(reach, -1)[:, None] & mode_mask & inside(alpha)[:, None], c)
+
+    def in_modes(runs, alpha):
+        plus, mode_ok = jnp.asarray(_PLUS)[runs.modes], mode_mask[runs.modes]
+        return cost_from(runs.x, runs.y, runs.ref, alpha, legs_at(runs.x, runs.y, alpha),
+                         [plus[:, i] for i in range(3)], mode_ok)
+
+    return _Costs(every_mode, in_modes)
+
+
+def _newton_on_bracket(costs, runs, u0, c0, n_newton):
+    """Safeguarded Newton for min over each run's bracket of its cost: runs (B, n) for B points,
+    N_STEPS_ALL steps on every run, then the rest on each point's N_KEPT best runs.
+
+    Works in u in [0, 1] with alpha = left + span S(u), S(u) = 3 u^2 - 2 u^3: near a reach end
+    the cost behaves like sqrt(alpha - end), which this map makes smooth in u. The runs are
+    stepped N_KEPT per point at a time, on flat (B N_KEPT,) arrays, so that one compiled Newton
+    step serves both phases: the n / N_KEPT groups of runs, then each point's N_KEPT best.
+    Returns, for the runs kept ((B, N_KEPT), or all (B, n) if n_newton <= N_STEPS_ALL), the best
+    alpha seen (u0's alpha if nothing beat c0), its cost and the run's mode.
+    """
+    to_alpha = lambda runs, u: runs.left + runs.span * (u * u * (3 - 2 * u))
+
+    def step(runs, state):
+        g_u = lambda u: costs.in_modes(runs, to_alpha(runs, u))
+        g_dg = lambda u: jax.jvp(g_u, (u,), (jnp.ones_like(u),))
+        u, lo_b, hi_b, best_u, best_c = state
+        (c, g), (_, h) = jax.jvp(g_dg, (u,), (jnp.ones_like(u),))  # cost, d/du, d2/du2
+        better = c < best_c
+        best_u, best_c = jnp.where(better, u, best_u), jnp.where(better, c, best_c)
+        finite = jnp.isfinite(c) & jnp.isfinite(g)
+        # Shrink the bracket on the side the derivative points away from; an infeasible
+        # point moves back toward the best one seen.
+        toward_lo = jnp.where(finite, g > 0, u > best_u)
+        hi_b = jnp.where(toward_lo, u, hi_b)
+        lo_b = jnp.where(toward_lo, lo_b, u)
+        trial = u - g / h
+        ok = finite & jnp.isfinite(h) & (h > 0) & (trial > lo_b) & (trial < hi_b)
+        return jnp.where(ok, trial, 0.5 * (lo_b + hi_b)), lo_b, hi_b, best_u, best_c
+
+    n_points, n = u0.shape
+    state = (u0, jnp.zeros_like(u0), jnp.ones_like(u0), u0, c0)
+    n_groups = n // N_KEPT
+    n_all = min(n_newton, N_STEPS_ALL)
+    two_phases = n_newton > N_STEPS_ALL
+    points = jnp.arange(n_points)[:, None]
+
+    def job(j, carry):  # N_STEPS_ALL steps on group j of every point, or the rest on its N_KEPT best
+        state, _ = carry
+        first = j < n_groups
+        rows = jnp.where(first, N_KEPT * j + jnp.arange(N_KEPT), _argsmallest(state[4].T, N_KEPT).T)  # (B, N_KEPT)
+        flat = lambda v: v[points, rows].reshape(-1)
+        sub_runs = _Runs(*map(flat, runs))
+        sub = jax.lax.fori_loop(0, jnp.where(first, n_all, n_newton - N_STEPS_ALL),
+                                lambda _, s: step(sub_runs, s), tuple(map(flat, state)))
+        return tuple(v.at[points, rows].set(w.reshape(rows.shape)) for v, w in zip(state, sub)), rows
+
+    rows = jnp.broadcast_to(jnp.arange(n), (n_points, n))
+    if n_all:
+        state, last = jax.lax.fori_loop(0, n_groups + two_phases, job, (state, rows[:, :N_KEPT]))
+        rows = last if two_phases else rows
+    runs, state = _Runs(*(v[points, rows] for v in runs)), tuple(v[points, rows] for v in state)
+    u, _, _, best_u, best_c = state
+    c_last = costs.in_modes(_Runs(*(v.reshape(-1) for v in runs)), to_alpha(runs, u).reshape(-1)).reshape(u.shape)
+    best_u, best_c = jnp.where(c_last < best_c, u, best_u), jnp.minimum(c_last, best_c)
+    return to_alpha(runs, best_u), best_c, runs.modes
+
+
+def _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode):
+    """The scan and the reach ends of one point: its Newton runs (n,) (mode, left, right, u0,
+    cost at u0) and the ends as candidates (n_ends * 8,) (alpha, cost, mode)."""
+    dt = x.dtype
+    width = hi - lo
+    step = width / (n_scan if periodic else n_scan - 1)
+    scan = lo + jnp.arange(n_scan, dtype=dt) * step
 
     # 1. Scan, and the closed-form ends of the feasible intervals (a leg stretched or folded),
     # every mode, in one evaluation.
@@ -250,7 +288,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         ends = jnp.concatenate([ends, jnp.stack([lo, hi]).astype(dt)])
     n_ends = ends.shape[0]
     missing = jnp.isnan(ends)
-    c_both = cost_every_mode(jnp.concatenate([scan, jnp.where(missing, 0.0, ends)]))
+    c_both = costs.every_mode(x, y, ref, jnp.concatenate([scan, jnp.where(missing, 0.0, ends)]))
     c_scan = c_both[:n_scan]                                           # (n_scan, 8)
     c_e = jnp.where(missing[:, None], jnp.inf, c_both[n_scan:]).reshape(-1)
     # The 8 best local minima of the scan (over samples and modes; with a free mode, at most
@@ -275,7 +313,7 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
         below = jnp.max(jnp.where(rel < 0, rel, -jnp.inf), -1)
         return below, above
 
-    # 2. Refine: around each seed, and on the feasible side of each of the best ends.
+    # 2. The Newton runs: around each seed, and on the feasible side of each of the best ends.
     below, above = gaps(a0)
     left, right = a0 + jnp.maximum(below, -step), a0 + jnp.minimum(above, step)
     if not periodic:  # before u_a: the run starts at a0, whose cost is c0
@@ -293,14 +331,26 @@ def _optimal_point(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, 
     r_modes = jnp.concatenate([s_modes, t_modes])
     u0 = jnp.concatenate([u_a, jnp.full(N_TOP_ENDS, 0.5, dt)])
     c_start = jnp.concatenate([c0, jnp.full(N_TOP_ENDS, jnp.inf, dt)])
-    r_alpha, c_r, r_modes = _newton_on_bracket(cost_in_modes, r_modes, left, right, u0, c_start, n_newton)
+    return (r_modes, left, right, u0, c_start), (e_alpha, c_e, e_modes)
 
+
+def _optimal(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newton, sincos, free_mode):
+    """The optimal orientation and mode of points (B,): seeds per point, Newton on all the
+    points' runs at once, then each point's best candidate. Returns alpha, mode (int8), valid."""
+    # ``sincos`` is chosen per call, not per batch by fast_sincos: under vmap that branch
+    # becomes a select that evaluates both (measured slower).
+    costs = _costs(robot, crit, mode_mask, lo, hi, periodic, sincos)
+    seed = lambda x, y, ref: _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode)
+    (r_modes, left, right, u0, c_start), (e_alpha, c_e, e_modes) = jax.vmap(seed)(x, y, ref)
+    runs = _Runs(*(jnp.broadcast_to(v[:, None], u0.shape) for v in (x, y, ref)), r_modes, left, right - left)
+    r_alpha, c_r, r_modes = _newton_on_bracket(costs, runs, u0, c_start, n_newton)
     # The best candidate (its configuration is solved by the caller).
-    alpha_all = jnp.concatenate([r_alpha, e_alpha])
-    cost_all = jnp.concatenate([c_r, c_e])
-    modes_all = jnp.concatenate([r_modes, e_modes])
-    k = jnp.argmin(cost_all)
-    return alpha_all[k], modes_all[k].astype(jnp.int8), jnp.isfinite(cost_all[k])
+    alpha_all = jnp.concatenate([r_alpha, e_alpha], 1)
+    cost_all = jnp.concatenate([c_r, c_e], 1)
+    modes_all = jnp.concatenate([r_modes, e_modes], 1)
+    k = jnp.argmin(cost_all, 1)[:, None]
+    pick = lambda v: jnp.take_along_axis(v, k, 1)[:, 0]
+    return pick(alpha_all), pick(modes_all).astype(jnp.int8), jnp.isfinite(pick(cost_all))
 
 
 @functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton", "sincos"))
@@ -314,9 +364,8 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
         # and q and the cost are differentiated there (for an optimum inside the feasible
         # interval, the cost's gradient is then that of the optimal cost: envelope theorem).
         nodiff = functools.partial(jax.tree_util.tree_map, jax.lax.stop_gradient)
-        search = lambda x, y, ref: _optimal_point(*nodiff((robot, x, y, ref)), crit, mode_mask, *nodiff((lo, hi)),
-                                                  periodic, n_scan, n_newton, sincos, mode is None)
-        alpha, m, valid = jax.vmap(search)(x, y, ref)
+        alpha, m, valid = _optimal(*nodiff((robot, x, y, ref)), crit, mode_mask, *nodiff((lo, hi)),
+                                   periodic, n_scan, n_newton, sincos, mode is None)
         alpha, m = jnp.where(valid, alpha, 0.0), jnp.where(valid, m, 0)
         q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[m], sincos_xla)
         cost = _cost(robot, crit, q, x, y, alpha, valid, ref)

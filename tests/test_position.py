@@ -337,3 +337,79 @@ def test_traced_inputs_match_eager():
     assert same[1:].all()
     for name in ("q", "alpha"):
         np.testing.assert_allclose(t[name][same], e[name][same], atol=1e-6, err_msg=name)
+
+
+def _newton_reference(left, span, w, t, yy, u0, c0, n_newton):
+    """The documented two-phase safeguarded Newton, written out in NumPy for one point's runs
+    on f(alpha) = w (alpha - t)^2 + yy sin(3 alpha), with hand-derived derivatives in u."""
+    from jaxik._position import N_KEPT, N_STEPS_ALL
+
+    def f(u, k):
+        s, ds, dds = u * u * (3 - 2 * u), 6 * u * (1 - u), 6 * (1 - 2 * u)
+        a = left[k] + span[k] * s
+        f0 = w[k] * (a - t[k]) ** 2 + yy * np.sin(3 * a)
+        f1 = 2 * w[k] * (a - t[k]) + 3 * yy * np.cos(3 * a)
+        f2 = 2 * w[k] - 9 * yy * np.sin(3 * a)
+        return f0, f1 * span[k] * ds, f2 * (span[k] * ds) ** 2 + f1 * span[k] * dds
+
+    runs = [dict(u=u0[k], lo=0.0, hi=1.0, bu=u0[k], bc=c0[k]) for k in range(len(u0))]
+
+    def steps(ks, count):
+        for _ in range(count):
+            for k in ks:
+                r = runs[k]
+                c, g, h = f(r["u"], k)
+                if c < r["bc"]:
+                    r["bu"], r["bc"] = r["u"], c
+                if g > 0:
+                    r["hi"] = r["u"]
+                else:
+                    r["lo"] = r["u"]
+                trial = r["u"] - g / h
+                r["u"] = trial if h > 0 and r["lo"] < trial < r["hi"] else 0.5 * (r["lo"] + r["hi"])
+
+    ks = list(range(len(u0)))
+    steps(ks, min(n_newton, N_STEPS_ALL))
+    if n_newton > N_STEPS_ALL:
+        ks = sorted(ks, key=lambda k: (runs[k]["bc"], k))[:N_KEPT]
+        steps(ks, n_newton - N_STEPS_ALL)
+    out = []
+    for k in ks:
+        r = runs[k]
+        c = f(r["u"], k)[0]
+        bu = r["u"] if c < r["bc"] else r["bu"]
+        out.append((left[k] + span[k] * bu * bu * (3 - 2 * bu), min(c, r["bc"]), k))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("n_newton", [0, 3, 10, 17])
+def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
+    # The kernel steps the runs N_KEPT at a time so that both phases share one compiled step;
+    # this checks the grouping, the choice of the kept runs and the returned order.
+    from jaxik._position import _Costs, _newton_on_bracket, _Runs
+
+    rng = np.random.default_rng(n_newton)
+    n_points, n = 3, 16
+    left = rng.uniform(-2, 1, (n_points, n))
+    span = rng.uniform(0.1, 1.5, (n_points, n))
+    w = rng.uniform(0.5, 3, (n_points, n))
+    t = left + span * rng.uniform(-0.2, 1.2, (n_points, n))
+    yy = rng.uniform(0, 0.3, n_points)
+    u0 = rng.uniform(0.05, 0.95, (n_points, n))
+    c0 = np.where(rng.random((n_points, n)) < 0.3, np.inf, rng.uniform(0, 2, (n_points, n)))
+
+    def in_modes(runs, alpha):  # runs.modes indexes the run's (w, t) in the tables below
+        return W[runs.modes] * (alpha - T[runs.modes]) ** 2 + runs.y * jnp.sin(3 * alpha)
+
+    W, T = jnp.asarray(w.reshape(-1)), jnp.asarray(t.reshape(-1))
+    ids = np.arange(n_points * n).reshape(n_points, n)
+    zeros = jnp.zeros((n_points, n))
+    runs = _Runs(zeros, jnp.broadcast_to(jnp.asarray(yy)[:, None], (n_points, n)), zeros, jnp.asarray(ids),
+                 jnp.asarray(left), jnp.asarray(span))
+    alpha, cost, modes = jax.jit(_newton_on_bracket, static_argnums=(0, 4))(
+        _Costs(None, in_modes), runs, jnp.asarray(u0), jnp.asarray(c0), n_newton)
+    for p in range(n_points):
+        ref = _newton_reference(left[p], span[p], w[p], t[p], yy[p], u0[p], c0[p], n_newton)
+        np.testing.assert_array_equal(np.asarray(modes[p]) - ids[p, 0], ref[:, 2])
+        np.testing.assert_allclose(np.asarray(alpha[p]), ref[:, 0], rtol=0, atol=1e-7)  # flat minima: rounding picks the best step
+        np.testing.assert_allclose(np.asarray(cost[p]), ref[:, 1], rtol=1e-12, atol=1e-14)
