@@ -1,7 +1,9 @@
 """Position-only IK: jaxik.ik_position(method="optimal") against the paper's approach (SciPy
 COBYLA per point, scalar objective) and a NumPy brute-force sweep of 360 orientations.
 
-python benchmarks/position.py [--n 2000] [--n-cobyla 100]
+python benchmarks/position.py [--n 2000] [--n-cobyla 100] [--n-rules 1000000]
+
+The paper's rules (method="crank", "hold") are timed apart, on --n-rules points of the same box.
 """
 
 import argparse
@@ -45,6 +47,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--n-cobyla", type=int, default=100)
+    ap.add_argument("--n-rules", type=int, default=1_000_000)
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(2)
@@ -89,6 +92,28 @@ def main():
     missed = np.sum(np.isfinite(ours[:m]) & ~(cob < 1e6))
     print(f"# vs COBYLA ({fin_c.sum()} points both found): ours better {b2:.1%}, equal {e2:.1%}, worse {w2:.1%}; "
           f"COBYLA found no configuration on {missed} reachable points")
+    rules(robot, rng, args.n_rules)
+
+
+def rules(robot, rng, n):
+    """The paper's rules on n points: compile apart, then the best of 3 runs."""
+    x, y = rng.uniform(-1.2, 2.2, n), rng.uniform(-1.2, 2.0, n)
+    rows = []
+    for name, kw in [("crank rule, rms", dict(method="crank")), ("hold rule (q1 = 0.9), rms", dict(method="hold", q1=0.9)),
+                     ("crank rule, cond", dict(method="crank", criterion="cond"))]:
+        t0 = time.perf_counter()
+        jax.block_until_ready(jaxik.ik_position(robot, x[:512], y[:512], **kw))
+        compile_s = time.perf_counter() - t0
+        ts = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            sol = jax.block_until_ready(jaxik.ik_position(robot, x, y, **kw))
+            ts.append(time.perf_counter() - t0)
+        t = min(ts)
+        rows.append((name, f"{t / n * 1e6:.2f}", f"{n / t / 1e6:.2f}", f"{np.mean(np.asarray(sol.valid)):.1%}",
+                     f"{compile_s:.1f}"))
+    print(f"# the paper's rules, {n} points")
+    print(table(rows, ["method", "us per point", "Mpoints/s", "valid", "compile + first s"]))
 
 
 if __name__ == "__main__":

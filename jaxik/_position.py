@@ -87,27 +87,6 @@ def _argsmallest(v, k):
     return jnp.stack(out)
 
 
-def _pick(q, alpha, cost, valid, modes):
-    """Best candidate along the last axis: q (..., n, 3), alpha/cost/valid/modes (..., n)."""
-    k = jnp.argmin(cost, axis=-1)
-    take = lambda v: jnp.take_along_axis(v, k[..., None], -1)[..., 0]
-    q = jnp.take_along_axis(q, k[..., None, None], -2)[..., 0, :]
-    return q, take(alpha), take(modes), take(valid) & jnp.isfinite(take(cost)), take(cost)
-
-
-def _rule_point(robot, x, y, q1, ref, crit, mode_mask):
-    """Hold q1 (or crank rule when q1 is the crank direction): best of 2 elbows x 8 modes."""
-    alpha2, ok = chain_orientations(robot, x, y, q1)
-    alpha = jnp.repeat(alpha2, 8)                       # (16,): tau-major
-    plus = jnp.tile(_PLUS, (2, 1))                      # (16, 3)
-    q, valid = solve_signed(robot, x, y, alpha, plus, sincos_xla)
-    # The IK's leg-1 branch must be the held crank angle (not its mirror image).
-    same_q1 = jnp.abs(wrap_angle(q[:, 0] - q1)) <= 30 * jnp.sqrt(jnp.finfo(x.dtype).eps)
-    valid = valid & ok & same_q1 & jnp.tile(mode_mask, 2)
-    cost = _cost(robot, crit, q, x, y, alpha, valid, ref)
-    return _pick(q, alpha, cost, valid, jnp.tile(jnp.arange(8, dtype=jnp.int8), 2))
-
-
 def reach_interval_ends(robot, x, y):
     """Orientations where some leg is exactly stretched or folded: (12,) (NaN where none).
 
@@ -353,6 +332,23 @@ def _optimal(robot, x, y, ref, crit, mode_mask, lo, hi, periodic, n_scan, n_newt
     return pick(alpha_all), pick(modes_all).astype(jnp.int8), jnp.isfinite(pick(cost_all))
 
 
+def _rule_choice(robot, costs, x, y, q1, ref):
+    """Crank 1 held at q1 (the crank rule when q1 points at S), one point: the best of the 2
+    chain orientations x 8 modes. Returns alpha, mode (int8), valid; alpha follows x, y, q1
+    and the geometry in closed form."""
+    alpha2, ok = chain_orientations(robot, x, y, q1)                  # (2,): tau = +1, -1
+    c = costs.every_mode(x, y, ref, alpha2)                           # (2, 8)
+    # The IK's leg-1 branch must be the held crank angle (not its mirror image).
+    s, co = sincos_cephes(alpha2)
+    dx, dy, _, K, h, _, _, _ = leg_terms(robot, x, y, s, co, 0)
+    q_leg1 = jnp.stack(branch_angles(dx, dy, K, h), -1)               # (2, 2): sigma = +1, -1
+    same = jnp.abs(wrap_angle(q_leg1 - q1)) <= 30 * jnp.sqrt(jnp.finfo(x.dtype).eps)
+    same = jnp.where(_PLUS[:, 0], same[:, :1], same[:, 1:])            # (2, 8)
+    c = jnp.where(ok & same, c, jnp.inf).reshape(-1)                 # tau-major
+    k = jnp.argmin(c)
+    return alpha2[k // 8], (k % 8).astype(jnp.int8), jnp.isfinite(c[k])
+
+
 @functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "periodic", "n_scan", "n_newton", "sincos"))
 def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodic, n_scan, n_newton, sincos):
     """One block of points (B,): every batch shape reuses this one compiled kernel."""
@@ -366,22 +362,25 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
         nodiff = functools.partial(jax.tree_util.tree_map, jax.lax.stop_gradient)
         alpha, m, valid = _optimal(*nodiff((robot, x, y, ref)), crit, mode_mask, *nodiff((lo, hi)),
                                    periodic, n_scan, n_newton, sincos, mode is None)
-        alpha, m = jnp.where(valid, alpha, 0.0), jnp.where(valid, m, 0)
-        q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[m], sincos_xla)
-        cost = _cost(robot, crit, q, x, y, alpha, valid, ref)
-        return _masked(q, alpha, m, valid, cost, jnp.zeros_like(m))
+        rule = jnp.zeros_like(m)
+    else:
+        # Every orientation of the chain is wrapped: the polynomial sin/cos is exact.
+        costs = _costs(robot, crit, mode_mask, lo, hi, True, sincos_cephes)
 
-    def point(x, y, q1, ref):
-        crank_q1 = jnp.arctan2(y - b1[1], x - b1[0])
-        crank = _rule_point(robot, x, y, crank_q1, ref, crit, mode_mask)
-        if method == "crank":
-            return crank + (jnp.int8(1),)
-        held = _rule_point(robot, x, y, q1, ref, crit, mode_mask)
-        use = held[3]
-        res = tuple(jnp.where(use if v.ndim == 0 else use[..., None], a, b) for v, a, b in zip(held, held, crank))
-        return res + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
+        def point(x, y, q1, ref):
+            crank = _rule_choice(robot, costs, x, y, jnp.arctan2(y - b1[1], x - b1[0]), ref)
+            if method == "crank":
+                return crank + (jnp.int8(1),)
+            held = _rule_choice(robot, costs, x, y, q1, ref)
+            use = held[2]
+            return tuple(jnp.where(use, a, b) for a, b in zip(held, crank)) + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
-    return _masked(*jax.vmap(point)(x, y, q1, ref))
+        alpha, m, valid, rule = jax.vmap(point)(x, y, q1, ref)
+    # The configuration of the chosen (alpha, mode), and the cost there, differentiably.
+    alpha, m = jnp.where(valid, alpha, 0.0), jnp.where(valid, m, 0)
+    q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[m], sincos_xla)
+    cost = _cost(robot, crit, q, x, y, alpha, valid, ref)
+    return _masked(q, alpha, m, valid, cost, rule)
 
 
 def _masked(q, alpha, m, valid, cost, rule):
@@ -419,7 +418,8 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
       x, y: broadcast like numpy to a batch shape.
       criterion: a name in :data:`jaxik.CRITERIA` or ``criterion(robot, q, x, y, alpha) -> scalar``.
       reference: reference orientation for ``criterion="reference"`` (scalar or per point).
-      alpha_bounds: optional (lo, hi) with lo < hi <= lo + 2 pi restricting the orientation.
+      alpha_bounds: optional (lo, hi) with lo < hi <= lo + 2 pi restricting the orientation
+        (method="optimal" only).
       batch_size: points per compiled block (memory ~ batch_size * n_scan * 8 poses); every batch
         shape reuses one compiled kernel, small batches are padded to one block.
 
@@ -434,6 +434,8 @@ def ik_position(robot, x, y, method: str = "optimal", mode=None, *, q1=None, cri
         raise ValueError("ik_position: method='hold' needs q1")
     if method != "hold" and q1 is not None:
         raise ValueError("ik_position: q1 is only used by method='hold'")
+    if method != "optimal" and alpha_bounds is not None:
+        raise ValueError("ik_position: alpha_bounds is only used by method='optimal' (the rules fix alpha)")
     for name, v in (("n_scan", n_scan), ("n_newton", n_newton), ("batch_size", batch_size)):
         if not isinstance(v, (int, np.integer)) or v < (2 if name == "n_scan" else 0 if name == "n_newton" else 1):
             raise ValueError(f"ik_position: bad {name} {v!r}")

@@ -225,6 +225,7 @@ def test_alpha_bounds_across_pi_match_a_dense_scan():
 @pytest.mark.parametrize("kw, msg", [
     (dict(method="best"), "method"), (dict(method="hold"), "q1"), (dict(q1=0.3), "q1"),
     (dict(alpha_bounds=(1.0, 0.0)), "alpha_bounds"), (dict(mode=9), "mode"), (dict(n_scan=1), "n_scan"),
+    (dict(method="crank", alpha_bounds=(0.0, 1.0)), "alpha_bounds"),
 ])
 def test_bad_options(kw, msg):
     with pytest.raises(ValueError, match=msg):
