@@ -228,8 +228,9 @@ def condition_from_jacobian(mat_a, b_diag, length):
     return jnp.where(serial, jnp.inf, sv[..., 0] / sv[..., -1])
 
 
-def _sym_eig3(g00, g11, g22, g01, g02, g12):
-    """Largest and smallest eigenvalues of symmetric 3x3 matrices, closed form (Smith 1961)."""
+def _largest_eigenvalue(g00, g11, g22, g01, g02, g12):
+    """Largest eigenvalue of symmetric 3x3 matrices, closed form (Smith 1961); accurate to a
+    few ulp (the trigonometric form loses the smaller two near a double root)."""
     p1 = g01 * g01 + g02 * g02 + g12 * g12
     m = (g00 + g11 + g22) / 3
     a00, a11, a22 = g00 - m, g11 - m, g22 - m
@@ -239,25 +240,41 @@ def _sym_eig3(g00, g11, g22, g01, g02, g12):
     detb = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
     half = jnp.clip(detb / 2, -1.0, 1.0)
     phi = fast_atan2(safe_sqrt(1 - half * half), half) / 3  # arccos(half) / 3 in [0, pi/3]
-    s, c = sincos_cephes(phi)  # phi is small: no fallback branch needed
-    return m + 2 * p * c, m + 2 * p * (-0.5 * c - (np.sqrt(3) / 2) * s)  # cos(phi + 2 pi / 3)
+    _, c = sincos_cephes(phi)  # phi is small: no fallback branch needed
+    return m + 2 * p * c
 
 
 def _gram_terms(row, b_ii, length):
-    """Leg i's share of M^T M, M = (D J)^-1 = B^-1 A D^-1: the 6 entries of m m^T with
-    m = (A_i0, A_i1, A_i2 / length) / B_ii, and whether B_ii = 0 (type I)."""
+    """Leg i's row m = (A_i0, A_i1, A_i2 / length) / B_ii of M = (D J)^-1 = B^-1 A D^-1, its
+    share m m^T of M^T M (6 entries), and whether B_ii = 0 (type I)."""
     serial = b_ii == 0
     safe_b = jnp.where(serial, 1.0, b_ii)
     m = (row[0] / safe_b, row[1] / safe_b, row[2] / (safe_b * length))
-    return (m[0] * m[0], m[1] * m[1], m[2] * m[2], m[0] * m[1], m[0] * m[2], m[1] * m[2]), serial
+    return (m[0] * m[0], m[1] * m[1], m[2] * m[2], m[0] * m[1], m[0] * m[2], m[1] * m[2]), serial, m
 
 
 def _condition_from_gram(terms):
-    """cond from the per-leg (gram terms, serial) of one mode's three legs."""
+    """cond from the per-leg (gram terms, serial, m) of one mode's three legs.
+
+    cond^2 = e1 / e3 for the eigenvalues e1 >= e2 >= e3 of G = M^T M. e1 comes from the closed
+    form; e2 and e3 from e2 + e3 = (s2 - e2 e3) / e1 and e2 e3 = det(M)^2 / e1, where
+    s2 = e1 e2 + e1 e3 + e2 e3 = sum over leg pairs of |m_i x m_j|^2 (Cauchy-Binet): sums of
+    squares and a determinant of M itself, so e3 keeps its relative accuracy at any cond.
+    """
     g = [terms[0][0][k] + terms[1][0][k] + terms[2][0][k] for k in range(6)]
     serial = terms[0][1] | terms[1][1] | terms[2][1]
-    e1, e3 = _sym_eig3(*g)
-    return jnp.where(serial, jnp.inf, jnp.sqrt(e1 / jnp.maximum(e3, 0.0)))
+    m0, m1, m2 = (t[2] for t in terms)
+    c12, c20, c01 = _cross(m1, m2), _cross(m2, m0), _cross(m0, m1)
+    s2 = sum(v * v for v in (*c12, *c20, *c01))
+    det = m0[0] * c12[0] + m0[1] * c12[1] + m0[2] * c12[2]
+    e1 = _largest_eigenvalue(*g)
+    safe_e1 = jnp.where(e1 > 0, e1, 1.0)
+    prod = det * det / safe_e1                                     # e2 e3
+    total = jnp.maximum(s2 - prod, 0.0) / safe_e1                  # e2 + e3
+    # e3 = 2 e2 e3 / (e2 + e3 + sqrt((e2 - e3)^2)), so e1 / e3:
+    singular = serial | (prod <= 0)
+    ratio = e1 * (total + safe_sqrt(jnp.maximum(total * total - 4 * prod, 0.0))) / (2 * jnp.where(singular, 1.0, prod))
+    return jnp.where(singular, jnp.inf, jnp.sqrt(ratio))
 
 
 def condition_closed_form(mat_a, b_diag, length):

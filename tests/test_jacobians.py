@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 import jaxik
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index, random_geometry
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -106,3 +106,64 @@ def test_det_a_is_the_concurrency_determinant_of_the_coupler_lines():
         M = np.concatenate([n, -np.sum(n * a, -1, keepdims=True)], -1)
         assert_close(np.linalg.det(np.asarray(A)[m]) / np.prod(np.linalg.norm(u, axis=-1)),
                      np.linalg.det(M) / np.prod(np.linalg.norm(u, axis=-1)), atol=1e-12)
+
+
+def _cond_mpmath(M):
+    import mpmath
+    mpmath.mp.dps = 40
+    s = mpmath.svd_r(mpmath.matrix(M.tolist()), compute_uv=False)
+    return float(max(s) / min(s))
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_closed_form_condition_against_mpmath(dtype):
+    """The sweeps' and criteria's closed-form cond against a 40-digit SVD, on matrices D J with
+    prescribed singular values (1, s_mid, s_min) up to cond 1e6 (1e3 in float32): separated,
+    nearly equal small or large ones."""
+    from jaxik._jacobians import condition_closed_form
+    rng = np.random.default_rng(3)
+    eps = np.finfo(dtype).eps
+    length = 0.7
+    D, D_inv = np.diag([1.0, 1.0, length]), np.diag([1.0, 1.0, 1 / length])
+    worst = {}
+    for s_min in ((0.5, 1e-2, 1e-4, 1e-6) if dtype == np.float64 else (0.5, 1e-2, 1e-3)):
+        for s_mid, case in ((np.sqrt(s_min), "separated"), ((1 + s_min) / 2, "separated"),
+                            (s_min * (1 + 1e-7), "small pair"), (1.0, "large pair")):
+            for _ in range(5):
+                U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+                V, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+                DJ = U @ np.diag([1.0, max(s_mid, s_min), s_min]) @ V.T
+                # condition_closed_form takes A and diag(B), J = A^-1 B: with B = 1, A = J^-1.
+                A = np.linalg.inv(D_inv @ DJ).astype(dtype)
+                got = float(condition_closed_form(jnp.asarray(A)[None], jnp.ones((1, 3), dtype), length)[0])
+                want = _cond_mpmath(D @ np.linalg.inv(A.astype(np.float64)))  # of the rounded A
+                err = abs(got / want - 1) / (eps * want ** 2 if case == "separated" else np.sqrt(eps) * want)
+                worst[case] = max(worst.get(case, 0.0), err)
+    # Relative error per unit of eps x cond^2 (the determinant of M = (D J)^-1 from its rows),
+    # and of sqrt(eps) x cond for a nearly equal pair. Before the seventh session the large
+    # pair gave 0.5 at cond 1e4 and inf at 1e6.
+    assert worst["separated"] < 1 and worst["small pair"] < 1 and worst["large pair"] < 1, worst
+
+
+def test_closed_form_condition_on_robot_configurations():
+    """On the configurations the crank rule picks for cond (random robots): the closed form
+    against singularity()'s SVD; the trigonometric eigenvalues alone gave up to 5e-8 here."""
+    from jaxik._jacobians import _jacobians, characteristic_length, condition_closed_form
+    rng = np.random.default_rng(5)
+    checked = 0
+    for k in range(4):
+        robot = jaxik.Manipulator.paper() if k == 0 else random_geometry(rng)
+        c = np.asarray(robot.base).mean(0)
+        x, y = c[0] + rng.uniform(-2, 2, 2000), c[1] + rng.uniform(-2, 2, 2000)
+        pos = jaxik.ik_position(robot, x, y, method="crank", criterion="cond")
+        v = np.asarray(pos.valid)
+        checked += v.sum()
+        if not v.any():
+            continue
+        q, x, y, a = pos.q[v], x[v], y[v], pos.alpha[v]
+        svd = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
+        closed = np.asarray(condition_closed_form(*_jacobians(robot, q, x, y, a), characteristic_length(robot)))
+        assert np.all(svd < 1e4)
+        np.testing.assert_allclose(closed, svd, rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(pos.cost)[v], svd, rtol=1e-12)
+    assert checked > 500
