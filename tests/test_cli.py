@@ -12,6 +12,18 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "jaxik", *args], capture_output=True, text=True, cwd=cwd)
 
 
+def main_in_process(args, capsys):
+    """(exit status, stdout, stderr) of ``jaxik args`` run in this process."""
+    from jaxik.cli import main
+
+    try:
+        code = main(list(args))
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
 def test_ik_table_matches_library():
     out = run("ik", "0.5", "0.3", "pi/4")
     assert out.returncode == 0, out.stderr
@@ -63,12 +75,21 @@ def test_position_and_robot_file(tmp_path):
     (["figures", "--out", "/proc/forbidden"], "output folder"),
     (["frobnicate"], "invalid choice"),
 ])
-def test_bad_input_exits_2_with_one_line(args, msg, tmp_path):
-    out = run(*args, cwd=tmp_path)
-    assert out.returncode == 2, (out.stdout, out.stderr)
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and msg in lines[0] and "Traceback" not in out.stderr, out.stderr
+def test_bad_input_exits_2_with_one_line(args, msg, tmp_path, monkeypatch, capsys):
+    # In process (a subprocess costs 2 s of imports each); test_entry_point_exit_status runs
+    # the entry point itself.
+    monkeypatch.chdir(tmp_path)
+    code, out, err = main_in_process(args, capsys)
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and msg in lines[0] and "Traceback" not in err, err
     assert os.listdir(tmp_path) == [], "nothing written"
+
+
+def test_entry_point_exit_status(tmp_path):
+    out = run("ik", "1", "2", "three", cwd=tmp_path)
+    assert out.returncode == 2 and out.stderr.strip().count("\n") == 0 and "not a number" in out.stderr, out.stderr
+    assert run("ik", "0.5", "0.3", "0.2", cwd=tmp_path).returncode == 0
 
 
 @pytest.mark.parametrize("content, msg", [
@@ -77,11 +98,11 @@ def test_bad_input_exits_2_with_one_line(args, msg, tmp_path):
     ("crank = [1, 1, 1]\n", "expected keys"),
     ("[symmetric]\ncoupler = -1.0\n", "positive"),
 ])
-def test_bad_robot_files(tmp_path, content, msg):
+def test_bad_robot_files(tmp_path, content, msg, capsys):
     f = tmp_path / "r.toml"
     f.write_text(content)
-    out = run("ik", "0", "0", "0", "--robot", str(f))
-    assert out.returncode == 2 and msg in out.stderr and "Traceback" not in out.stderr, out.stderr
+    code, _, err = main_in_process(["ik", "0", "0", "0", "--robot", str(f)], capsys)
+    assert code == 2 and msg in err and "Traceback" not in err, err
 
 
 def test_help_for_every_subcommand(capsys):
