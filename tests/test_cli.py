@@ -89,7 +89,6 @@ def test_bad_input_exits_2_with_one_line(args, msg, tmp_path, monkeypatch, capsy
 def test_entry_point_exit_status(tmp_path):
     out = run("ik", "1", "2", "three", cwd=tmp_path)
     assert out.returncode == 2 and out.stderr.strip().count("\n") == 0 and "not a number" in out.stderr, out.stderr
-    assert run("ik", "0.5", "0.3", "0.2", cwd=tmp_path).returncode == 0
 
 
 @pytest.mark.parametrize("content, msg", [

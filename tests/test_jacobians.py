@@ -162,7 +162,8 @@ def test_closed_form_condition_on_robot_configurations():
             continue
         q, x, y, a = pos.q[v], x[v], y[v], pos.alpha[v]
         svd = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
-        closed = np.asarray(condition_closed_form(*_jacobians(robot, q, x, y, a), characteristic_length(robot)))
+        closed = np.asarray(jax.jit(lambda *v: condition_closed_form(*_jacobians(*v), characteristic_length(v[0])))(
+            robot, q, x, y, a))
         assert np.all(svd < 1e4)
         np.testing.assert_allclose(closed, svd, rtol=1e-12)
         np.testing.assert_allclose(np.asarray(pos.cost)[v], svd, rtol=1e-12)
