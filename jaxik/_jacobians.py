@@ -257,31 +257,50 @@ def _condition_from_gram(terms):
     """cond from the per-leg (gram terms, serial, m) of one mode's three legs.
 
     cond^2 = e1 / e3 for the eigenvalues e1 >= e2 >= e3 of G = M^T M. e1 comes from the closed
-    form; e2 and e3 from e2 + e3 = (s2 - e2 e3) / e1 and e2 e3 = det(M)^2 / e1, where
-    s2 = e1 e2 + e1 e3 + e2 e3 = sum over leg pairs of |m_i x m_j|^2 (Cauchy-Binet): sums of
-    squares and a determinant of M itself, so e3 keeps its relative accuracy at any cond.
+    form, e3 = det(M)^2 / (e1 e2), and e2 is the larger eigenvalue of G on the plane normal to
+    e1's eigenvector v: |M w|^2 over unit w in that plane, a 2x2 problem whose discriminant is
+    a sum of squares. The formulas for e3 from G's invariants alone lose it (as sqrt(eps))
+    where e2 and e3 nearly coincide. Where v is poorly determined (e1 close to e2), the plane's
+    eigenvalue still lies in [e2, e1] (interlacing), so e3 stays accurate.
     """
     g = [terms[0][0][k] + terms[1][0][k] + terms[2][0][k] for k in range(6)]
     serial = terms[0][1] | terms[1][1] | terms[2][1]
-    m0, m1, m2 = (t[2] for t in terms)
-    c12, c20, c01 = _cross(m1, m2), _cross(m2, m0), _cross(m0, m1)
-    s2 = sum(v * v for v in (*c12, *c20, *c01))
-    det = m0[0] * c12[0] + m0[1] * c12[1] + m0[2] * c12[2]
+    m = [t[2] for t in terms]
     e1 = _largest_eigenvalue(*g)
-    safe_e1 = jnp.where(e1 > 0, e1, 1.0)
-    prod = det * det / safe_e1                                     # e2 e3
-    total = jnp.maximum(s2 - prod, 0.0) / safe_e1                  # e2 + e3
-    # e3 = 2 e2 e3 / (e2 + e3 + sqrt((e2 - e3)^2)), so e1 / e3:
-    singular = serial | (prod <= 0)
-    ratio = e1 * (total + safe_sqrt(jnp.maximum(total * total - 4 * prod, 0.0))) / (2 * jnp.where(singular, 1.0, prod))
-    return jnp.where(singular, jnp.inf, jnp.sqrt(ratio))
+    g00, g11, g22, g01, g02, g12 = g
+    h = [(g00 - e1, g01, g02), (g01, g11 - e1, g12), (g02, g12, g22 - e1)]   # G - e1 I
+    cands = [_cross(h[0], h[1]), _cross(h[0], h[2]), _cross(h[1], h[2])]   # each along v
+    sizes = [c[0] * c[0] + c[1] * c[1] + c[2] * c[2] for c in cands]
+    first = (sizes[0] >= sizes[1]) & (sizes[0] >= sizes[2])
+    second = sizes[1] >= sizes[2]
+    pick = lambda k: jnp.where(first, cands[0][k], jnp.where(second, cands[1][k], cands[2][k]))
+    size = jnp.maximum(jnp.maximum(sizes[0], sizes[1]), sizes[2])
+    inv = 1 / jnp.sqrt(jnp.where(size > 0, size, 1.0))
+    vx, vy, vz = (jnp.where(size > 0, pick(k) * inv, 1.0 if k == 2 else 0.0) for k in range(3))
+    # An orthonormal basis (w2, w3) of the plane normal to v (Duff et al. 2017), branch-free.
+    sign = jnp.where(vz >= 0, 1.0, -1.0)
+    a = -1 / (sign + vz)
+    b = vx * vy * a
+    w2 = (1 + sign * vx * vx * a, sign * b, -sign * vx)
+    w3 = (b, sign + vy * vy * a, -vy)
+    u2 = [mi[0] * w2[0] + mi[1] * w2[1] + mi[2] * w2[2] for mi in m]       # M w2
+    u3 = [mi[0] * w3[0] + mi[1] * w3[1] + mi[2] * w3[2] for mi in m]
+    p22 = sum(v * v for v in u2)
+    p33 = sum(v * v for v in u3)
+    p23 = sum(v * w for v, w in zip(u2, u3))
+    e2 = (p22 + p33) / 2 + safe_sqrt(((p22 - p33) / 2) ** 2 + p23 * p23)
+    det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) \
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    # cond = sqrt(e1 / e3) = e1 sqrt(e2) / |det M|.
+    singular = serial | (det == 0)
+    return jnp.where(singular, jnp.inf, e1 * jnp.sqrt(jnp.maximum(e2, 0.0)) / jnp.abs(jnp.where(singular, 1.0, det)))
 
 
 def condition_closed_form(mat_a, b_diag, length):
     """cond(D J) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
     form, M = (D J)^-1 (fast for sweeps). Relative error within 1e-12 on robot configurations
-    of cond < 1e4 (tested); in general at most about eps cond^2, and sqrt(eps) cond where two
-    singular values nearly coincide."""
+    of cond < 1e4 (tested); in general at most about eps cond^2 (the determinant of M), or
+    sqrt(eps) where the two smallest singular values of D J nearly coincide."""
     return condition_from_rows(_rows(mat_a), _diag(b_diag), length)
 
 

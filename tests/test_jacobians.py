@@ -137,11 +137,12 @@ def test_closed_form_condition_against_mpmath(dtype):
                 A = np.linalg.inv(D_inv @ DJ).astype(dtype)
                 got = float(condition_closed_form(jnp.asarray(A)[None], jnp.ones((1, 3), dtype), length)[0])
                 want = _cond_mpmath(D @ np.linalg.inv(A.astype(np.float64)))  # of the rounded A
-                err = abs(got / want - 1) / (eps * want ** 2 if case == "separated" else np.sqrt(eps) * want)
+                err = abs(got / want - 1) / (np.sqrt(eps) if case == "small pair" else eps * want ** 2)
                 worst[case] = max(worst.get(case, 0.0), err)
     # Relative error per unit of eps x cond^2 (the determinant of M = (D J)^-1 from its rows),
-    # and of sqrt(eps) x cond for a nearly equal pair. Before the seventh session the large
-    # pair gave 0.5 at cond 1e4 and inf at 1e6.
+    # and of sqrt(eps) where the two small singular values nearly coincide (the closed-form
+    # largest eigenvalue of M^T M). Before the seventh session the large pair gave 0.5 at cond
+    # 1e4 and inf at 1e6.
     assert worst["separated"] < 1 and worst["small pair"] < 1 and worst["large pair"] < 1, worst
 
 
