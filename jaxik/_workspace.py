@@ -241,8 +241,8 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
       x, y: (lo, hi, n) for n cell centres of [lo, hi], or explicit 1-D arrays.
       alpha: (lo, hi, n) for ``np.linspace(lo, hi, n)`` (ends included), or a 1-D array.
       modes: working modes to sweep (default all 8, at most 8).
-      error_maps: also compute the positioning-error and condition maps (about 8x the time on a
-        2-core CPU, measured at 10^8 poses: 2.4-3.1 against 20-26 Mposes/s).
+      error_maps: also compute the positioning-error and condition maps (about 8-11x the time
+        on a 2-core CPU, measured at 10^8 poses: 2.1-3.1 against 20-26 Mposes/s).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
