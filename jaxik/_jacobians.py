@@ -289,8 +289,7 @@ def _condition_from_gram(terms):
     p33 = sum(v * v for v in u3)
     p23 = sum(v * w for v, w in zip(u2, u3))
     e2 = (p22 + p33) / 2 + safe_sqrt(((p22 - p33) / 2) ** 2 + p23 * p23)
-    det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) \
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    det = sum(a * b for a, b in zip(m[0], _cross(m[1], m[2])))
     # cond = sqrt(e1 / e3) = e1 sqrt(e2) / |det M|.
     singular = serial | (det == 0)
     return jnp.where(singular, jnp.inf, e1 * jnp.sqrt(jnp.maximum(e2, 0.0)) / jnp.abs(jnp.where(singular, 1.0, det)))

@@ -152,6 +152,7 @@ def test_closed_form_condition_on_robot_configurations():
     from jaxik._jacobians import _jacobians, characteristic_length, condition_closed_form
     rng = np.random.default_rng(5)
     checked = 0
+    closed_form = jax.jit(lambda *v: condition_closed_form(*_jacobians(*v), characteristic_length(v[0])))
     for k in range(4):
         robot = jaxik.Manipulator.paper() if k == 0 else random_geometry(rng)
         c = np.asarray(robot.base).mean(0)
@@ -161,10 +162,9 @@ def test_closed_form_condition_on_robot_configurations():
         checked += v.sum()
         if not v.any():
             continue
-        q, x, y, a = pos.q[v], x[v], y[v], pos.alpha[v]
-        svd = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
-        closed = np.asarray(jax.jit(lambda *v: condition_closed_form(*_jacobians(*v), characteristic_length(v[0])))(
-            robot, q, x, y, a))
+        q, a = jnp.where(pos.valid[:, None], pos.q, 0.0), jnp.where(pos.valid, pos.alpha, 0.0)  # one shape
+        svd = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)[v]
+        closed = np.asarray(closed_form(robot, q, x, y, a))[v]
         assert np.all(svd < 1e4)
         np.testing.assert_allclose(closed, svd, rtol=1e-12)
         np.testing.assert_allclose(np.asarray(pos.cost)[v], svd, rtol=1e-12)
