@@ -229,8 +229,8 @@ def condition_from_jacobian(mat_a, b_diag, length):
 
 
 def _largest_eigenvalue(g00, g11, g22, g01, g02, g12):
-    """Largest eigenvalue of symmetric 3x3 matrices, closed form (Smith 1961); accurate to a
-    few ulp (the trigonometric form loses the smaller two near a double root)."""
+    """Largest eigenvalue of symmetric 3x3 matrices, closed form (Smith 1961): a few ulp,
+    except about sqrt(eps) relative where it is (nearly) a double root."""
     p1 = g01 * g01 + g02 * g02 + g12 * g12
     m = (g00 + g11 + g22) / 3
     a00, a11, a22 = g00 - m, g11 - m, g22 - m
@@ -289,7 +289,7 @@ def _condition_from_gram(terms):
     p33 = sum(v * v for v in u3)
     p23 = sum(v * w for v, w in zip(u2, u3))
     e2 = (p22 + p33) / 2 + safe_sqrt(((p22 - p33) / 2) ** 2 + p23 * p23)
-    det = sum(a * b for a, b in zip(m[0], _cross(m[1], m[2])))
+    _, det = adjugate_det_rows(m)
     # cond = sqrt(e1 / e3) = e1 sqrt(e2) / |det M|.
     singular = serial | (det == 0)
     return jnp.where(singular, jnp.inf, e1 * jnp.sqrt(jnp.maximum(e2, 0.0)) / jnp.abs(jnp.where(singular, 1.0, det)))
