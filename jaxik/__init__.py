@@ -35,3 +35,9 @@ from ._fk import FKSolution as FKSolution
 from ._fk import TrackResult as TrackResult
 from ._fk import fk as fk
 from ._fk import fk_track as fk_track
+from ._trajectory import JointPath as JointPath
+from ._trajectory import PosePath as PosePath
+from ._trajectory import PositionPath as PositionPath
+from ._trajectory import fk_path as fk_path
+from ._trajectory import ik_path as ik_path
+from ._trajectory import position_path as position_path

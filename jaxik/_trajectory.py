@@ -1,0 +1,291 @@
+"""Trajectories: the joint path (with rates) of a pose path in one working mode, the pose path
+of a joint path by continuation, and the paper's hold rule along a path of points.
+
+Paths run along axis -2 of a (*batch, T, 3) array (axis -1 of a (*batch, T) one); joint angles
+and orientations come back continuous along the path (unwrapped from the first valid sample,
+which lies in (-pi, pi]), so consecutive samples never differ by a spurious 2 pi.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._criteria import resolve_criterion
+from ._fk import _elbow_lists, _newton, _size, safe_closure
+from ._ik import _ik, check_robot, normalize_mode
+from ._jacobians import _adjugate_det, _jacobians, characteristic_length
+from ._numerics import eps, float_dtype, sincos_cephes, wrap_angle
+
+
+class JointPath(NamedTuple):
+    """Result of :func:`ik_path`, per sample of T.
+
+    q:      (*batch, T, 3) actuated angles, continuous along the path; NaN where infeasible.
+    valid:  (*batch, T) the pose is reachable in the mode (and within any joint limits).
+    q_dot:  (*batch, T, 3) joint rates for the given pose rates, or None.
+    q_ddot: (*batch, T, 3) joint accelerations for the given pose accelerations, or None.
+    type2_crossing: (*batch, T) det A changed sign since the previous valid sample: the path
+            crosses a parallel singularity there and the robot cannot follow it.
+    """
+
+    q: jax.Array
+    valid: jax.Array
+    q_dot: Optional[jax.Array]
+    q_ddot: Optional[jax.Array]
+    type2_crossing: jax.Array
+
+
+class PosePath(NamedTuple):
+    """Result of :func:`fk_path`, per sample of T.
+
+    pose:      (*batch, T, 3) (x, y, alpha), alpha continuous along the path; NaN where lost.
+    converged: (*batch, T) Newton closed every loop to ``tol``.
+    residual:  (*batch, T) the largest |closure| in length units.
+    type2_crossing: (*batch, T) det A changed sign since the previous converged sample (the
+            continuation may have jumped to another assembly mode there).
+    """
+
+    pose: jax.Array
+    converged: jax.Array
+    residual: jax.Array
+    type2_crossing: jax.Array
+
+
+class PositionPath(NamedTuple):
+    """Result of :func:`position_path`, per sample of T.
+
+    q:     (*batch, T, 3) actuated angles, continuous along the path; NaN where invalid.
+    alpha: (*batch, T) the orientation, continuous along the path; NaN where invalid.
+    mode:  (*batch, T) int8 working mode 0..7 (-1 where invalid).
+    valid: (*batch, T) bool.
+    cost:  (*batch, T) criterion value (inf where invalid).
+    rule:  (*batch, T) int8 index into :data:`jaxik.RULES`: 2 ("hold") where crank 1 kept
+           the previous sample's angle, 1 ("crank") where it had to be fixed anew.
+    """
+
+    q: jax.Array
+    alpha: jax.Array
+    mode: jax.Array
+    valid: jax.Array
+    cost: jax.Array
+    rule: jax.Array
+
+
+def _last_valid(valid):
+    """(*b, T) -> index of the last valid sample at or before t (-1 if none), and before t."""
+    t = jnp.arange(valid.shape[-1])
+    last = jax.lax.cummax(jnp.where(valid, t, -1), axis=valid.ndim - 1)
+    before = jnp.concatenate([jnp.full(last.shape[:-1] + (1,), -1, last.dtype), last[..., :-1]], -1)
+    return last, before
+
+
+def _unwrap(angles, valid):
+    """Angles (*b, T, ...) continuous along T across the valid samples (invalid ones skipped and
+    returned as NaN): each valid sample moves by the wrapped difference from the previous one."""
+    extra = angles.ndim - valid.ndim
+    last, before = _last_valid(valid)
+    take = lambda idx: jnp.take_along_axis(angles, jnp.maximum(idx, 0).reshape(idx.shape + (1,) * extra),
+                                           axis=valid.ndim - 1)
+    have = (before >= 0).reshape(before.shape + (1,) * extra)
+    d = jnp.where(have, take(last) - take(before), 0.0)
+    u = take(last) + jnp.cumsum(wrap_angle(d) - d, axis=valid.ndim - 1)
+    return jnp.where(valid.reshape(valid.shape + (1,) * extra), u, jnp.nan)
+
+
+def _crossings(det, valid):
+    """Sign changes of det (*b, T) between each valid sample and the previous valid one."""
+    _, before = _last_valid(valid)
+    prev = jnp.take_along_axis(det, jnp.maximum(before, 0), axis=det.ndim - 1)
+    return valid & (before >= 0) & (det * prev < 0)
+
+
+def _prepare_path(robot, name, value, fn, dt=None):
+    check_robot(robot, fn)
+    v = jnp.asarray(value) if dt is None else jnp.asarray(value, dt)
+    if not jnp.issubdtype(v.dtype, jnp.floating):
+        v = v.astype(jnp.result_type(float))
+    if v.ndim < 2 or v.shape[-1] != 3 or v.shape[-2] < 1:
+        raise ValueError(f"{fn}: {name} must have shape (*batch, T, 3) with T >= 1, got {v.shape}")
+    return v
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "order"))
+def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
+    x, y, alpha = (pose[..., k] for k in range(3))
+    sol = _ik(robot, x, y, alpha, mode)
+    valid = sol.valid
+    q = jnp.where(valid[..., None], sol.q, 0.0)
+    mat_a, b = _jacobians(robot, q, x, y, alpha)
+    det = _adjugate_det(mat_a)[1]
+    nan = lambda v: jnp.where(valid[..., None], v, jnp.nan)
+    q_dot = q_ddot = None
+    if order >= 1:  # A pose_dot = B q_dot, B diagonal
+        q_dot = jnp.sum(mat_a * pose_dot[..., None, :], -1) / b
+    if order >= 2:  # d/dt: A' pose_dot + A pose_ddot = B' q_dot + B q_ddot
+        _, (da, db) = jax.jvp(lambda q, p: _jacobians(robot, q, p[..., 0], p[..., 1], p[..., 2]),
+                              (q, pose), (q_dot, pose_dot))
+        rhs = jnp.sum(da * pose_dot[..., None, :] + mat_a * pose_ddot[..., None, :], -1) - db * q_dot
+        q_ddot = rhs / b
+    return JointPath(_unwrap(sol.q, valid), valid, None if q_dot is None else nan(q_dot),
+                     None if q_ddot is None else nan(q_ddot), _crossings(det, valid))
+
+
+def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
+    """Joint path of a pose path in one working mode, with joint rates and accelerations.
+
+    pose: (*batch, T, 3) samples (x, y, alpha) of the path; pose_dot, pose_ddot (optional,
+    same shape): their time derivatives. mode: an int 0..7 or a sign triple (a path is
+    followed in one working mode). The rates solve the velocity equations A pose_dot =
+    B q_dot and their time derivative (A and B from :func:`jaxik.jacobians`), so they are
+    exact for the given derivatives, not finite differences; they are inf or NaN at a leg's
+    stretched or folded pose (B_ii = 0). Returns a :class:`JointPath`.
+    """
+    mode = normalize_mode(mode)
+    if mode is None:
+        raise ValueError("ik_path: give one working mode (an int 0..7 or a sign triple); a path follows one mode")
+    pose = _prepare_path(robot, "pose", pose, "ik_path")
+    dt = pose.dtype
+    rates = []
+    for name, v in (("pose_dot", pose_dot), ("pose_ddot", pose_ddot)):
+        if v is None:
+            break
+        v = jnp.asarray(v, dt)
+        if v.shape != pose.shape:
+            raise ValueError(f"ik_path: {name} must have the shape of pose {pose.shape}, got {v.shape}")
+        rates.append(v)
+    if pose_ddot is not None and pose_dot is None:
+        raise ValueError("ik_path: pose_ddot needs pose_dot")
+    zeros = jnp.zeros_like(pose)
+    rates += [zeros] * (2 - len(rates))
+    order = 0 if pose_dot is None else 1 if pose_ddot is None else 2
+    return _ik_path(robot.astype(dt), pose, *rates, mode, order)
+
+
+def _forward(robot, q, pose):
+    """J = A^-1 B at (q, pose) and det A."""
+    mat_a, b = _jacobians(robot, q, pose[..., 0], pose[..., 1], pose[..., 2])
+    adj, det = _adjugate_det(mat_a)
+    return adj * b[..., None, :] / det[..., None, None], det
+
+
+@functools.partial(jax.jit, static_argnames=("iters",))
+def _fk_path(robot, q, start, iters, tol):
+    qt = jnp.moveaxis(q, -2, 0)                                           # (T, *b, 3)
+    length = characteristic_length(robot)
+    scale = jnp.stack([jnp.ones_like(length), jnp.ones_like(length), length])  # alpha in length units
+
+    def step(carry, q_now):
+        prev, q_prev, j_prev, have_prev = carry                           # the last accepted sample
+        Ax, Ay = _elbow_lists(robot, q_now)
+        x, y, a = _newton(robot, Ax, Ay, [prev[..., k] for k in range(3)], iters)
+        res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, a)])
+        pose = jnp.stack([x, y, prev[..., 2] + wrap_angle(a - prev[..., 2])], -1)  # alpha continuous
+        j_now, det = _forward(robot, q_now, pose)
+        # On one smooth branch the step agrees with the trapezoidal rule on pose' = J q' to
+        # third order in the step; a jump to another branch does not.
+        trap = 0.5 * jnp.sum((j_prev + j_now) * (q_now - q_prev)[..., None, :], -1)
+        miss = jnp.max(jnp.abs(pose - prev - trap) * scale, -1)
+        stride = jnp.max(jnp.abs(pose - prev) * scale, -1)
+        closed = (res <= tol) & jnp.all(jnp.isfinite(pose), -1)
+        ok = closed & (~have_prev | (miss <= STEP_MISMATCH * stride + 100 * tol))
+        keep = ok[..., None]
+        carry = (jnp.where(keep, pose, prev), jnp.where(keep, q_now, q_prev), jnp.where(keep[..., None], j_now, j_prev),
+                 have_prev | ok)
+        return carry, (jnp.where(keep, pose, jnp.nan), ok, res, det)
+
+    j0, _ = _forward(robot, qt[0], start)
+    init = (start, qt[0], j0, jnp.zeros(start.shape[:-1], bool))
+    _, (pose, ok, res, det) = jax.lax.scan(step, init, qt)
+    pose = jnp.moveaxis(pose, 0, -2)                                      # (*b, T, 3)
+    ok, res, det = (jnp.moveaxis(v, 0, -1) for v in (ok, res, det))       # (*b, T)
+    return PosePath(pose, ok, res, _crossings(det, ok))
+
+
+#: fk_path rejects a step whose disagreement with the trapezoidal rule exceeds this share of it.
+STEP_MISMATCH = 0.25
+
+
+def fk_path(robot, q, start, iters: int = 8, tol=None) -> PosePath:
+    """Pose path of a joint path by continuation: Newton at each sample from the last accepted
+    pose (from ``start`` at the first sample).
+
+    q: (*batch, T, 3) joint samples; start: (*batch, 3) a pose near that of q[..., 0, :] (it
+    picks the assembly mode). A sample is accepted where Newton closes every loop to ``tol``
+    (default 1e4 eps x robot size) and the step from the last accepted sample agrees with the
+    trapezoidal rule on pose' = J q' to within STEP_MISMATCH of its size (a jump to another
+    branch does not; nor do samples too coarse for the curvature, as near a parallel
+    singularity); otherwise it is NaN with ``converged=False``, and the next sample is compared
+    with the last accepted one. ``type2_crossing`` flags samples where det A changed sign.
+    Returns a :class:`PosePath`.
+    """
+    q = _prepare_path(robot, "q", q, "fk_path")
+    start = jnp.asarray(start, q.dtype)
+    if start.shape != q.shape[:-2] + (3,):
+        raise ValueError(f"fk_path: start must have shape {q.shape[:-2] + (3,)} (the batch of q, then 3), "
+                         f"got {start.shape}")
+    if not isinstance(iters, (int, np.integer)) or iters < 1:
+        raise ValueError(f"fk_path: iters must be a positive int, got {iters!r}")
+    if tol is None:
+        tol = 1e4 * eps(q.dtype) * _size(robot)
+    return _fk_path(robot.astype(q.dtype), q, start, int(iters), jnp.asarray(tol, q.dtype))
+
+
+@functools.partial(jax.jit, static_argnames=("crit", "mode", "n_scan", "n_newton"))
+def _position_path(robot, x, y, q1, ref, crit, mode, n_scan, n_newton):
+    from ._position import _ik_position_block
+
+    lo, hi = jnp.asarray(-np.pi, x.dtype), jnp.asarray(np.pi, x.dtype)
+
+    def step(q1, xs):
+        x, y, ref = xs
+        q, alpha, m, valid, cost, rule = _ik_position_block(robot, x, y, q1, ref, lo, hi, "hold", crit, mode, True,
+                                                            n_scan, n_newton, sincos_cephes)
+        held = valid & (rule == 2)
+        return jnp.where(held, q1, jnp.where(valid, q[:, 0], q1)), (q, alpha, m, valid, cost, rule)
+
+    _, (q, alpha, m, valid, cost, rule) = jax.lax.scan(step, q1, (x, y, ref))
+    back = lambda v: jnp.moveaxis(v, 0, 1)                                # (T, B, ...) -> (B, T, ...)
+    q, alpha, m, valid, cost, rule = (back(v) for v in (q, alpha, m, valid, cost, rule))
+    return PositionPath(_unwrap(q, valid), _unwrap(alpha, valid), m, valid, cost, rule)
+
+
+def position_path(robot, x, y, q1_start=None, mode=None, *, criterion="rms", reference=0.0) -> PositionPath:
+    """The paper's trajectory rule for a path of points (x, y): crank 1 keeps the previous
+    sample's angle ("one way of fixing a generalized coordinate is to keep its value equal to
+    the previous one"); where no configuration exists with it, the crank rule fixes it anew
+    (and that angle is held from then on).
+
+    x, y: (*batch, T) broadcast; q1_start: (*batch,) or scalar, crank 1's angle before the
+    first sample (None: the crank rule fixes it there). Among the configurations with crank 1
+    at the held angle (two chain orientations x the modes allowed), ``criterion`` picks one
+    (as :func:`jaxik.ik_position` with ``method="hold"``); with ``mode=None`` the working mode
+    may change between samples, which the robot cannot follow continuously: fix ``mode`` for
+    a motion. Returns a :class:`PositionPath`.
+    """
+    check_robot(robot, "position_path")
+    mode = normalize_mode(mode)
+    crit = resolve_criterion(criterion, robot, "position_path")
+    dt = float_dtype(x, y) if not all(isinstance(v, (int, float)) for v in (x, y)) else jnp.dtype(robot.dtype)
+    x, y, ref = (jnp.asarray(v, dt) for v in (x, y, reference))
+    try:
+        shape = np.broadcast_shapes(x.shape, y.shape, ref.shape)
+    except ValueError:
+        raise ValueError(f"position_path: shapes of x {x.shape}, y {y.shape}, reference {ref.shape} "
+                         "do not broadcast") from None
+    if len(shape) < 1 or shape[-1] < 1:
+        raise ValueError(f"position_path: x and y must have shape (*batch, T) with T >= 1, got {shape}")
+    batch = shape[:-1]
+    q1 = jnp.asarray(jnp.nan if q1_start is None else q1_start, dt)
+    try:
+        q1 = jnp.broadcast_to(q1, batch)
+    except ValueError:
+        raise ValueError(f"position_path: q1_start {q1.shape} does not broadcast to the batch {batch}") from None
+    n = int(np.prod(batch))
+    flat = [jnp.broadcast_to(v, shape).reshape(n, shape[-1]).T for v in (x, y, ref)]  # (T, n)
+    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], crit, mode, 72, 10)
+    return PositionPath(*(v.reshape(batch + v.shape[1:]) for v in out))

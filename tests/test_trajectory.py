@@ -1,0 +1,227 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxik
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
+
+
+def loop_path(pose0, t, r=0.02, turn=0.1):
+    """A closed loop through pose0 with its analytic first and second time derivatives."""
+    x0, y0, a0 = pose0
+    pose = np.stack([x0 + r * (np.cos(t) - 1), y0 + r * np.sin(t), a0 + turn * np.sin(2 * t)], -1)
+    dot = np.stack([-r * np.sin(t), r * np.cos(t), 2 * turn * np.cos(2 * t)], -1)
+    ddot = np.stack([-r * np.cos(t), -r * np.sin(t), -4 * turn * np.sin(2 * t)], -1)
+    return pose, dot, ddot
+
+
+def test_joint_path_rates_against_finite_differences_and_autodiff(rng):
+    t = np.linspace(0, 2 * np.pi, 41)
+    h = 1e-4
+    for _ in range(4):
+        robot, pose0, q0, sigma = constructed_configuration(rng, min_elbow=0.5)
+        m = mode_index(sigma)
+        pose, dot, ddot = loop_path(pose0, t)
+        jp = jaxik.ik_path(robot, pose, m, dot, ddot)
+        assert np.all(np.asarray(jp.valid))
+        # Each sample is the closed-form IK of its pose, continuous along the path.
+        ref = np.asarray(jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2], mode=m).q)
+        assert_close(angle_diff(jp.q, ref), np.zeros_like(ref), 1e-13, what="q")
+        assert np.all(np.abs(np.diff(np.asarray(jp.q), axis=0)) < 0.5)
+        assert_close(angle_diff(jp.q[0], q0), np.zeros(3), 1e-10, what="q0")
+        # Central differences of the IK along the analytic path (independent of the formula).
+        qa = lambda s: np.asarray(jaxik.ik(robot, *loop_path(pose0, s)[0].T, mode=m).q)
+        fd1 = angle_diff(qa(t + h), qa(t - h)) / (2 * h)
+        fd2 = (angle_diff(qa(t + h), qa(t)) - angle_diff(qa(t), qa(t - h))) / h**2
+        scale = np.abs(fd1).max() + np.abs(fd2).max()
+        assert_close(jp.q_dot, fd1, 1e-7 * scale, what="q_dot vs differences")
+        assert_close(jp.q_ddot, fd2, 2e-5 * scale, what="q_ddot vs differences")
+        # Forward-mode autodiff through the closed-form IK itself.
+        f = lambda p: jaxik.ik(robot, p[:, 0], p[:, 1], p[:, 2], mode=m).q
+        g = lambda p: jax.jvp(f, (p,), (jnp.asarray(dot),))[1]
+        P = jnp.asarray(pose)
+        ad2 = jax.jvp(g, (P,), (jnp.asarray(dot),))[1] + jax.jvp(f, (P,), (jnp.asarray(ddot),))[1]
+        assert_close(jp.q_dot, g(P), 1e-12 * scale, what="q_dot vs jvp")
+        assert_close(jp.q_ddot, ad2, 1e-11 * scale, what="q_ddot vs jvp")
+
+
+def test_unwrapping_over_several_turns_and_across_gaps():
+    robot = jaxik.Manipulator.paper()
+    # S circles twice around B_1 with the platform turning along: crank 1 winds twice (in
+    # mode 1 this circle stays clear of parallel singularities: cond <= 8.4).
+    t = np.linspace(0, 4 * np.pi, 801)
+    pose = np.stack([0.6 * np.cos(t), 0.6 * np.sin(t), t + 2.0], -1)
+    pose[400:420, 0] = 5.0                                           # out of reach for a while
+    jp = jaxik.ik_path(robot, pose, 1)
+    v = np.asarray(jp.valid)
+    assert not v[400:420].any() and v[:400].all() and v[420:].all()
+    q = np.asarray(jp.q)
+    assert np.all(np.isnan(q[400:420]))
+    step = np.abs(np.diff(q[v], axis=0))
+    assert np.all(np.delete(step, 399, axis=0) < 0.1)                # continuous along the path
+    assert np.all(step[399] < np.pi)                                 # the nearest branch across the gap
+    ref = np.asarray(jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2], mode=1).q)[v]
+    turns = (q[v] - ref) / (2 * np.pi)
+    assert_close(turns, np.round(turns), 1e-12, what="multiple of 2 pi")
+    assert abs(q[-1, 0] - q[0, 0] - 4 * np.pi) < 0.1                # crank 1 turned twice
+    assert np.all(np.abs(q[0]) <= np.pi)
+    # The continuation's orientation winds the same way.
+    keep = np.flatnonzero(v)[:400]
+    pp = jaxik.fk_path(robot, q[keep], pose[0])
+    assert np.asarray(pp.converged).all()
+    assert_close(pp.pose, pose[keep], 1e-10, what="fk_path over two turns")
+
+
+def test_type_two_crossings_match_the_sign_of_det_a(rng):
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 2 * np.pi, 400)
+    pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
+    total = 0
+    for m in range(8):
+        jp = jaxik.ik_path(robot, pose, m)
+        v = np.asarray(jp.valid)
+        det = np.asarray(jaxik.singularity(robot, np.where(v[:, None], jp.q, 0.0), *pose.T).det_a)
+        idx = np.flatnonzero(v)
+        expect = np.zeros(len(t), bool)
+        expect[idx[1:]] = np.sign(det[idx[1:]]) != np.sign(det[idx[:-1]])
+        assert np.array_equal(np.asarray(jp.type2_crossing), expect)
+        total += expect.sum()
+        if expect.any():  # fk continuation along such a joint path cannot stay on the pose path
+            pp = jaxik.fk_path(robot, jp.q[v], pose[v][0])
+            assert np.asarray(pp.type2_crossing).any() or not np.asarray(pp.converged).all()
+    assert total > 0  # the circle crosses parallel singularities in some mode
+
+
+def test_fk_path_round_trip_on_random_robots(rng):
+    t = np.linspace(0, 2 * np.pi, 200)
+    done = 0
+    while done < 4:
+        robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.5)
+        pose, _, _ = loop_path(pose0, t, r=0.03, turn=0.2)
+        jp = jaxik.ik_path(robot, pose, mode_index(sigma))
+        if not np.all(np.asarray(jp.valid)) or np.asarray(jp.type2_crossing).any():
+            continue  # the loop leaves the workspace or crosses a parallel singularity
+        done += 1
+        pp = jaxik.fk_path(robot, jp.q, pose[0])
+        assert np.all(np.asarray(pp.converged))
+        assert_close(pp.pose, pose, 1e-11, what="fk_path(ik_path(pose))")
+        assert np.all(np.asarray(pp.residual) < 1e-12)
+        # Batched paths equal one path at a time.
+        two = jaxik.fk_path(robot, jnp.stack([jp.q, jp.q[::-1]]), jnp.stack([pose[0], pose[-1]]))
+        assert_close(two.pose[0], pp.pose, 1e-13)
+        assert_close(two.pose[1], pose[::-1], 1e-11)
+
+
+def test_fk_path_reports_a_lost_track_and_resumes():
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 1, 50)
+    pose = np.stack([0.5 + 0.1 * t, 0.3 + 0 * t, 0.2 + 0 * t], -1)
+    q = np.asarray(jaxik.ik_path(robot, pose, 0).q)
+    bad = q.copy()
+    bad[20] += 2.0                                                    # one sample far off the path
+    pp = jaxik.fk_path(robot, bad, pose[0])
+    c = np.asarray(pp.converged)
+    p = np.asarray(pp.pose)
+    good = np.arange(50) != 20
+    assert np.all(c[good])
+    assert_close(p[good], pose[good], 1e-11)
+    # Sample 20 either failed (NaN) or converged to some pose of its own joint vector.
+    if c[20]:
+        res = jaxik.closure_residual(robot, bad[20], *p[20])
+        assert np.abs(np.asarray(res)).max() < 1e-10
+    else:
+        assert np.all(np.isnan(p[20]))
+
+
+def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
+    robot = jaxik.Manipulator.paper()
+    T = 40
+    # From a point the crank rule reaches (|S - B_1| >= 1.7) along an arc about that crank's
+    # elbow, where the held angle keeps the chain closed, with a detour where it may not.
+    s = np.linspace(0, 1, T)
+    q1 = np.arctan2(0.15, 1.75)
+    r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
+    x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
+    x[25:28], y[25:28] = 1.9, -0.3
+    for q1_start, mode in ((None, None), (0.3, None)):
+        pp = jaxik.position_path(robot, x, y, q1_start, mode)
+        v, rule = np.asarray(pp.valid), np.asarray(pp.rule)
+        # The rule written out: hold the previous crank-1 angle, else the crank rule.
+        q1 = np.nan if q1_start is None else q1_start
+        for k in range(T):
+            held = jaxik.ik_position(robot, x[k], y[k], "hold", mode, q1=q1)
+            crank = jaxik.ik_position(robot, x[k], y[k], "crank", mode)
+            if bool(held.valid) and int(held.rule) == 2:
+                ref = held
+            else:
+                ref = crank
+            assert v[k] == bool(ref.valid)
+            if v[k]:
+                assert rule[k] == int(ref.rule) and int(pp.mode[k]) == int(ref.mode)
+                assert_close(angle_diff(pp.q[k], ref.q), np.zeros(3), 1e-12)
+                assert_close(angle_diff(pp.alpha[k], ref.alpha), 0.0, 1e-12)
+                q1 = float(ref.q[0]) if rule[k] == 1 else q1
+        # Held samples keep crank 1 exactly where it was; every configuration closes.
+        qv = np.asarray(pp.q)[v]
+        rv = rule[v]
+        assert np.all(np.abs(np.diff(qv[:, 0])[rv[1:] == 2]) < 1e-12)
+        res = jaxik.closure_residual(robot, qv, x[v], y[v], np.asarray(pp.alpha)[v])
+        assert np.abs(np.asarray(res)).max() < 1e-12
+        assert v.sum() > T // 2
+    # A held start where the crank rule alone fails.
+    pp = jaxik.position_path(robot, x, y, 0.3)
+    assert np.asarray(pp.valid).all() or np.asarray(pp.rule)[0] == 2
+
+
+def test_gradients_through_paths(rng):
+    robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.5)
+    m = mode_index(sigma)
+    pose, dot, _ = loop_path(pose0, np.linspace(0, 2 * np.pi, 20))
+
+    def total(r):
+        jp = jaxik.ik_path(r, pose, m, dot)
+        return jnp.sum(jp.q) + jnp.sum(jp.q_dot ** 2)
+
+    g = jax.grad(total)(robot)
+    for name in ("base", "crank", "coupler", "platform"):
+        v = np.asarray(getattr(robot, name), float)
+        gn = np.asarray(getattr(g, name))
+        assert np.all(np.isfinite(gn))
+        e = np.zeros_like(v)
+        e.flat[0] = 1e-6
+        kw = {k: np.asarray(getattr(robot, k)) for k in ("base", "crank", "coupler", "platform")}
+        fd = (total(jaxik.Manipulator(**{**kw, name: v + e})) - total(jaxik.Manipulator(**{**kw, name: v - e}))) / 2e-6
+        assert abs(float(fd) - gn.flat[0]) <= 1e-6 * (1 + abs(float(fd))), name
+    # Through the continuation too (implicit in each Newton solve's last iterate).
+    q = jaxik.ik_path(robot, pose, m).q
+    gq = jax.grad(lambda q: jnp.sum(jaxik.fk_path(robot, q, pose[0]).pose))(q)
+    J = np.asarray(jaxik.forward_jacobian(robot, q, *pose.T))
+    assert_close(gq, J.sum(1), 1e-8, what="d sum(pose) / dq = column sums of J")
+
+
+def test_bad_input():
+    robot = jaxik.Manipulator.paper()
+    pose = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="one working mode"):
+        jaxik.ik_path(robot, pose, None)
+    with pytest.raises(ValueError, match="mode"):
+        jaxik.ik_path(robot, pose, 9)
+    with pytest.raises(ValueError, match=r"\(\*batch, T, 3\)"):
+        jaxik.ik_path(robot, np.zeros(3), 0)
+    with pytest.raises(ValueError, match="pose_dot"):
+        jaxik.ik_path(robot, pose, 0, np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="needs pose_dot"):
+        jaxik.ik_path(robot, pose, 0, None, np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="start"):
+        jaxik.fk_path(robot, pose, np.zeros(2))
+    with pytest.raises(ValueError, match="iters"):
+        jaxik.fk_path(robot, pose, np.zeros(3), iters=0)
+    with pytest.raises(TypeError, match="Manipulator"):
+        jaxik.fk_path("robot", pose, np.zeros(3))
+    with pytest.raises(ValueError, match="criterion"):
+        jaxik.position_path(robot, np.zeros(4), np.zeros(4), criterion="nope")
+    with pytest.raises(ValueError, match="q1_start"):
+        jaxik.position_path(robot, np.zeros((2, 4)), np.zeros(4), q1_start=np.zeros(3))
+    with pytest.raises(ValueError, match="T >= 1"):
+        jaxik.position_path(robot, 0.5, 0.3)
