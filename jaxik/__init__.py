@@ -41,3 +41,6 @@ from ._trajectory import PositionPath as PositionPath
 from ._trajectory import fk_path as fk_path
 from ._trajectory import ik_path as ik_path
 from ._trajectory import position_path as position_path
+from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
+from ._calibration import Calibration as Calibration
+from ._calibration import calibrate as calibrate

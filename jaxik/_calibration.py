@@ -1,0 +1,157 @@
+"""Kinematic calibration from measured (joint angles, platform pose) pairs: Levenberg-Marquardt
+on the loop-closure residuals with the Jacobian by forward-mode autodiff."""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._ik import _closure_residual, check_robot
+from ._manipulator import Manipulator
+
+#: Parameter groups :func:`calibrate` can estimate, with their sizes.
+PARAMETERS = {"base": 6, "crank": 3, "coupler": 3, "platform": 6, "offsets": 3}
+
+
+class Calibration(NamedTuple):
+    """Result of :func:`calibrate`.
+
+    robot:      the calibrated :class:`jaxik.Manipulator` (groups not estimated are kept).
+    offsets:    (3,) joint zero offsets: the crank angles are q_measured + offsets.
+    residuals:  (N, 3) loop-closure residuals |a_i - A_i| - l2_i at the estimate, length.
+    rms:        RMS of the residuals.
+    std:        dict group -> array of that group's shape: standard deviations of the
+                estimate (from the residual variance and the Jacobian; NaN where not
+                identifiable).
+    rank:       numerical rank of the (column-scaled) Jacobian; < n_params means some
+                combination of parameters is not determined by the data.
+    singular_values: (n_params,) of the column-scaled Jacobian, largest first.
+    iterations: Levenberg-Marquardt iterations taken.
+    converged:  the relative step fell below ``xtol``.
+    """
+
+    robot: Manipulator
+    offsets: jax.Array
+    residuals: jax.Array
+    rms: jax.Array
+    std: dict
+    rank: int
+    singular_values: jax.Array
+    iterations: int
+    converged: bool
+
+
+def _pack(robot, offsets, groups):
+    values = {"base": robot.base, "crank": robot.crank, "coupler": robot.coupler, "platform": robot.platform,
+              "offsets": offsets}
+    return jnp.concatenate([jnp.ravel(values[g]) for g in groups])
+
+
+def _unpack(theta, robot, offsets, groups):
+    values = {"base": robot.base, "crank": robot.crank, "coupler": robot.coupler, "platform": robot.platform,
+              "offsets": offsets}
+    k = 0
+    for g in groups:
+        n = PARAMETERS[g]
+        values[g] = theta[k:k + n].reshape(np.shape(values[g]))
+        k += n
+    new = Manipulator.tree_unflatten(None, (values["base"], values["crank"], values["coupler"], values["platform"],
+                                            robot.joint_limits))
+    return new, values["offsets"]
+
+
+@functools.partial(jax.jit, static_argnames=("groups", "max_iters"))
+def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
+    def residual(theta):
+        r, o = _unpack(theta, robot, offsets, groups)
+        return _closure_residual(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2]).ravel()
+
+    jac = jax.jacfwd(residual)
+
+    def body(state):
+        theta, lam, it, _, _ = state
+        r, J = residual(theta), jac(theta)
+        g, H = J.T @ r, J.T @ J
+        d2 = jnp.maximum(jnp.diag(H), jnp.finfo(theta.dtype).tiny)
+        step = -jnp.linalg.solve(H + lam * jnp.diag(d2), g)
+        trial = theta + step
+        better = jnp.sum(residual(trial) ** 2) < jnp.sum(r * r)
+        theta = jnp.where(better, trial, theta)
+        lam = jnp.where(better, lam / 3, lam * 4)
+        small = jnp.sqrt(jnp.sum((step * jnp.sqrt(d2)) ** 2)) <= xtol * (jnp.sqrt(jnp.sum((theta * jnp.sqrt(d2)) ** 2)) + xtol)
+        return theta, lam, it + 1, small, ~jnp.all(jnp.isfinite(step))
+
+    def cond(state):
+        return (state[2] < max_iters) & ~state[3] & ~state[4]
+
+    theta0 = _pack(robot, offsets, groups)
+    theta, _, it, done, _ = jax.lax.while_loop(cond, body, (theta0, jnp.asarray(1e-3, theta0.dtype), 0, False, False))
+    r, J = residual(theta), jac(theta)
+    new, o = _unpack(theta, robot, offsets, groups)
+    return new, o, r.reshape(-1, 3), J, it, done
+
+
+def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=None, *, max_iters: int = 50,
+              xtol: float = 1e-12) -> Calibration:
+    """Estimate the geometry (and joint zero offsets) from N measured configurations.
+
+    q: (N, 3) measured actuated angles (encoder readings); pose: (N, 3) the platform pose
+    (x, y, alpha) measured at each, in the base frame. ``params``: the groups to estimate,
+    any of :data:`PARAMETERS` (base points, crank and coupler lengths, platform points, joint
+    offsets); the others stay at ``robot``'s values (and ``offsets``, default zero). Starting
+    from ``robot`` (the nominal design), Levenberg-Marquardt minimises the sum of squared
+    loop-closure residuals |S + R(alpha) p_i - B_i - l1_i u(q_i + offset_i)| - l2_i ("implicit"
+    calibration: no direct kinematics needed, any working mode). The Jacobian is exact
+    (forward-mode autodiff). Float64 is recommended (``jax_enable_x64``). Returns a
+    :class:`Calibration`; check ``rank`` (with every group and poses of one orientation only,
+    base and platform points trade off: rank 15 of 21).
+    """
+    check_robot(robot, "calibrate")
+    if isinstance(params, str):
+        params = (params,)
+    params = tuple(params)
+    unknown = [p for p in params if p not in PARAMETERS]
+    if unknown or not params or len(set(params)) != len(params):
+        raise ValueError(f"calibrate: params must be distinct names from {tuple(PARAMETERS)}, got {params}")
+    groups = tuple(g for g in PARAMETERS if g in params)                  # a canonical order
+    dt = jnp.float64 if jax.config.x64_enabled else jnp.float32
+    q, pose = np.asarray(q, float), np.asarray(pose, float)
+    if q.ndim != 2 or q.shape[1] != 3 or pose.shape != q.shape:
+        raise ValueError(f"calibrate: q and pose must both have shape (N, 3), got {q.shape} and {pose.shape}")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pose))):
+        raise ValueError("calibrate: q and pose must be finite (drop the failed measurements)")
+    n_params = sum(PARAMETERS[g] for g in groups)
+    if 3 * len(q) < n_params:
+        raise ValueError(f"calibrate: {len(q)} measurements give {3 * len(q)} equations for {n_params} parameters")
+    offsets = np.zeros(3) if offsets is None else np.asarray(offsets, float)
+    if offsets.shape != (3,) or not np.all(np.isfinite(offsets)):
+        raise ValueError(f"calibrate: offsets must be 3 finite numbers, got {offsets!r}")
+    if not isinstance(max_iters, (int, np.integer)) or max_iters < 1:
+        raise ValueError(f"calibrate: max_iters must be a positive int, got {max_iters!r}")
+    if not (np.isfinite(xtol) and xtol > 0):
+        raise ValueError(f"calibrate: xtol must be positive, got {xtol!r}")
+    new, o, r, J, it, done = _levenberg_marquardt(robot.astype(dt), jnp.asarray(offsets, dt), jnp.asarray(q, dt),
+                                                  jnp.asarray(pose, dt), groups, int(max_iters),
+                                                  jnp.asarray(xtol, dt))
+    # Identifiability and the covariance sigma^2 (J^T J)^-1, on the column-scaled Jacobian.
+    J = np.asarray(J, np.float64)
+    col = np.linalg.norm(J, axis=0)
+    col = np.where(col > 0, col, 1.0)
+    u, sv, vt = np.linalg.svd(J / col, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * max(J.shape) * np.finfo(np.dtype(dt)).eps * 1e3)) if sv[0] > 0 else 0
+    dof = r.size - n_params
+    sigma2 = float(np.sum(np.asarray(r, np.float64) ** 2) / dof) if dof > 0 else np.nan
+    if rank == n_params:
+        var = sigma2 * np.sum((vt.T / sv) ** 2, 1) / col**2
+        std_flat = np.sqrt(var)
+    else:
+        std_flat = np.full(n_params, np.nan)
+    std, k = {}, 0
+    for g in groups:
+        std[g] = std_flat[k:k + PARAMETERS[g]].reshape((3, 2) if g in ("base", "platform") else (3,))
+        k += PARAMETERS[g]
+    return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done))

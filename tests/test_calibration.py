@@ -1,0 +1,121 @@
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+import jaxik
+from helpers import assert_close, constructed_configuration, mode_index
+
+GROUPS = ("base", "crank", "coupler", "platform")
+
+
+def perturbed(robot, rng, scale):
+    return jaxik.Manipulator(**{g: np.asarray(getattr(robot, g)) + rng.normal(0, scale, np.shape(getattr(robot, g)))
+                                for g in GROUPS})
+
+
+def measurements(true, offsets, rng, n, centre, spread, mode):
+    """n reachable poses near centre and the encoder readings q_true - offsets there."""
+    P = centre + rng.uniform(-1, 1, (20 * n, 3)) * spread
+    sol = jaxik.ik(true, *P.T, mode=mode)
+    v = np.asarray(sol.valid)
+    assert v.sum() >= n
+    return np.asarray(sol.q)[v][:n] - offsets, P[v][:n]
+
+
+def closure_numpy(theta, q, pose):
+    """The loop-closure residuals written out in NumPy (parameters in calibrate's order)."""
+    B, l1, l2, p, off = theta[:6].reshape(3, 2), theta[6:9], theta[9:12], theta[12:18].reshape(3, 2), theta[18:]
+    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    a = np.stack([pose[:, :1] + c * p[:, 0] - s * p[:, 1], pose[:, 1:2] + s * p[:, 0] + c * p[:, 1]], -1)
+    A = B + l1[:, None] * np.stack([np.cos(q + off), np.sin(q + off)], -1)
+    return (np.linalg.norm(a - A, axis=-1) - l2).ravel()
+
+
+def flat(robot, offsets):
+    return np.concatenate([np.ravel(getattr(robot, g)) for g in GROUPS] + [np.ravel(offsets)])
+
+
+def test_recovers_a_random_geometry_without_noise(rng):
+    cases = [(jaxik.Manipulator.paper(), np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)]
+    robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.6)
+    cases.append((robot, pose0, np.array([0.05, 0.05, 0.15]), mode_index(sigma)))
+    for true, centre, spread, mode in cases:
+        offsets = rng.normal(0, 0.02, 3)
+        q, P = measurements(true, offsets, rng, 40, centre, spread, mode)
+        nominal = perturbed(true, rng, 0.01)
+        c = jaxik.calibrate(nominal, q, P)
+        assert c.converged and c.rank == 21
+        assert_close(flat(c.robot, c.offsets), flat(true, offsets), 1e-10, what="parameters")
+        assert float(c.rms) < 1e-13
+        assert_close(c.residuals, np.zeros((40, 3)), 1e-12)
+
+
+def test_noise_statistics_and_an_independent_solver(rng):
+    true = jaxik.Manipulator.paper()
+    offsets = rng.normal(0, 0.02, 3)
+    q, P = measurements(true, offsets, rng, 80, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    sigma = 1e-4
+    P = P + rng.normal(0, sigma, P.shape)
+    nominal = perturbed(true, rng, 0.01)
+    c = jaxik.calibrate(nominal, q, P)
+    assert c.converged and c.rank == 21
+    est, std = flat(c.robot, c.offsets), np.concatenate([np.ravel(c.std[g]) for g in GROUPS + ("offsets",)])
+    z = (est - flat(true, offsets)) / std
+    assert np.all(np.abs(z) < 5), z
+    assert 0.2 < np.mean(z**2) < 3, np.mean(z**2)
+    assert 0.3 * sigma < float(c.rms) < 3 * sigma
+    # SciPy's trust-region least squares on the NumPy residuals reaches the same minimum.
+    ref = least_squares(closure_numpy, flat(nominal, np.zeros(3)), args=(q, P), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert_close(est, ref.x, 1e-3 * std.min(), what="vs scipy")
+    assert_close(c.residuals.ravel(), closure_numpy(est, q, P), 1e-14, what="residuals")
+
+
+def test_one_orientation_leaves_base_and_platform_points_undetermined(rng):
+    true = jaxik.Manipulator.paper()
+    q, P = measurements(true, np.zeros(3), rng, 40, np.array([0.5, 0.35, 0.2]), np.array([0.3, 0.25, 0.0]), 0)
+    c = jaxik.calibrate(perturbed(true, rng, 0.01), q, P)
+    # B_i + d and p_i + R^T d give the same residuals: 2 directions per leg.
+    assert c.rank == 15
+    sv = np.asarray(c.singular_values)
+    assert sv[14] > 1e6 * sv[15]
+    assert all(np.all(np.isnan(v)) for v in c.std.values())
+    # The loops still close: the data are explained.
+    assert float(c.rms) < 1e-12
+
+
+def test_a_subset_of_the_parameters(rng):
+    true = jaxik.Manipulator.paper()
+    offsets = np.array([0.01, -0.02, 0.015])
+    q, P = measurements(true, offsets, rng, 10, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    c = jaxik.calibrate(true, q, P, params=("offsets",))
+    assert_close(c.offsets, offsets, 1e-13)
+    assert set(c.std) == {"offsets"}
+    for g in GROUPS:
+        assert np.array_equal(np.asarray(getattr(c.robot, g)), np.asarray(getattr(true, g)))
+    # Lengths only, offsets given.
+    wrong = jaxik.Manipulator(base=true.base, crank=true.crank * 1.01, coupler=true.coupler * 0.99, platform=true.platform)
+    c = jaxik.calibrate(wrong, q, P, params=("crank", "coupler"), offsets=offsets)
+    assert_close(c.robot.crank, true.crank, 1e-12)
+    assert_close(c.robot.coupler, true.coupler, 1e-12)
+    assert_close(c.offsets, offsets, 0)
+
+
+def test_bad_input():
+    robot = jaxik.Manipulator.paper()
+    q, P = np.zeros((10, 3)), np.zeros((10, 3))
+    with pytest.raises(ValueError, match="params"):
+        jaxik.calibrate(robot, q, P, params=("length",))
+    with pytest.raises(ValueError, match="params"):
+        jaxik.calibrate(robot, q, P, params=())
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        jaxik.calibrate(robot, q, P[:, :2])
+    with pytest.raises(ValueError, match="finite"):
+        jaxik.calibrate(robot, np.full((10, 3), np.nan), P)
+    with pytest.raises(ValueError, match="equations"):
+        jaxik.calibrate(robot, q[:5], P[:5])
+    with pytest.raises(ValueError, match="offsets"):
+        jaxik.calibrate(robot, q, P, offsets=[0.0, 1.0])
+    with pytest.raises(ValueError, match="max_iters"):
+        jaxik.calibrate(robot, q, P, max_iters=0)
+    with pytest.raises(TypeError, match="Manipulator"):
+        jaxik.calibrate(None, q, P)
