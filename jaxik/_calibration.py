@@ -12,6 +12,7 @@ import numpy as np
 
 from ._ik import _closure_residual, check_robot
 from ._manipulator import Manipulator
+from ._numerics import float_dtype
 
 #: Parameter groups :func:`calibrate` can estimate, with their sizes.
 PARAMETERS = {"base": 6, "crank": 3, "coupler": 3, "platform": 6, "offsets": 3}
@@ -96,7 +97,7 @@ def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
 
 
 def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=None, *, max_iters: int = 50,
-              xtol: float = 1e-12) -> Calibration:
+              xtol=None) -> Calibration:
     """Estimate the geometry (and joint zero offsets) from N measured configurations.
 
     q: (N, 3) measured actuated angles (encoder readings); pose: (N, 3) the platform pose
@@ -106,7 +107,9 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     from ``robot`` (the nominal design), Levenberg-Marquardt minimises the sum of squared
     loop-closure residuals |S + R(alpha) p_i - B_i - l1_i u(q_i + offset_i)| - l2_i ("implicit"
     calibration: no direct kinematics needed, any working mode). The Jacobian is exact
-    (forward-mode autodiff). Float64 is recommended (``jax_enable_x64``). Returns a
+    (forward-mode autodiff), in the dtype of q and pose. It stops when a step changes the column-scaled parameters by
+    less than ``xtol`` (default eps^0.75: 1.8e-12 in float64, 6.4e-6 in float32) relative to
+    them, or after ``max_iters``. Float64 is recommended (``jax_enable_x64``). Returns a
     :class:`Calibration`; check ``rank`` (with every group and poses of one orientation only,
     base and platform points trade off: rank 15 of 21).
     """
@@ -118,7 +121,7 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     if unknown or not params or len(set(params)) != len(params):
         raise ValueError(f"calibrate: params must be distinct names from {tuple(PARAMETERS)}, got {params}")
     groups = tuple(g for g in PARAMETERS if g in params)                  # a canonical order
-    dt = jnp.float64 if jax.config.x64_enabled else jnp.float32
+    dt = float_dtype(q, pose)                                             # computed in the data's dtype
     q, pose = np.asarray(q, float), np.asarray(pose, float)
     if q.ndim != 2 or q.shape[1] != 3 or pose.shape != q.shape:
         raise ValueError(f"calibrate: q and pose must both have shape (N, 3), got {q.shape} and {pose.shape}")
@@ -132,6 +135,8 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
         raise ValueError(f"calibrate: offsets must be 3 finite numbers, got {offsets!r}")
     if not isinstance(max_iters, (int, np.integer)) or max_iters < 1:
         raise ValueError(f"calibrate: max_iters must be a positive int, got {max_iters!r}")
+    if xtol is None:
+        xtol = float(np.finfo(np.dtype(dt)).eps) ** 0.75
     if not (np.isfinite(xtol) and xtol > 0):
         raise ValueError(f"calibrate: xtol must be positive, got {xtol!r}")
     new, o, r, J, it, done = _levenberg_marquardt(robot.astype(dt), jnp.asarray(offsets, dt), jnp.asarray(q, dt),
@@ -142,7 +147,7 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     col = np.linalg.norm(J, axis=0)
     col = np.where(col > 0, col, 1.0)
     u, sv, vt = np.linalg.svd(J / col, full_matrices=False)
-    rank = int(np.sum(sv > sv[0] * max(J.shape) * np.finfo(np.dtype(dt)).eps * 1e3)) if sv[0] > 0 else 0
+    rank = int(np.sum(sv > sv[0] * max(J.shape) * np.finfo(np.dtype(dt)).eps))  # numpy's matrix_rank
     dof = r.size - n_params
     sigma2 = float(np.sum(np.asarray(r, np.float64) ** 2) / dof) if dof > 0 else np.nan
     if rank == n_params:

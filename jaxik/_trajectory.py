@@ -192,7 +192,7 @@ def _fk_path(robot, q, start, iters, tol):
         miss = jnp.max(jnp.abs(pose - prev - trap) * scale, -1)
         stride = jnp.max(jnp.abs(pose - prev) * scale, -1)
         closed = (res <= tol) & jnp.all(jnp.isfinite(pose), -1)
-        ok = closed & (~have_prev | (miss <= STEP_MISMATCH * stride + 100 * tol))
+        ok = closed & (~have_prev | (miss <= STEP_MISMATCH * stride + tol))
         keep = ok[..., None]
         carry = (jnp.where(keep, pose, prev), jnp.where(keep, q_now, q_prev), jnp.where(keep[..., None], j_now, j_prev),
                  have_prev | ok)

@@ -119,3 +119,12 @@ def test_bad_input():
         jaxik.calibrate(robot, q, P, max_iters=0)
     with pytest.raises(TypeError, match="Manipulator"):
         jaxik.calibrate(None, q, P)
+
+
+def test_float32(rng):
+    true = jaxik.Manipulator.paper()
+    offsets = np.array([0.01, -0.02, 0.015])
+    q, P = measurements(true, offsets, rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    c = jaxik.calibrate(perturbed(true, rng, 0.01), q.astype(np.float32), P.astype(np.float32))
+    assert c.offsets.dtype == np.float32 and c.converged and c.rank == 21
+    assert_close(flat(c.robot, c.offsets), flat(true, offsets), 1e-4, what="float32 parameters")

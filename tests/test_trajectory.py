@@ -225,3 +225,19 @@ def test_bad_input():
         jaxik.position_path(robot, np.zeros((2, 4)), np.zeros(4), q1_start=np.zeros(3))
     with pytest.raises(ValueError, match="T >= 1"):
         jaxik.position_path(robot, 0.5, 0.3)
+
+
+def test_float32_paths():
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 2 * np.pi, 300)
+    pose, dot, ddot = loop_path((0.5, 0.3, 0.0), t, r=0.15, turn=0.3)
+    ref = jaxik.ik_path(robot, pose, 1, dot, ddot)
+    p32, d32, dd32 = (v.astype(np.float32) for v in (pose, dot, ddot))
+    f32 = jaxik.ik_path(robot, p32, 1, d32, dd32)
+    assert f32.q.dtype == jnp.float32 and f32.q_ddot.dtype == jnp.float32
+    assert np.array_equal(np.asarray(f32.valid), np.asarray(ref.valid))
+    assert_close(f32.q, ref.q, 1e-4, what="float32 q")
+    assert_close(f32.q_dot, ref.q_dot, 1e-3 * np.abs(np.asarray(ref.q_dot)).max(), what="float32 q_dot")
+    pp = jaxik.fk_path(robot, f32.q, pose[0].astype(np.float32))
+    assert pp.pose.dtype == jnp.float32 and np.asarray(pp.converged).all()
+    assert_close(pp.pose, pose, 1e-4, what="float32 fk_path")
