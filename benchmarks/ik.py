@@ -93,8 +93,11 @@ def main():
     t0 = time.perf_counter()
     jax.block_until_ready(jaxik.ik(robot, xj, yj, aj))
     compile_s = time.perf_counter() - t0
+    # The floor for any kernel with this output: no trigonometry, only the (n, 8, 3) float64 write.
+    floor = jax.jit(lambda x, y, a: jnp.broadcast_to((x + y + a)[:, None, None], (n, 8, 3)) + jnp.arange(3.0))
     variants = {
         "jaxik f64": lambda: jaxik.ik(robot, xj, yj, aj).q,
+        "floor: only write (n,8,3) f64": lambda: floor(xj, yj, aj),
         "jaxik f32": lambda: jaxik.ik(robot, x32, y32, a32).q,
         "numpy f64": lambda: ik_numpy(robot, x, y, a)[0],
     }

@@ -93,3 +93,54 @@ def position_error_scalar(robot, x, y, alpha):
     q = np.array(qs)
     e = positioning_error_numpy(robot, q, np.full(8, x), np.full(8, y), np.full(8, alpha))
     return float(np.min(e))
+
+
+def path_rates_numpy(robot, pose, dot, ddot, mode):
+    """One mode's q, q_dot, q_ddot along samples (n, 3) in NumPy, the time derivatives of
+    A pose' = B q' written out by hand (E the +90 degree rotation, R p the rotated platform point):
+    u' = S' + alpha' E R p - q' E (A - B); row' = (u', u'.E R p - alpha' u.R p);
+    B_ii' = u'.E (A - B) - q' u.(A - B)."""
+    qs, valid = ik_numpy(robot, pose[:, 0], pose[:, 1], pose[:, 2])
+    q = qs[:, mode]
+    perp = lambda v: np.stack([-v[..., 1], v[..., 0]], -1)
+    B0, p, l1 = np.asarray(robot.base), np.asarray(robot.platform), np.asarray(robot.crank)
+    c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+    Rp = np.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)          # (n, 3, 2)
+    AB = l1[:, None] * np.stack([np.cos(q), np.sin(q)], -1)                            # A - B
+    u = pose[:, None, :2] + Rp - B0 - AB
+    rows = np.concatenate([u, np.sum(u * perp(Rp), -1, keepdims=True)], -1)            # (n, 3, 3)
+    b = np.sum(u * perp(AB), -1)
+    q_dot = np.sum(rows * dot[:, None, :], -1) / b
+    du = dot[:, None, :2] + dot[:, 2, None, None] * perp(Rp) - q_dot[..., None] * perp(AB)
+    drows = np.concatenate([du, (np.sum(du * perp(Rp), -1) - dot[:, 2, None] * np.sum(u * Rp, -1))[..., None]], -1)
+    db = np.sum(du * perp(AB), -1) - q_dot * np.sum(u * AB, -1)
+    q_ddot = (np.sum(drows * dot[:, None, :] + rows * ddot[:, None, :], -1) - db * q_dot) / b
+    return q, valid[:, mode], q_dot, q_ddot
+
+
+def fk_path_numpy(robot, q, start, iters=8):
+    """Newton continuation along axis 0 of q (T, n, 3), vectorised over the n paths: (T, n, 3)."""
+    B0, p = np.asarray(robot.base), np.asarray(robot.platform)
+    l1, l2 = np.asarray(robot.crank), np.asarray(robot.coupler)
+    pose, out = np.array(start, float), np.empty(q.shape)
+    for t in range(q.shape[0]):
+        A = B0 + l1[:, None] * np.stack([np.cos(q[t]), np.sin(q[t])], -1)                # (n, 3, 2)
+        for _ in range(iters):
+            c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+            Rp = np.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)
+            d = pose[:, None, :2] + Rp - A
+            f = np.sum(d * d, -1) - l2 ** 2
+            J = 2 * np.concatenate([d, (d[..., 1] * Rp[..., 0] - d[..., 0] * Rp[..., 1])[..., None]], -1)
+            pose = pose - np.linalg.solve(J, f[..., None])[..., 0]
+        out[t] = pose
+    return out
+
+
+def closure_residuals_numpy(theta, q, pose):
+    """Loop-closure residuals (3N,) for calibration parameters theta = (base (6), crank (3),
+    coupler (3), platform (6), offsets (3))."""
+    B, l1, l2, p, off = theta[:6].reshape(3, 2), theta[6:9], theta[9:12], theta[12:18].reshape(3, 2), theta[18:]
+    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    a = np.stack([pose[:, :1] + c * p[:, 0] - s * p[:, 1], pose[:, 1:2] + s * p[:, 0] + c * p[:, 1]], -1)
+    A = B + l1[:, None] * np.stack([np.cos(q + off), np.sin(q + off)], -1)
+    return (np.linalg.norm(a - A, axis=-1) - l2).ravel()

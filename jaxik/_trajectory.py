@@ -17,9 +17,9 @@ import numpy as np
 
 from ._criteria import resolve_criterion
 from ._fk import _elbow_lists, _newton, _size, safe_closure
-from ._ik import _ik, check_robot, normalize_mode
-from ._jacobians import _adjugate_det, _jacobians, characteristic_length
-from ._numerics import eps, float_dtype, sincos_cephes, wrap_angle
+from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode
+from ._jacobians import _adjugate_det, _jacobians, adjugate_det_rows, characteristic_length, leg_rows
+from ._numerics import eps, float_dtype, sincos_cephes, with_fast_sincos, wrap_angle
 
 
 class JointPath(NamedTuple):
@@ -86,15 +86,28 @@ def _last_valid(valid):
 
 def _unwrap(angles, valid):
     """Angles (*b, T, ...) continuous along T across the valid samples (invalid ones skipped and
-    returned as NaN): each valid sample moves by the wrapped difference from the previous one."""
+    returned as NaN): each valid sample moves by the wrapped difference from the previous valid
+    one, i.e. by a whole number of turns from its input value."""
     extra = angles.ndim - valid.ndim
-    last, before = _last_valid(valid)
-    take = lambda idx: jnp.take_along_axis(angles, jnp.maximum(idx, 0).reshape(idx.shape + (1,) * extra),
-                                           axis=valid.ndim - 1)
-    have = (before >= 0).reshape(before.shape + (1,) * extra)
-    d = jnp.where(have, take(last) - take(before), 0.0)
-    u = take(last) + jnp.cumsum(wrap_angle(d) - d, axis=valid.ndim - 1)
-    return jnp.where(valid.reshape(valid.shape + (1,) * extra), u, jnp.nan)
+    axis = valid.ndim - 1
+    expand = lambda v: v.reshape(v.shape + (1,) * extra)
+
+    def turns(d):  # whole turns to add so that each step is the wrapped difference
+        return jnp.cumsum(jnp.round((wrap_angle(d) - d) / (2 * jnp.pi)), axis=axis)
+
+    def all_valid(angles):
+        d = jnp.diff(angles, axis=axis, prepend=jax.lax.slice_in_dim(angles, 0, 1, axis=axis))
+        return angles + 2 * jnp.pi * turns(d)
+
+    def with_gaps(angles):
+        last, before = _last_valid(valid)
+        take = lambda idx: jnp.take_along_axis(angles, expand(jnp.maximum(idx, 0)), axis=axis)
+        filled = take(last)
+        d = jnp.where(expand(before >= 0), filled - take(before), 0.0)
+        return filled + 2 * jnp.pi * turns(d)
+
+    u = jax.lax.cond(jnp.all(valid), all_valid, with_gaps, angles)
+    return jnp.where(expand(valid), u, jnp.nan)
 
 
 def _crossings(det, valid):
@@ -114,25 +127,38 @@ def _prepare_path(robot, name, value, fn, dt=None):
     return v
 
 
+def _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order):
+    """q, valid, det A and the rates of one mode from the IK's leg quantities (no trigonometry
+    beyond sin/cos of alpha), each leg array (*b, 3)."""
+    s, c = (v[..., None] for v in sincos(alpha))
+    dx, dy, r2, K, h, reach, rpx, rpy = leg_terms(robot, x[..., None], y[..., None], s, c)
+    plus = MODES[mode] > 0
+    q, valid = select_mode(robot, *branch_angles(dx, dy, K, h), reach, plus)
+    (ux, uy, rot), b = leg_rows(dx, dy, r2, K, h, rpx, rpy, plus)
+    det = adjugate_det_rows([[v[..., i] for v in (ux, uy, rot)] for i in range(3)])[1]
+    q_dot = q_ddot = None
+    if order >= 1:  # A pose' = B q', B diagonal
+        xd, yd, ad = (dot[..., k, None] for k in range(3))
+        q_dot = (ux * xd + uy * yd + rot * ad) / b
+    if order >= 2:  # its time derivative A' pose' + A pose'' = B' q' + B q''
+        cx, cy = dx - ux, dy - uy                                       # A_i - B_i
+        dux = xd - ad * rpy + q_dot * cy                                # u' = S' + alpha' E R p - q' E (A - B)
+        duy = yd + ad * rpx - q_dot * cx
+        drot = rpx * duy - rpy * dux - ad * (ux * rpx + uy * rpy)       # (u . E R p)'
+        db = cx * duy - cy * dux - q_dot * (ux * cx + uy * cy)          # (u . E (A - B))'
+        xdd, ydd, add = (ddot[..., k, None] for k in range(3))
+        q_ddot = (dux * xd + duy * yd + drot * ad + ux * xdd + uy * ydd + rot * add - db * q_dot) / b
+    return q, valid, det, q_dot, q_ddot
+
+
 @functools.partial(jax.jit, static_argnames=("mode", "order"))
 def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
     x, y, alpha = (pose[..., k] for k in range(3))
-    sol = _ik(robot, x, y, alpha, mode)
-    valid = sol.valid
-    q = jnp.where(valid[..., None], sol.q, 0.0)
-    mat_a, b = _jacobians(robot, q, x, y, alpha)
-    det = _adjugate_det(mat_a)[1]
-    nan = lambda v: jnp.where(valid[..., None], v, jnp.nan)
-    q_dot = q_ddot = None
-    if order >= 1:  # A pose_dot = B q_dot, B diagonal
-        q_dot = jnp.sum(mat_a * pose_dot[..., None, :], -1) / b
-    if order >= 2:  # d/dt: A' pose_dot + A pose_ddot = B' q_dot + B q_ddot
-        _, (da, db) = jax.jvp(lambda q, p: _jacobians(robot, q, p[..., 0], p[..., 1], p[..., 2]),
-                              (q, pose), (q_dot, pose_dot))
-        rhs = jnp.sum(da * pose_dot[..., None, :] + mat_a * pose_ddot[..., None, :], -1) - db * q_dot
-        q_ddot = rhs / b
-    return JointPath(_unwrap(sol.q, valid), valid, None if q_dot is None else nan(q_dot),
-                     None if q_ddot is None else nan(q_ddot), _crossings(det, valid))
+    q, valid, det, q_dot, q_ddot = with_fast_sincos(
+        lambda sincos, alpha, x, y, dot, ddot: _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order),
+        alpha, x, y, pose_dot, pose_ddot)
+    nan = lambda v: None if v is None else jnp.where(valid[..., None], v, jnp.nan)
+    return JointPath(_unwrap(q, valid), valid, nan(q_dot), nan(q_ddot), _crossings(det, valid))
 
 
 def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
@@ -143,7 +169,9 @@ def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
     followed in one working mode). The rates solve the velocity equations A pose_dot =
     B q_dot and their time derivative (A and B from :func:`jaxik.jacobians`), so they are
     exact for the given derivatives, not finite differences; they are inf or NaN at a leg's
-    stretched or folded pose (B_ii = 0). Returns a :class:`JointPath`.
+    stretched or folded pose (B_ii = 0). Everything comes from the closed form's leg
+    quantities (rows of A and B, A' and B' written out): no trigonometry beyond sin and cos of
+    alpha. Returns a :class:`JointPath`.
     """
     mode = normalize_mode(mode)
     if mode is None:
