@@ -209,6 +209,10 @@ def _fk_path(robot, q, start, iters, tol):
 
     def step(carry, q_now):
         prev, q_prev, j_prev, have_prev = carry                           # the last accepted sample
+        # A joint sample with NaN (an infeasible sample of an IK path, say) is refused without
+        # computing on it, so no NaN reaches the gradient of the others.
+        finite = jnp.all(jnp.isfinite(q_now), -1)
+        q_now = jnp.where(finite[..., None], q_now, q_prev)
         Ax, Ay = _elbow_lists(robot, q_now)
         x, y, a = _newton(robot, Ax, Ay, [prev[..., k] for k in range(3)], iters)
         res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, a)])
@@ -219,15 +223,16 @@ def _fk_path(robot, q, start, iters, tol):
         trap = 0.5 * jnp.sum((j_prev + j_now) * (q_now - q_prev)[..., None, :], -1)
         miss = jnp.max(jnp.abs(pose - prev - trap) * scale, -1)
         stride = jnp.max(jnp.abs(pose - prev) * scale, -1)
-        closed = (res <= tol) & jnp.all(jnp.isfinite(pose), -1)
+        closed = finite & (res <= tol) & jnp.all(jnp.isfinite(pose), -1)
         ok = closed & (~have_prev | (miss <= STEP_MISMATCH * stride + tol))
         keep = ok[..., None]
         carry = (jnp.where(keep, pose, prev), jnp.where(keep, q_now, q_prev), jnp.where(keep[..., None], j_now, j_prev),
                  have_prev | ok)
         return carry, (jnp.where(keep, pose, jnp.nan), ok, res, det)
 
-    j0, _ = _forward(robot, qt[0], start)
-    init = (start, qt[0], j0, jnp.zeros(start.shape[:-1], bool))
+    q0 = jnp.where(jnp.isfinite(qt[0]), qt[0], 0.0)
+    j0, _ = _forward(robot, q0, start)
+    init = (start, q0, j0, jnp.zeros(start.shape[:-1], bool))
     _, (pose, ok, res, det) = jax.lax.scan(step, init, qt)
     pose = jnp.moveaxis(pose, 0, -2)                                      # (*b, T, 3)
     ok, res, det = (jnp.moveaxis(v, 0, -1) for v in (ok, res, det))       # (*b, T)

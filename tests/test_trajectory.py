@@ -241,3 +241,42 @@ def test_float32_paths():
     pp = jaxik.fk_path(robot, f32.q, pose[0].astype(np.float32))
     assert pp.pose.dtype == jnp.float32 and np.asarray(pp.converged).all()
     assert_close(pp.pose, pose, 1e-4, what="float32 fk_path")
+
+
+def test_infeasible_samples_put_no_nan_into_gradients():
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 1, 50)
+    pose = jnp.asarray(np.stack([0.3 + 2.5 * t, 0.3 + 0 * t, 0.1 + 0 * t], -1))   # leaves the workspace
+    dot = jnp.ones_like(pose) * jnp.asarray([1.0, 0, 0])
+    v = np.asarray(jaxik.ik_path(robot, pose, 0).valid)
+    assert 10 < v.sum() < 50
+
+    def through_ik(r, p):
+        jp = jaxik.ik_path(r, p, 0, dot, dot)
+        ok = jp.valid[:, None]
+        return sum(jnp.sum(jnp.where(ok, w, 0.0)) for w in (jp.q, jp.q_dot, jp.q_ddot))
+
+    def through_fk(r, p):
+        pp = jaxik.fk_path(r, jaxik.ik_path(r, p, 0).q, p[0])
+        return jnp.sum(jnp.where(pp.converged[:, None], pp.pose, 0.0))
+
+    def through_rule(r, p):
+        ps = jaxik.position_path(r, p[:, 0], p[:, 1], 0.3)
+        return jnp.sum(jnp.where(ps.valid[:, None], ps.q, 0.0)) + jnp.sum(jnp.where(ps.valid, ps.cost, 0.0))
+
+    for f in (through_ik, through_fk, through_rule):
+        gr, gp = jax.grad(f, argnums=(0, 1))(robot, pose)
+        assert all(np.all(np.isfinite(np.asarray(w))) for w in jax.tree.leaves(gr)), f.__name__
+        assert np.all(np.isfinite(np.asarray(gp))), f.__name__
+    # The valid samples' gradient is the same as on the valid part alone.
+    keep = np.flatnonzero(v)
+    g_all = jax.grad(through_ik, argnums=1)(robot, pose)
+    dot_kept = dot[keep]
+
+    def on_the_valid_part(p):
+        jp = jaxik.ik_path(robot, p, 0, dot_kept, dot_kept)
+        return jnp.sum(jp.q) + jnp.sum(jp.q_dot) + jnp.sum(jp.q_ddot)
+
+    g_part = np.asarray(jax.grad(on_the_valid_part)(pose[keep]))
+    assert_close(np.asarray(g_all)[keep], g_part, 1e-11, rtol=1e-12)
+    assert np.all(np.asarray(g_all)[~v] == 0)
