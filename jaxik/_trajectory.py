@@ -17,9 +17,10 @@ import numpy as np
 
 from ._criteria import resolve_criterion
 from ._fk import _elbow_lists, _newton, _size, safe_closure
-from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode
+from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode, solve_signed
 from ._jacobians import _adjugate_det, _jacobians, adjugate_det_rows, characteristic_length, leg_rows
-from ._numerics import eps, float_dtype, sincos_cephes, with_fast_sincos, wrap_angle
+from ._numerics import eps, float_dtype, sincos_cephes, sincos_xla, with_fast_sincos, wrap_angle
+from ._position import _cost, _costs, _ik_position_block, _Runs
 
 
 class JointPath(NamedTuple):
@@ -64,8 +65,11 @@ class PositionPath(NamedTuple):
     mode:  (*batch, T) int8 working mode 0..7 (-1 where invalid).
     valid: (*batch, T) bool.
     cost:  (*batch, T) criterion value (inf where invalid).
-    rule:  (*batch, T) int8 index into :data:`jaxik.RULES`: 2 ("hold") where crank 1 kept
-           the previous sample's angle, 1 ("crank") where it had to be fixed anew.
+    rule:  (*batch, T) int8 index into :data:`jaxik.RULES`: with method="hold", 2 ("hold")
+           where crank 1 kept the previous sample's angle, 1 ("crank") where it was fixed
+           anew; 0 ("optimal") with method="optimal".
+    restart: (*batch, T) the configuration was found anew instead of followed from the
+           previous sample (the crank rule, or the global optimum): q may jump there.
     """
 
     q: jax.Array
@@ -74,6 +78,7 @@ class PositionPath(NamedTuple):
     valid: jax.Array
     cost: jax.Array
     rule: jax.Array
+    restart: jax.Array
 
 
 def _last_valid(valid):
@@ -268,39 +273,119 @@ def fk_path(robot, q, start, iters: int = 8, tol=None) -> PosePath:
     return _fk_path(robot.astype(q.dtype), q, start, int(iters), jnp.asarray(tol, q.dtype))
 
 
-@functools.partial(jax.jit, static_argnames=("crit", "mode", "n_scan", "n_newton"))
-def _position_path(robot, x, y, q1, ref, crit, mode, n_scan, n_newton):
-    from ._position import _ik_position_block
+#: Tracking the optimal orientation: Newton steps per sample, the largest step (rad), and the
+#: step fractions tried when the full step does not lower the cost.
+TRACK_STEPS, TRACK_MAX_STEP = 6, 0.1
+_TRACK_FRACTIONS = np.array([1.0, 0.5, 0.25, 0.125])
 
-    lo, hi = jnp.asarray(-np.pi, x.dtype), jnp.asarray(np.pi, x.dtype)
 
-    def step(q1, xs):
+def _tracked(costs, x, y, ref, modes, alpha0, n_steps):
+    """Safeguarded Newton on each point's cost in its mode from alpha0 (B,): the local optimum
+    nearest the previous sample's. Returns alpha (B,) and its cost (inf if alpha0 was infeasible)."""
+    fracs = jnp.asarray(_TRACK_FRACTIONS, x.dtype)[:, None]
+    runs = _Runs(x, y, ref, modes, alpha0, jnp.zeros_like(alpha0))
+    many = _Runs(*(jnp.broadcast_to(v, (len(_TRACK_FRACTIONS),) + v.shape).reshape(-1) for v in runs))
+    f = lambda a: costs.in_modes(runs, a)
+    f_df = lambda a: jax.jvp(f, (a,), (jnp.ones_like(a),))
+
+    def step(_, state):
+        a, c = state
+        (_, g), (_, h) = jax.jvp(f_df, (a,), (jnp.ones_like(a),))
+        d = jnp.where(h > 0, -g / h, -jnp.sign(g) * TRACK_MAX_STEP)
+        d = jnp.clip(jnp.where(jnp.isfinite(d), d, 0.0), -TRACK_MAX_STEP, TRACK_MAX_STEP)
+        trial = a + fracs * d                                            # (4, B)
+        c_trial = costs.in_modes(many, trial.reshape(-1)).reshape(trial.shape)
+        k = jnp.argmin(c_trial, 0)
+        best = jnp.take_along_axis(c_trial, k[None], 0)[0]
+        move = best < c
+        return jnp.where(move, jnp.take_along_axis(trial, k[None], 0)[0], a), jnp.where(move, best, c)
+
+    return jax.lax.fori_loop(0, n_steps, step, (alpha0, f(alpha0)))
+
+
+@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "n_scan", "n_newton"))
+def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
+    dt = x.dtype
+    lo, hi = jnp.asarray(-np.pi, dt), jnp.asarray(np.pi, dt)
+    solve = lambda method, x, y, q1, ref: _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, True,
+                                                             n_scan, n_newton, sincos_cephes)
+    # As in ik_position: the search is not differentiated; q and the cost are, at the alpha found.
+    nodiff = functools.partial(jax.tree_util.tree_map, jax.lax.stop_gradient)
+    costs = _costs(nodiff(robot), crit, jnp.ones(8, bool), lo, hi, True, sincos_cephes)
+
+    def hold_step(q1, xs):
         x, y, ref = xs
-        q, alpha, m, valid, cost, rule = _ik_position_block(robot, x, y, q1, ref, lo, hi, "hold", crit, mode, True,
-                                                            n_scan, n_newton, sincos_cephes)
+        q, alpha, m, valid, cost, rule = solve("hold", x, y, q1, ref)
         held = valid & (rule == 2)
-        return jnp.where(held, q1, jnp.where(valid, q[:, 0], q1)), (q, alpha, m, valid, cost, rule)
+        return jnp.where(held, q1, jnp.where(valid, q[:, 0], q1)), (q, alpha, m, valid, cost, rule, valid & ~held)
 
-    _, (q, alpha, m, valid, cost, rule) = jax.lax.scan(step, q1, (x, y, ref))
+    def optimal_step(carry, xs):
+        alpha0, m0, have = carry
+        x, y, ref = xs
+        m_safe = jnp.maximum(m0, 0)
+        alpha, c = _tracked(costs, *nodiff((x, y, ref)), m_safe, nodiff(jnp.where(have, alpha0, 0.0)), TRACK_STEPS)
+        tracked = have & jnp.isfinite(c)
+        q_t, _ = solve_signed(robot, x, y, alpha, jnp.asarray(MODES > 0)[m_safe], sincos_xla)
+        cost_t = _cost(robot, crit, q_t, x, y, alpha, tracked, ref)
+        # Where nothing is tracked (the first sample, or the previous optimum left the
+        # workspace), the global optimum, computed only when some point needs it.
+        fresh = jax.lax.cond(jnp.all(tracked), lambda *a: (q_t, alpha, m_safe.astype(jnp.int8), tracked, cost_t,
+                                                            jnp.zeros_like(m0)),
+                             lambda *a: solve("optimal", *a), x, y, jnp.zeros_like(x), ref)
+        pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
+        q = pick(jnp.where(tracked[:, None], q_t, jnp.nan), fresh[0])
+        alpha = pick(alpha, fresh[1])
+        m = pick(m_safe.astype(jnp.int8), fresh[2])
+        valid = tracked | fresh[3]
+        cost = pick(cost_t, fresh[4])
+        rule = jnp.zeros_like(m)
+        carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
+        return carry, (q, jnp.where(valid, wrap_angle(alpha), jnp.nan), jnp.where(valid, m, -1), valid, cost, rule,
+                       valid & ~tracked)
+
+    if method == "hold":
+        _, out = jax.lax.scan(hold_step, q1, (x, y, ref))
+    else:
+        init = (jnp.zeros_like(x[0]), jnp.full(x.shape[1:], -1 if mode is None else mode, jnp.int8),
+                jnp.zeros(x.shape[1:], bool))
+        _, out = jax.lax.scan(optimal_step, init, (x, y, ref))
     back = lambda v: jnp.moveaxis(v, 0, 1)                                # (T, B, ...) -> (B, T, ...)
-    q, alpha, m, valid, cost, rule = (back(v) for v in (q, alpha, m, valid, cost, rule))
-    return PositionPath(_unwrap(q, valid), _unwrap(alpha, valid), m, valid, cost, rule)
+    q, alpha, m, valid, cost, rule, restart = (back(v) for v in out)
+    return PositionPath(_unwrap(q, valid), _unwrap(alpha, valid), m, valid, cost, rule, restart)
 
 
-def position_path(robot, x, y, q1_start=None, mode=None, *, criterion="rms", reference=0.0) -> PositionPath:
-    """The paper's trajectory rule for a path of points (x, y): crank 1 keeps the previous
-    sample's angle ("one way of fixing a generalized coordinate is to keep its value equal to
-    the previous one"); where no configuration exists with it, the crank rule fixes it anew
-    (and that angle is held from then on).
+PATH_METHODS = ("hold", "optimal")
 
-    x, y: (*batch, T) broadcast; q1_start: (*batch,) or scalar, crank 1's angle before the
-    first sample (None: the crank rule fixes it there). Among the configurations with crank 1
-    at the held angle (two chain orientations x the modes allowed), ``criterion`` picks one
-    (as :func:`jaxik.ik_position` with ``method="hold"``); with ``mode=None`` the working mode
-    may change between samples, which the robot cannot follow continuously: fix ``mode`` for
-    a motion. Returns a :class:`PositionPath`.
+
+def position_path(robot, x, y, q1_start=None, mode=None, *, method="hold", criterion="rms",
+                  reference=0.0) -> PositionPath:
+    """Position-only IK along a path of points (x, y), the orientation resolved sample by sample.
+
+    method="hold" (default): the paper's trajectory rule: crank 1 keeps the previous sample's
+      angle ("one way of fixing a generalized coordinate is to keep its value equal to the
+      previous one"); where no configuration exists with it, the crank rule fixes it anew
+      (and that angle is held from then on). ``q1_start``: crank 1's angle before the first
+      sample, scalar or (*batch,) (None: the crank rule fixes it there). Among the
+      configurations with crank 1 at the held angle, ``criterion`` picks one (as
+      :func:`jaxik.ik_position` with ``method="hold"``).
+    method="optimal": the optimal orientation under ``criterion``, tracked: the first sample
+      takes the global optimum (:func:`jaxik.ik_position`), each next one the local optimum
+      reached by safeguarded Newton (TRACK_STEPS steps of at most TRACK_MAX_STEP rad, the
+      derivatives by autodiff) from the previous sample's orientation, in its working mode.
+      So the orientation moves continuously, where the per-point global optimum may jump
+      between minima; where the tracked orientation leaves the workspace the global optimum
+      is taken again (``restart``). Prefer a criterion with an interior optimum (rms_safe):
+      the rms optimum often lies at the edge of reach.
+
+    x, y: (*batch, T) broadcast. With ``mode=None`` the hold rule may change the working
+    mode between samples, which the robot cannot follow continuously: fix ``mode`` for a
+    motion. Returns a :class:`PositionPath`.
     """
     check_robot(robot, "position_path")
+    if method not in PATH_METHODS:
+        raise ValueError(f"position_path: method must be one of {PATH_METHODS}, got {method!r}")
+    if method == "optimal" and q1_start is not None:
+        raise ValueError("position_path: q1_start is only used by method='hold'")
     mode = normalize_mode(mode)
     crit = resolve_criterion(criterion, robot, "position_path")
     dt = float_dtype(x, y) if not all(isinstance(v, (int, float)) for v in (x, y)) else jnp.dtype(robot.dtype)
@@ -320,5 +405,5 @@ def position_path(robot, x, y, q1_start=None, mode=None, *, criterion="rms", ref
         raise ValueError(f"position_path: q1_start {q1.shape} does not broadcast to the batch {batch}") from None
     n = int(np.prod(batch))
     flat = [jnp.broadcast_to(v, shape).reshape(n, shape[-1]).T for v in (x, y, ref)]  # (T, n)
-    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], crit, mode, 72, 10)
+    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, 72, 10)
     return PositionPath(*(v.reshape(batch + v.shape[1:]) for v in out))

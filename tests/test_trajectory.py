@@ -225,6 +225,10 @@ def test_bad_input():
         jaxik.position_path(robot, np.zeros((2, 4)), np.zeros(4), q1_start=np.zeros(3))
     with pytest.raises(ValueError, match="T >= 1"):
         jaxik.position_path(robot, 0.5, 0.3)
+    with pytest.raises(ValueError, match="method"):
+        jaxik.position_path(robot, np.zeros(4), np.zeros(4), method="crank")
+    with pytest.raises(ValueError, match="q1_start"):
+        jaxik.position_path(robot, np.zeros(4), np.zeros(4), 0.3, method="optimal")
 
 
 def test_float32_paths():
@@ -280,3 +284,47 @@ def test_infeasible_samples_put_no_nan_into_gradients():
     g_part = np.asarray(jax.grad(on_the_valid_part)(pose[keep]))
     assert_close(np.asarray(g_all)[keep], g_part, 1e-11, rtol=1e-12)
     assert np.all(np.asarray(g_all)[~v] == 0)
+
+
+def rms_safe_public(robot, x, y, alpha, mode):
+    """rms_safe = |J_S|_F (1 + (cond / 10)^2) from the public IK, error and SVD condition number."""
+    q = jaxik.ik(robot, x, y, alpha, mode=mode).q
+    cond = np.asarray(jaxik.singularity(robot, q, x, y, alpha).cond)
+    return np.asarray(jaxik.positioning_error(robot, q, x, y, alpha)) * (1 + (cond / 10) ** 2)
+
+
+def test_tracked_optimal_orientation_is_a_continuous_local_optimum():
+    robot = jaxik.Manipulator.paper()
+    T = 40
+    s = np.linspace(0, 1, T)
+    x, y = 0.2 + 0.6 * s, 0.25 + 0.2 * np.sin(np.pi * s)
+    x[20:23] = 3.0                                                   # out of reach for a while
+    pp = jaxik.position_path(robot, x, y, method="optimal", criterion="rms_safe")
+    v, restart = np.asarray(pp.valid), np.asarray(pp.restart)
+    assert np.array_equal(v, ~np.isin(np.arange(T), [20, 21, 22]))
+    # Afresh at the first sample; after the gap it goes on from the last valid orientation if
+    # that is feasible there, else afresh.
+    assert restart[0] and not restart[1:20].any() and not restart[24:].any()
+    assert np.all(np.asarray(pp.rule)[v] == 0)
+    a, m, cost = np.asarray(pp.alpha), np.asarray(pp.mode), np.asarray(pp.cost)
+    # Where it starts afresh it is the global optimum: at or below a brute-force scan of the
+    # criterion (evaluated independently) over 1440 orientations x 8 modes, and near its best.
+    grid = np.linspace(-np.pi, np.pi, 1440, endpoint=False)
+    for k in np.flatnonzero(restart):
+        brute = np.nanmin(np.stack([rms_safe_public(robot, x[k], y[k], grid, mode) for mode in range(8)]))
+        assert brute * (1 - 1e-3) <= cost[k] <= brute * (1 + 1e-12)
+    # One mode and a continuous orientation along each stretch.
+    for part in (slice(0, 20), slice(23, T)):
+        assert len(np.unique(m[part])) == 1
+        assert np.abs(np.diff(a[part])).max() < 0.1
+    # Each sample is a local minimum of the criterion evaluated independently (SVD condition).
+    for mode in np.unique(m[v]):
+        k = np.flatnonzero(v & (m == mode))
+        here = rms_safe_public(robot, x[k], y[k], a[k], int(mode))
+        assert_close(cost[k], here, 0, rtol=1e-9, what="cost")
+        for d in (-1e-4, 1e-4):
+            assert np.all(here <= rms_safe_public(robot, x[k], y[k], a[k] + d, int(mode)) * (1 + 1e-12)), d
+    q = np.asarray(pp.q)[v]
+    res = jaxik.closure_residual(robot, q, x[v], y[v], a[v])
+    assert np.abs(np.asarray(res)).max() < 1e-12
+
