@@ -1,5 +1,6 @@
 """Trajectories: the joint path (with rates) of a pose path in one working mode, the pose path
-of a joint path by continuation, and the paper's hold rule along a path of points.
+of a joint path by continuation, and position-only IK along a path of points (the paper's
+hold rule, or the optimal orientation tracked).
 
 Paths run along axis -2 of a (*batch, T, 3) array (axis -1 of a (*batch, T) one); joint angles
 and orientations come back continuous along the path (unwrapped from the first valid sample,
@@ -122,9 +123,9 @@ def _crossings(det, valid):
     return valid & (before >= 0) & (det * prev < 0)
 
 
-def _prepare_path(robot, name, value, fn, dt=None):
+def _prepare_path(robot, name, value, fn):
     check_robot(robot, fn)
-    v = jnp.asarray(value) if dt is None else jnp.asarray(value, dt)
+    v = jnp.asarray(value)
     if not jnp.issubdtype(v.dtype, jnp.floating):
         v = v.astype(jnp.result_type(float))
     if v.ndim < 2 or v.shape[-1] != 3 or v.shape[-2] < 1:

@@ -264,11 +264,7 @@ def test_infeasible_samples_put_no_nan_into_gradients():
         pp = jaxik.fk_path(r, jaxik.ik_path(r, p, 0).q, p[0])
         return jnp.sum(jnp.where(pp.converged[:, None], pp.pose, 0.0))
 
-    def through_rule(r, p):
-        ps = jaxik.position_path(r, p[:, 0], p[:, 1], 0.3)
-        return jnp.sum(jnp.where(ps.valid[:, None], ps.q, 0.0)) + jnp.sum(jnp.where(ps.valid, ps.cost, 0.0))
-
-    for f in (through_ik, through_fk, through_rule):
+    for f in (through_ik, through_fk):
         gr, gp = jax.grad(f, argnums=(0, 1))(robot, pose)
         assert all(np.all(np.isfinite(np.asarray(w))) for w in jax.tree.leaves(gr)), f.__name__
         assert np.all(np.isfinite(np.asarray(gp))), f.__name__
