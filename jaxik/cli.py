@@ -1,4 +1,4 @@
-"""The ``jaxik`` command line: ik, fk, position, sweep, figures.
+"""The ``jaxik`` command line: ik, fk, position, sweep, calibrate, figures.
 
 Bad input exits with status 2 and a one-line message; nothing partial is written.
 """
@@ -6,9 +6,14 @@ Bad input exits with status 2 and a one-line message; nothing partial is written
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import sys
 from pathlib import Path
+
+
+#: jaxik.CALIBRATION_PARAMETERS, spelled out so that building the parser imports no JAX.
+CALIBRATION_GROUPS = ("base", "crank", "coupler", "platform", "offsets")
 
 
 class UsageError(Exception):
@@ -236,6 +241,97 @@ def cmd_figures(args):
     return 0
 
 
+def read_measurements(path):
+    """(q (N, 3), pose (N, 3)) from a CSV with a header naming q1 q2 q3 x y alpha (any order,
+    other columns ignored) or an .npz holding arrays q and pose."""
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"measurement file not found: {path}")
+    try:
+        if path.suffix == ".npz":
+            with np.load(path) as data:
+                if not {"q", "pose"} <= set(data.files):
+                    raise UsageError(f"{path}: expected arrays q and pose, got {sorted(data.files)}")
+                q, pose = np.asarray(data["q"], float), np.asarray(data["pose"], float)
+        else:
+            with open(path, newline="") as fh:
+                rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+            if not rows:
+                raise UsageError(f"{path}: empty file")
+            header = [h.strip().lower() for h in rows[0]]
+            need = ("q1", "q2", "q3", "x", "y", "alpha")
+            missing = [h for h in need if h not in header]
+            if missing:
+                raise UsageError(f"{path}: the header must name {', '.join(need)}; missing {', '.join(missing)}")
+            cols = [header.index(h) for h in need]
+            try:
+                table = np.array([[float(r[c]) for c in cols] for r in rows[1:]], float).reshape(-1, 6)
+            except (ValueError, IndexError) as err:
+                raise UsageError(f"{path}: bad number or short row: {err}") from None
+            q, pose = table[:, :3], table[:, 3:]
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror}") from None
+    except ValueError as err:
+        raise UsageError(f"{path}: {err}") from None
+    return q, pose
+
+
+def robot_to_toml(robot, comments=()) -> str:
+    """The TOML text :func:`robot_from_toml` reads back (floats written to round-trip exactly)."""
+    import numpy as np
+
+    fmt = lambda v: "[" + ", ".join(fmt(w) for w in v) + "]" if np.ndim(v) else repr(float(v))
+    lines = [f"# {c}" for c in comments]
+    for name, value in robot.to_dict().items():
+        lines.append(f"{name} = {fmt(np.asarray(value))}")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_calibrate(args):
+    import numpy as np
+
+    import jaxik
+    from ._io import atomic_path
+
+    robot = load_robot(args)
+    out = Path(args.out)
+    if out.suffix != ".toml":
+        raise UsageError(f"--out must end in .toml, got {args.out}")
+    from ._io import check_writable_dir
+
+    try:
+        check_writable_dir(out.parent if str(out.parent) else ".")
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    q, pose = read_measurements(args.data)
+    try:
+        cal = jaxik.calibrate(robot, q.astype(np.float32) if args.float32 else q,
+                              pose.astype(np.float32) if args.float32 else pose, params=args.params)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if cal.rank < len(cal.singular_values):
+        raise UsageError(f"the measurements determine only {cal.rank} of {len(cal.singular_values)} parameter "
+                         "combinations (vary the orientation and the configurations, or estimate fewer groups "
+                         "with --params); nothing written")
+    offsets = np.asarray(cal.offsets, float)
+    notes = [f"calibrated by jaxik {jaxik.__version__} from {len(q)} measurements in {Path(args.data).name}",
+             f"estimated: {', '.join(args.params)}; rank {cal.rank} of {len(cal.singular_values)}; "
+             f"rms closure residual {float(cal.rms):.3g}",
+             "joint offsets (crank angle = measured + offset): " + ", ".join(f"{v:.12g}" for v in offsets)]
+    with atomic_path(out) as tmp:
+        tmp.write_text(robot_to_toml(cal.robot, notes))
+    print(f"calibrate: {len(q)} measurements, {cal.iterations} iterations, converged {cal.converged}, "
+          f"rank {cal.rank} of {len(cal.singular_values)}, rms residual {float(cal.rms):.3g}")
+    for g, std in cal.std.items():
+        value = offsets if g == "offsets" else np.asarray(getattr(cal.robot, g))
+        print(f"  {g:<9} " + " ".join(f"{v: .9f}" for v in np.ravel(value))
+              + "  (std " + " ".join(f"{s:.2g}" for s in np.ravel(std)) + ")")
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser():
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
@@ -276,6 +372,14 @@ def build_parser():
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_robot_args(s)
     s.set_defaults(func=cmd_sweep)
+
+    s = sub.add_parser("calibrate", help="estimate the geometry and joint offsets from measured (q, pose) pairs")
+    s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y,alpha, or .npz with arrays q and pose")
+    s.add_argument("--params", nargs="+", default=list(CALIBRATION_GROUPS), choices=CALIBRATION_GROUPS,
+                   help="parameter groups to estimate (default all); the robot options give the nominal values")
+    s.add_argument("--out", default="calibrated.toml", help="calibrated robot file (.toml, written atomically)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_calibrate)
 
     s = sub.add_parser("figures", help="write the paper's figures (Figs. 5-14) and extra maps as PNG")
     s.add_argument("--out", default="figures", help="output folder")

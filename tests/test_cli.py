@@ -107,7 +107,73 @@ def test_bad_robot_files(tmp_path, content, msg, capsys):
 def test_help_for_every_subcommand(capsys):
     from jaxik.cli import main  # in process: the other tests run the entry point itself
 
-    for sub in ("ik", "fk", "position", "sweep", "figures"):
+    for sub in ("ik", "fk", "position", "sweep", "calibrate", "figures"):
         with pytest.raises(SystemExit) as exit_:
             main([sub, "--help"])
         assert exit_.value.code == 0 and f"usage: jaxik {sub}" in capsys.readouterr().out
+
+
+def calibration_data(rng, n=40, alpha_spread=0.6):
+    """A robot 1% off the paper's, joint offsets, and n measured (q, pose) pairs of it."""
+    paper = jaxik.Manipulator.paper()
+    true = jaxik.Manipulator(**{g: np.asarray(getattr(paper, g)) + rng.normal(0, 0.01, np.shape(getattr(paper, g)))
+                                for g in ("base", "crank", "coupler", "platform")})
+    offsets = rng.normal(0, 0.02, 3)
+    P = np.stack([rng.uniform(0.2, 0.8, 20 * n), rng.uniform(0.1, 0.6, 20 * n),
+                  0.1 + rng.uniform(-1, 1, 20 * n) * alpha_spread], -1)
+    sol = jaxik.ik(true, *P.T, mode=0)
+    v = np.asarray(sol.valid)
+    return true, offsets, np.asarray(sol.q)[v][:n] - offsets, P[v][:n]
+
+
+def test_calibrate_writes_a_robot_file_that_loads_back(tmp_path, capsys):
+    from jaxik.cli import CALIBRATION_GROUPS, robot_from_toml
+
+    assert CALIBRATION_GROUPS == tuple(jaxik.CALIBRATION_PARAMETERS)
+    true, offsets, q, P = calibration_data(np.random.default_rng(7))
+    # Columns in another order, an extra column and a comment line.
+    data = tmp_path / "meas.csv"
+    rows = ["# measured on the bench", "alpha,x,y,q3,q2,q1,temperature"]
+    rows += [",".join(repr(float(v)) for v in (p[2], p[0], p[1], qq[2], qq[1], qq[0], 21.5)) for qq, p in zip(q, P)]
+    data.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "cal" / "robot.toml"
+    code, stdout, err = main_in_process(["calibrate", str(data), "--out", str(out)], capsys)
+    assert code == 0, err
+    assert "rank 21 of 21" in stdout and "offsets" in stdout
+    got = robot_from_toml(out)
+    for g in ("base", "crank", "coupler", "platform"):
+        np.testing.assert_allclose(np.asarray(getattr(got, g)), np.asarray(getattr(true, g)), atol=1e-10, rtol=0)
+    line = [ln for ln in out.read_text().splitlines() if ln.startswith("# joint offsets")][0]
+    np.testing.assert_allclose([float(v) for v in line.split(":")[1].split(",")], offsets, atol=1e-10)
+    # An .npz and one group, from the calibrated robot file as the nominal one.
+    npz = tmp_path / "meas.npz"
+    np.savez(npz, q=q, pose=P)
+    code, stdout, err = main_in_process(["calibrate", str(npz), "--params", "offsets", "--robot", str(out),
+                                         "--out", str(tmp_path / "again.toml")], capsys)
+    assert code == 0, err
+    assert (tmp_path / "again.toml").read_text().split("\n", 3)[3] == out.read_text().split("\n", 3)[3]
+
+
+def test_calibrate_bad_input_writes_nothing(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _, _, q, P = calibration_data(np.random.default_rng(8))
+    _, _, q1, P1 = calibration_data(np.random.default_rng(9), alpha_spread=0.0)   # one orientation
+    (tmp_path / "cols.csv").write_text("q1,q2,x,y,alpha\n1,2,3,4,5\n")
+    (tmp_path / "text.csv").write_text("q1,q2,q3,x,y,alpha\n1,2,3,4,5,six\n")
+    np.savez(tmp_path / "few.npz", q=q[:3], pose=P[:3])
+    np.savez(tmp_path / "flat.npz", q=q1, pose=P1)
+    np.savez(tmp_path / "names.npz", joints=q, pose=P)
+    before = set(os.listdir(tmp_path))
+    for args, msg in [(["calibrate", "missing.csv"], "not found"),
+                      (["calibrate", "cols.csv"], "missing q3"),
+                      (["calibrate", "text.csv"], "bad number"),
+                      (["calibrate", "few.npz"], "equations"),
+                      (["calibrate", "names.npz"], "expected arrays q and pose"),
+                      (["calibrate", "flat.npz"], "determine only 15 of 21"),
+                      (["calibrate", "few.npz", "--out", "r.txt"], ".toml"),
+                      (["calibrate", "few.npz", "--params", "mass"], "invalid choice"),
+                      (["calibrate", "few.npz", "--out", "/proc/no/r.toml"], "output folder")]:
+        code, out, err = main_in_process(args, capsys)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and msg in lines[0] and "Traceback" not in err, (args, err)
+    assert set(os.listdir(tmp_path)) == before, "nothing written"
