@@ -195,19 +195,25 @@ def cmd_position(args):
     return 0
 
 
-def cmd_sweep(args):
-    import jaxik
-
-    robot = load_robot(args)
-    out = Path(args.out)
-    if out.suffix != ".npz":
-        raise UsageError(f"--out must end in .npz, got {args.out}")
+def _output_file(name, suffix) -> Path:
+    """--out as a Path with ``suffix`` in a writable folder (checked before any work)."""
     from ._io import check_writable_dir
 
+    out = Path(name)
+    if out.suffix != suffix:
+        raise UsageError(f"--out must end in {suffix}, got {name}")
     try:
         check_writable_dir(out.parent if str(out.parent) else ".")
     except ValueError as err:
         raise UsageError(str(err)) from None
+    return out
+
+
+def cmd_sweep(args):
+    import jaxik
+
+    robot = load_robot(args)
+    out = _output_file(args.out, ".npz")
     try:
         ws = jaxik.sweep(robot, x=(args.x[0], args.x[1], args.nx), y=(args.y[0], args.y[1], args.ny),
                          alpha=(args.alpha[0], args.alpha[1], args.nalpha), modes=args.modes,
@@ -296,15 +302,7 @@ def cmd_calibrate(args):
     from ._io import atomic_path
 
     robot = load_robot(args)
-    out = Path(args.out)
-    if out.suffix != ".toml":
-        raise UsageError(f"--out must end in .toml, got {args.out}")
-    from ._io import check_writable_dir
-
-    try:
-        check_writable_dir(out.parent if str(out.parent) else ".")
-    except ValueError as err:
-        raise UsageError(str(err)) from None
+    out = _output_file(args.out, ".toml")
     q, pose = read_measurements(args.data)
     try:
         cal = jaxik.calibrate(robot, q.astype(np.float32) if args.float32 else q,
