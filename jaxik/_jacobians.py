@@ -143,11 +143,16 @@ def jacobians(robot: Manipulator, q, x, y, alpha):
     return _jacobians_jit(*prepare_configuration(robot, q, x, y, alpha, "jacobians"))
 
 
-@jax.jit
-def _forward_jacobian(robot, q, x, y, alpha):
+def forward_jacobian_det(robot, q, x, y, alpha):
+    """J = A^-1 B (*b, 3, 3) and det A (*b,) of configurations of one batch shape."""
     mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
     adj, det = _adjugate_det(mat_a)
-    return adj * b_diag[..., None, :] / det[..., None, None]
+    return adj * b_diag[..., None, :] / det[..., None, None], det
+
+
+@jax.jit
+def _forward_jacobian(robot, q, x, y, alpha):
+    return forward_jacobian_det(robot, q, x, y, alpha)[0]
 
 
 def forward_jacobian(robot: Manipulator, q, x, y, alpha):

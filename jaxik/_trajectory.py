@@ -19,7 +19,7 @@ import numpy as np
 from ._criteria import resolve_criterion
 from ._fk import _elbow_lists, _newton, _size, safe_closure
 from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode, solve_signed
-from ._jacobians import _adjugate_det, _jacobians, adjugate_det_rows, characteristic_length, leg_rows
+from ._jacobians import adjugate_det_rows, characteristic_length, forward_jacobian_det, leg_rows
 from ._numerics import eps, float_dtype, sincos_cephes, sincos_xla, with_fast_sincos, wrap_angle
 from ._position import _cost, _costs, _ik_position_block, _Runs
 
@@ -183,28 +183,16 @@ def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
     if mode is None:
         raise ValueError("ik_path: give one working mode (an int 0..7 or a sign triple); a path follows one mode")
     pose = _prepare_path(robot, "pose", pose, "ik_path")
-    dt = pose.dtype
+    if pose_ddot is not None and pose_dot is None:
+        raise ValueError("ik_path: pose_ddot needs pose_dot")
     rates = []
     for name, v in (("pose_dot", pose_dot), ("pose_ddot", pose_ddot)):
-        if v is None:
-            break
-        v = jnp.asarray(v, dt)
+        v = jnp.zeros_like(pose) if v is None else jnp.asarray(v, pose.dtype)
         if v.shape != pose.shape:
             raise ValueError(f"ik_path: {name} must have the shape of pose {pose.shape}, got {v.shape}")
         rates.append(v)
-    if pose_ddot is not None and pose_dot is None:
-        raise ValueError("ik_path: pose_ddot needs pose_dot")
-    zeros = jnp.zeros_like(pose)
-    rates += [zeros] * (2 - len(rates))
     order = 0 if pose_dot is None else 1 if pose_ddot is None else 2
-    return _ik_path(robot.astype(dt), pose, *rates, mode, order)
-
-
-def _forward(robot, q, pose):
-    """J = A^-1 B at (q, pose) and det A."""
-    mat_a, b = _jacobians(robot, q, pose[..., 0], pose[..., 1], pose[..., 2])
-    adj, det = _adjugate_det(mat_a)
-    return adj * b[..., None, :] / det[..., None, None], det
+    return _ik_path(robot.astype(pose.dtype), pose, *rates, mode, order)
 
 
 @functools.partial(jax.jit, static_argnames=("iters",))
@@ -223,7 +211,7 @@ def _fk_path(robot, q, start, iters, tol):
         x, y, a = _newton(robot, Ax, Ay, [prev[..., k] for k in range(3)], iters)
         res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, a)])
         pose = jnp.stack([x, y, prev[..., 2] + wrap_angle(a - prev[..., 2])], -1)  # alpha continuous
-        j_now, det = _forward(robot, q_now, pose)
+        j_now, det = forward_jacobian_det(robot, q_now, *(pose[..., k] for k in range(3)))
         # On one smooth branch the step agrees with the trapezoidal rule on pose' = J q' to
         # third order in the step; a jump to another branch does not.
         trap = 0.5 * jnp.sum((j_prev + j_now) * (q_now - q_prev)[..., None, :], -1)
@@ -237,7 +225,7 @@ def _fk_path(robot, q, start, iters, tol):
         return carry, (jnp.where(keep, pose, jnp.nan), ok, res, det)
 
     q0 = jnp.where(jnp.isfinite(qt[0]), qt[0], 0.0)
-    j0, _ = _forward(robot, q0, start)
+    j0, _ = forward_jacobian_det(robot, q0, *(start[..., k] for k in range(3)))
     init = (start, q0, j0, jnp.zeros(start.shape[:-1], bool))
     _, (pose, ok, res, det) = jax.lax.scan(step, init, qt)
     pose = jnp.moveaxis(pose, 0, -2)                                      # (*b, T, 3)
@@ -328,18 +316,14 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
         tracked = have & jnp.isfinite(c)
         q_t, _ = solve_signed(robot, x, y, alpha, jnp.asarray(MODES > 0)[m_safe], sincos_xla)
         cost_t = _cost(robot, crit, q_t, x, y, alpha, tracked, ref)
+        mine = (jnp.where(tracked[:, None], q_t, jnp.nan), alpha, m_safe.astype(jnp.int8), tracked, cost_t,
+                jnp.zeros_like(m0))
         # Where nothing is tracked (the first sample, or the previous optimum left the
         # workspace), the global optimum, computed only when some point needs it.
-        fresh = jax.lax.cond(jnp.all(tracked), lambda *a: (q_t, alpha, m_safe.astype(jnp.int8), tracked, cost_t,
-                                                            jnp.zeros_like(m0)),
-                             lambda *a: solve("optimal", *a), x, y, jnp.zeros_like(x), ref)
+        fresh = jax.lax.cond(jnp.all(tracked), lambda *_: mine,
+                             lambda x, y, ref: solve("optimal", x, y, jnp.zeros_like(x), ref), x, y, ref)
         pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
-        q = pick(jnp.where(tracked[:, None], q_t, jnp.nan), fresh[0])
-        alpha = pick(alpha, fresh[1])
-        m = pick(m_safe.astype(jnp.int8), fresh[2])
-        valid = tracked | fresh[3]
-        cost = pick(cost_t, fresh[4])
-        rule = jnp.zeros_like(m)
+        q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh))
         carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
         return carry, (q, jnp.where(valid, wrap_angle(alpha), jnp.nan), jnp.where(valid, m, -1), valid, cost, rule,
                        valid & ~tracked)
