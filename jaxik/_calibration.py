@@ -46,16 +46,18 @@ class Calibration(NamedTuple):
     converged: bool
 
 
+def _values(robot, offsets):
+    return {"base": robot.base, "crank": robot.crank, "coupler": robot.coupler, "platform": robot.platform,
+            "offsets": offsets}
+
+
 def _pack(robot, offsets, groups):
-    values = {"base": robot.base, "crank": robot.crank, "coupler": robot.coupler, "platform": robot.platform,
-              "offsets": offsets}
+    values = _values(robot, offsets)
     return jnp.concatenate([jnp.ravel(values[g]) for g in groups])
 
 
 def _unpack(theta, robot, offsets, groups):
-    values = {"base": robot.base, "crank": robot.crank, "coupler": robot.coupler, "platform": robot.platform,
-              "offsets": offsets}
-    k = 0
+    values, k = _values(robot, offsets), 0
     for g in groups:
         n = PARAMETERS[g]
         values[g] = theta[k:k + n].reshape(np.shape(values[g]))
@@ -71,11 +73,11 @@ def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
         r, o = _unpack(theta, robot, offsets, groups)
         return _closure_residual(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2]).ravel()
 
-    jac = jax.jacfwd(residual)
+    jac = jax.jacfwd(lambda theta: (residual(theta),) * 2, has_aux=True)  # (J, r) in one pass
 
     def body(state):
         theta, lam, it, _, _ = state
-        r, J = residual(theta), jac(theta)
+        J, r = jac(theta)
         g, H = J.T @ r, J.T @ J
         d2 = jnp.maximum(jnp.diag(H), jnp.finfo(theta.dtype).tiny)
         step = -jnp.linalg.solve(H + lam * jnp.diag(d2), g)
@@ -91,7 +93,7 @@ def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
 
     theta0 = _pack(robot, offsets, groups)
     theta, _, it, done, _ = jax.lax.while_loop(cond, body, (theta0, jnp.asarray(1e-3, theta0.dtype), 0, False, False))
-    r, J = residual(theta), jac(theta)
+    J, r = jac(theta)
     new, o = _unpack(theta, robot, offsets, groups)
     return new, o, r.reshape(-1, 3), J, it, done
 
