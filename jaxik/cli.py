@@ -9,6 +9,7 @@ import argparse
 import csv
 import math
 import sys
+import zipfile
 from pathlib import Path
 
 
@@ -279,7 +280,7 @@ def read_measurements(path):
             q, pose = table[:, :3], table[:, 3:]
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
-    except ValueError as err:
+    except (ValueError, zipfile.BadZipFile) as err:
         raise UsageError(f"{path}: {err}") from None
     return q, pose
 

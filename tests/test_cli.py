@@ -163,12 +163,14 @@ def test_calibrate_bad_input_writes_nothing(tmp_path, monkeypatch, capsys):
     np.savez(tmp_path / "few.npz", q=q[:3], pose=P[:3])
     np.savez(tmp_path / "flat.npz", q=q1, pose=P1)
     np.savez(tmp_path / "names.npz", joints=q, pose=P)
+    (tmp_path / "cut.npz").write_bytes((tmp_path / "names.npz").read_bytes()[:200])
     before = set(os.listdir(tmp_path))
     for args, msg in [(["calibrate", "missing.csv"], "not found"),
                       (["calibrate", "cols.csv"], "missing q3"),
                       (["calibrate", "text.csv"], "bad number"),
                       (["calibrate", "few.npz"], "equations"),
                       (["calibrate", "names.npz"], "expected arrays q and pose"),
+                      (["calibrate", "cut.npz"], "cut.npz"),
                       (["calibrate", "flat.npz"], "determine only 15 of 21"),
                       (["calibrate", "few.npz", "--out", "r.txt"], ".toml"),
                       (["calibrate", "few.npz", "--params", "mass"], "invalid choice"),
