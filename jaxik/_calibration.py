@@ -4,7 +4,7 @@ on the loop-closure residuals with the Jacobian by forward-mode autodiff."""
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -33,6 +33,8 @@ class Calibration(NamedTuple):
     singular_values: (n_params,) of the column-scaled Jacobian, largest first.
     iterations: Levenberg-Marquardt iterations taken.
     converged:  the relative step fell below ``xtol``.
+    alpha:      (N,) the orientations estimated where only positions were measured
+                (std["alpha"] their standard deviations), else None.
     """
 
     robot: Manipulator
@@ -44,6 +46,7 @@ class Calibration(NamedTuple):
     singular_values: jax.Array
     iterations: int
     converged: bool
+    alpha: Optional[jax.Array] = None
 
 
 def _values(robot, offsets):
@@ -51,27 +54,36 @@ def _values(robot, offsets):
             "offsets": offsets}
 
 
-def _pack(robot, offsets, groups):
+def _pack(robot, offsets, alpha, groups, u1):
+    """The parameter vector: the groups, then the unmeasured orientations. With those, platform
+    point 1 is its distance along the fixed direction u1 (the platform frame's gauge)."""
     values = _values(robot, offsets)
-    return jnp.concatenate([jnp.ravel(values[g]) for g in groups])
+    if u1 is not None and "platform" in groups:
+        p = values["platform"]
+        values["platform"] = jnp.concatenate([(p[0] @ u1)[None], jnp.ravel(p[1:])])
+    return jnp.concatenate([jnp.ravel(values[g]) for g in groups] + ([] if alpha is None else [alpha]))
 
 
-def _unpack(theta, robot, offsets, groups):
+def _unpack(theta, robot, offsets, groups, u1):
+    """(robot, offsets, alpha or None) from the parameter vector of :func:`_pack`."""
     values, k = _values(robot, offsets), 0
     for g in groups:
-        n = PARAMETERS[g]
-        values[g] = theta[k:k + n].reshape(np.shape(values[g]))
+        n = PARAMETERS[g] - (g == "platform" and u1 is not None)
+        v = theta[k:k + n]
+        if g == "platform" and u1 is not None:
+            v = jnp.concatenate([v[0] * u1, v[1:]])
+        values[g] = v.reshape(np.shape(values[g]))
         k += n
     new = Manipulator.tree_unflatten(None, (values["base"], values["crank"], values["coupler"], values["platform"],
                                             robot.joint_limits))
-    return new, values["offsets"]
+    return new, values["offsets"], (theta[k:] if theta.shape[0] > k else None)
 
 
 @functools.partial(jax.jit, static_argnames=("groups", "max_iters"))
-def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
+def _levenberg_marquardt(robot, offsets, q, pose, alpha0, groups, max_iters, xtol, u1):
     def residual(theta):
-        r, o = _unpack(theta, robot, offsets, groups)
-        return _closure_residual(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2]).ravel()
+        r, o, a = _unpack(theta, robot, offsets, groups, u1)
+        return _closure_residual(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2] if a is None else a).ravel()
 
     jac = jax.jacfwd(lambda theta: (residual(theta),) * 2, has_aux=True)  # (J, r) in one pass
 
@@ -91,11 +103,11 @@ def _levenberg_marquardt(robot, offsets, q, pose, groups, max_iters, xtol):
     def cond(state):
         return (state[2] < max_iters) & ~state[3] & ~state[4]
 
-    theta0 = _pack(robot, offsets, groups)
+    theta0 = _pack(robot, offsets, alpha0, groups, u1)
     theta, _, it, done, _ = jax.lax.while_loop(cond, body, (theta0, jnp.asarray(1e-3, theta0.dtype), 0, False, False))
     J, r = jac(theta)
-    new, o = _unpack(theta, robot, offsets, groups)
-    return new, o, r.reshape(-1, 3), J, it, done
+    new, o, a = _unpack(theta, robot, offsets, groups, u1)
+    return new, o, a, r.reshape(-1, 3), J, it, done
 
 
 def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=None, *, max_iters: int = 50,
@@ -114,6 +126,11 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     them, or after ``max_iters``. Float64 is recommended (``jax_enable_x64``). Returns a
     :class:`Calibration`; check ``rank`` (with every group and poses of one orientation only,
     base and platform points trade off: rank 15 of 21).
+
+    With pose (N, 2), positions only (a tracker on S), the N orientations are estimated too,
+    each started where the nominal robot's loops close best over 720 orientations. Turning the platform frame then changes nothing measured, so the direction
+    of platform point 1 stays as in ``robot`` (its distance from S is estimated): the
+    orientations are in that frame.
     """
     check_robot(robot, "calibrate")
     if isinstance(params, str):
@@ -125,25 +142,36 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     groups = tuple(g for g in PARAMETERS if g in params)                  # a canonical order
     dt = float_dtype(q, pose)                                             # computed in the data's dtype
     q, pose = np.asarray(q, float), np.asarray(pose, float)
-    if q.ndim != 2 or q.shape[1] != 3 or pose.shape != q.shape:
-        raise ValueError(f"calibrate: q and pose must both have shape (N, 3), got {q.shape} and {pose.shape}")
+    if q.ndim != 2 or q.shape[1] != 3 or pose.ndim != 2 or pose.shape[0] != q.shape[0] or pose.shape[1] not in (2, 3):
+        raise ValueError(f"calibrate: q must have shape (N, 3) and pose (N, 3) or (N, 2), got {q.shape} and "
+                         f"{pose.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pose))):
         raise ValueError("calibrate: q and pose must be finite (drop the failed measurements)")
-    n_params = sum(PARAMETERS[g] for g in groups)
-    if 3 * len(q) < n_params:
-        raise ValueError(f"calibrate: {len(q)} measurements give {3 * len(q)} equations for {n_params} parameters")
     offsets = np.zeros(3) if offsets is None else np.asarray(offsets, float)
     if offsets.shape != (3,) or not np.all(np.isfinite(offsets)):
         raise ValueError(f"calibrate: offsets must be 3 finite numbers, got {offsets!r}")
+    positions_only = pose.shape[1] == 2
+    u1 = None
+    if positions_only and "platform" in groups:
+        p1 = np.asarray(robot.platform[0], float)
+        if not np.linalg.norm(p1) > 0:
+            raise ValueError("calibrate: with positions only, platform point 1's direction fixes the platform frame; "
+                             "it must not be at S")
+        u1 = p1 / np.linalg.norm(p1)
+    n_params = sum(PARAMETERS[g] for g in groups) - (u1 is not None) + positions_only * len(q)
+    if 3 * len(q) < n_params:
+        raise ValueError(f"calibrate: {len(q)} measurements give {3 * len(q)} equations for {n_params} parameters")
     if not isinstance(max_iters, (int, np.integer)) or max_iters < 1:
         raise ValueError(f"calibrate: max_iters must be a positive int, got {max_iters!r}")
     if xtol is None:
         xtol = float(np.finfo(np.dtype(dt)).eps) ** 0.75
     if not (np.isfinite(xtol) and xtol > 0):
         raise ValueError(f"calibrate: xtol must be positive, got {xtol!r}")
-    new, o, r, J, it, done = _levenberg_marquardt(robot.astype(dt), jnp.asarray(offsets, dt), jnp.asarray(q, dt),
-                                                  jnp.asarray(pose, dt), groups, int(max_iters),
-                                                  jnp.asarray(xtol, dt))
+    alpha0 = _starting_orientations(robot.astype(dt), jnp.asarray(q + offsets, dt), pose) if positions_only else None
+    new, o, alpha, r, J, it, done = _levenberg_marquardt(
+        robot.astype(dt), jnp.asarray(offsets, dt), jnp.asarray(q, dt), jnp.asarray(pose, dt),
+        None if alpha0 is None else jnp.asarray(alpha0, dt), groups, int(max_iters), jnp.asarray(xtol, dt),
+        None if u1 is None else jnp.asarray(u1, dt))
     # Identifiability and the covariance sigma^2 (J^T J)^-1, on the column-scaled Jacobian.
     J = np.asarray(J, np.float64)
     col = np.linalg.norm(J, axis=0)
@@ -153,12 +181,26 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     dof = r.size - n_params
     sigma2 = float(np.sum(np.asarray(r, np.float64) ** 2) / dof) if dof > 0 else np.nan
     if rank == n_params:
-        var = sigma2 * np.sum((vt.T / sv) ** 2, 1) / col**2
-        std_flat = np.sqrt(var)
+        std_flat = np.sqrt(sigma2 * np.sum((vt.T / sv) ** 2, 1) / col**2)
     else:
         std_flat = np.full(n_params, np.nan)
     std, k = {}, 0
     for g in groups:
-        std[g] = std_flat[k:k + PARAMETERS[g]].reshape((3, 2) if g in ("base", "platform") else (3,))
-        k += PARAMETERS[g]
-    return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done))
+        n = PARAMETERS[g] - (g == "platform" and u1 is not None)
+        v = std_flat[k:k + n]
+        if g == "platform" and u1 is not None:  # point 1 moves along u1 only
+            v = np.concatenate([v[0] * np.abs(u1), v[1:]])
+        std[g] = v.reshape((3, 2) if g in ("base", "platform") else (3,))
+        k += n
+    if positions_only:
+        std["alpha"] = std_flat[k:]
+    return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done), alpha)
+
+
+def _starting_orientations(robot, q, positions, n=720):
+    """For each measurement, the orientation (of n) at which the nominal robot's loops, with the
+    measured angles and working point, close best (N,)."""
+    grid = jnp.linspace(-jnp.pi, jnp.pi, n, endpoint=False, dtype=q.dtype)
+    x, y = (jnp.asarray(positions[:, k, None], q.dtype) for k in range(2))
+    r = _closure_residual(robot, q[:, None, :], x, y, grid[None, :])           # (N, n, 3)
+    return np.asarray(grid)[np.asarray(jnp.argmin(jnp.sum(r * r, -1), 1))]

@@ -249,8 +249,8 @@ def cmd_figures(args):
 
 
 def read_measurements(path):
-    """(q (N, 3), pose (N, 3)) from a CSV with a header naming q1 q2 q3 x y alpha (any order,
-    other columns ignored) or an .npz holding arrays q and pose."""
+    """(q (N, 3), pose (N, 3) or (N, 2)) from a CSV with a header naming q1 q2 q3 x y and, if
+    measured, alpha (any order, other columns ignored) or an .npz holding arrays q and pose."""
     import numpy as np
 
     path = Path(path)
@@ -268,13 +268,14 @@ def read_measurements(path):
             if not rows:
                 raise UsageError(f"{path}: empty file")
             header = [h.strip().lower() for h in rows[0]]
-            need = ("q1", "q2", "q3", "x", "y", "alpha")
+            need = ("q1", "q2", "q3", "x", "y") + (("alpha",) if "alpha" in header else ())
             missing = [h for h in need if h not in header]
             if missing:
-                raise UsageError(f"{path}: the header must name {', '.join(need)}; missing {', '.join(missing)}")
+                raise UsageError(f"{path}: the header must name q1, q2, q3, x, y (and alpha if measured); "
+                                 f"missing {', '.join(missing)}")
             cols = [header.index(h) for h in need]
             try:
-                table = np.array([[float(r[c]) for c in cols] for r in rows[1:]], float).reshape(-1, 6)
+                table = np.array([[float(r[c]) for c in cols] for r in rows[1:]], float).reshape(-1, len(need))
             except (ValueError, IndexError) as err:
                 raise UsageError(f"{path}: bad number or short row: {err}") from None
             q, pose = table[:, :3], table[:, 3:]
@@ -321,9 +322,12 @@ def cmd_calibrate(args):
              "joint offsets (crank angle = measured + offset): " + ", ".join(f"{v:.12g}" for v in offsets)]
     with atomic_path(out) as tmp:
         tmp.write_text(robot_to_toml(cal.robot, notes))
+    if cal.alpha is not None:
+        print(f"calibrate: positions only: {len(q)} orientations estimated too (median std "
+              f"{float(np.median(cal.std['alpha'])):.2g} rad)")
     print(f"calibrate: {len(q)} measurements, {cal.iterations} iterations, converged {cal.converged}, "
           f"rank {cal.rank} of {len(cal.singular_values)}, rms residual {float(cal.rms):.3g}")
-    for g, std in cal.std.items():
+    for g, std in ((g, v) for g, v in cal.std.items() if g != "alpha"):
         value = offsets if g == "offsets" else np.asarray(getattr(cal.robot, g))
         print(f"  {g:<9} " + " ".join(f"{v: .9f}" for v in np.ravel(value))
               + "  (std " + " ".join(f"{s:.2g}" for s in np.ravel(std)) + ")")
@@ -373,7 +377,8 @@ def build_parser():
     s.set_defaults(func=cmd_sweep)
 
     s = sub.add_parser("calibrate", help="estimate the geometry and joint offsets from measured (q, pose) pairs")
-    s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y,alpha, or .npz with arrays q and pose")
+    s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y (and alpha if measured), or .npz with "
+                   "arrays q and pose")
     s.add_argument("--params", nargs="+", default=list(CALIBRATION_GROUPS), choices=CALIBRATION_GROUPS,
                    help="parameter groups to estimate (default all); the robot options give the nominal values")
     s.add_argument("--out", default="calibrated.toml", help="calibrated robot file (.toml, written atomically)")

@@ -3,7 +3,7 @@ import pytest
 from scipy.optimize import least_squares
 
 import jaxik
-from helpers import assert_close, constructed_configuration, mode_index
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 GROUPS = ("base", "crank", "coupler", "platform")
 
@@ -108,7 +108,11 @@ def test_bad_input():
     with pytest.raises(ValueError, match="params"):
         jaxik.calibrate(robot, q, P, params=())
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
-        jaxik.calibrate(robot, q, P[:, :2])
+        jaxik.calibrate(robot, q, np.zeros((10, 4)))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        jaxik.calibrate(robot, q, P[:9])
+    with pytest.raises(ValueError, match="equations"):
+        jaxik.calibrate(robot, q[:6], P[:6, :2])                       # 18 equations, 20 + 6 unknowns
     with pytest.raises(ValueError, match="finite"):
         jaxik.calibrate(robot, np.full((10, 3), np.nan), P)
     with pytest.raises(ValueError, match="equations"):
@@ -128,3 +132,30 @@ def test_float32(rng):
     c = jaxik.calibrate(perturbed(true, rng, 0.01), q.astype(np.float32), P.astype(np.float32))
     assert c.offsets.dtype == np.float32 and c.converged and c.rank == 21
     assert_close(flat(c.robot, c.offsets), flat(true, offsets), 1e-4, what="float32 parameters")
+
+
+def test_positions_only(rng):
+    """A tracker on S and no orientation: the orientations are estimated with the geometry."""
+    nominal = jaxik.Manipulator.paper()
+    # The platform frame's gauge: point 1 keeps its direction (here along -x), its distance varies.
+    true = perturbed(nominal, rng, 0.01)
+    p = np.asarray(true.platform).copy()
+    p[0] = np.asarray(nominal.platform)[0] * (1 + 0.004 / 0.3)
+    true = jaxik.Manipulator(base=true.base, crank=true.crank, coupler=true.coupler, platform=p)
+    offsets = rng.normal(0, 0.02, 3)
+    q, P = measurements(true, offsets, rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    c = jaxik.calibrate(nominal, q, P[:, :2])
+    assert c.converged and c.rank == 20 + 40
+    assert_close(flat(c.robot, c.offsets), flat(true, offsets), 1e-10, what="parameters")
+    assert_close(angle_diff(c.alpha, P[:, 2]), np.zeros(40), 1e-10, what="orientations")
+    assert c.std["alpha"].shape == (40,)
+    p1, p1_nominal = np.asarray(c.robot.platform)[0], np.asarray(nominal.platform)[0]
+    assert abs(p1[0] * p1_nominal[1] - p1[1] * p1_nominal[0]) < 1e-16        # the same direction
+    # With the platform known, no gauge: every group else, from noisy positions.
+    Pn = P[:, :2] + rng.normal(0, 1e-5, (40, 2))
+    c = jaxik.calibrate(true, q, Pn, params=("base", "crank", "coupler", "offsets"))
+    assert c.rank == 15 + 40
+    est = np.concatenate([np.ravel(getattr(c.robot, g)) for g in ("base", "crank", "coupler")] + [c.offsets])
+    ref = np.concatenate([np.ravel(getattr(true, g)) for g in ("base", "crank", "coupler")] + [offsets])
+    std = np.concatenate([np.ravel(c.std[g]) for g in ("base", "crank", "coupler", "offsets")])
+    assert np.all(np.abs(est - ref) < 5 * std)

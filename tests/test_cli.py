@@ -152,6 +152,14 @@ def test_calibrate_writes_a_robot_file_that_loads_back(tmp_path, capsys):
                                          "--out", str(tmp_path / "again.toml")], capsys)
     assert code == 0, err
     assert (tmp_path / "again.toml").read_text().split("\n", 3)[3] == out.read_text().split("\n", 3)[3]
+    # Positions only: no alpha column (the platform kept, as its frame would be ambiguous).
+    data.write_text("\n".join(["q1,q2,q3,x,y"] + [",".join(repr(float(v)) for v in (*qq, *p[:2]))
+                                                  for qq, p in zip(q, P)]) + "\n")
+    code, stdout, err = main_in_process(["calibrate", str(data), "--params", "base", "crank", "coupler", "offsets",
+                                         "--robot", str(out), "--out", str(tmp_path / "xy.toml")], capsys)
+    assert code == 0 and "orientations estimated" in stdout, err
+    np.testing.assert_allclose(np.asarray(robot_from_toml(tmp_path / "xy.toml").base), np.asarray(true.base),
+                               atol=1e-9)
 
 
 def test_calibrate_bad_input_writes_nothing(tmp_path, monkeypatch, capsys):
