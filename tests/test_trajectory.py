@@ -324,3 +324,23 @@ def test_tracked_optimal_orientation_is_a_continuous_local_optimum():
     res = jaxik.closure_residual(robot, q, x[v], y[v], a[v])
     assert np.abs(np.asarray(res)).max() < 1e-12
 
+
+
+def test_batched_paths_equal_single_paths():
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 2 * np.pi, 50)
+    pose, dot, ddot = loop_path((0.5, 0.3, 0.0), t, r=0.1, turn=0.2)
+    both = jaxik.ik_path(robot, np.stack([pose, pose[::-1]]), 1, np.stack([dot, -dot[::-1]]),
+                         np.stack([ddot, ddot[::-1]]))
+    for k, (p, d, dd) in enumerate(((pose, dot, ddot), (pose[::-1], -dot[::-1], ddot[::-1]))):
+        one = jaxik.ik_path(robot, p, 1, d, dd)
+        for a, b in zip(both, one):
+            assert_close(np.asarray(a)[k], b, 1e-13)
+    s = np.linspace(0, 1, 30)
+    q1 = np.arctan2(0.15, 1.75)
+    r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
+    x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
+    both = jaxik.position_path(robot, np.stack([x, x[::-1]]), np.stack([y, y[::-1]]), np.array([np.nan, 0.3]))
+    for k, one in enumerate((jaxik.position_path(robot, x, y), jaxik.position_path(robot, x[::-1], y[::-1], 0.3))):
+        for a, b in zip(both, one):
+            np.testing.assert_allclose(np.asarray(a)[k], np.asarray(b), atol=1e-13, rtol=0)
