@@ -126,12 +126,9 @@ def test_fk_path_reports_a_lost_track_and_resumes():
     good = np.arange(50) != 20
     assert np.all(c[good])
     assert_close(p[good], pose[good], 1e-11)
-    # Sample 20 either failed (NaN) or converged to some pose of its own joint vector.
-    if c[20]:
-        res = jaxik.closure_residual(robot, bad[20], *p[20])
-        assert np.abs(np.asarray(res)).max() < 1e-10
-    else:
-        assert np.all(np.isnan(p[20]))
+    # Newton closed sample 20's loops on another branch; the step check refused it.
+    assert not c[20] and np.all(np.isnan(p[20]))
+    assert float(pp.residual[20]) < 1e-12
 
 
 def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
