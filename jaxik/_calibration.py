@@ -12,7 +12,10 @@ import numpy as np
 
 from ._ik import _closure_residual, check_robot
 from ._manipulator import Manipulator
-from ._numerics import float_dtype
+from ._numerics import float_dtype, wrap_angle
+
+#: With positions only: rounds of starting the orientations again from the estimate.
+RESEED_ROUNDS = 3
 
 #: Parameter groups :func:`calibrate` can estimate, with their sizes.
 PARAMETERS = {"base": 6, "crank": 3, "coupler": 3, "platform": 6, "offsets": 3}
@@ -128,7 +131,9 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     base and platform points trade off: rank 15 of 21).
 
     With pose (N, 2), positions only (a tracker on S), the N orientations are estimated too,
-    each started where the nominal robot's loops close best over 720 orientations. Turning the platform frame then changes nothing measured, so the direction
+    each started where the nominal robot's loops close best over 720 orientations (and, for
+    up to RESEED_ROUNDS rounds, started again the same way from the estimate where that
+    differs, while it lowers the residuals). Turning the platform frame then changes nothing measured, so the direction
     of platform point 1 stays as in ``robot`` (its distance from S is estimated): the
     orientations are in that frame.
     """
@@ -167,11 +172,26 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
         xtol = float(np.finfo(np.dtype(dt)).eps) ** 0.75
     if not (np.isfinite(xtol) and xtol > 0):
         raise ValueError(f"calibrate: xtol must be positive, got {xtol!r}")
-    alpha0 = _starting_orientations(robot.astype(dt), jnp.asarray(q + offsets, dt), pose) if positions_only else None
-    new, o, alpha, r, J, it, done = _levenberg_marquardt(
-        robot.astype(dt), jnp.asarray(offsets, dt), jnp.asarray(q, dt), jnp.asarray(pose, dt),
-        None if alpha0 is None else jnp.asarray(alpha0, dt), groups, int(max_iters), jnp.asarray(xtol, dt),
+    qj, posej = jnp.asarray(q, dt), jnp.asarray(pose, dt)
+    fit = lambda robot, offsets, alpha0: _levenberg_marquardt(
+        robot, offsets, qj, posej, alpha0, groups, int(max_iters), jnp.asarray(xtol, dt),
         None if u1 is None else jnp.asarray(u1, dt))
+    robot, offsets = robot.astype(dt), jnp.asarray(offsets, dt)
+    alpha0 = _starting_orientations(robot, qj + offsets, pose) if positions_only else None
+    new, o, alpha, r, J, it, done = fit(robot, offsets, alpha0)
+    # A far-off nominal design can start some orientations in the wrong basin (another
+    # assembly mode), where the fit stalls: start those again from the estimate, while that
+    # lowers the residuals.
+    for _ in range(RESEED_ROUNDS if positions_only else 0):
+        again = jnp.asarray(_starting_orientations(new, qj + o, pose), dt)
+        moved = jnp.abs(wrap_angle(again - alpha)) > 4 * jnp.pi / 720
+        if not bool(jnp.any(moved)):
+            break
+        trial = fit(new, o, jnp.where(moved, again, alpha))
+        if not float(jnp.sum(trial[3] ** 2)) < float(jnp.sum(r * r)):
+            break
+        new, o, alpha, r, J, it_more, done = trial
+        it = it + it_more
     # Identifiability and the covariance sigma^2 (J^T J)^-1, on the column-scaled Jacobian.
     J = np.asarray(J, np.float64)
     col = np.linalg.norm(J, axis=0)

@@ -159,3 +159,21 @@ def test_positions_only(rng):
     ref = np.concatenate([np.ravel(getattr(true, g)) for g in ("base", "crank", "coupler")] + [offsets])
     std = np.concatenate([np.ravel(c.std[g]) for g in ("base", "crank", "coupler", "offsets")])
     assert np.all(np.abs(est - ref) < 5 * std)
+
+
+def test_positions_only_from_a_far_nominal_design():
+    """5% off (platform points by a sixth of its radius): some orientations start in another
+    assembly mode's basin and are started again from the estimate."""
+    rng = np.random.default_rng(3)
+    true = perturbed(jaxik.Manipulator.paper(), rng, 0.01)
+    offsets = rng.normal(0, 0.02, 3)
+    q, P = measurements(true, offsets, rng, 60, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    c = jaxik.calibrate(perturbed(true, rng, 0.05), q, P[:, :2])
+    assert c.converged and float(c.rms) < 1e-12
+    # What the frame's gauge leaves unchanged: base, lengths, offsets, the platform's shape.
+    shape = lambda p: np.linalg.norm(np.asarray(p)[:, None] - np.asarray(p)[None], axis=-1)
+    for g in ("base", "crank", "coupler"):
+        assert_close(getattr(c.robot, g), getattr(true, g), 1e-10, what=g)
+    assert_close(c.offsets, offsets, 1e-10)
+    assert_close(shape(c.robot.platform), shape(true.platform), 1e-10)
+    assert_close(np.linalg.norm(c.robot.platform, axis=1), np.linalg.norm(true.platform, axis=1), 1e-10)
