@@ -35,7 +35,9 @@ class Calibration(NamedTuple):
                 combination of parameters is not determined by the data.
     singular_values: (n_params,) of the column-scaled Jacobian, largest first.
     iterations: Levenberg-Marquardt iterations taken.
-    converged:  the relative step fell below ``xtol``.
+    converged:  the relative step fell below ``xtol``. That is a minimum, not necessarily the
+                global one: an ``rms`` well above the measurement noise means a local
+                minimum (start from a nominal design closer to the robot).
     alpha:      (N,) the orientations estimated where only positions were measured
                 (std["alpha"] their standard deviations), else None.
     """
