@@ -212,7 +212,7 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
         v = std_flat[k:k + n]
         if g == "platform" and u1 is not None:  # point 1 moves along u1 only
             v = np.concatenate([v[0] * np.abs(u1), v[1:]])
-        std[g] = v.reshape((3, 2) if g in ("base", "platform") else (3,))
+        std[g] = v.reshape(np.shape(_values(robot, offsets)[g]))
         k += n
     if positions_only:
         std["alpha"] = std_flat[k:]

@@ -376,7 +376,12 @@ def _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, periodi
             return tuple(jnp.where(use, a, b) for a, b in zip(held, crank)) + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
         alpha, m, valid, rule = jax.vmap(point)(x, y, q1, ref)
-    # The configuration of the chosen (alpha, mode), and the cost there, differentiably.
+    return configuration_at(robot, crit, x, y, ref, alpha, m, valid, rule)
+
+
+def configuration_at(robot, crit, x, y, ref, alpha, m, valid, rule):
+    """The configuration of the chosen (alpha, mode m) of points (B,), and the cost there,
+    differentiably; masked where not valid (q, alpha NaN, mode -1, cost inf)."""
     alpha, m = jnp.where(valid, alpha, 0.0), jnp.where(valid, m, 0)
     q, _ = solve_signed(robot, x, y, alpha, jnp.asarray(_PLUS)[m], sincos_xla)
     cost = _cost(robot, crit, q, x, y, alpha, valid, ref)

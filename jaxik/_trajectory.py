@@ -18,10 +18,10 @@ import numpy as np
 
 from ._criteria import resolve_criterion
 from ._fk import _elbow_lists, _newton, _size, safe_closure
-from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode, solve_signed
+from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode
 from ._jacobians import adjugate_det_rows, characteristic_length, forward_jacobian_det, leg_rows
-from ._numerics import eps, float_dtype, sincos_cephes, sincos_xla, with_fast_sincos, wrap_angle
-from ._position import _cost, _costs, _ik_position_block, _Runs
+from ._numerics import eps, float_dtype, sincos_cephes, with_fast_sincos, wrap_angle
+from ._position import _costs, _ik_position_block, _Runs, configuration_at
 
 
 class JointPath(NamedTuple):
@@ -90,10 +90,10 @@ def _last_valid(valid):
     return last, before
 
 
-def _unwrap(angles, valid):
+def _unwrap(angles, valid, order):
     """Angles (*b, T, ...) continuous along T across the valid samples (invalid ones skipped and
     returned as NaN): each valid sample moves by the wrapped difference from the previous valid
-    one, i.e. by a whole number of turns from its input value."""
+    one, i.e. by a whole number of turns from its input value. ``order``: _last_valid(valid)."""
     extra = angles.ndim - valid.ndim
     axis = valid.ndim - 1
     expand = lambda v: v.reshape(v.shape + (1,) * extra)
@@ -106,7 +106,7 @@ def _unwrap(angles, valid):
         return angles + 2 * jnp.pi * turns(d)
 
     def with_gaps(angles):
-        last, before = _last_valid(valid)
+        last, before = order
         take = lambda idx: jnp.take_along_axis(angles, expand(jnp.maximum(idx, 0)), axis=axis)
         filled = take(last)
         d = jnp.where(expand(before >= 0), filled - take(before), 0.0)
@@ -116,9 +116,9 @@ def _unwrap(angles, valid):
     return jnp.where(expand(valid), u, jnp.nan)
 
 
-def _crossings(det, valid):
+def _crossings(det, valid, order):
     """Sign changes of det (*b, T) between each valid sample and the previous valid one."""
-    _, before = _last_valid(valid)
+    _, before = order
     prev = jnp.take_along_axis(det, jnp.maximum(before, 0), axis=det.ndim - 1)
     return valid & (before >= 0) & (det * prev < 0)
 
@@ -164,7 +164,8 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
         lambda sincos, alpha, x, y, dot, ddot: _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order),
         alpha, x, y, pose_dot, pose_ddot)
     nan = lambda v: None if v is None else jnp.where(valid[..., None], v, jnp.nan)
-    return JointPath(_unwrap(q, valid), valid, nan(q_dot), nan(q_ddot), _crossings(det, valid))
+    order = _last_valid(valid)
+    return JointPath(_unwrap(q, valid, order), valid, nan(q_dot), nan(q_ddot), _crossings(det, valid, order))
 
 
 def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
@@ -173,7 +174,7 @@ def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
     pose: (*batch, T, 3) samples (x, y, alpha) of the path; pose_dot, pose_ddot (optional,
     same shape): their time derivatives. mode: an int 0..7 or a sign triple (a path is
     followed in one working mode). The rates solve the velocity equations A pose_dot =
-    B q_dot and their time derivative (A and B from :func:`jaxik.jacobians`), so they are
+    B q_dot and their time derivative (A and B as in :func:`jaxik.jacobians`), so they are
     exact for the given derivatives, not finite differences; they are inf or NaN at a leg's
     stretched or folded pose (B_ii = 0). Everything comes from the closed form's leg
     quantities (rows of A and B, A' and B' written out): no trigonometry beyond sin and cos of
@@ -230,7 +231,7 @@ def _fk_path(robot, q, start, iters, tol):
     _, (pose, ok, res, det) = jax.lax.scan(step, init, qt)
     pose = jnp.moveaxis(pose, 0, -2)                                      # (*b, T, 3)
     ok, res, det = (jnp.moveaxis(v, 0, -1) for v in (ok, res, det))       # (*b, T)
-    return PosePath(pose, ok, res, _crossings(det, ok))
+    return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)))
 
 
 #: fk_path rejects a step whose disagreement with the trapezoidal rule exceeds this share of it.
@@ -314,19 +315,15 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
         m_safe = jnp.maximum(m0, 0)
         alpha, c = _tracked(costs, *nodiff((x, y, ref)), m_safe, nodiff(jnp.where(have, alpha0, 0.0)), TRACK_STEPS)
         tracked = have & jnp.isfinite(c)
-        q_t, _ = solve_signed(robot, x, y, alpha, jnp.asarray(MODES > 0)[m_safe], sincos_xla)
-        cost_t = _cost(robot, crit, q_t, x, y, alpha, tracked, ref)
-        mine = (jnp.where(tracked[:, None], q_t, jnp.nan), alpha, m_safe.astype(jnp.int8), tracked, cost_t,
-                jnp.zeros_like(m0))
+        mine = configuration_at(robot, crit, x, y, ref, alpha, m_safe.astype(jnp.int8), tracked, jnp.zeros_like(m0))
         # Where nothing is tracked (the first sample, or the previous optimum left the
         # workspace), the global optimum, computed only when some point needs it.
         fresh = jax.lax.cond(jnp.all(tracked), lambda *_: mine,
                              lambda x, y, ref: solve("optimal", x, y, jnp.zeros_like(x), ref), x, y, ref)
         pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
-        q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh))
+        q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh))  # both masked
         carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
-        return carry, (q, jnp.where(valid, wrap_angle(alpha), jnp.nan), jnp.where(valid, m, -1), valid, cost, rule,
-                       valid & ~tracked)
+        return carry, (q, alpha, m, valid, cost, rule, valid & ~tracked)
 
     if method == "hold":
         _, out = jax.lax.scan(hold_step, q1, (x, y, ref))
@@ -336,7 +333,8 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
         _, out = jax.lax.scan(optimal_step, init, (x, y, ref))
     back = lambda v: jnp.moveaxis(v, 0, 1)                                # (T, B, ...) -> (B, T, ...)
     q, alpha, m, valid, cost, rule, restart = (back(v) for v in out)
-    return PositionPath(_unwrap(q, valid), _unwrap(alpha, valid), m, valid, cost, rule, restart)
+    order = _last_valid(valid)
+    return PositionPath(_unwrap(q, valid, order), _unwrap(alpha, valid, order), m, valid, cost, rule, restart)
 
 
 PATH_METHODS = ("hold", "optimal")
