@@ -8,7 +8,7 @@ CONVENTIONS.md in the source repository. Plotting lives in ``jaxik.plot`` (matpl
 from ._manipulator import Manipulator as Manipulator
 from ._manipulator import elbows as elbows
 from ._manipulator import platform_vertices as platform_vertices
-from ._ik import MODES as MODES
+from ._manipulator import MODES as MODES
 from ._ik import IKSolution as IKSolution
 from ._ik import closure_residual as closure_residual
 from ._ik import ik as ik
@@ -29,7 +29,7 @@ from ._workspace import sweep as sweep
 from ._criteria import CRITERIA as CRITERIA
 from ._position import RULES as RULES
 from ._position import PositionSolution as PositionSolution
-from ._position import chain_orientations as chain_orientations
+from ._orientation_search import chain_orientations as chain_orientations
 from ._position import ik_position as ik_position
 from ._fk import FKSolution as FKSolution
 from ._fk import TrackResult as TrackResult

@@ -1,5 +1,5 @@
 """Kinematic calibration from measured (joint angles, platform pose) pairs: Levenberg-Marquardt
-on the loop-closure residuals with the Jacobian by forward-mode autodiff."""
+(optimistix) on the loop-closure residuals with the Jacobian by forward-mode autodiff."""
 
 from __future__ import annotations
 
@@ -10,9 +10,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ik import _closure_residual, check_robot
+from jaxtyping import Array, ArrayLike, Float
+
+from ._closure import loop_residuals
 from ._manipulator import Manipulator
-from ._numerics import float_dtype, wrap_angle
+from ._numerics import calibration_xtol, float_dtype, wrap_angle
+from ._validation import as_real, check_robot
 
 #: With positions only: rounds of starting the orientations again from the estimate.
 RESEED_ROUNDS = 3
@@ -35,7 +38,7 @@ class Calibration(NamedTuple):
                 combination of parameters is not determined by the data.
     singular_values: (n_params,) of the column-scaled Jacobian, largest first.
     iterations: Levenberg-Marquardt iterations taken.
-    converged:  the relative step fell below ``xtol``. That is a minimum, not necessarily the
+    converged:  the solver's step and cost change fell below ``xtol``. That is a minimum, not necessarily the
                 global one: an ``rms`` well above the measurement noise means a local
                 minimum (start from a nominal design closer to the robot).
     alpha:      (N,) the orientations estimated where only positions were measured
@@ -86,37 +89,30 @@ def _unpack(theta, robot, offsets, groups, u1):
 
 @functools.partial(jax.jit, static_argnames=("groups", "max_iters"))
 def _levenberg_marquardt(robot, offsets, q, pose, alpha0, groups, max_iters, xtol, u1):
-    def residual(theta):
+    """optimistix's Levenberg-Marquardt on the closure residuals, its damped steps solved by
+    Cholesky of the normal equations (with lineax's default QR it took 78x the time of a
+    hand-written LM on benchmarks/calibration_solver.py; this way 0.6x). Returns the estimate,
+    the residuals (N, 3) and their Jacobian there, the steps taken and whether it converged."""
+
+    import lineax as lx  # here, not at import: equinox's import costs the command line ~0.5 s
+    import optimistix as optx
+
+    def residual(theta, _):
         r, o, a = _unpack(theta, robot, offsets, groups, u1)
-        return _closure_residual(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2] if a is None else a).ravel()
-
-    jac = jax.jacfwd(lambda theta: (residual(theta),) * 2, has_aux=True)  # (J, r) in one pass
-
-    def body(state):
-        theta, lam, it, _, _ = state
-        J, r = jac(theta)
-        g, H = J.T @ r, J.T @ J
-        d2 = jnp.maximum(jnp.diag(H), jnp.finfo(theta.dtype).tiny)
-        step = -jnp.linalg.solve(H + lam * jnp.diag(d2), g)
-        trial = theta + step
-        better = jnp.sum(residual(trial) ** 2) < jnp.sum(r * r)
-        theta = jnp.where(better, trial, theta)
-        lam = jnp.where(better, lam / 3, lam * 4)
-        small = jnp.sqrt(jnp.sum((step * jnp.sqrt(d2)) ** 2)) <= xtol * (jnp.sqrt(jnp.sum((theta * jnp.sqrt(d2)) ** 2)) + xtol)
-        return theta, lam, it + 1, small, ~jnp.all(jnp.isfinite(step))
-
-    def cond(state):
-        return (state[2] < max_iters) & ~state[3] & ~state[4]
+        return loop_residuals(r, q + o, pose[:, 0], pose[:, 1], pose[:, 2] if a is None else a).ravel()
 
     theta0 = _pack(robot, offsets, alpha0, groups, u1)
-    theta, _, it, done, _ = jax.lax.while_loop(cond, body, (theta0, jnp.asarray(1e-3, theta0.dtype), 0, False, False))
-    J, r = jac(theta)
+    solver = optx.LevenbergMarquardt(rtol=xtol, atol=xtol, linear_solver=lx.Normal(lx.Cholesky()))
+    sol = optx.least_squares(residual, solver, theta0, max_steps=max_iters, throw=False)
+    theta = sol.value
+    J, r = jax.jacfwd(lambda th: (residual(th, None),) * 2, has_aux=True)(theta)  # (J, r) in one pass
     new, o, a = _unpack(theta, robot, offsets, groups, u1)
-    return new, o, a, r.reshape(-1, 3), J, it, done
+    done = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(theta))
+    return new, o, a, r.reshape(-1, 3), J, sol.stats["num_steps"], done
 
 
-def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=None, *, max_iters: int = 50,
-              xtol=None) -> Calibration:
+def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"], pose: Float[ArrayLike, "N 3"] | Float[ArrayLike, "N 2"], *,
+              params=tuple(PARAMETERS), offsets=None, max_iters: int = 50, xtol=None) -> Calibration:
     """Estimate the geometry (and joint zero offsets) from N measured configurations.
 
     q: (N, 3) measured actuated angles (encoder readings); pose: (N, 3) the platform pose
@@ -126,9 +122,10 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     from ``robot`` (the nominal design), Levenberg-Marquardt minimises the sum of squared
     loop-closure residuals |S + R(alpha) p_i - B_i - l1_i u(q_i + offset_i)| - l2_i ("implicit"
     calibration: no direct kinematics needed, any working mode). The Jacobian is exact
-    (forward-mode autodiff), in the dtype of q and pose. It stops when a step changes the column-scaled parameters by
-    less than ``xtol`` (default eps^0.75: 1.8e-12 in float64, 6.4e-6 in float32) relative to
-    them, or after ``max_iters``. Float64 is recommended (``jax_enable_x64``). Returns a
+    (forward-mode autodiff), in the dtype of q and pose. The solver is optimistix's
+    Levenberg-Marquardt; it stops when both the step and the change of the cost fall below
+    ``xtol`` (default eps^0.75: 1.8e-12 in float64, 6.4e-6 in float32) relative to their size
+    (optimistix's Cauchy test, rtol = atol = xtol), or after ``max_iters``. Float64 is recommended (``jax_enable_x64``). Returns a
     :class:`Calibration`; check ``rank`` (with every group and poses of one orientation only,
     base and platform points trade off: rank 15 of 21).
 
@@ -139,6 +136,60 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     of platform point 1 stays as in ``robot`` (its distance from S is estimated): the
     orientations are in that frame.
     """
+    data = _check_data(robot, q, pose, params, offsets, max_iters, xtol)
+    dt, groups, u1 = _solver_dtype(data.dtype), data.groups, data.u1
+    qj, posej = jnp.asarray(data.q, dt), jnp.asarray(data.pose, dt)
+    fit = lambda robot, offsets, alpha0: _levenberg_marquardt(
+        robot, offsets, qj, posej, alpha0, groups, int(max_iters), jnp.asarray(data.xtol, dt),
+        None if u1 is None else jnp.asarray(u1, dt))
+    robot, offsets = robot.astype(dt), jnp.asarray(data.offsets, dt)
+    positions_only = data.pose.shape[1] == 2
+    alpha0 = _starting_orientations(robot, qj + offsets, data.pose) if positions_only else None
+    new, o, alpha, r, J, it, done = fit(robot, offsets, alpha0)
+    # A far-off nominal design can start some orientations in the wrong basin (another
+    # assembly mode), where the fit stalls: start those again from the estimate, while that
+    # lowers the residuals.
+    for _ in range(RESEED_ROUNDS if positions_only else 0):
+        again = jnp.asarray(_starting_orientations(new, qj + o, data.pose), dt)
+        moved = jnp.abs(wrap_angle(again - alpha)) > 4 * jnp.pi / 720
+        if not bool(jnp.any(moved)):
+            break
+        trial = fit(new, o, jnp.where(moved, again, alpha))
+        if not float(jnp.sum(trial[3] ** 2)) < float(jnp.sum(r * r)):
+            break
+        new, o, alpha, r, J, it_more, done = trial
+        it = it + it_more
+    rank, sv, std = _identifiability(np.asarray(J, np.float64), np.asarray(r, np.float64), data, robot, offsets)
+    out = data.dtype
+    new, o, r = new.astype(out), o.astype(out), r.astype(out)
+    alpha = None if alpha is None else alpha.astype(out)
+    return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done), alpha)
+
+
+def _solver_dtype(dtype):
+    """The dtype the fit runs in: the data's, except float32 data while jax_enable_x64 is on,
+    which run in float64 (optimistix 0.1's damped step then promotes to float64, its
+    trust-region radius being a float64 scalar, and lineax refuses the mixed system); the
+    results are returned in float32."""
+    if np.dtype(dtype) == np.float32 and jax.config.jax_enable_x64:
+        return np.dtype(np.float64)
+    return np.dtype(dtype)
+
+
+class _Data(NamedTuple):
+    """Checked inputs of :func:`calibrate` (host arrays)."""
+
+    q: np.ndarray
+    pose: np.ndarray
+    offsets: np.ndarray
+    groups: tuple
+    u1: Optional[np.ndarray]
+    n_params: int
+    dtype: np.dtype
+    xtol: float
+
+
+def _check_data(robot, q, pose, params, offsets, max_iters, xtol) -> _Data:
     check_robot(robot, "calibrate")
     if isinstance(params, str):
         params = (params,)
@@ -147,6 +198,7 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     if unknown or not params or len(set(params)) != len(params):
         raise ValueError(f"calibrate: params must be distinct names from {tuple(PARAMETERS)}, got {params}")
     groups = tuple(g for g in PARAMETERS if g in params)                  # a canonical order
+    q, pose = as_real(q, "calibrate", "q"), as_real(pose, "calibrate", "pose")
     dt = float_dtype(q, pose)                                             # computed in the data's dtype
     q, pose = np.asarray(q, float), np.asarray(pose, float)
     if q.ndim != 2 or q.shape[1] != 3 or pose.ndim != 2 or pose.shape[0] != q.shape[0] or pose.shape[1] not in (2, 3):
@@ -171,52 +223,36 @@ def calibrate(robot: Manipulator, q, pose, params=tuple(PARAMETERS), offsets=Non
     if not isinstance(max_iters, (int, np.integer)) or max_iters < 1:
         raise ValueError(f"calibrate: max_iters must be a positive int, got {max_iters!r}")
     if xtol is None:
-        xtol = float(np.finfo(np.dtype(dt)).eps) ** 0.75
+        xtol = calibration_xtol(np.dtype(dt))
     if not (np.isfinite(xtol) and xtol > 0):
         raise ValueError(f"calibrate: xtol must be positive, got {xtol!r}")
-    qj, posej = jnp.asarray(q, dt), jnp.asarray(pose, dt)
-    fit = lambda robot, offsets, alpha0: _levenberg_marquardt(
-        robot, offsets, qj, posej, alpha0, groups, int(max_iters), jnp.asarray(xtol, dt),
-        None if u1 is None else jnp.asarray(u1, dt))
-    robot, offsets = robot.astype(dt), jnp.asarray(offsets, dt)
-    alpha0 = _starting_orientations(robot, qj + offsets, pose) if positions_only else None
-    new, o, alpha, r, J, it, done = fit(robot, offsets, alpha0)
-    # A far-off nominal design can start some orientations in the wrong basin (another
-    # assembly mode), where the fit stalls: start those again from the estimate, while that
-    # lowers the residuals.
-    for _ in range(RESEED_ROUNDS if positions_only else 0):
-        again = jnp.asarray(_starting_orientations(new, qj + o, pose), dt)
-        moved = jnp.abs(wrap_angle(again - alpha)) > 4 * jnp.pi / 720
-        if not bool(jnp.any(moved)):
-            break
-        trial = fit(new, o, jnp.where(moved, again, alpha))
-        if not float(jnp.sum(trial[3] ** 2)) < float(jnp.sum(r * r)):
-            break
-        new, o, alpha, r, J, it_more, done = trial
-        it = it + it_more
-    # Identifiability and the covariance sigma^2 (J^T J)^-1, on the column-scaled Jacobian.
-    J = np.asarray(J, np.float64)
+    return _Data(q, pose, offsets, groups, u1, n_params, np.dtype(dt), float(xtol))
+
+
+def _identifiability(J, r, data: _Data, robot, offsets):
+    """Rank and singular values of the column-scaled Jacobian, and the standard deviations
+    sigma^2 (J^T J)^-1 per group (NaN where the rank is short)."""
     col = np.linalg.norm(J, axis=0)
     col = np.where(col > 0, col, 1.0)
-    u, sv, vt = np.linalg.svd(J / col, full_matrices=False)
-    rank = int(np.sum(sv > sv[0] * max(J.shape) * np.finfo(np.dtype(dt)).eps))  # numpy's matrix_rank
-    dof = r.size - n_params
-    sigma2 = float(np.sum(np.asarray(r, np.float64) ** 2) / dof) if dof > 0 else np.nan
-    if rank == n_params:
+    _, sv, vt = np.linalg.svd(J / col, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * max(J.shape) * np.finfo(data.dtype).eps))  # numpy's matrix_rank
+    dof = r.size - data.n_params
+    sigma2 = float(np.sum(r ** 2) / dof) if dof > 0 else np.nan
+    if rank == data.n_params:
         std_flat = np.sqrt(sigma2 * np.sum((vt.T / sv) ** 2, 1) / col**2)
     else:
-        std_flat = np.full(n_params, np.nan)
-    std, k = {}, 0
-    for g in groups:
+        std_flat = np.full(data.n_params, np.nan)
+    std, k, u1 = {}, 0, data.u1
+    for g in data.groups:
         n = PARAMETERS[g] - (g == "platform" and u1 is not None)
         v = std_flat[k:k + n]
         if g == "platform" and u1 is not None:  # point 1 moves along u1 only
             v = np.concatenate([v[0] * np.abs(u1), v[1:]])
         std[g] = v.reshape(np.shape(_values(robot, offsets)[g]))
         k += n
-    if positions_only:
+    if data.pose.shape[1] == 2:
         std["alpha"] = std_flat[k:]
-    return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done), alpha)
+    return rank, sv, std
 
 
 def _starting_orientations(robot, q, positions, n=720):
@@ -224,5 +260,5 @@ def _starting_orientations(robot, q, positions, n=720):
     measured angles and working point, close best (N,)."""
     grid = jnp.linspace(-jnp.pi, jnp.pi, n, endpoint=False, dtype=q.dtype)
     x, y = (jnp.asarray(positions[:, k, None], q.dtype) for k in range(2))
-    r = _closure_residual(robot, q[:, None, :], x, y, grid[None, :])           # (N, n, 3)
+    r = loop_residuals(robot, q[:, None, :], x, y, grid[None, :])           # (N, n, 3)
     return np.asarray(grid)[np.asarray(jnp.argmin(jnp.sum(r * r, -1), 1))]

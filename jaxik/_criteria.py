@@ -7,8 +7,9 @@ from typing import Callable, NamedTuple, Optional
 
 import jax.numpy as jnp
 
-from ._jacobians import (_cross, _diag, _jacobians, _rows, characteristic_length, condition_from_rows,
-                         positioning_error_from_rows, rms_every_mode)
+from ._jacobians import (characteristic_length, condition_from_rows, jacobian_parts, positioning_error_from_rows,
+                         rms_every_mode)
+from ._matrix3 import cross, diag_of, rows_of
 from ._numerics import wrap_angle
 
 #: cond0 of the "rms_safe" criterion: |J_S|_F (1 + (cond / SAFE_COND) ** 2).
@@ -38,7 +39,7 @@ def _type2_r(rows, b, length):
     for r in rows:
         u = jnp.sqrt(r[0] ** 2 + r[1] ** 2)
         scaled.append((r[0] / u, r[1] / u, (r[2] / length) / u))
-    return -jnp.abs(sum(a * c for a, c in zip(scaled[0], _cross(scaled[1], scaled[2]))))
+    return -jnp.abs(sum(a * c for a, c in zip(scaled[0], cross(scaled[1], scaled[2]))))
 
 
 #: The criteria that depend on the configuration only through A and diag(B):
@@ -59,8 +60,8 @@ EVERY_MODE = {"rms": _rms_every_mode}
 
 def _on_configuration(from_rows):
     def cost(robot, q, x, y, alpha, ref):
-        mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
-        return from_rows(_rows(mat_a), _diag(b_diag), characteristic_length(robot))
+        mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
+        return from_rows(rows_of(mat_a), diag_of(b_diag), characteristic_length(robot))
 
     cost.__doc__ = from_rows.__doc__
     return cost

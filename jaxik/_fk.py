@@ -36,10 +36,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ik import check_robot
-from ._jacobians import adjugate_det_rows
-from ._manipulator import Manipulator, elbows
-from ._numerics import eps, sincos_cephes, sincos_xla, wrap_angle
+from jaxtyping import Array, ArrayLike, Bool, Float
+
+from ._closure import (closure_legs, closure_lengths, closure_rows, closure_sq, default_closure_tol, elbow_lists,
+                       max_closure, newton, robot_size)
+from ._manipulator import Manipulator
+from ._matrix3 import solve3
+from ._numerics import UNIT_CIRCLE_BAND, eps, same_root_tol, wrap_angle
+from ._validation import prepare_joints
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -66,12 +70,6 @@ class FKSolution(NamedTuple):
 
     pose: jax.Array
     valid: jax.Array
-
-
-def _elbow_lists(robot, q):
-    """Elbows A_i of q (..., 3) as per-leg lists Ax[i], Ay[i] of shape (...)."""
-    A = elbows(robot, q)
-    return [A[..., i, 0] for i in range(3)], [A[..., i, 1] for i in range(3)]
 
 
 def eliminant(robot, Ax, Ay, c, s):
@@ -148,67 +146,6 @@ def _aberth(cr, ci, max_iters):
     return zr, zi, it
 
 
-def _closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_xla):
-    """Per leg i: d_i = a_i - A_i and R(alpha) p_i as (dx, dy, rx, ry), for a pose broadcast
-    with the elbows."""
-    s, c = sincos(alpha)
-    p = robot.platform
-    legs = []
-    for i in range(3):
-        rx, ry = c * p[i, 0] - s * p[i, 1], s * p[i, 0] + c * p[i, 1]
-        legs.append((x + rx - Ax[i], y + ry - Ay[i], rx, ry))
-    return legs
-
-
-def _squared(robot, legs):
-    return [dx * dx + dy * dy - robot.coupler[i] ** 2 for i, (dx, dy, _, _) in enumerate(legs)]
-
-
-def closure_sq(robot, Ax, Ay, x, y, alpha):
-    """|a_i - A_i|^2 - l2_i^2 per leg (a list of 3); smooth, for Newton."""
-    return _squared(robot, _closure_legs(robot, Ax, Ay, x, y, alpha))
-
-
-def safe_closure(robot, Ax, Ay, x, y, alpha):
-    """|a_i - A_i| - l2_i per leg (length units, a list of 3)."""
-    return [jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]
-            for i, (dx, dy, _, _) in enumerate(_closure_legs(robot, Ax, Ay, x, y, alpha))]
-
-
-def _closure_rows(legs):
-    """d closure_sq_i / d(x, y, alpha) = 2 (dx, dy, R p_i x d_i): the rows of 2 A."""
-    return [(2 * dx, 2 * dy, 2 * (rx * dy - ry * dx)) for dx, dy, rx, ry in legs]
-
-
-def _solve3(rows, r):
-    """v with rows . v = r for 3x3 systems given as 3 rows of 3 arrays (adjugate / det;
-    inf or NaN where singular)."""
-    adj, det = adjugate_det_rows(rows)
-    return [(row[0] * r[0] + row[1] * r[1] + row[2] * r[2]) / det for row in adj]
-
-
-def _newton(robot, Ax, Ay, pose, iters):
-    """Newton on the three closure equations from pose (x, y, alpha), arrays broadcast with
-    the elbows; a step that is not finite (singular Jacobian) is not taken. alpha stays
-    wrapped to (-pi, pi], where the polynomial sin/cos is accurate."""
-
-    def body(pose, _):
-        legs = _closure_legs(robot, Ax, Ay, *pose, sincos=sincos_cephes)
-        new = [v - d for v, d in zip(pose, _solve3(_closure_rows(legs), _squared(robot, legs)))]
-        new[2] = wrap_angle(new[2])
-        ok = jnp.isfinite(new[0]) & jnp.isfinite(new[1]) & jnp.isfinite(new[2])
-        return tuple(jnp.where(ok, n, v) for n, v in zip(new, pose)), None
-
-    pose = tuple(pose[:2]) + (wrap_angle(pose[2]),)
-    return jax.lax.scan(body, pose, None, length=iters)[0]
-
-
-def _size(robot):
-    """Length scale of a robot, for residual tolerances."""
-    return (jnp.max(jnp.asarray(robot.crank) + jnp.asarray(robot.coupler)) + jnp.max(jnp.abs(jnp.asarray(robot.base)))
-            + jnp.max(jnp.abs(jnp.asarray(robot.platform))))
-
-
 def _sorted_by(key, values):
     """values (each (6, n)) reordered along axis 0 by increasing key (ties by position)."""
     k = jnp.arange(6)[:, None, None]
@@ -222,7 +159,7 @@ def _sorted_by(key, values):
 def _fk_flat(robot, q):
     """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid."""
     dt = q.dtype
-    Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (n,)
+    Ax, Ay = elbow_lists(robot, q)                                    # 3 x (n,)
     F = eliminant(robot, Ax, Ay, jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt),
                   jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt))    # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
@@ -236,21 +173,21 @@ def _fk_flat(robot, q):
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
     zr, zi, _ = _aberth(cr, ci, ABERTH_MAX_ITERS)                      # (6, n)
-    near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < 0.05
+    near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < UNIT_CIRCLE_BAND
     alpha = jnp.arctan2(zi, zr)
     start = _translation(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha)) + (alpha,)
-    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
-    size = _size(robot)
-    tol = 1e4 * eps(dt) * size
+    x, y, alpha = newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
+    size = robot_size(robot)
+    tol = default_closure_tol(robot, dt)
     ok = near & ~degenerate & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
-    for r in safe_closure(robot, Ax, Ay, x, y, alpha):
+    for r in closure_lengths(robot, Ax, Ay, x, y, alpha):
         ok = ok & (jnp.abs(r) <= tol)
     # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
     # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
     gap = jnp.maximum(jnp.maximum(jnp.abs(x[:, None] - x[None]), jnp.abs(y[:, None] - y[None])),
                       jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) * size)
     earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
-    dup = jnp.any(earlier & (gap <= 30 * jnp.sqrt(eps(dt)) * size) & ok[None] & ok[:, None], 1)
+    dup = jnp.any(earlier & (gap <= same_root_tol(dt) * size) & ok[None] & ok[:, None], 1)
     ok = ok & ~dup
     x, y, alpha, ok = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
@@ -270,11 +207,11 @@ def _fk_pose_jvp(primals, tangents):
     pose = _fk_pose(robot, q)                                          # (n, 6, 3)
     ok = jnp.all(jnp.isfinite(pose), -1).T                             # (6, n)
     x, y, alpha = (jnp.where(ok, pose[..., k].T, 0.0) for k in range(3))
-    rows = _closure_rows(_closure_legs(robot, *_elbow_lists(robot, q), x, y, alpha))
+    rows = closure_rows(closure_legs(robot, *elbow_lists(robot, q), x, y, alpha))
     eye = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
     rows = [[jnp.where(ok, v, e) for v, e in zip(row, er)] for row, er in zip(rows, eye)]
-    _, dF = jax.jvp(lambda q, r: closure_sq(r, *_elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
-    d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in _solve3(rows, dF)], -1).swapaxes(0, 1)
+    _, dF = jax.jvp(lambda q, r: closure_sq(r, *elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
+    d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in solve3(rows, dF)], -1).swapaxes(0, 1)
     return pose, d_pose
 
 
@@ -292,17 +229,7 @@ def _fk(robot, q, block=BLOCK):
     return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1))
 
 
-def _prepare_q(robot, q, fn):
-    check_robot(robot, fn)
-    q = jnp.asarray(q)
-    if not jnp.issubdtype(q.dtype, jnp.floating):
-        q = q.astype(jnp.result_type(float))
-    if q.ndim < 1 or q.shape[-1] != 3:
-        raise ValueError(f"{fn}: q must have shape (*batch, 3), got {q.shape}")
-    return robot.astype(q.dtype), q
-
-
-def fk(robot: Manipulator, q) -> FKSolution:
+def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
     """Direct kinematics: every real assembly mode for actuated angles q (*batch, 3).
 
     Returns :class:`FKSolution` with pose (*batch, 6, 3) as (x, y, alpha) by increasing
@@ -319,7 +246,7 @@ def fk(robot: Manipulator, q) -> FKSolution:
     >>> bool(np.any(np.all(np.abs(np.asarray(dk.pose) - [0.5, 0.3, 0.2]) < 1e-6, -1)))
     True
     """
-    robot, q = _prepare_q(robot, q, "fk")
+    robot, q = prepare_joints(robot, q, "fk")
     return _fk(robot, q)
 
 
@@ -334,15 +261,16 @@ class TrackResult(NamedTuple):
 
 @functools.partial(jax.jit, static_argnames=("iters",))
 def _fk_track(robot, q, guess, iters, tol):
-    Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (*b,)
-    x, y, alpha = _newton(robot, Ax, Ay, [guess[..., k] for k in range(3)], iters)
-    res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, alpha)])
+    Ax, Ay = elbow_lists(robot, q)                                    # 3 x (*b,)
+    x, y, alpha = newton(robot, Ax, Ay, [guess[..., k] for k in range(3)], iters)
+    res = max_closure(robot, Ax, Ay, x, y, alpha)
     ok = (res <= tol) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
     pose = jnp.stack([x, y, alpha], -1)                                # alpha wrapped by _newton
     return TrackResult(jnp.where(ok[..., None], pose, jnp.nan), ok, res)
 
 
-def fk_track(robot: Manipulator, q, guess, iters: int = 8, tol=None) -> TrackResult:
+def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[ArrayLike, "*batch 3"], *,
+             iters: int = 8, tol=None) -> TrackResult:
     """Direct kinematics by Newton from a nearby pose (trajectory following, control).
 
     q (*batch, 3), guess (*batch, 3) as (x, y, alpha). Quadratic convergence near a regular
@@ -350,8 +278,7 @@ def fk_track(robot: Manipulator, q, guess, iters: int = 8, tol=None) -> TrackRes
     it reports ``converged=False`` and NaN instead of a wrong pose (for example across a
     type-II singularity, where the assembly mode cannot be followed).
     """
-    size = _size(robot)
-    robot, q = _prepare_q(robot, q, "fk_track")
+    robot, q = prepare_joints(robot, q, "fk_track")
     guess = jnp.asarray(guess, q.dtype)
     if guess.shape[-1:] != (3,):
         raise ValueError(f"fk_track: guess must have shape (*batch, 3), got {guess.shape}")
@@ -362,6 +289,6 @@ def fk_track(robot: Manipulator, q, guess, iters: int = 8, tol=None) -> TrackRes
     if not isinstance(iters, (int, np.integer)) or iters < 1:
         raise ValueError(f"fk_track: iters must be a positive int, got {iters!r}")
     if tol is None:
-        tol = 1e4 * eps(q.dtype) * size
+        tol = default_closure_tol(robot, q.dtype)
     return _fk_track(robot, jnp.broadcast_to(q, shape), jnp.broadcast_to(guess, shape), int(iters),
                      jnp.asarray(tol, q.dtype))

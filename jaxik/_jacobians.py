@@ -10,9 +10,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ik import prepare_configuration
+from jaxtyping import Array, ArrayLike, Float
+
 from ._manipulator import Manipulator, elbows, platform_vertices
+from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
+from ._validation import prepare_configuration
 
 POSITIONING_ERRORS = ("rms", "worst")
 _SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
@@ -23,7 +26,8 @@ def _perp(v):
     return jnp.stack([-v[..., 1], v[..., 0]], axis=-1)
 
 
-def _jacobians(robot, q, x, y, alpha):
+def jacobian_parts(robot: Manipulator, q, x, y, alpha):
+    """A (*b, 3, 3) and diag(B) (*b, 3) of configurations of one batch shape (no checks)."""
     a = platform_vertices(robot, x, y, alpha)           # (*b, 3, 2)
     A = elbows(robot, q)                                # (*b, 3, 2)
     u = a - A                                           # coupler vectors a_i - A_i
@@ -35,47 +39,16 @@ def _jacobians(robot, q, x, y, alpha):
     return mat_a, b_diag
 
 
-def leg_rows(dx, dy, r2, K, h, rpx, rpy, plus):
-    """Row (A_i0, A_i1, A_i2) of A and B_ii of one leg from the IK's leg quantities, without
-    trigonometry (each array broadcasts against the others).
-
-    The crank vector of branch sigma is A_i - B_i = (K d + sigma h E^T d) / (2 |d|^2) (the
-    law of cosines), the coupler vector u = d - (A_i - B_i); (rpx, rpy) = R(alpha) p_i;
-    ``plus`` is True for sigma = +1.
-    """
-    sh = jnp.where(plus, h, -h)
-    inv = 1 / jnp.where(r2 > 0, 2 * r2, 1.0)
-    cx, cy = (K * dx + sh * dy) * inv, (K * dy - sh * dx) * inv
-    ux, uy = dx - cx, dy - cy
-    return (ux, uy, rpx * uy - rpy * ux), cx * uy - cy * ux
-
-
-def branch_rows(dx, dy, r2, K, h, rpx, rpy):
-    """Rows of A and diag(B) of both branches of every leg, for sharing between the modes.
-
-    Leg arrays (..., 3) as for :func:`jaxik._ik.leg_geometry`. Returns rows[i][s] = (A_i0,
-    A_i1, A_i2) and b[i][s] = B_ii, each (...), for leg i and branch s (0: sigma = +1, 1:
-    sigma = -1).
-    """
-    rows, b = [], []
-    for i in range(3):
-        leg = [v[..., i] for v in (dx, dy, r2, K, h, rpx, rpy)]
-        r_i, b_i = zip(*(leg_rows(*leg, plus) for plus in (True, False)))
-        rows.append(list(r_i))
-        b.append(list(b_i))
-    return rows, b
-
-
 def rms_every_mode(rows, b):
     """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`branch_rows`: the modes share the 12 cross products of row pairs (24 if each mode
+    :func:`jaxik._legs.branch_rows`: the modes share the 12 cross products of row pairs (24 if each mode
     built its own adjugate) and the 6 squared B_ii."""
     pairs = {}  # (i, s_j, s_k): column i of adj(A) = r_j x r_k, (i, j, k) cyclic
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
         for sj in (0, 1):
             for sk in (0, 1):
-                pairs[i, sj, sk] = _cross(rows[j][sj], rows[k][sk])
+                pairs[i, sj, sk] = cross(rows[j][sj], rows[k][sk])
     col2 = {key: c[0] * c[0] + c[1] * c[1] for key, c in pairs.items()}
     b2 = [[v * v for v in leg] for leg in b]
     out = []
@@ -86,22 +59,6 @@ def rms_every_mode(rows, b):
         num = sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3))
         out.append(jnp.sqrt(num) / jnp.abs(det))
     return jnp.stack(out, -1)
-
-
-def adjugate_det_rows(rows):
-    """Adjugate and determinant of 3x3 matrices given as 3 rows of 3 broadcastable arrays:
-    (3 rows of 3 arrays, det), closed form, differentiable."""
-    (a, b, c), (d, e, f), (g, h, i) = rows
-    adj = ((e * i - f * h, c * h - b * i, b * f - c * e),
-           (f * g - d * i, a * i - c * g, c * d - a * f),
-           (d * h - e * g, b * g - a * h, a * e - b * d))
-    return adj, a * adj[0][0] + b * adj[1][0] + c * adj[2][0]
-
-
-def _adjugate_det(m):
-    """Adjugate and determinant of (..., 3, 3) matrices (closed form, differentiable)."""
-    adj, det = adjugate_det_rows([[m[..., i, j] for j in range(3)] for i in range(3)])
-    return jnp.stack([jnp.stack(row, -1) for row in adj], -2), det
 
 
 def characteristic_length(robot: Manipulator):
@@ -120,18 +77,19 @@ class Singularity(NamedTuple):
             scaled by the characteristic length (1 is isotropic; inf at a singularity).
     """
 
-    det_a: jax.Array
-    b_diag: jax.Array
-    cond: jax.Array
+    det_a: Float[Array, "*batch"]
+    b_diag: Float[Array, "*batch 3"]
+    cond: Float[Array, "*batch"]
 
 
 @jax.jit
 def _jacobians_jit(robot, q, x, y, alpha):
-    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
+    mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
     return mat_a, b_diag[..., None] * jnp.eye(3, dtype=q.dtype)
 
 
-def jacobians(robot: Manipulator, q, x, y, alpha):
+def jacobians(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,
+              alpha: ArrayLike) -> tuple[Float[Array, "*batch 3 3"], Float[Array, "*batch 3 3"]]:
     """Velocity Jacobians of the closure equations: A @ (xdot, ydot, alphadot) = B @ qdot.
 
     Row i of A is [(a_i - A_i)^T, (a_i - A_i)^T E R(alpha) p_i]; B is diagonal with
@@ -145,8 +103,8 @@ def jacobians(robot: Manipulator, q, x, y, alpha):
 
 def forward_jacobian_det(robot, q, x, y, alpha):
     """J = A^-1 B (*b, 3, 3) and det A (*b,) of configurations of one batch shape."""
-    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
-    adj, det = _adjugate_det(mat_a)
+    mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
+    adj, det = adjugate_det(mat_a)
     return adj * b_diag[..., None, :] / det[..., None, None], det
 
 
@@ -155,26 +113,15 @@ def _forward_jacobian(robot, q, x, y, alpha):
     return forward_jacobian_det(robot, q, x, y, alpha)[0]
 
 
-def forward_jacobian(robot: Manipulator, q, x, y, alpha):
+def forward_jacobian(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,
+                     alpha: ArrayLike) -> Float[Array, "*batch 3 3"]:
     """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot. Shape (*batch, 3, 3); inf/NaN at det A = 0."""
     return _forward_jacobian(*prepare_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
-def _rows(mat_a):
-    return [[mat_a[..., i, j] for j in range(3)] for i in range(3)]
-
-
-def _diag(b_diag):
-    return [b_diag[..., j] for j in range(3)]
-
-
-def _cross(u, v):
-    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
-
-
 def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
     """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
-    return positioning_error_from_rows(_rows(mat_a), _diag(b_diag), kind)
+    return positioning_error_from_rows(rows_of(mat_a), diag_of(b_diag), kind)
 
 
 def positioning_error_from_rows(r, b, kind="rms"):
@@ -184,7 +131,7 @@ def positioning_error_from_rows(r, b, kind="rms"):
     Column j of adj(A) is the cross product of the other two rows of A (cyclic), so
     J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops.
     """
-    cols = [_cross(r[1], r[2]), _cross(r[2], r[0]), _cross(r[0], r[1])]
+    cols = [cross(r[1], r[2]), cross(r[2], r[0]), cross(r[0], r[1])]
     det = r[0][0] * cols[0][0] + r[0][1] * cols[0][1] + r[0][2] * cols[0][2]
     jx, jy = [b[j] * cols[j][0] for j in range(3)], [b[j] * cols[j][1] for j in range(3)]  # det * J_S
     if kind == "rms":
@@ -201,10 +148,11 @@ def positioning_error_from_rows(r, b, kind="rms"):
 
 @functools.partial(jax.jit, static_argnames=("kind",))
 def _positioning_error(robot, q, x, y, alpha, kind):
-    return positioning_error_from_jacobian(*_jacobians(robot, q, x, y, alpha), kind)
+    return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), kind)
 
 
-def positioning_error(robot: Manipulator, q, x, y, alpha, kind: str = "rms"):
+def positioning_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,
+                      alpha: ArrayLike, *, kind: str = "rms") -> Float[Array, "*batch"]:
     """Error of the working point S per unit joint error (length per radian).
 
     kind="rms" (default): |J_S|_F, J_S the first two rows of J = A^-1 B; the RMS error of S
@@ -274,7 +222,7 @@ def _condition_from_gram(terms):
     e1 = _largest_eigenvalue(*g)
     g00, g11, g22, g01, g02, g12 = g
     h = [(g00 - e1, g01, g02), (g01, g11 - e1, g12), (g02, g12, g22 - e1)]   # G - e1 I
-    cands = [_cross(h[0], h[1]), _cross(h[0], h[2]), _cross(h[1], h[2])]   # each along v
+    cands = [cross(h[0], h[1]), cross(h[0], h[2]), cross(h[1], h[2])]   # each along v
     sizes = [c[0] * c[0] + c[1] * c[1] + c[2] * c[2] for c in cands]
     first = (sizes[0] >= sizes[1]) & (sizes[0] >= sizes[2])
     second = sizes[1] >= sizes[2]
@@ -305,7 +253,7 @@ def condition_closed_form(mat_a, b_diag, length):
     form, M = (D J)^-1 (fast for sweeps). Relative error within 1e-12 on robot configurations
     of cond < 1e4 (tested); in general at most about eps cond^2 (the determinant of M), or
     sqrt(eps) where the two smallest singular values of D J nearly coincide."""
-    return condition_from_rows(_rows(mat_a), _diag(b_diag), length)
+    return condition_from_rows(rows_of(mat_a), diag_of(b_diag), length)
 
 
 def condition_from_rows(r, b, length):
@@ -317,7 +265,7 @@ def condition_from_rows(r, b, length):
 
 def condition_every_mode(rows, b, length):
     """:func:`condition_closed_form` of all 8 modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`branch_rows`: the modes share the 6 legs' divisions and Gram terms."""
+    :func:`jaxik._legs.branch_rows`: the modes share the 6 legs' divisions and Gram terms."""
     terms = [[_gram_terms(rows[i][s], b[i][s], length) for s in (0, 1)] for i in range(3)]
     return jnp.stack([_condition_from_gram([terms[i][m[i]] for i in range(3)])
                       for m in itertools.product((0, 1), repeat=3)], -1)
@@ -325,12 +273,13 @@ def condition_every_mode(rows, b, length):
 
 @jax.jit
 def _singularity(robot, q, x, y, alpha, length):
-    mat_a, b_diag = _jacobians(robot, q, x, y, alpha)
-    _, det = _adjugate_det(mat_a)
+    mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
+    _, det = adjugate_det(mat_a)
     return Singularity(det, b_diag, condition_from_jacobian(mat_a, b_diag, length))
 
 
-def singularity(robot: Manipulator, q, x, y, alpha, length=None) -> Singularity:
+def singularity(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike, alpha: ArrayLike,
+                *, length=None) -> Singularity:
     """Type-I and type-II singularity measures and the condition number (see :class:`Singularity`).
 
     ``length`` scales the orientation row of J (default :func:`characteristic_length`).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from typing import Optional, Sequence
 
 import jax
@@ -10,6 +11,11 @@ import jax.numpy as jnp
 import numpy as np
 
 _LEAVES = ("base", "crank", "coupler", "platform", "joint_limits")
+
+#: Working modes: row m holds the elbow signs (sigma_1, sigma_2, sigma_3) of mode m,
+#: in ``itertools.product((+1, -1), repeat=3)`` order: mode 0 = (+,+,+) ... mode 7 = (-,-,-).
+MODES = np.array(list(itertools.product((1, -1), repeat=3)), dtype=np.int8)
+MODES.setflags(write=False)
 
 
 def _is_traced(v) -> bool:

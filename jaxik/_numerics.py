@@ -11,6 +11,18 @@ import numpy as np
 # Reach tolerance, in units of eps * (l1 + l2)**2 on the squared leg length:
 # a pose within rounding of a stretched or folded leg counts as reachable.
 REACH_TOL_ULPS = 64.0
+#: A loop counts as closed where every |a_i - A_i| - l2_i <= CLOSURE_TOL_ULPS eps x robot size.
+CLOSURE_TOL_ULPS = 1e4
+#: Two poses (or crank angles) within SAME_ROOT_SQRT_EPS sqrt(eps) (x robot size for lengths)
+#: are one solution: roots polished from a double root agree to about sqrt(eps).
+SAME_ROOT_SQRT_EPS = 30.0
+#: Roots of the direct kinematics' sextic within this distance of the unit circle are polished.
+UNIT_CIRCLE_BAND = 0.05
+#: Host-side reachability prefilter of ik_position: margin in eps x leg size, wide enough to keep
+#: every point the kernel's reach tolerance could accept.
+HOST_REACH_MARGIN_ULPS = 4096.0
+#: fk_path rejects a step whose disagreement with the trapezoidal rule exceeds this share of it.
+STEP_MISMATCH = 0.25
 
 
 def float_dtype(*arrays):
@@ -39,6 +51,21 @@ def eps(dtype) -> float:
 def reach_tol(dtype) -> float:
     """Relative tolerance on squared leg lengths when testing reach."""
     return REACH_TOL_ULPS * eps(dtype)
+
+
+def closure_tol(dtype) -> float:
+    """Tolerance on loop-closure residuals, relative to the robot's size."""
+    return CLOSURE_TOL_ULPS * eps(dtype)
+
+
+def same_root_tol(dtype) -> float:
+    """Distance below which two polished solutions are one (relative)."""
+    return SAME_ROOT_SQRT_EPS * float(np.sqrt(eps(dtype)))
+
+
+def calibration_xtol(dtype) -> float:
+    """Default relative step tolerance of the calibration: eps^0.75 (1.8e-12 in float64)."""
+    return eps(dtype) ** 0.75
 
 
 @jax.custom_jvp

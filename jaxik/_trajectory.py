@@ -16,12 +16,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtyping import Array, ArrayLike, Bool, Float, Int8
+
+from ._closure import default_closure_tol, elbow_lists, max_closure, newton
 from ._criteria import resolve_criterion
-from ._fk import _elbow_lists, _newton, _size, safe_closure
-from ._ik import MODES, branch_angles, check_robot, leg_terms, normalize_mode, select_mode
-from ._jacobians import adjugate_det_rows, characteristic_length, forward_jacobian_det, leg_rows
-from ._numerics import eps, float_dtype, sincos_cephes, with_fast_sincos, wrap_angle
-from ._position import _costs, _ik_position_block, _Runs, configuration_at
+from ._jacobians import characteristic_length, forward_jacobian_det
+from ._legs import branch_angles, leg_row, leg_terms, select_mode
+from ._manipulator import MODES, Manipulator
+from ._matrix3 import adjugate_det_rows
+from ._numerics import STEP_MISMATCH, sincos_cephes, with_fast_sincos, wrap_angle
+from ._orientation_search import N_NEWTON, N_SCAN, Points, Runs, SearchConfig, configuration_at, position_costs, solve_block
+from ._validation import check_robot, normalize_mode, point_dtype, prepare_path
 
 
 class JointPath(NamedTuple):
@@ -123,24 +128,15 @@ def _crossings(det, valid, order):
     return valid & (before >= 0) & (det * prev < 0)
 
 
-def _prepare_path(robot, name, value, fn):
-    check_robot(robot, fn)
-    v = jnp.asarray(value)
-    if not jnp.issubdtype(v.dtype, jnp.floating):
-        v = v.astype(jnp.result_type(float))
-    if v.ndim < 2 or v.shape[-1] != 3 or v.shape[-2] < 1:
-        raise ValueError(f"{fn}: {name} must have shape (*batch, T, 3) with T >= 1, got {v.shape}")
-    return v
-
-
 def _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order):
     """q, valid, det A and the rates of one mode from the IK's leg quantities (no trigonometry
     beyond sin/cos of alpha), each leg array (*b, 3)."""
     s, c = (v[..., None] for v in sincos(alpha))
-    dx, dy, r2, K, h, reach, rpx, rpy = leg_terms(robot, x[..., None], y[..., None], s, c)
+    legs = leg_terms(robot, x[..., None], y[..., None], s, c)
+    dx, dy, rpx, rpy = legs.dx, legs.dy, legs.rpx, legs.rpy
     plus = MODES[mode] > 0
-    q, valid = select_mode(robot, *branch_angles(dx, dy, K, h), reach, plus)
-    (ux, uy, rot), b = leg_rows(dx, dy, r2, K, h, rpx, rpy, plus)
+    q, valid = select_mode(robot, *branch_angles(dx, dy, legs.K, legs.h), legs.reach, plus)
+    ux, uy, rot, b = leg_row(legs, plus)
     det = adjugate_det_rows([[v[..., i] for v in (ux, uy, rot)] for i in range(3)])[1]
     q_dot = q_ddot = None
     if order >= 1:  # A pose' = B q', B diagonal
@@ -168,7 +164,8 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
     return JointPath(_unwrap(q, valid, order), valid, nan(q_dot), nan(q_ddot), _crossings(det, valid, order))
 
 
-def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
+def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: Optional[ArrayLike] = None,
+            pose_ddot: Optional[ArrayLike] = None) -> JointPath:
     """Joint path of a pose path in one working mode, with joint rates and accelerations.
 
     pose: (*batch, T, 3) samples (x, y, alpha) of the path; pose_dot, pose_ddot (optional,
@@ -180,10 +177,10 @@ def ik_path(robot, pose, mode, pose_dot=None, pose_ddot=None) -> JointPath:
     quantities (rows of A and B, A' and B' written out): no trigonometry beyond sin and cos of
     alpha. Returns a :class:`JointPath`.
     """
-    mode = normalize_mode(mode)
+    mode = normalize_mode(mode, "ik_path")
     if mode is None:
         raise ValueError("ik_path: give one working mode (an int 0..7 or a sign triple); a path follows one mode")
-    pose = _prepare_path(robot, "pose", pose, "ik_path")
+    pose = prepare_path(robot, "pose", pose, "ik_path")
     if pose_ddot is not None and pose_dot is None:
         raise ValueError("ik_path: pose_ddot needs pose_dot")
     rates = []
@@ -208,9 +205,9 @@ def _fk_path(robot, q, start, iters, tol):
         # computing on it, so no NaN reaches the gradient of the others.
         finite = jnp.all(jnp.isfinite(q_now), -1)
         q_now = jnp.where(finite[..., None], q_now, q_prev)
-        Ax, Ay = _elbow_lists(robot, q_now)
-        x, y, a = _newton(robot, Ax, Ay, [prev[..., k] for k in range(3)], iters)
-        res = functools.reduce(jnp.maximum, [jnp.abs(r) for r in safe_closure(robot, Ax, Ay, x, y, a)])
+        Ax, Ay = elbow_lists(robot, q_now)
+        x, y, a = newton(robot, Ax, Ay, [prev[..., k] for k in range(3)], iters)
+        res = max_closure(robot, Ax, Ay, x, y, a)
         pose = jnp.stack([x, y, prev[..., 2] + wrap_angle(a - prev[..., 2])], -1)  # alpha continuous
         j_now, det = forward_jacobian_det(robot, q_now, *(pose[..., k] for k in range(3)))
         # On one smooth branch the step agrees with the trapezoidal rule on pose' = J q' to
@@ -234,11 +231,8 @@ def _fk_path(robot, q, start, iters, tol):
     return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)))
 
 
-#: fk_path rejects a step whose disagreement with the trapezoidal rule exceeds this share of it.
-STEP_MISMATCH = 0.25
-
-
-def fk_path(robot, q, start, iters: int = 8, tol=None) -> PosePath:
+def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[ArrayLike, "*batch 3"], *,
+            iters: int = 8, tol=None) -> PosePath:
     """Pose path of a joint path by continuation: Newton at each sample from the last accepted
     pose (from ``start`` at the first sample).
 
@@ -251,7 +245,7 @@ def fk_path(robot, q, start, iters: int = 8, tol=None) -> PosePath:
     with the last accepted one. ``type2_crossing`` flags samples where det A changed sign.
     Returns a :class:`PosePath`.
     """
-    q = _prepare_path(robot, "q", q, "fk_path")
+    q = prepare_path(robot, "q", q, "fk_path")
     start = jnp.asarray(start, q.dtype)
     if start.shape != q.shape[:-2] + (3,):
         raise ValueError(f"fk_path: start must have shape {q.shape[:-2] + (3,)} (the batch of q, then 3), "
@@ -259,7 +253,7 @@ def fk_path(robot, q, start, iters: int = 8, tol=None) -> PosePath:
     if not isinstance(iters, (int, np.integer)) or iters < 1:
         raise ValueError(f"fk_path: iters must be a positive int, got {iters!r}")
     if tol is None:
-        tol = 1e4 * eps(q.dtype) * _size(robot)
+        tol = default_closure_tol(robot, q.dtype)
     return _fk_path(robot.astype(q.dtype), q, start, int(iters), jnp.asarray(tol, q.dtype))
 
 
@@ -273,8 +267,8 @@ def _tracked(costs, x, y, ref, modes, alpha0, n_steps):
     """Safeguarded Newton on each point's cost in its mode from alpha0 (B,): the local optimum
     nearest the previous sample's. Returns alpha (B,) and its cost (inf if alpha0 was infeasible)."""
     fracs = jnp.asarray(_TRACK_FRACTIONS, x.dtype)[:, None]
-    runs = _Runs(x, y, ref, modes, alpha0, jnp.zeros_like(alpha0))
-    many = _Runs(*(jnp.broadcast_to(v, (len(_TRACK_FRACTIONS),) + v.shape).reshape(-1) for v in runs))
+    runs = Runs(x, y, ref, modes, alpha0, jnp.zeros_like(alpha0))
+    many = Runs(*(jnp.broadcast_to(v, (len(_TRACK_FRACTIONS),) + v.shape).reshape(-1) for v in runs))
     f = lambda a: costs.in_modes(runs, a)
     f_df = lambda a: jax.jvp(f, (a,), (jnp.ones_like(a),))
 
@@ -297,11 +291,11 @@ def _tracked(costs, x, y, ref, modes, alpha0, n_steps):
 def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
     dt = x.dtype
     lo, hi = jnp.asarray(-np.pi, dt), jnp.asarray(np.pi, dt)
-    solve = lambda method, x, y, q1, ref: _ik_position_block(robot, x, y, q1, ref, lo, hi, method, crit, mode, True,
-                                                             n_scan, n_newton, sincos_cephes)
+    solve = lambda method, x, y, q1, ref: solve_block(robot, Points(x, y, q1, ref), lo, hi,
+                                                      SearchConfig(method, crit, mode, True, n_scan, n_newton))
     # As in ik_position: the search is not differentiated; q and the cost are, at the alpha found.
     nodiff = functools.partial(jax.tree_util.tree_map, jax.lax.stop_gradient)
-    costs = _costs(nodiff(robot), crit, jnp.ones(8, bool), lo, hi, True, sincos_cephes)
+    costs = position_costs(nodiff(robot), crit, jnp.ones(8, bool), lo, hi, True, sincos_cephes)
 
     def hold_step(q1, xs):
         x, y, ref = xs
@@ -340,8 +334,8 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
 PATH_METHODS = ("hold", "optimal")
 
 
-def position_path(robot, x, y, q1_start=None, mode=None, *, method="hold", criterion="rms",
-                  reference=0.0) -> PositionPath:
+def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[ArrayLike, "*batch T"],
+                  q1_start=None, mode=None, *, method="hold", criterion="rms", reference=0.0) -> PositionPath:
     """Position-only IK along a path of points (x, y), the orientation resolved sample by sample.
 
     method="hold" (default): the paper's trajectory rule: crank 1 keeps the previous sample's
@@ -369,9 +363,9 @@ def position_path(robot, x, y, q1_start=None, mode=None, *, method="hold", crite
         raise ValueError(f"position_path: method must be one of {PATH_METHODS}, got {method!r}")
     if method == "optimal" and q1_start is not None:
         raise ValueError("position_path: q1_start is only used by method='hold'")
-    mode = normalize_mode(mode)
+    mode = normalize_mode(mode, "position_path")
     crit = resolve_criterion(criterion, robot, "position_path")
-    dt = float_dtype(x, y) if not all(isinstance(v, (int, float)) for v in (x, y)) else jnp.dtype(robot.dtype)
+    dt = point_dtype(robot, x, y, "position_path")
     x, y, ref = (jnp.asarray(v, dt) for v in (x, y, reference))
     try:
         shape = np.broadcast_shapes(x.shape, y.shape, ref.shape)
@@ -388,5 +382,5 @@ def position_path(robot, x, y, q1_start=None, mode=None, *, method="hold", crite
         raise ValueError(f"position_path: q1_start {q1.shape} does not broadcast to the batch {batch}") from None
     n = int(np.prod(batch))
     flat = [jnp.broadcast_to(v, shape).reshape(n, shape[-1]).T for v in (x, y, ref)]  # (T, n)
-    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, 72, 10)
+    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, N_SCAN, N_NEWTON)
     return PositionPath(*(v.reshape(batch + v.shape[1:]) for v in out))

@@ -13,13 +13,15 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._ik import (MODES, _ik, angle_of_pseudo, branch_angles, branch_vectors, check_robot, leg_geometry, normalize_mode,
-                  pseudo_angle, select_mode)
+from ._ik import ik
 from ._io import atomic_path
-from ._jacobians import (_adjugate_det, _jacobians, branch_rows, characteristic_length, condition_every_mode,
-                         rms_every_mode)
-from ._manipulator import Manipulator
+from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
+from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
+                    select_mode)
+from ._manipulator import MODES, Manipulator
+from ._matrix3 import adjugate_det
 from ._numerics import with_fast_sincos
+from ._validation import check_robot, normalize_mode
 
 
 def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
@@ -157,7 +159,7 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
     # Inside the sincos branch, so XLA materialises the branch angles once instead of
     # recomputing them for every mode. Without joint limits the ranges need only the order of
     # the angles: a pseudo-angle per pose, and atan2 only for each cell's extremes.
-    dx, dy, r2, K, h, reach, _ = leg_geometry(robot, x, y, alpha, sincos)
+    (dx, dy, r2, K, h, reach, _, _), _ = leg_geometry(robot, x, y, alpha, sincos)
     if robot.joint_limits is None:
         branches = tuple(pseudo_angle(*v) for v in branch_vectors(dx, dy, K, h))
     else:
@@ -214,7 +216,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     p = jnp.asarray(robot.platform, dt)
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
-    rows, b = branch_rows(dx, dy, r2, K, h, rpx[None], rpy[None])      # (c, na) each
+    rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
     err = jnp.where(valid, rms_every_mode(rows, b)[..., sel], inf)     # (c, na, nm)
     cond = jnp.where(valid, condition_every_mode(rows, b, length)[..., sel], inf)
     flat = err.reshape(shape2 + (-1,))
@@ -343,14 +345,14 @@ def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=(-1.5, 2.5, 
                      y=(-1.5, 2.5, 241)) -> SingularityLoci:
     """Type-I and type-II singularity fields at a fixed orientation and working mode."""
     check_robot(robot, "singularity_loci")
-    mode = normalize_mode(mode)
+    mode = normalize_mode(mode, "singularity_loci")
     if mode is None:
         raise ValueError("singularity_loci: give one working mode (0..7 or a sign triple)")
     xs, ys = _axis("x", x, True), _axis("y", y, True)
-    sol = _ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
-              jnp.asarray(float(alpha)), mode)
+    sol = ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
+             jnp.asarray(float(alpha)), mode)
     q = jnp.where(sol.valid[..., None], sol.q, 0.0)
-    mat_a, b_diag = _jacobians(robot.astype(q.dtype), q, xs[:, None], ys[None, :], float(alpha))
-    det = _adjugate_det(mat_a)[1]
+    mat_a, b_diag = jacobian_parts(robot.astype(q.dtype), q, xs[:, None], ys[None, :], float(alpha))
+    det = adjugate_det(mat_a)[1]
     keep = lambda v: np.where(np.asarray(sol.valid), np.asarray(v), np.nan)
     return SingularityLoci(xs, ys, keep(det), keep(jnp.min(jnp.abs(b_diag), -1)), keep(jnp.min(sol.margin, -1)))

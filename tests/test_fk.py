@@ -212,7 +212,8 @@ def test_aberth_finds_known_roots_and_stops_early():
 
 
 def test_solve3_and_sort_against_numpy():
-    from jaxik._fk import _solve3, _sorted_by
+    from jaxik._fk import _sorted_by
+    from jaxik._matrix3 import solve3 as _solve3
     rng = np.random.default_rng(4)
     M, r = rng.normal(size=(3, 3, 50)), rng.normal(size=(3, 50))
     v = np.stack(_solve3([[jnp.asarray(M[i, j]) for j in range(3)] for i in range(3)], list(jnp.asarray(r))))

@@ -149,7 +149,7 @@ def test_closed_form_condition_against_mpmath(dtype):
 def test_closed_form_condition_on_robot_configurations():
     """On the configurations the crank rule picks for cond (random robots): the closed form
     against singularity()'s SVD; the trigonometric eigenvalues alone gave up to 5e-8 here."""
-    from jaxik._jacobians import _jacobians, characteristic_length, condition_closed_form
+    from jaxik._jacobians import characteristic_length, condition_closed_form, jacobian_parts as _jacobians
     rng = np.random.default_rng(5)
     checked = 0
     closed_form = jax.jit(lambda *v: condition_closed_form(*_jacobians(*v), characteristic_length(v[0])))

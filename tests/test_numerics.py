@@ -92,7 +92,7 @@ def test_safe_sqrt_values_and_derivatives():
 
 
 def test_pseudo_angle_orders_like_atan2_and_inverts():
-    from jaxik._ik import angle_of_pseudo, half_open_atan2, pseudo_angle
+    from jaxik._legs import angle_of_pseudo, half_open_atan2, pseudo_angle
 
     rng = np.random.default_rng(4)
     v = rng.normal(size=(2, 50000)) * 10.0 ** rng.uniform(-6, 6, (1, 50000))
@@ -110,7 +110,7 @@ def test_pseudo_angle_orders_like_atan2_and_inverts():
 
 
 def test_argsmallest_matches_argsort():
-    from jaxik._position import _argsmallest
+    from jaxik._orientation_search import _argsmallest
 
     v = np.random.default_rng(0).permutation(np.linspace(0, 1, 576))
     v[::7] = np.inf

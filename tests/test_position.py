@@ -50,7 +50,7 @@ def test_optimal_reaches_the_global_optimum(seed):
 def test_more_newton_steps_never_cost_more():
     """Each run's best cost only falls, and the runs kept after N_STEPS_ALL steps include the
     best one: the optimum found cannot get worse with more steps."""
-    from jaxik._position import N_STEPS_ALL
+    from jaxik._orientation_search import N_STEPS_ALL
     rng = np.random.default_rng(11)
     robot = random_geometry(rng)
     centre = np.asarray(robot.base).mean(0)
@@ -244,7 +244,7 @@ def test_float32_optimal():
 def test_reach_interval_ends_and_their_feasible_side():
     """Each closed-form end puts its leg exactly at a stretched or folded length, and the leg
     reaches on the side _END_SIDES says (checked 1e-6 rad either side), on random robots."""
-    from jaxik._position import _END_SIDES, reach_interval_ends
+    from jaxik._orientation_search import _END_SIDES, reach_interval_ends
 
     rng = np.random.default_rng(11)
     checked = 0
@@ -343,7 +343,7 @@ def test_traced_inputs_match_eager():
 def _newton_reference(left, span, w, t, yy, u0, c0, n_newton):
     """The documented two-phase safeguarded Newton, written out in NumPy for one point's runs
     on f(alpha) = w (alpha - t)^2 + yy sin(3 alpha), with hand-derived derivatives in u."""
-    from jaxik._position import N_KEPT, N_STEPS_ALL
+    from jaxik._orientation_search import N_KEPT, N_STEPS_ALL
 
     def f(u, k):
         s, ds, dds = u * u * (3 - 2 * u), 6 * u * (1 - u), 6 * (1 - 2 * u)
@@ -387,7 +387,7 @@ def _newton_reference(left, span, w, t, yy, u0, c0, n_newton):
 def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
     # The kernel steps the runs N_KEPT at a time so that both phases share one compiled step;
     # this checks the grouping, the choice of the kept runs and the returned order.
-    from jaxik._position import _Costs, _newton_on_bracket, _Runs
+    from jaxik._orientation_search import Costs as _Costs, Runs as _Runs, _newton_on_bracket
 
     rng = np.random.default_rng(n_newton)
     n_points, n = 3, 16

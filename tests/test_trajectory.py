@@ -147,8 +147,8 @@ def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
         # The rule written out: hold the previous crank-1 angle, else the crank rule.
         q1 = np.nan if q1_start is None else q1_start
         for k in range(T):
-            held = jaxik.ik_position(robot, x[k], y[k], "hold", mode, q1=q1)
-            crank = jaxik.ik_position(robot, x[k], y[k], "crank", mode)
+            held = jaxik.ik_position(robot, x[k], y[k], mode, method="hold", q1=q1)
+            crank = jaxik.ik_position(robot, x[k], y[k], mode, method="crank")
             if bool(held.valid) and int(held.rule) == 2:
                 ref = held
             else:

@@ -1,0 +1,65 @@
+"""Input rules shared by every public function (CONVENTIONS.md "How the public API takes its
+arguments"): refused dtypes and modes raise ValueError before any work; lists act like numpy."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxik
+
+ROBOT = jaxik.Manipulator.paper()
+Q = np.array([-1.1234781432, 0.9109618645, 3.0115624031])
+
+
+@pytest.mark.parametrize("dtype", [np.float16, jnp.bfloat16, np.complex64, np.complex128])
+def test_unsupported_dtypes_are_refused_by_name(dtype):
+    x = np.asarray([0.5, 0.6]).astype(dtype)
+    calls = {
+        "ik": lambda: jaxik.ik(ROBOT, x, 0.3, 0.2),
+        "fk": lambda: jaxik.fk(ROBOT, np.asarray(Q).astype(dtype)),
+        "fk_track": lambda: jaxik.fk_track(ROBOT, np.asarray(Q).astype(dtype), [0.5, 0.3, 0.2]),
+        "jacobians": lambda: jaxik.jacobians(ROBOT, Q, x, 0.3, 0.2),
+        "ik_position": lambda: jaxik.ik_position(ROBOT, x, 0.3),
+        "ik_path": lambda: jaxik.ik_path(ROBOT, np.zeros((4, 3)).astype(dtype), 0),
+        "position_path": lambda: jaxik.position_path(ROBOT, x, np.asarray([0.3, 0.3])),
+        "calibrate": lambda: jaxik.calibrate(ROBOT, np.zeros((10, 3)).astype(dtype), np.zeros((10, 3))),
+    }
+    for name, call in calls.items():
+        with pytest.raises(ValueError, match=f"{name}: .*(float32 or float64)"):
+            call()
+
+
+@pytest.mark.parametrize("mode", [(1.5, 1, 1), (1, 1, 0), (2, -1, 1), ("+", "-", "+"), (True, 1, 1), 8, -1, 1.0])
+def test_modes_other_than_an_index_or_signs_are_refused(mode):
+    with pytest.raises(ValueError, match="mode"):
+        jaxik.ik(ROBOT, 0.5, 0.3, 0.2, mode=mode)
+
+
+def test_sign_triples_of_any_numeric_type_select_their_mode():
+    for m, signs in enumerate(jaxik.MODES):
+        for form in (tuple(int(s) for s in signs), np.asarray(signs, float), list(signs)):
+            a = jaxik.ik(ROBOT, 0.5, 0.3, 0.2, mode=form).q
+            b = jaxik.ik(ROBOT, 0.5, 0.3, 0.2).q[m]
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_python_lists_act_like_numpy_arrays():
+    xs, ys, al = [0.5, 0.6, 0.45], [0.3, 0.3, 0.35], [0.2, 0.2, -0.1]
+    a = jaxik.ik(ROBOT, xs, ys, al)
+    b = jaxik.ik(ROBOT, np.asarray(xs), np.asarray(ys), np.asarray(al))
+    np.testing.assert_array_equal(np.asarray(a.q), np.asarray(b.q))
+    np.testing.assert_array_equal(np.asarray(jaxik.closure_residual(ROBOT, [list(Q)], xs, ys, al)),
+                                  np.asarray(jaxik.closure_residual(ROBOT, Q[None], np.asarray(xs), np.asarray(ys),
+                                                                    np.asarray(al))))
+    np.testing.assert_array_equal(np.asarray(jaxik.fk(ROBOT, list(Q)).pose), np.asarray(jaxik.fk(ROBOT, Q).pose))
+    with pytest.raises(ValueError, match="ik: x must be a real number or array"):
+        jaxik.ik(ROBOT, [0.5, [0.6, 0.7]], 0.3, 0.2)
+
+
+def test_options_are_keyword_only():
+    with pytest.raises(TypeError):
+        jaxik.ik(ROBOT, 0.5, 0.3, 0.2, None, True)          # elbow
+    with pytest.raises(TypeError):
+        jaxik.fk_track(ROBOT, Q, [0.5, 0.3, 0.2], 8)        # iters
+    with pytest.raises(TypeError):
+        jaxik.positioning_error(ROBOT, Q, 0.5, 0.3, 0.2, "worst")
