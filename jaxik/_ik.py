@@ -172,14 +172,22 @@ def signed_elbow(magnitude, plus):
 
 
 def within_limits(robot: Manipulator, q):
-    """True where q_i (*batch, 3) lies in the joint interval (which may cross +-pi)."""
+    """True where q_i (*batch, 3) lies in the joint interval [lo_i, hi_i] modulo 2 pi.
+
+    The interval may sit anywhere on the real line and cross +-pi ([2, 4], [2 + 2 pi,
+    4 + 2 pi] and [2 - 2 pi, 4 - 2 pi] are the same limits): q is inside when
+    (q - lo) mod 2 pi <= hi - lo; a width of 2 pi (or more, possible for traced limits,
+    which are not checked) admits every angle. Works on traced limits (jit, grad).
+    """
     if robot.joint_limits is None:
         return jnp.ones(q.shape, bool)
     lim = jnp.asarray(robot.joint_limits, q.dtype)
     lo, hi = lim[:, 0], lim[:, 1]
     two_pi = 2 * jnp.pi
-    inside = lambda v: (v >= lo) & (v <= hi)
-    return inside(q) | inside(q + two_pi) | inside(q - two_pi)
+    width = hi - lo
+    # remainder is in [0, 2 pi] (2 pi itself only by rounding just below a lower limit);
+    # NaN angles stay outside.
+    return (jnp.remainder(q - lo, two_pi) <= width) | ((width >= two_pi) & ~jnp.isnan(q))
 
 
 def select_mode(robot, q_p, q_m, reach, plus):

@@ -9,6 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._numerics import JOINT_LIMIT_MAX
+
 _LEAVES = ("base", "crank", "coupler", "platform", "joint_limits")
 
 
@@ -28,6 +30,20 @@ def _as_geometry(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
+def _check_joint_limits(lim: np.ndarray) -> np.ndarray:
+    """[lower, upper] rows with 0 < upper - lower <= 2 pi (up to the rounding of lower + 2 pi),
+    anywhere on the real line up to JOINT_LIMIT_MAX (compared modulo 2 pi, see within_limits)."""
+    if np.any(np.abs(lim) > JOINT_LIMIT_MAX):
+        raise ValueError(f"Manipulator: joint_limits beyond +-{JOINT_LIMIT_MAX:g} rad lose their place "
+                         f"modulo 2 pi; give them within a few turns of zero, got {lim.tolist()}")
+    width = lim[:, 1] - lim[:, 0]
+    full = 2 * np.pi + 4 * np.spacing(np.maximum(np.abs(lim).max(axis=1), 2 * np.pi))
+    if np.any(width <= 0) or np.any(width > full):
+        raise ValueError("Manipulator: joint_limits need lower < upper <= lower + 2 pi, "
+                         f"got {lim.tolist()}")
+    return lim
+
+
 @jax.tree_util.register_pytree_node_class
 @dataclasses.dataclass(frozen=True, eq=False)
 class Manipulator:
@@ -43,7 +59,8 @@ class Manipulator:
       coupler: (3,) coupler lengths l2_i > 0.
       platform: (3, 2) platform vertices p_i in the platform frame, relative to S.
       joint_limits: optional (3, 2) [lower, upper] per actuated joint, radians,
-        lower < upper <= lower + 2 pi; an interval may cross +-pi (e.g. [2, 4]).
+        lower < upper <= lower + 2 pi, compared modulo 2 pi: an interval may cross +-pi
+        ([2, 4]) or lie turns away ([2 + 2 pi, 4 + 2 pi] is the same joint range).
 
     Every array is a pytree leaf, so ``jax.grad`` flows into the geometry and
     ``jax.vmap`` over a stacked batch (:meth:`stack`) evaluates many designs.
@@ -85,11 +102,7 @@ class Manipulator:
                 if np.linalg.norm(base[i] - base[j]) <= 1e-12 * scale:
                     raise ValueError(f"Manipulator: base points {i} and {j} coincide ({base[i].tolist()})")
             if joint_limits is not None:
-                joint_limits = _as_geometry("joint_limits", joint_limits, (3, 2))
-                width = joint_limits[:, 1] - joint_limits[:, 0]
-                if np.any(width <= 0) or np.any(width > 2 * np.pi):
-                    raise ValueError("Manipulator: joint_limits need lower < upper <= lower + 2 pi, "
-                                     f"got {joint_limits.tolist()}")
+                joint_limits = _check_joint_limits(_as_geometry("joint_limits", joint_limits, (3, 2)))
         for name, v in zip(_LEAVES, (base, crank, coupler, platform, joint_limits)):
             object.__setattr__(self, name, v)
 

@@ -12,6 +12,14 @@ import numpy as np
 # a pose within rounding of a stretched or folded leg counts as reachable.
 REACH_TOL_ULPS = 64.0
 
+# Largest |joint limit| accepted, radians: at 1e6 rad, float64 rounding of the limit and of
+# 2 pi shifts it by ~1e-10 rad modulo 2 pi; far beyond, its place on the circle is lost.
+JOINT_LIMIT_MAX = 1e6
+
+# Explicit grid points count as evenly spaced (a cell area exists) when every step is within
+# this fraction of the mean step (plus rounding of the coordinates).
+GRID_STEP_RTOL = 1e-6
+
 
 def float_dtype(*arrays):
     """The floating dtype a computation on ``arrays`` runs in (float32 or float64).

@@ -5,7 +5,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import operator
+import pickle
 import time
+import zipfile
+import zlib
 from typing import NamedTuple, Optional, Sequence
 
 import jax
@@ -19,7 +23,7 @@ from ._io import atomic_path
 from ._jacobians import (_adjugate_det, _jacobians, branch_rows, characteristic_length, condition_every_mode,
                          rms_every_mode)
 from ._manipulator import Manipulator
-from ._numerics import with_fast_sincos
+from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 
 
 def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
@@ -32,18 +36,131 @@ def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
     return lo + (np.arange(n) + 0.5) * (hi - lo) / n
 
 
-def _axis(name, spec, centres: bool) -> np.ndarray:
-    if isinstance(spec, tuple) and len(spec) == 3:
+def default_box(robot: Manipulator, margin=0.05):
+    """(xlo, xhi, ylo, yhi) enclosing every working point S any pose can reach, padded by
+    ``margin`` of its size: S lies within l1_i + l2_i + |p_i| of every B_i, so the reachable
+    set is inside the intersection of those discs' bounding boxes."""
+    base = np.asarray(robot.base, float)
+    reach = np.asarray(robot.crank, float) + np.asarray(robot.coupler, float) + np.linalg.norm(
+        np.asarray(robot.platform, float), axis=1)
+    lo = np.max(base - reach[:, None], axis=0)
+    hi = np.min(base + reach[:, None], axis=0)
+    pad = margin * (hi - lo)
+    return float(lo[0] - pad[0]), float(hi[0] + pad[0]), float(lo[1] - pad[1]), float(hi[1] + pad[1])
+
+
+def _axis_spec(name, spec):
+    """A parsed axis: ('range', lo, hi, n) for a tuple, or ('points', array) for anything else.
+
+    Only a tuple is a range, and it must be (lo, hi, n) with finite lo, hi and an integer
+    n >= 1; lists, arrays and scalars are explicit points (1-D, non-empty, finite)."""
+    if isinstance(spec, tuple):
+        if len(spec) != 3:
+            raise ValueError(f"{name}: a tuple means (lo, hi, n), got {len(spec)} values {spec!r}; "
+                             "give explicit points as a list or array")
         lo, hi, n = spec
-        if centres:
+        try:
+            lo, hi = float(lo), float(hi)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: (lo, hi, n) needs real lo and hi, got {spec!r}") from None
+        if isinstance(n, (bool, np.bool_)):
+            raise ValueError(f"{name}: n in (lo, hi, n) must be an integer, got {n!r}")
+        try:
+            n = operator.index(n)
+        except TypeError:
+            raise ValueError(f"{name}: n in (lo, hi, n) must be an integer, got {n!r}") from None
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ValueError(f"{name}: (lo, hi, n) needs finite lo and hi, got {spec!r}")
+        if n < 1:
+            raise ValueError(f"{name}: (lo, hi, n) needs n >= 1 points, got {n}")
+        return ("range", lo, hi, n)
+    try:
+        arr = np.atleast_1d(np.asarray(spec, dtype=np.float64))
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected a tuple (lo, hi, n) or a non-empty 1-D list/array of finite "
+                         f"values, got {spec!r}")
+    return ("points", arr)
+
+
+def _axis_size(parsed) -> int:
+    return parsed[3] if parsed[0] == "range" else parsed[1].size
+
+
+def _axis_values(name, parsed, centres: bool) -> np.ndarray:
+    if parsed[0] == "points":
+        return parsed[1]
+    _, lo, hi, n = parsed
+    if centres:
+        try:
             return grid_axis(lo, hi, n)
-        if int(n) < 1 or not hi >= lo:
-            raise ValueError(f"{name}: need n >= 1 and lo <= hi, got {spec}")
-        return np.linspace(float(lo), float(hi), int(n))
-    arr = np.atleast_1d(np.asarray(spec, dtype=np.float64))
-    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected (lo, hi, n) or a non-empty 1-D array of finite values")
-    return arr
+        except ValueError as err:
+            raise ValueError(f"{name}: {err}") from None
+    if not hi >= lo:
+        raise ValueError(f"{name}: (lo, hi, n) needs lo <= hi, got ({lo}, {hi}, {n})")
+    return np.linspace(lo, hi, n)
+
+
+def _even_step(v: np.ndarray) -> float:
+    """|spacing| of evenly spaced points v (ascending or descending); NaN for a single point,
+    repeated or unevenly spaced points (no cell width)."""
+    if len(v) < 2:
+        return float("nan")
+    step = (v[-1] - v[0]) / (len(v) - 1)
+    tol = GRID_STEP_RTOL * abs(step) + 8 * np.finfo(np.float64).eps * np.max(np.abs(v))
+    if step == 0 or not np.all(np.abs(np.diff(v) - step) <= tol):
+        return float("nan")
+    return float(abs(step))
+
+
+def _refuse_traced(fn: str, *values) -> None:
+    if any(isinstance(v, jax.core.Tracer) for v in jax.tree.leaves(values)):
+        raise TypeError(f"{fn} runs on the host (NumPy maps filled chunk by chunk) and cannot be traced by "
+                        "jax.jit, grad or vmap: call it with concrete values, outside transformations. Its "
+                        "maps count grid cells and have no gradient; to differentiate, use the pointwise "
+                        "functions (ik's margin, positioning_error, singularity) on your own grid")
+
+
+def _available_memory() -> Optional[int]:
+    """Bytes of memory available to a new allocation (Linux MemAvailable, else the physical
+    memory), or None when unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def sweep_memory(nx: int, ny: int, na: int, nm: int, dtype=np.float64) -> int:
+    """Bytes the host maps of a sweep take (see :class:`Workspace`), plus the (2, nx ny) cell
+    coordinates and their construction (32 bytes a cell); the compiled calls' buffers (at
+    most GROUP_POSES poses) are extra."""
+    isz = np.dtype(dtype).itemsize
+    per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1 + 32
+    return int(nx) * int(ny) * per_cell
+
+
+def _check_memory(fn: str, need: int, what: str) -> None:
+    avail = _available_memory()
+    if avail is not None and need > avail:
+        raise ValueError(f"{fn}: {what} would need about {_bytes(need)} of memory, more than the "
+                         f"{_bytes(avail)} available; use fewer points")
+
+
+def _bytes(n: int) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
 
 
 @jax.tree_util.register_pytree_node_class
@@ -91,9 +208,19 @@ class Workspace:
 
     @property
     def cell_area(self) -> float:
-        dx = (self.x[-1] - self.x[0]) / (len(self.x) - 1) if len(self.x) > 1 else 1.0
-        dy = (self.y[-1] - self.y[0]) / (len(self.y) - 1) if len(self.y) > 1 else 1.0
-        return float(dx * dy)
+        """|dx| |dy| of evenly spaced x and y (either order). NaN where an axis has one point,
+        or repeated or uneven points: such a grid has no cell width, so its areas are undefined."""
+        return _even_step(np.asarray(self.x)) * _even_step(np.asarray(self.y))
+
+    @property
+    def touches_edge(self) -> bool:
+        """Some reachable cell (any swept mode and alpha) lies at the least or greatest x or y
+        of the grid: the reachable set may go on outside, so maps and areas may be cut off."""
+        m = self.maximal()
+        x, y = np.asarray(self.x), np.asarray(self.y)
+        rows = (x == x.min()) | (x == x.max())
+        cols = (y == y.min()) | (y == y.max())
+        return bool(m[rows].any() or m[:, cols].any())
 
     @property
     def n_poses(self) -> int:
@@ -124,7 +251,11 @@ class Workspace:
         return self._bits(mode).all(axis=2)
 
     def area(self, mask: np.ndarray) -> float:
-        """Area of a (nx, ny) mask in the user's units squared (cell count x cell area)."""
+        """Area of a (nx, ny) mask in the user's units squared (cell count x cell area; NaN
+        where :attr:`cell_area` is undefined)."""
+        mask = np.asarray(mask)
+        if mask.shape != (len(self.x), len(self.y)):
+            raise ValueError(f"Workspace.area: mask must have shape {(len(self.x), len(self.y))}, got {mask.shape}")
         return float(np.count_nonzero(mask)) * self.cell_area
 
     def summary(self) -> dict:
@@ -132,7 +263,8 @@ class Workspace:
         per_mode = {int(m): float(((reach >> np.uint8(k)) & 1).mean()) for k, m in enumerate(self.modes)}
         return {"poses": int(reach.size), "reachable_any": float((reach != 0).mean()),
                 "reachable_per_mode": per_mode, "seconds": self.seconds,
-                "maximal_area": self.area(self.maximal()), "dexterous_area": self.area(self.dexterous())}
+                "maximal_area": self.area(self.maximal()), "dexterous_area": self.area(self.dexterous()),
+                "touches_edge": self.touches_edge}
 
     def save(self, path) -> None:
         """Write an .npz (atomically) with the maps, the grid and the robot geometry."""
@@ -145,12 +277,52 @@ class Workspace:
 
     @classmethod
     def load(cls, path) -> "Workspace":
-        with np.load(path, allow_pickle=False) as f:
-            meta = json.loads(str(f["meta"]))
-            if meta.get("format") != "jaxik.Workspace/1":
-                raise ValueError(f"{path}: not a jaxik workspace file")
-            arrays = {n: f[n] for n in cls._ARRAYS}
-        return cls(Manipulator(**meta["robot"]), **arrays, length=meta["length"], seconds=meta["seconds"])
+        """Read a file written by :meth:`save`. A missing or unreadable path raises OSError
+        (FileNotFoundError, ...); a file that is not a complete jaxik workspace, ValueError."""
+        bad = lambda why: _NotWorkspace(f"{path}: not a jaxik workspace file ({why})")
+        try:
+            f = np.load(path, allow_pickle=False)
+        except (ValueError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as err:
+            raise bad(f"unreadable: {err}") from None
+        if not isinstance(f, np.lib.npyio.NpzFile):
+            raise bad("a single .npy array, not an .npz archive")
+        try:
+            with f:
+                missing = sorted({"meta", *cls._ARRAYS} - set(f.files))
+                if missing:
+                    raise bad(f"missing {', '.join(missing)}")
+                meta = json.loads(str(f["meta"]))
+                if not isinstance(meta, dict) or meta.get("format") != "jaxik.Workspace/1":
+                    raise bad("no jaxik.Workspace/1 format tag")
+                arrays = {n: f[n] for n in cls._ARRAYS}
+            robot = Manipulator(**meta["robot"])
+            length, seconds = float(meta["length"]), float(meta["seconds"])
+        except _NotWorkspace:
+            raise
+        except (KeyError, TypeError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+            raise bad(f"{type(err).__name__}: {err}") from None
+        _check_shapes(arrays, bad)
+        return cls(robot, **arrays, length=length, seconds=seconds)
+
+
+class _NotWorkspace(ValueError):
+    pass
+
+
+def _check_shapes(a, bad) -> None:
+    dims = {k: a[k].shape for k in ("x", "y", "alpha", "modes")}
+    if any(len(d) != 1 for d in dims.values()):
+        raise bad(f"x, y, alpha, modes must be 1-D, got shapes {dims}")
+    nx, ny, na, nm = (d[0] for d in dims.values())
+    want = {"reachable": ((nx, ny, na), "u"), "alpha_share": ((nx, ny, nm), "f"), "q_min": ((nx, ny, nm, 3), "f"),
+            "q_max": ((nx, ny, nm, 3), "f"), "best_error": ((nx, ny), "f"), "best_alpha": ((nx, ny), "f"),
+            "best_mode": ((nx, ny), "i"), "best_cond": ((nx, ny), "f"), "x": ((nx,), "f"), "y": ((ny,), "f"),
+            "alpha": ((na,), "f"), "modes": ((nm,), "i")}
+    for k, (shape, kind) in want.items():
+        if a[k].shape != shape or a[k].dtype.kind != kind:
+            raise bad(f"{k} has shape {a[k].shape} and dtype {a[k].dtype}, expected {shape} of kind {kind!r}")
+    if not (1 <= nm <= 8 and len(set(a["modes"].tolist())) == nm and all(0 <= m < 8 for m in a["modes"].tolist())):
+        raise bad(f"modes must be distinct ints in 0..7, got {a['modes'].tolist()}")
 
 
 def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
@@ -232,14 +404,24 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
 GROUP_POSES = 1 << 20
 
 
-def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np.pi, np.pi, 36), *,
+#: Cells per axis of a sweep's default (x, y) window.
+DEFAULT_CELLS = 200
+
+
+def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
           modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
           devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 
     Args:
-      x, y: (lo, hi, n) for n cell centres of [lo, hi], or explicit 1-D arrays.
-      alpha: (lo, hi, n) for ``np.linspace(lo, hi, n)`` (ends included), or a 1-D array.
+      x, y: a tuple (lo, hi, n), finite lo < hi and an int n >= 1, for n cell centres of
+        [lo, hi]; or explicit points as a 1-D list or array (``[-1, 1, 4]`` is three points: only
+        a tuple is a range). Default: DEFAULT_CELLS = 200 cells over :func:`default_box`, which
+        holds the robot's whole reach. Areas need evenly spaced x and y of >= 2 points each
+        (see :attr:`Workspace.cell_area`); :attr:`Workspace.touches_edge` says whether the
+        reachable set reaches the grid's edge, i.e. may be cut off.
+      alpha: a tuple (lo, hi, n), lo <= hi, for ``np.linspace(lo, hi, n)`` (ends included), or
+        explicit points as a list or array.
       modes: working modes to sweep (default all 8, at most 8).
       error_maps: also compute the positioning-error and condition maps (about 8-11x the time
         on a 2-core CPU, measured at 10^8 poses: 2.1-3.1 against 20-26 Mposes/s).
@@ -255,20 +437,31 @@ def sweep(robot: Manipulator, x=(-1.5, 2.5, 200), y=(-1.5, 2.5, 200), alpha=(-np
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
 
-    Returns a :class:`Workspace`. Memory: O(nx ny na / 8 + nx ny nm) for the maps.
+    Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
+    nx ny (na + 40 nm + 57) with float64; a grid whose maps exceed the available memory is
+    refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
+    under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
     check_robot(robot, "sweep")
-    xs, ys = _axis("x", x, True), _axis("y", y, True)
-    alphas = _axis("alpha", alpha, False)
+    _refuse_traced("sweep", robot, x, y, alpha, length)
+    box = default_box(robot)
+    x = (box[0], box[1], DEFAULT_CELLS) if x is None else x
+    y = (box[2], box[3], DEFAULT_CELLS) if y is None else y
+    specs = [_axis_spec(n, v) for n, v in (("x", x), ("y", y), ("alpha", alpha))]
     modes = tuple(range(8)) if modes is None else tuple(int(m) for m in modes)
     if not modes or len(set(modes)) != len(modes) or not all(0 <= m < 8 for m in modes):
         raise ValueError(f"sweep: modes must be distinct ints in 0..7, got {modes}")
+    dtype = jnp.dtype(dtype or jnp.result_type(float))
+    nx, ny, na = (_axis_size(p) for p in specs)
+    _check_memory("sweep", sweep_memory(nx, ny, na, len(modes), dtype),
+                  f"the maps of a {nx} x {ny} x {na} grid in {len(modes)} modes")
+    xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
+    alphas = _axis_values("alpha", specs[2], False)
     if chunk_poses is None:
         chunk_poses = 1 << 14 if error_maps else 1 << 16
     if int(chunk_poses) < 1:
         raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
     devices = list(jax.devices() if devices is None else devices)
-    dtype = jnp.dtype(dtype or jnp.result_type(float))
     length = float(characteristic_length(robot) if length is None else length)
     if not length > 0:
         raise ValueError(f"sweep: length must be positive, got {length}")
@@ -339,18 +532,40 @@ class SingularityLoci(NamedTuple):
     margin: np.ndarray
 
 
-def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=(-1.5, 2.5, 241),
-                     y=(-1.5, 2.5, 241)) -> SingularityLoci:
-    """Type-I and type-II singularity fields at a fixed orientation and working mode."""
+#: Bytes a cell of :func:`singularity_loci` takes at its peak (float64; measured 430 at
+#: 1500 x 1500 cells on a CPU), rounded up.
+LOCI_BYTES_PER_CELL = 448
+
+
+def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None) -> SingularityLoci:
+    """Type-I and type-II singularity fields at a fixed orientation and working mode.
+
+    x, y as in :func:`sweep` (a tuple (lo, hi, n) or explicit points); default 241 cells over
+    :func:`default_box`. Runs on the host (TypeError under ``jit``, ``grad`` or ``vmap``);
+    a grid too large for the available memory is refused with a ValueError.
+    """
     check_robot(robot, "singularity_loci")
+    _refuse_traced("singularity_loci", robot, alpha, x, y)
     mode = normalize_mode(mode)
     if mode is None:
         raise ValueError("singularity_loci: give one working mode (0..7 or a sign triple)")
-    xs, ys = _axis("x", x, True), _axis("y", y, True)
+    try:
+        alpha = float(alpha)
+    except (TypeError, ValueError):
+        raise ValueError(f"singularity_loci: alpha must be one real number, got {alpha!r}") from None
+    if not np.isfinite(alpha):
+        raise ValueError(f"singularity_loci: alpha must be finite, got {alpha}")
+    box = default_box(robot)
+    x = (box[0], box[1], 241) if x is None else x
+    y = (box[2], box[3], 241) if y is None else y
+    specs = [_axis_spec(n, v) for n, v in (("x", x), ("y", y))]
+    nx, ny = (_axis_size(p) for p in specs)
+    _check_memory("singularity_loci", nx * ny * LOCI_BYTES_PER_CELL, f"a {nx} x {ny} grid")
+    xs, ys = (_axis_values(n, p, True) for n, p in zip("xy", specs))
     sol = _ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
-              jnp.asarray(float(alpha)), mode)
+              jnp.asarray(alpha), mode)
     q = jnp.where(sol.valid[..., None], sol.q, 0.0)
-    mat_a, b_diag = _jacobians(robot.astype(q.dtype), q, xs[:, None], ys[None, :], float(alpha))
+    mat_a, b_diag = _jacobians(robot.astype(q.dtype), q, xs[:, None], ys[None, :], alpha)
     det = _adjugate_det(mat_a)[1]
     keep = lambda v: np.where(np.asarray(sol.valid), np.asarray(v), np.nan)
     return SingularityLoci(xs, ys, keep(det), keep(jnp.min(jnp.abs(b_diag), -1)), keep(jnp.min(sol.margin, -1)))

@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 from . import _ik, _position
 from ._io import atomic_path, check_writable_dir
 from ._jacobians import positioning_error
-from ._manipulator import Manipulator, elbows, platform_vertices
-from ._workspace import grid_axis, singularity_loci, sweep
+from ._manipulator import elbows, platform_vertices
+from ._workspace import default_box, grid_axis, singularity_loci, sweep
 
 PI_LABELS = {np.pi / 2: "π/2", np.pi / 4: "π/4", np.pi / 6: "π/6"}
 Q_LABEL = "angle (rad, wrapped to (-π, π])"
@@ -28,16 +28,6 @@ def _figure(w=12.0, h=4.0):
     fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
-
-
-def default_box(robot: Manipulator, margin=0.05):
-    """(xlo, xhi, ylo, yhi) enclosing every point any leg can reach (with the platform)."""
-    base = np.asarray(robot.base)
-    reach = np.asarray(robot.crank) + np.asarray(robot.coupler) + np.linalg.norm(robot.platform, axis=1)
-    lo = np.max(base - reach[:, None], axis=0)
-    hi = np.min(base + reach[:, None], axis=0)
-    pad = margin * (hi - lo)
-    return lo[0] - pad[0], hi[0] + pad[0], lo[1] - pad[1], hi[1] + pad[1]
 
 
 def _grid(robot, n):
