@@ -215,8 +215,11 @@ def cmd_sweep(args):
 
     robot = load_robot(args)
     out = _output_file(args.out, ".npz")
+    box = jaxik._workspace.default_box(robot)  # the robot's whole reach, where --x / --y are not given
+    x = args.x if args.x is not None else box[:2]
+    y = args.y if args.y is not None else box[2:]
     try:
-        ws = jaxik.sweep(robot, x=(args.x[0], args.x[1], args.nx), y=(args.y[0], args.y[1], args.ny),
+        ws = jaxik.sweep(robot, x=(x[0], x[1], args.nx), y=(y[0], y[1], args.ny),
                          alpha=(args.alpha[0], args.alpha[1], args.nalpha), modes=args.modes,
                          error_maps=not args.no_error_maps, progress=not args.quiet,
                          dtype="float32" if args.float32 else "float64")
@@ -225,9 +228,15 @@ def cmd_sweep(args):
     ws.save(out)
     s = ws.summary()
     per_mode = " ".join(f"{m}:{v:.3f}" for m, v in s["reachable_per_mode"].items())
+    if math.isnan(ws.cell_area):
+        areas = "areas undefined (one point along x or y: no cell width)"
+    else:
+        areas = f"maximal area {s['maximal_area']:.4g}, dexterous area {s['dexterous_area']:.4g}"
     print(f"sweep: {s['poses']} poses in {s['seconds']:.2f} s ({s['poses'] / max(s['seconds'], 1e-9):.3g} poses/s); "
-          f"reachable any mode {s['reachable_any']:.3f}; per mode {per_mode}; "
-          f"maximal area {s['maximal_area']:.4g}, dexterous area {s['dexterous_area']:.4g}; wrote {out}")
+          f"reachable any mode {s['reachable_any']:.3f}; per mode {per_mode}; {areas}; wrote {out}")
+    if s["touches_edge"]:
+        print(f"jaxik: warning: reachable cells touch the edge of the grid (x {x[0]:.4g}..{x[1]:.4g}, y {y[0]:.4g}.."
+              f"{y[1]:.4g}): the maps and areas may be cut off; widen --x / --y", file=sys.stderr)
     return 0
 
 
@@ -366,8 +375,10 @@ def build_parser():
     s.add_argument("--nx", type=_positive_int, default=200)
     s.add_argument("--ny", type=_positive_int, default=200)
     s.add_argument("--nalpha", type=_positive_int, default=36)
-    s.add_argument("--x", type=_finite, nargs=2, default=(-1.5, 2.5), metavar=("LO", "HI"))
-    s.add_argument("--y", type=_finite, nargs=2, default=(-1.5, 2.5), metavar=("LO", "HI"))
+    s.add_argument("--x", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="x window (default: the robot's whole reach)")
+    s.add_argument("--y", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="y window (default: the robot's whole reach)")
     s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"))
     s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes (default all)")
     s.add_argument("--no-error-maps", action="store_true", help="skip positioning-error/condition maps")
