@@ -6,6 +6,7 @@ import dataclasses
 import functools
 import json
 import operator
+import os
 import pickle
 import time
 import zipfile
@@ -122,6 +123,12 @@ def _refuse_traced(fn: str, *values) -> None:
                         "functions (ik's margin, positioning_error, singularity) on your own grid")
 
 
+def _check_single_robot(fn: str, robot: Manipulator) -> None:
+    if np.shape(robot.base) != (3, 2):
+        raise ValueError(f"{fn} takes one robot, got a stack of designs (base {np.shape(robot.base)}); "
+                         "sweep them one by one")
+
+
 def _available_memory() -> Optional[int]:
     """Bytes of memory available to a new allocation (Linux MemAvailable, else the physical
     memory), or None when unknown."""
@@ -133,8 +140,6 @@ def _available_memory() -> Optional[int]:
     except (OSError, ValueError, IndexError):
         pass
     try:
-        import os
-
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, OSError, ValueError):
         return None
@@ -438,12 +443,13 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
 
     Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
-    nx ny (na + 40 nm + 57) with float64; a grid whose maps exceed the available memory is
+    nx ny (na + 32 nm + 57) with float64; a grid whose maps exceed the available memory is
     refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
     check_robot(robot, "sweep")
     _refuse_traced("sweep", robot, x, y, alpha, length)
+    _check_single_robot("sweep", robot)
     box = default_box(robot)
     x = (box[0], box[1], DEFAULT_CELLS) if x is None else x
     y = (box[2], box[3], DEFAULT_CELLS) if y is None else y
@@ -546,6 +552,7 @@ def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None
     """
     check_robot(robot, "singularity_loci")
     _refuse_traced("singularity_loci", robot, alpha, x, y)
+    _check_single_robot("singularity_loci", robot)
     mode = normalize_mode(mode)
     if mode is None:
         raise ValueError("singularity_loci: give one working mode (0..7 or a sign triple)")

@@ -212,10 +212,11 @@ def _output_file(name, suffix) -> Path:
 
 def cmd_sweep(args):
     import jaxik
+    from ._workspace import default_box
 
     robot = load_robot(args)
     out = _output_file(args.out, ".npz")
-    box = jaxik._workspace.default_box(robot)  # the robot's whole reach, where --x / --y are not given
+    box = default_box(robot)  # the robot's whole reach, where --x / --y are not given
     x = args.x if args.x is not None else box[:2]
     y = args.y if args.y is not None else box[2:]
     try:

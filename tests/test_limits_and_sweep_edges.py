@@ -156,6 +156,10 @@ def test_axis_rule_tuple_range_list_points():
             jaxik.sweep(robot, **{**SMALL, **kw})
     with pytest.raises(ValueError, match="integer"):
         jaxik.singularity_loci(robot, 0.3, 0, x=(-1, 1, 2.7))
+    stacked = jaxik.Manipulator.stack([robot, robot])
+    for f in (lambda: jaxik.sweep(stacked, **SMALL), lambda: jaxik.singularity_loci(stacked, 0.3, 0)):
+        with pytest.raises(ValueError, match="one robot"):
+            f()
 
 
 # -- 3. the default window fits the robot; touches_edge ---------------------------------------------
