@@ -72,18 +72,20 @@ def test_limits_modulo_in_ik_position_and_sweep(rng):
     assert 0 < expect.sum() < np.asarray(free.valid).sum()
     np.testing.assert_array_equal(np.asarray(pos.valid), expect)
     # sweep: its bits against the reference membership of the free IK at the same poses, with
-    # limits cutting the joint ranges at alpha = 0.7 (all modes).
-    xs, ys = jaxik.grid_axis(box[0], box[1], 25), jaxik.grid_axis(box[2], box[3], 21)
-    sol = jaxik.ik(robot, xs[:, None], ys[None, :], 0.7)
+    # limits cutting the joint ranges (all modes). Grid, alphas and chunks as in test_workspace's
+    # test_maps_match_pointwise_ik: one compiled sweep for both.
+    xs, ys = jaxik.grid_axis(box[0], box[1], 13), jaxik.grid_axis(box[2], box[3], 11)
+    X, Y, A = np.meshgrid(xs, ys, np.linspace(-3, 3, 7), indexing="ij")
+    sol = jaxik.ik(robot, X, Y, A)
     q = np.asarray(sol.q)
-    centre, half = np.nanmedian(q, (0, 1, 2)), 0.3 * (np.nanmax(q, (0, 1, 2)) - np.nanmin(q, (0, 1, 2))) + 0.1
+    centre, half = np.nanmedian(q, (0, 1, 2, 3)), 0.3 * (np.nanmax(q, (0, 1, 2, 3)) - np.nanmin(q, (0, 1, 2, 3))) + 0.1
     lim = np.stack([centre - half, centre + half], -1) + TWO_PI * np.array([[-5], [2], [11]])
-    ws = jaxik.sweep(with_limits(robot, lim), x=xs, y=ys, **SMALL)
+    ws = jaxik.sweep(with_limits(robot, lim), x=xs, y=ys, alpha=(-3, 3, 7), chunk_poses=300)
     with np.errstate(invalid="ignore"):
         ok = np.asarray(sol.valid) & np.all(member(q, lim), -1)
     bits = sum(ok[..., m].astype(np.uint8) << m for m in range(8))
     assert 0 < ok.sum() < np.asarray(sol.valid).sum()
-    np.testing.assert_array_equal(ws.reachable[:, :, 0], bits)
+    np.testing.assert_array_equal(ws.reachable, bits)
 
 
 def test_full_turn_limits_and_construction_rounding():
