@@ -24,6 +24,14 @@ HOST_REACH_MARGIN_ULPS = 4096.0
 #: fk_path rejects a step whose disagreement with the trapezoidal rule exceeds this share of it.
 STEP_MISMATCH = 0.25
 
+# Largest |joint limit| accepted, radians: at 1e6 rad, float64 rounding of the limit and of
+# 2 pi shifts it by ~1e-10 rad modulo 2 pi; far beyond, its place on the circle is lost.
+JOINT_LIMIT_MAX = 1e6
+
+# Explicit grid points count as evenly spaced (a cell area exists) when every step is within
+# this fraction of the mean step (plus rounding of the coordinates).
+GRID_STEP_RTOL = 1e-6
+
 
 def float_dtype(*arrays):
     """The floating dtype a computation on ``arrays`` runs in (float32 or float64).
