@@ -449,6 +449,32 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
     refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
+    grid = _sweep_grid(robot, x, y, alpha, modes, dtype, length)
+    if chunk_poses is None:
+        chunk_poses = 1 << 14 if error_maps else 1 << 16
+    if int(chunk_poses) < 1:
+        raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
+    devices = list(jax.devices() if devices is None else devices)
+    t0 = time.perf_counter()
+    out = _run_sweep(robot, grid, int(chunk_poses), devices, error_maps, progress)
+    seconds = time.perf_counter() - t0
+    return Workspace(robot, grid.xs, grid.ys, grid.alphas, np.asarray(grid.modes, np.int8), **out,
+                     length=grid.length, seconds=seconds)
+
+
+class _Grid(NamedTuple):
+    """A sweep's checked grid: axes, modes, dtype and the condition number's length."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    alphas: np.ndarray
+    modes: tuple
+    dtype: np.dtype
+    length: float
+
+
+def _sweep_grid(robot, x, y, alpha, modes, dtype, length) -> _Grid:
+    """Check the sweep's inputs (before any allocation) and build its axes."""
     check_robot(robot, "sweep")
     _refuse_traced("sweep", robot, x, y, alpha, length)
     _check_single_robot("sweep", robot)
@@ -465,24 +491,26 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
                   f"the maps of a {nx} x {ny} x {na} grid in {len(modes)} modes")
     xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
     alphas = _axis_values("alpha", specs[2], False)
-    if chunk_poses is None:
-        chunk_poses = 1 << 14 if error_maps else 1 << 16
-    if int(chunk_poses) < 1:
-        raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
-    devices = list(jax.devices() if devices is None else devices)
     length = float(characteristic_length(robot) if length is None else length)
     if not length > 0:
         raise ValueError(f"sweep: length must be positive, got {length}")
+    return _Grid(xs, ys, alphas, modes, dtype, length)
+
+
+def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, progress: bool) -> dict:
+    """The maps of a grid (host arrays (nx, ny, ...)), chunk after chunk of cells sharded over
+    ``devices``; each call's results are collected while the next one computes."""
+    xs, ys, alphas, modes, dtype = grid.xs, grid.ys, grid.alphas, grid.modes, grid.dtype
     nx, ny, na, nm = len(xs), len(ys), len(alphas), len(modes)
     ndev = len(devices)
-    cells = max(1, int(chunk_poses) // na)
+    cells = max(1, chunk_poses // na)
     cells = -(-cells // ndev) * ndev  # a multiple of the device count
     mesh = Mesh(np.array(devices), ("cells",))
     cell_sharding = NamedSharding(mesh, PartitionSpec(None, None, "cells"))
     replicated = NamedSharding(mesh, PartitionSpec())
     put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
     robot_d = jax.device_put(robot.astype(dtype), replicated)
-    al_d, len_d = put(alphas, replicated), put(length, replicated)
+    al_d, len_d = put(alphas, replicated), put(grid.length, replicated)
     cell_xy = np.stack([v.ravel() for v in np.meshgrid(xs, ys, indexing="ij")])  # (2, nx ny)
 
     n_cells = nx * ny
@@ -506,7 +534,6 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
             val = np.asarray(val)
             out[key][k0:k0 + n] = val.reshape((-1,) + val.shape[2:])[:n]
 
-    t0 = time.perf_counter()
     pending = None
     for k0, g in calls:
         # The last chunk repeats the last cell to fill it; the chunks past g are not computed.
@@ -518,9 +545,7 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
         pending = (k0, g, res)
     if pending is not None:
         collect(*pending)
-    out = {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
-    seconds = time.perf_counter() - t0
-    return Workspace(robot, xs, ys, alphas, np.asarray(modes, np.int8), **out, length=length, seconds=seconds)
+    return {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
 
 
 class SingularityLoci(NamedTuple):

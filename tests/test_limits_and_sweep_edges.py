@@ -11,7 +11,7 @@ import pytest
 import jaxik
 import jaxik._workspace as W
 from jaxik import cli
-from jaxik._ik import within_limits
+from jaxik._legs import within_limits
 from helpers import disc_intersection_area, random_geometry
 
 TWO_PI = 2 * np.pi
