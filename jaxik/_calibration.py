@@ -16,6 +16,7 @@ from ._closure import loop_residuals
 from ._manipulator import Manipulator
 from ._numerics import calibration_xtol, float_dtype, wrap_angle
 from ._validation import as_real, check_robot
+from ._display import result_repr
 
 #: With positions only: rounds of starting the orientations again from the estimate.
 RESEED_ROUNDS = 3
@@ -55,6 +56,8 @@ class Calibration(NamedTuple):
     iterations: int
     converged: bool
     alpha: Optional[jax.Array] = None
+
+    __repr__ = result_repr
 
 
 def _values(robot, offsets):

@@ -44,6 +44,7 @@ from ._manipulator import Manipulator
 from ._matrix3 import solve3
 from ._numerics import UNIT_CIRCLE_BAND, eps, same_root_tol, wrap_angle
 from ._validation import prepare_joints
+from ._display import result_repr
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -70,6 +71,8 @@ class FKSolution(NamedTuple):
 
     pose: jax.Array
     valid: jax.Array
+
+    __repr__ = result_repr
 
 
 def eliminant(robot, Ax, Ay, c, s):
@@ -257,6 +260,8 @@ class TrackResult(NamedTuple):
     pose: jax.Array
     converged: jax.Array
     residual: jax.Array
+
+    __repr__ = result_repr
 
 
 @functools.partial(jax.jit, static_argnames=("iters",))

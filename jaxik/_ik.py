@@ -15,6 +15,7 @@ from ._legs import branch_angles, elbow_magnitude, leg_geometry, select_mode, si
 from ._manipulator import MODES, Manipulator
 from ._numerics import with_fast_sincos
 from ._validation import check_robot, normalize_mode, prepare_configuration, prepare_pose
+from ._display import result_repr
 
 __all__ = ["MODES", "IKSolution", "ik", "closure_residual"]
 
@@ -35,6 +36,8 @@ class IKSolution(NamedTuple):
     valid: Bool[Array, "*batch 8"] | Bool[Array, "*batch"]
     elbow: Optional[Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]]
     margin: Float[Array, "*batch 3"]
+
+    __repr__ = result_repr
 
 
 def _legs(robot, elbow, sincos, alpha, x, y):

@@ -16,6 +16,7 @@ from ._manipulator import Manipulator, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
 from ._validation import prepare_configuration
+from ._display import result_repr
 
 POSITIONING_ERRORS = ("rms", "worst")
 _SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
@@ -80,6 +81,8 @@ class Singularity(NamedTuple):
     det_a: Float[Array, "*batch"]
     b_diag: Float[Array, "*batch 3"]
     cond: Float[Array, "*batch"]
+
+    __repr__ = result_repr
 
 
 @jax.jit

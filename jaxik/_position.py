@@ -14,6 +14,7 @@ from ._manipulator import Manipulator
 from ._numerics import HOST_REACH_MARGIN_ULPS, SINCOS_LIMIT, sincos_cephes, sincos_xla
 from ._orientation_search import N_NEWTON, N_SCAN, Points, SearchConfig, solve_block
 from ._validation import check_robot, is_traced, normalize_mode, point_dtype
+from ._display import result_repr
 
 #: Which rule produced a configuration (``PositionSolution.rule`` indexes this).
 RULES = ("optimal", "crank", "hold")
@@ -37,6 +38,8 @@ class PositionSolution(NamedTuple):
     valid: Bool[Array, "*batch"]
     cost: Float[Array, "*batch"]
     rule: Int8[Array, "*batch"]
+
+    __repr__ = result_repr
 
 
 def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, method: str = "optimal", q1=None,

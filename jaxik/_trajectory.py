@@ -27,6 +27,7 @@ from ._matrix3 import adjugate_det_rows
 from ._numerics import STEP_MISMATCH, sincos_cephes, with_fast_sincos, wrap_angle
 from ._orientation_search import N_NEWTON, N_SCAN, Points, Runs, SearchConfig, configuration_at, position_costs, solve_block
 from ._validation import check_robot, normalize_mode, point_dtype, prepare_path
+from ._display import result_repr
 
 
 class JointPath(NamedTuple):
@@ -46,6 +47,8 @@ class JointPath(NamedTuple):
     q_ddot: Optional[jax.Array]
     type2_crossing: jax.Array
 
+    __repr__ = result_repr
+
 
 class PosePath(NamedTuple):
     """Result of :func:`fk_path`, per sample of T.
@@ -61,6 +64,8 @@ class PosePath(NamedTuple):
     converged: jax.Array
     residual: jax.Array
     type2_crossing: jax.Array
+
+    __repr__ = result_repr
 
 
 class PositionPath(NamedTuple):
@@ -85,6 +90,8 @@ class PositionPath(NamedTuple):
     cost: jax.Array
     rule: jax.Array
     restart: jax.Array
+
+    __repr__ = result_repr
 
 
 def _last_valid(valid):

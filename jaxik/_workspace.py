@@ -27,6 +27,7 @@ from ._manipulator import MODES, Manipulator
 from ._matrix3 import adjugate_det
 from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, normalize_mode
+from ._display import describe, result_repr
 
 
 def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
@@ -264,6 +265,15 @@ class Workspace:
         if mask.shape != (len(self.x), len(self.y)):
             raise ValueError(f"Workspace.area: mask must have shape {(len(self.x), len(self.y))}, got {mask.shape}")
         return float(np.count_nonzero(mask)) * self.cell_area
+
+    def __repr__(self) -> str:
+        nx, ny, na = self.reachable.shape
+        s = self.summary()
+        modes = ",".join(str(int(m)) for m in self.modes)
+        return (f"Workspace({nx} x {ny} x {na} poses, x {describe(self.x)}, y {describe(self.y)}, "
+                f"alpha {describe(self.alpha)}, modes {modes}, reachable any mode {s['reachable_any']:.3f}, "
+                f"maximal area {s['maximal_area']:.6g}, dexterous area {s['dexterous_area']:.6g}, "
+                f"touches_edge {s['touches_edge']}, {self.seconds:.3g} s)")
 
     def summary(self) -> dict:
         reach = self.reachable
@@ -563,6 +573,8 @@ class SingularityLoci(NamedTuple):
     det_a: np.ndarray
     b_min: np.ndarray
     margin: np.ndarray
+
+    __repr__ = result_repr
 
 
 #: Bytes a cell of :func:`singularity_loci` takes at its peak (float64; measured 430 at

@@ -1,0 +1,41 @@
+"""Short reprs for results: shapes, dtypes and a summary instead of whole arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+_SMALL = 6  # arrays of at most this many entries are shown in full
+
+
+def describe(value) -> str:
+    """One short description of a field: small arrays in full, others by shape and a summary."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return repr(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {describe(v)}" for k, v in value.items()) + "}"
+    if hasattr(value, "tree_flatten") and not hasattr(value, "shape"):  # a Manipulator
+        return repr(value)
+    try:
+        arr = np.asarray(value)
+    except Exception:  # a tracer: its repr says what it is
+        return repr(value)
+    kind = {"f": "f", "i": "i", "u": "u", "b": "bool", "c": "c"}.get(arr.dtype.kind, arr.dtype.name)
+    head = f"{kind}{arr.dtype.itemsize * 8}" if kind in "fiuc" else kind
+    head += f"[{', '.join(map(str, arr.shape))}]"
+    if arr.size <= _SMALL:
+        return f"{head} {np.array2string(arr, precision=6, separator=', ')}".replace("\n", "")
+    if arr.dtype.kind == "b":
+        return f"{head} ({int(arr.sum())} True)"
+    if arr.dtype.kind == "f":
+        finite = arr[np.isfinite(arr)]
+        parts = [f"{int(np.isnan(arr).sum())} NaN"] if np.isnan(arr).any() else []
+        if finite.size:
+            parts.append(f"{finite.min():.6g}..{finite.max():.6g}")
+        return f"{head} ({', '.join(parts)})" if parts else head
+    return head
+
+
+def result_repr(self) -> str:
+    """repr of a named tuple of arrays: ``Name(field=f64[8, 3] (2 NaN, -3.1..3.1), ...)``."""
+    fields = ", ".join(f"{name}={describe(getattr(self, name))}" for name in self._fields)
+    return f"{type(self).__name__}({fields})"
