@@ -120,6 +120,19 @@ def reach_interval_ends(robot, x, y):
     |a_i - B_i|^2 = |w|^2 + |p|^2 + 2 |(P, Q)| cos(alpha - delta), w = S - B_i, P = w.p_i,
     Q = w x p_i; setting it to (l1 +- l2)^2 gives alpha = delta +- arccos(t) in closed form.
     """
+    return _leg_reach(robot, x, y)[0]
+
+
+def leg_length_extremes(robot, x, y):
+    """Orientations where some |a_i - B_i| is largest or smallest (alpha = delta, delta + pi
+    of :func:`reach_interval_ends`): (6,). Where a leg comes close to stretched or folded
+    without reaching it, the positioning error dips sharply there (B_ii nearly 0): a narrow
+    minimum that a coarse scan can step over."""
+    delta = _leg_reach(robot, x, y)[1]
+    return wrap_angle(jnp.concatenate([delta, delta + jnp.pi]))
+
+
+def _leg_reach(robot, x, y):
     dt = x.dtype
     base, p = jnp.asarray(robot.base, dt), jnp.asarray(robot.platform, dt)
     l1, l2 = jnp.asarray(robot.crank, dt), jnp.asarray(robot.coupler, dt)
@@ -134,7 +147,7 @@ def reach_interval_ends(robot, x, y):
     ok = (jnp.abs(t) <= 1) & (M > 0)[:, None]
     acos = jnp.arccos(jnp.clip(t, -1.0, 1.0))
     ends = jnp.stack([delta[:, None] + acos, delta[:, None] - acos], -1)  # (3, 2, 2)
-    return jnp.where(ok[..., None], wrap_angle(ends), jnp.nan).reshape(-1)
+    return jnp.where(ok[..., None], wrap_angle(ends), jnp.nan).reshape(-1), delta
 
 
 #: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
@@ -293,9 +306,13 @@ def _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode):
         ends = jnp.concatenate([ends, jnp.stack([lo, hi]).astype(dt)])
     n_ends = ends.shape[0]
     missing = jnp.isnan(ends)
-    c_both = costs.every_mode(x, y, ref, jnp.concatenate([scan, jnp.where(missing, 0.0, ends)]))
+    # Around each leg-length extreme, a geometric ladder of offsets down to step / 32.
+    ladder = jnp.asarray(np.concatenate([[0.0], 0.5 ** np.arange(1, 6), -(0.5 ** np.arange(1, 6))]), dt)
+    extremes = wrap_angle(leg_length_extremes(robot, x, y)[:, None] + step * ladder).reshape(-1)  # (66,)
+    c_both = costs.every_mode(x, y, ref, jnp.concatenate([scan, jnp.where(missing, 0.0, ends), extremes]))
     c_scan = c_both[:n_scan]                                           # (n_scan, 8)
-    c_e = jnp.where(missing[:, None], jnp.inf, c_both[n_scan:]).reshape(-1)
+    c_e = jnp.where(missing[:, None], jnp.inf, c_both[n_scan:n_scan + n_ends]).reshape(-1)
+    c_x = c_both[n_scan + n_ends:].reshape(-1)                         # (66 * 8,)
     # The 8 best local minima of the scan (over samples and modes; with a free mode, at most
     # SEEDS_PER_MODE of each mode) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
@@ -306,8 +323,12 @@ def _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode):
         cand = (_argsmallest(local, SEEDS_PER_MODE) * 8 + jnp.arange(8)).reshape(-1)
     else:
         cand = jnp.arange(n_scan * 8)
-    seeds = cand[_argsmallest(local.reshape(-1)[cand], N_SEEDS)]
-    a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
+    # The leg-length extremes compete for the seeds too (see leg_length_extremes).
+    pool_alpha = jnp.concatenate([scan[cand // 8], jnp.repeat(extremes, 8)])
+    pool_modes = jnp.concatenate([cand % 8, jnp.tile(jnp.arange(8), extremes.shape[0])])
+    pool_cost = jnp.concatenate([local.reshape(-1)[cand], c_x])
+    seeds = _argsmallest(pool_cost, N_SEEDS)
+    a0, s_modes, c0 = pool_alpha[seeds], pool_modes[seeds], pool_cost[seeds]
 
     e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
     e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)

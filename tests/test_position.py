@@ -414,3 +414,19 @@ def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
         np.testing.assert_array_equal(np.asarray(modes[p]) - ids[p, 0], ref[:, 2])
         np.testing.assert_allclose(np.asarray(alpha[p]), ref[:, 0], rtol=0, atol=1e-7)  # flat minima: rounding picks the best step
         np.testing.assert_allclose(np.asarray(cost[p]), ref[:, 1], rtol=1e-12, atol=1e-14)
+
+
+def test_narrow_minima_near_a_folded_leg_are_found():
+    # Points where a platform vertex passes within a few thousandths of a base point: the rms
+    # error dips in a window of 0.003-0.01 rad that the 72-sample scan steps over (the default
+    # optimum was 6-20% above a 72000-sample scan before the leg-length extremes were searched).
+    robot = jaxik.Manipulator.paper()
+    pts = np.array([[0.49587631278019045, 0.5653614646743932], [-0.2805655582182199, 0.10757850352973825],
+                    [1.287237165730312, 0.08719530262741343]])
+    pos = jaxik.ik_position(robot, pts[:, 0], pts[:, 1])
+    A = np.linspace(-np.pi, np.pi, 72000, endpoint=False)
+    sol = jaxik.ik(robot, pts[:, :1], pts[:, 1:], A[None, :])
+    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
+    e = jaxik.positioning_error(robot, q, pts[:, :1, None], pts[:, 1:, None], A[None, :, None])
+    scan = np.where(np.asarray(sol.valid), np.asarray(e), np.inf).reshape(3, -1).min(-1)
+    assert np.all(np.asarray(pos.cost) <= scan * (1 + 1e-6)), (np.asarray(pos.cost), scan)
