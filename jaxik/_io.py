@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
+
+#: Temporary files of the atomic writes in progress (paths as str); see :func:`remove_pending`.
+_PENDING: set = set()
 
 
 def check_writable_dir(folder) -> Path:
     """Create ``folder`` if needed and check it is writable; ValueError otherwise."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"output folder {str(folder)!r} is a file")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -20,26 +25,57 @@ def check_writable_dir(folder) -> Path:
     return folder
 
 
+def output_target(path) -> Path:
+    """The file a write to ``path`` replaces: ``path`` itself, or a symlink's final target
+    (written through, the link kept). ValueError if that is a folder or its folder cannot
+    be written (created if needed)."""
+    path = Path(path)
+    if os.path.islink(path):
+        path = Path(os.path.realpath(path))
+    if path.is_dir():
+        raise ValueError(f"{str(path)!r} is a folder, not a file")
+    check_writable_dir(path.parent if str(path.parent) else ".")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path, suffix=None):
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
 
-    Nothing partial is ever left at ``path``; the temporary file is removed on error.
+    Nothing partial is ever left at ``path``; the temporary file is removed on error, and,
+    while the write is in progress, listed for :func:`remove_pending` (a signal handler's
+    last resort). A symlink at ``path`` is written through: its target is replaced.
     """
-    path = Path(path)
-    check_writable_dir(path.parent if str(path.parent) else ".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent)
-    os.close(fd)
+    path = output_target(path)
+    suffix = path.suffix if suffix is None else suffix
+    while True:  # the name is registered before the file exists, so no signal can orphan it
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}")
+        _PENDING.add(tmp)
+        try:  # 0o666 less the umask: the permissions of an ordinary new file
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            break
+        except FileExistsError:
+            _PENDING.discard(tmp)
+        except BaseException:
+            _PENDING.discard(tmp)
+            raise
     try:
         yield Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+    finally:
+        _PENDING.discard(tmp)
+
+
+def remove_pending() -> None:
+    """Remove the temporary files of atomic writes still in progress (before a hard exit)."""
+    for tmp in list(_PENDING):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        _PENDING.discard(tmp)
 
 
 def peak_rss_mb() -> float:

@@ -8,6 +8,9 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
+import re
+import signal
 import sys
 import zipfile
 from pathlib import Path
@@ -21,51 +24,121 @@ class UsageError(Exception):
     """A user mistake: reported in one line, exit status 2."""
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks and atomic writes clean up."""
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, status 2, no usage dump
         raise UsageError(message)
 
+    def _parse_optional(self, arg_string):
+        # A leading '-' that starts a number ('-pi/4', '-1e-3', '-.5') is a value, not an option.
+        if arg_string.startswith("-") and arg_string not in self._option_string_actions:
+            try:
+                parse_number(arg_string)
+            except ValueError:
+                pass
+            else:
+                return None
+        return super()._parse_optional(arg_string)
+
+
+class _Version(argparse.Action):
+    """--version, importing jaxik (and so JAX) only when asked."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        print(f"jaxik {__version__}")
+        parser.exit()
+
 
 def _finite(text):
     try:
-        v = float(eval_number(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        v = parse_number(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return v
 
 
-def eval_number(text: str) -> float:
-    """A float, also written with pi: '0.5', 'pi/4', '-pi', '2*pi/3'."""
-    t = text.strip().lower().replace(" ", "")
-    allowed = set("0123456789.e+-*/()pi")
-    if not t or not set(t) <= allowed:
-        raise ValueError(text)
-    try:
-        return float(eval(t, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307 - filtered above
-    except Exception:
-        raise ValueError(text) from None
+_NUMBER = r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_TOKEN = re.compile(rf"\s*(?:({_NUMBER})|(pi|\u03c0)|([-+*/]))", re.ASCII | re.IGNORECASE)
+
+
+def parse_number(text: str) -> float:
+    """A float written as a number or ``pi`` (also ``π``), with an optional sign on each factor,
+    multiplied or divided: '0.5', '-1e-3', 'pi/4', '-3*pi/4', '2*pi/3'. Nothing else (no sums,
+    no brackets, no '2pi': write '2*pi'); never evaluated as code. ValueError otherwise."""
+    if not isinstance(text, str):
+        raise ValueError(f"not a number: {text!r}")
+    pos, end, tokens = 0, len(text.rstrip()), []
+    while pos < end:
+        m = _TOKEN.match(text, pos)
+        if not m:
+            raise ValueError(f"not a number: {text!r} (write a number or pi, with * and /: -3*pi/4)")
+        tokens.append(m.group(1) or m.group(2) or m.group(3))
+        pos = m.end()
+    value, i, op = 1.0, 0, "*"
+    while True:
+        sign = 1.0
+        if i < len(tokens) and tokens[i] in "+-":
+            sign = -1.0 if tokens[i] == "-" else 1.0
+            i += 1
+        if i == len(tokens) or tokens[i] in "+-*/":
+            raise ValueError(f"not a number: {text!r} (write a number or pi, with * and /: -3*pi/4)")
+        factor = sign * (math.pi if tokens[i].lower() in ("pi", "\u03c0") else float(tokens[i]))
+        i += 1
+        if op == "*":
+            value *= factor
+        elif factor == 0:
+            raise ValueError(f"division by zero in {text!r}")
+        else:
+            value /= factor
+        if i == len(tokens):
+            return value
+        if tokens[i] not in "*/":
+            raise ValueError(f"not a number: {text!r} (products and quotients only, like -3*pi/4; "
+                             "write 2*pi, not 2pi)")
+        op, i = tokens[i], i + 1
 
 
 def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not re.fullmatch(r"\s*[+-]?[0-9]+\s*", text, re.ASCII):
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}")
+    v = int(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be positive, got {v}")
     return v
 
 
+#: figures --resolution bounds: contours need a few points; 1001 is already ~70x the default's work.
+MIN_RESOLUTION, MAX_RESOLUTION = 5, 1001
+
+
+def _resolution(text):
+    v = _positive_int(text)
+    if not MIN_RESOLUTION <= v <= MAX_RESOLUTION:
+        raise argparse.ArgumentTypeError(f"must be in {MIN_RESOLUTION}..{MAX_RESOLUTION}, got {v}")
+    return v
+
+
 def _add_robot_args(p):
-    g = p.add_argument_group("robot (default: the paper robot, s = l1 = l2 = 1, l3 = 0.3)")
-    g.add_argument("--robot", metavar="TOML", help="geometry file (see README, 'Robot files')")
-    g.add_argument("--base-side", type=_finite, help="symmetric robot: base side s")
-    g.add_argument("--crank", type=_finite, help="symmetric robot: crank length l1")
-    g.add_argument("--coupler", type=_finite, help="symmetric robot: coupler length l2")
-    g.add_argument("--platform-radius", type=_finite, help="symmetric robot: platform circumradius l3")
-    p.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+    g = p.add_argument_group("robot (default: the paper robot, s = l1 = l2 = 1, l3 = 0.3; lengths in any "
+                             "one unit, used for every position too)")
+    g.add_argument("--robot", metavar="TOML", help="geometry file (README.md, section 'Robot files'; "
+                   "default: none)")
+    g.add_argument("--base-side", type=_finite, metavar="S", help="symmetric robot: base side s, length (default 1)")
+    g.add_argument("--crank", type=_finite, metavar="L1", help="symmetric robot: crank length l1 (default 1)")
+    g.add_argument("--coupler", type=_finite, metavar="L2", help="symmetric robot: coupler length l2 (default 1)")
+    g.add_argument("--platform-radius", type=_finite, metavar="L3",
+                   help="symmetric robot: platform circumradius l3, length (default 0.3)")
+    p.add_argument("--float32", action="store_true", help="compute in float32 (default: float64)")
 
 
 def load_robot(args):
@@ -177,10 +250,18 @@ def cmd_position(args):
 
     import jaxik
 
-    robot = load_robot(args)
-    kw = {"q1": args.q1} if args.method == "hold" else {}
     if args.method == "hold" and args.q1 is None:
         raise UsageError("--method hold needs --q1")
+    if args.method != "hold" and args.q1 is not None:
+        raise UsageError(f"--q1 applies to --method hold only (the {args.method} method chooses q1)")
+    if args.criterion == "reference" and args.reference is None:
+        raise UsageError("--criterion reference needs --reference ALPHA")
+    if args.criterion != "reference" and args.reference is not None:
+        raise UsageError("--reference applies to --criterion reference only")
+    robot = load_robot(args)
+    kw = {"q1": args.q1} if args.method == "hold" else {}
+    if args.reference is not None:
+        kw["reference"] = args.reference
     try:
         pos = jaxik.ik_position(robot, args.x, args.y, method=args.method, mode=args.mode,
                                 criterion=args.criterion, **kw)
@@ -197,16 +278,17 @@ def cmd_position(args):
 
 
 def _output_file(name, suffix) -> Path:
-    """--out as a Path with ``suffix`` in a writable folder (checked before any work)."""
-    from ._io import check_writable_dir
+    """--out as a Path with ``suffix``: not a folder, in a writable folder (created if needed);
+    checked before any work. A symlink is kept: the write replaces its target."""
+    from ._io import output_target
 
     out = Path(name)
     if out.suffix != suffix:
         raise UsageError(f"--out must end in {suffix}, got {name}")
     try:
-        check_writable_dir(out.parent if str(out.parent) else ".")
+        output_target(out)
     except ValueError as err:
-        raise UsageError(str(err)) from None
+        raise UsageError(f"--out: {err}") from None
     return out
 
 
@@ -236,21 +318,38 @@ def cmd_figures(args):
         from . import plot
     except ImportError as err:
         raise UsageError(f"figures need matplotlib (pip install 'jaxik[plot]'): {err}") from None
-    from ._io import check_writable_dir
+    from ._io import check_writable_dir, output_target
 
     robot = load_robot(args)
     try:
         folder = check_writable_dir(args.out)
+        for name, _ in plot.paper_figures(robot, args.resolution):
+            output_target(folder / name)
     except ValueError as err:
-        raise UsageError(str(err)) from None
+        raise UsageError(f"--out: {err}") from None
     written = plot.write_all(robot, folder, resolution=args.resolution, progress=not args.quiet)
     print(f"figures: wrote {len(written)} files to {folder}")
     return 0
 
 
+_CELL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+
+
+def _cell(text, path, line, name):
+    """A measurement cell: a plain decimal number (no '1_000', 'nan', 'inf', 'pi', hex)."""
+    t = text.strip()
+    if not _CELL.fullmatch(t):
+        raise UsageError(f"{path}, line {line}, column {name}: bad number {text!r} (plain decimals only)")
+    v = float(t)
+    if not math.isfinite(v):
+        raise UsageError(f"{path}, line {line}, column {name}: {text!r} overflows")
+    return v
+
+
 def read_measurements(path):
     """(q (N, 3), pose (N, 3) or (N, 2)) from a CSV with a header naming q1 q2 q3 x y and, if
-    measured, alpha (any order, other columns ignored) or an .npz holding arrays q and pose."""
+    measured, alpha (any order, other columns ignored; UTF-8, a byte-order mark allowed) or
+    an .npz holding real arrays q and pose."""
     import numpy as np
 
     path = Path(path)
@@ -261,26 +360,39 @@ def read_measurements(path):
             with np.load(path) as data:
                 if not {"q", "pose"} <= set(data.files):
                     raise UsageError(f"{path}: expected arrays q and pose, got {sorted(data.files)}")
-                q, pose = np.asarray(data["q"], float), np.asarray(data["pose"], float)
+                q, pose = data["q"], data["pose"]
+            bad = [n for n, a in (("q", q), ("pose", pose)) if a.dtype.kind not in "iuf"]
+            if bad:
+                raise UsageError(f"{path}: arrays {', '.join(bad)} must hold real numbers, got "
+                                 f"{', '.join(str(a.dtype) for a in (q, pose) if a.dtype.kind not in 'iuf')}")
+            q, pose = np.asarray(q, float), np.asarray(pose, float)
         else:
-            with open(path, newline="") as fh:
-                rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+            with open(path, newline="", encoding="utf-8-sig") as fh:
+                rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1)
+                        if r and "".join(r).strip() and not r[0].lstrip().startswith("#")]
             if not rows:
                 raise UsageError(f"{path}: empty file")
-            header = [h.strip().lower() for h in rows[0]]
+            header = [h.strip().lower() for h in rows[0][1]]
             need = ("q1", "q2", "q3", "x", "y") + (("alpha",) if "alpha" in header else ())
             missing = [h for h in need if h not in header]
             if missing:
                 raise UsageError(f"{path}: the header must name q1, q2, q3, x, y (and alpha if measured); "
                                  f"missing {', '.join(missing)}")
+            twice = [h for h in need if header.count(h) > 1]
+            if twice:
+                raise UsageError(f"{path}: the header names {', '.join(twice)} more than once")
             cols = [header.index(h) for h in need]
-            try:
-                table = np.array([[float(r[c]) for c in cols] for r in rows[1:]], float).reshape(-1, len(need))
-            except (ValueError, IndexError) as err:
-                raise UsageError(f"{path}: bad number or short row: {err}") from None
+            table = []
+            for n, r in rows[1:]:
+                if len(r) < len(header):
+                    raise UsageError(f"{path}, line {n}: {len(r)} cells for a header of {len(header)}")
+                table.append([_cell(r[c], path, n, h) for c, h in zip(cols, need)])
+            table = np.array(table, float).reshape(-1, len(need))
             q, pose = table[:, :3], table[:, 3:]
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a UTF-8 text file (CSV) nor an .npz") from None
     except (ValueError, zipfile.BadZipFile) as err:
         raise UsageError(f"{path}: {err}") from None
     return q, pose
@@ -295,6 +407,60 @@ def robot_to_toml(robot, comments=()) -> str:
     for name, value in robot.to_dict().items():
         lines.append(f"{name} = {fmt(np.asarray(value))}")
     return "\n".join(lines) + "\n"
+
+
+#: A calibration corrects a design, it does not redraw it: a link length, base side or platform
+#: side that changes by more than this factor from the nominal design is implausible.
+CALIBRATION_MAX_LENGTH_FACTOR = 2.0
+#: Base points closer than this fraction of the nominal base's smallest side coincide.
+CALIBRATION_MIN_BASE_FRACTION = 1e-3
+#: An RMS loop-closure residual above this fraction of the mean link length (crank, coupler)
+#: is a failed fit, far above any measurement noise.
+CALIBRATION_MAX_RELATIVE_RMS = 1e-2
+
+
+def _sides(points):
+    """(3,) distances between the three points of a (3, 2) array: 1-2, 2-3, 3-1."""
+    import numpy as np
+
+    return np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1)
+
+
+def calibration_problems(nominal, cal, q, pose) -> list:
+    """Why a calibration result is not a plausible robot (empty if it is): not converged,
+    lengths changed by more than CALIBRATION_MAX_LENGTH_FACTOR, base points coinciding, an RMS
+    residual above CALIBRATION_MAX_RELATIVE_RMS of the mean link length. (A fit worse than the
+    nominal design in absolute terms cannot happen: Levenberg-Marquardt takes descending steps
+    only; a worse fit relative to the robot's size needs its lengths to shrink, caught above.)"""
+    import numpy as np
+
+    new = cal.robot
+    problems = [] if cal.converged else [f"not converged after {cal.iterations} iterations"]
+    for name, old_v, new_v in (("crank lengths", nominal.crank, new.crank),
+                               ("coupler lengths", nominal.coupler, new.coupler),
+                               ("base sides", _sides(np.asarray(nominal.base)), _sides(np.asarray(new.base))),
+                               ("platform sides", _sides(np.asarray(nominal.platform)),
+                                _sides(np.asarray(new.platform)))):
+        old_v, new_v = np.asarray(old_v, float), np.asarray(new_v, float)
+        ok = old_v > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.abs(new_v[ok]) / old_v[ok]
+        factor = float(np.max(np.maximum(ratio, 1 / ratio), initial=1.0))
+        if not factor <= CALIBRATION_MAX_LENGTH_FACTOR:
+            problems.append(f"{name} changed by a factor up to {factor:.3g} from the nominal "
+                            f"({' '.join(f'{v:.3g}' for v in old_v)} -> {' '.join(f'{v:.3g}' for v in new_v)})")
+    base_sides = _sides(np.asarray(new.base, float))
+    if np.min(base_sides) < CALIBRATION_MIN_BASE_FRACTION * np.min(_sides(np.asarray(nominal.base, float))):
+        problems.append("base points coincide")
+    scale = float(np.mean(np.concatenate([np.asarray(new.crank, float), np.asarray(new.coupler, float)])))
+    relative = float(cal.rms) / scale if scale > 0 else math.inf
+    if not relative <= CALIBRATION_MAX_RELATIVE_RMS:
+        problems.append(f"the loops close only to within {relative:.2g} of the mean link length "
+                        f"(rms residual {float(cal.rms):.3g})")
+    angles = np.abs(np.concatenate([np.ravel(q), np.ravel(pose[:, 2:])]))
+    if problems and np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
+        problems.append(f"angles up to {np.max(angles):.4g} were read: they must be in radians, not degrees")
+    return problems
 
 
 def cmd_calibrate(args):
@@ -316,12 +482,7 @@ def cmd_calibrate(args):
                          "combinations (vary the orientation and the configurations, or estimate fewer groups "
                          "with --params); nothing written")
     offsets = np.asarray(cal.offsets, float)
-    notes = [f"calibrated by jaxik {jaxik.__version__} from {len(q)} measurements in {Path(args.data).name}",
-             f"estimated: {', '.join(args.params)}; rank {cal.rank} of {len(cal.singular_values)}; "
-             f"rms closure residual {float(cal.rms):.3g}",
-             "joint offsets (crank angle = measured + offset): " + ", ".join(f"{v:.12g}" for v in offsets)]
-    with atomic_path(out) as tmp:
-        tmp.write_text(robot_to_toml(cal.robot, notes))
+    problems = calibration_problems(robot, cal, q, pose)
     if cal.alpha is not None:
         print(f"calibrate: positions only: {len(q)} orientations estimated too (median std "
               f"{float(np.median(cal.std['alpha'])):.2g} rad)")
@@ -331,34 +492,63 @@ def cmd_calibrate(args):
         value = offsets if g == "offsets" else np.asarray(getattr(cal.robot, g))
         print(f"  {g:<9} " + " ".join(f"{v: .9f}" for v in np.ravel(value))
               + "  (std " + " ".join(f"{s:.2g}" for s in np.ravel(std)) + ")")
+    if problems and not args.force:
+        sys.stdout.flush()
+        print(f"jaxik: error: implausible calibration: {'; '.join(problems)}; nothing written "
+              "(--force writes it anyway)", file=sys.stderr)
+        return 1
+    notes = [f"calibrated by jaxik {jaxik.__version__} from {len(q)} measurements in {Path(args.data).name}",
+             f"estimated: {', '.join(args.params)}; rank {cal.rank} of {len(cal.singular_values)}; "
+             f"rms closure residual {float(cal.rms):.3g}",
+             "joint offsets (crank angle = measured + offset): " + ", ".join(f"{v:.12g}" for v in offsets)]
+    if problems:
+        notes.append(f"IMPLAUSIBLE, written with --force: {'; '.join(problems)}")
+    with atomic_path(out) as tmp:
+        tmp.write_text(robot_to_toml(cal.robot, notes))
+    if problems:
+        sys.stdout.flush()
+        print(f"jaxik: warning: implausible calibration: {'; '.join(problems)}; written anyway (--force)",
+              file=sys.stderr)
     print(f"wrote {out}")
     return 0
 
 
 def build_parser():
-    p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators.")
+    p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
+                "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
+                "1 result refused (calibrate), 2 bad input (one line on stderr, nothing written), "
+                "130 interrupted, 143 terminated (temporary files removed).")
+    p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
+    point = "platform point S, length units of the robot; a number, pi allowed"
+    angle = "radians; a number, pi allowed: -3*pi/4"
 
     s = sub.add_parser("ik", help="inverse kinematics of a pose, all 8 working modes")
-    s.add_argument("x", type=_finite)
-    s.add_argument("y", type=_finite)
-    s.add_argument("alpha", type=_finite, help="orientation, radians (pi allowed: pi/4)")
+    s.add_argument("x", type=_finite, help=f"x of the {point}")
+    s.add_argument("y", type=_finite, help=f"y of the {point}")
+    s.add_argument("alpha", type=_finite, help=f"platform orientation, {angle}")
     _add_robot_args(s)
     s.set_defaults(func=cmd_ik)
 
     s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
-    for name in ("q1", "q2", "q3"):
-        s.add_argument(name, type=_finite)
+    for i in (1, 2, 3):
+        s.add_argument(f"q{i}", type=_finite, help=f"crank angle of leg {i}, {angle}")
     _add_robot_args(s)
     s.set_defaults(func=cmd_fk)
 
     s = sub.add_parser("position", help="position-only IK: the orientation is chosen")
-    s.add_argument("x", type=_finite)
-    s.add_argument("y", type=_finite)
-    s.add_argument("--method", default="optimal", choices=["optimal", "crank", "hold"])
-    s.add_argument("--mode", type=int, default=None, help="working mode 0..7 (default: best)")
-    s.add_argument("--q1", type=_finite, help="held crank angle for --method hold")
-    s.add_argument("--criterion", default="rms", help="criterion name (see jaxik.CRITERIA)")
+    s.add_argument("x", type=_finite, help=f"x of the {point}")
+    s.add_argument("y", type=_finite, help=f"y of the {point}")
+    s.add_argument("--method", default="optimal", choices=["optimal", "crank", "hold"],
+                   help="optimal: the orientation minimising --criterion; crank: the paper's rule, crank 1 "
+                   "aimed at S; hold: crank 1 held at --q1 (default: %(default)s)")
+    s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
+                   help="working mode 0..7 (default: the best under --criterion)")
+    s.add_argument("--q1", type=_finite, help=f"held crank angle for --method hold only, {angle} (no default)")
+    s.add_argument("--criterion", default="rms", help="what --method optimal minimises: rms, rms_safe, worst, "
+                   "cond, type2, limits, reference (see jaxik.CRITERIA; default: %(default)s)")
+    s.add_argument("--reference", type=_finite, metavar="ALPHA",
+                   help=f"the orientation --criterion reference stays close to, {angle} (required there)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_position)
 
@@ -380,31 +570,100 @@ def build_parser():
     s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y (and alpha if measured), or .npz with "
                    "arrays q and pose")
     s.add_argument("--params", nargs="+", default=list(CALIBRATION_GROUPS), choices=CALIBRATION_GROUPS,
-                   help="parameter groups to estimate (default all); the robot options give the nominal values")
-    s.add_argument("--out", default="calibrated.toml", help="calibrated robot file (.toml, written atomically)")
+                   help="parameter groups to estimate (default: all); the robot options give the nominal values")
+    s.add_argument("--out", default="calibrated.toml",
+                   help="calibrated robot file (.toml, written atomically; default: %(default)s)")
+    s.add_argument("--force", action="store_true", help="write the result even when it is implausible "
+                   "(not converged, lengths changed by over 2x, base points coinciding, rms over 1%% of "
+                   "the link length); default: refuse with exit status 1")
     _add_robot_args(s)
     s.set_defaults(func=cmd_calibrate)
 
     s = sub.add_parser("figures", help="write the paper's figures (Figs. 5-14) and extra maps as PNG")
-    s.add_argument("--out", default="figures", help="output folder")
-    s.add_argument("--resolution", type=_positive_int, default=121, help="grid points per axis")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--out", default="figures", help="output folder, created if needed (default: %(default)s)")
+    s.add_argument("--resolution", type=_resolution, default=121,
+                   help=f"grid points per axis, {MIN_RESOLUTION}..{MAX_RESOLUTION} (default: %(default)s)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_figures)
     return p
 
 
-def main(argv=None) -> int:
+def _on_signal(signum, frame):
+    # Once: the clean-up that follows is not interrupted again.
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+    raise KeyboardInterrupt if signum == signal.SIGINT else _Terminated
+
+
+def _install_signal_handlers():
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not if ignored (background job)
+        signal.signal(signal.SIGINT, _on_signal)
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _on_signal)
+
+
+def _flush_quietly():
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+
+
+def _stdout_to_devnull():
+    """After a broken pipe: point stdout at /dev/null so the interpreter's last flush is quiet."""
     try:
-        args = build_parser().parse_args(argv)
-        _setup_jax(args)
-        return args.func(args)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def main(argv=None, *, standalone=None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    ``standalone`` (default: ``argv is None``, as in the ``jaxik`` console script) means this
+    call owns the process: SIGTERM is handled like SIGINT, and an interrupt ends the process
+    with ``os._exit`` (130, or 143 for SIGTERM) once the temporary files are removed, because
+    tearing the interpreter down while XLA's threads still run can crash it. A broken pipe on
+    stdout (``jaxik ... | head``) ends quietly with status 141.
+    """
+    from ._io import remove_pending
+
+    standalone = argv is None if standalone is None else standalone
+    if standalone:
+        _install_signal_handlers()
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+            _setup_jax(args)
+            code = args.func(args)
+        finally:  # inside the try: a closed pipe shows here, not in the interpreter's last flush
+            sys.stdout.flush()
+        return code
     except UsageError as err:
         print(f"jaxik: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("jaxik: interrupted", file=sys.stderr)
-        return 130
+    except BrokenPipeError:
+        if standalone:
+            _stdout_to_devnull()
+        return 141
+    except (KeyboardInterrupt, _Terminated) as err:
+        remove_pending()
+        code = 143 if isinstance(err, _Terminated) else 130
+        try:
+            print(f"jaxik: {'terminated' if code == 143 else 'interrupted'}", file=sys.stderr)
+        except OSError:
+            pass
+        _flush_quietly()
+        if standalone:
+            os._exit(code)
+        return code
 
 
 if __name__ == "__main__":
