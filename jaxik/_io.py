@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+import stat
 from pathlib import Path
 
 #: Temporary files of the atomic writes in progress (paths as str); see :func:`remove_pending`.
@@ -61,6 +62,8 @@ def atomic_path(path, suffix=None):
             raise
     try:
         yield Path(tmp)
+        with contextlib.suppress(FileNotFoundError):  # a file replaced keeps its permissions
+            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -158,6 +158,23 @@ def load_robot(args):
         raise UsageError(str(err)) from None
 
 
+def _check_numbers(table, path, where=""):
+    """Every value of a robot file is a number or a list of them (TOML would also give text,
+    booleans and dates, which the array constructors would coerce)."""
+    for key, value in table.items():
+        name = f"{where}{key}"
+        if isinstance(value, dict):
+            _check_numbers(value, path, f"{name}.")
+            continue
+        stack = [value]
+        while stack:
+            v = stack.pop()
+            if isinstance(v, list):
+                stack.extend(v)
+            elif isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise UsageError(f"{path}: {name} must hold numbers, got {v!r}")
+
+
 def robot_from_toml(path):
     """A Manipulator from a TOML file: either a [symmetric] table or base/crank/coupler/platform."""
     import jaxik
@@ -178,6 +195,7 @@ def robot_from_toml(path):
         raise UsageError(f"malformed TOML in {path}: {err}") from None
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
+    _check_numbers(doc, path)
     if "symmetric" in doc:
         extra = set(doc) - {"symmetric"}
         table = doc["symmetric"]
@@ -353,8 +371,10 @@ def read_measurements(path):
     import numpy as np
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise UsageError(f"measurement file not found: {path}")
+    if not path.is_file():
+        raise UsageError(f"measurement file {path} is not a regular file")
     try:
         if path.suffix == ".npz":
             with np.load(path) as data:
@@ -447,19 +467,17 @@ def calibration_problems(nominal, cal, q, pose) -> list:
             ratio = np.abs(new_v[ok]) / old_v[ok]
         factor = float(np.max(np.maximum(ratio, 1 / ratio), initial=1.0))
         if not factor <= CALIBRATION_MAX_LENGTH_FACTOR:
-            problems.append(f"{name} changed by a factor up to {factor:.3g} from the nominal "
-                            f"({' '.join(f'{v:.3g}' for v in old_v)} -> {' '.join(f'{v:.3g}' for v in new_v)})")
+            problems.append(f"{name} off the nominal by a factor of {factor:.3g}")
     base_sides = _sides(np.asarray(new.base, float))
     if np.min(base_sides) < CALIBRATION_MIN_BASE_FRACTION * np.min(_sides(np.asarray(nominal.base, float))):
         problems.append("base points coincide")
     scale = float(np.mean(np.concatenate([np.asarray(new.crank, float), np.asarray(new.coupler, float)])))
     relative = float(cal.rms) / scale if scale > 0 else math.inf
     if not relative <= CALIBRATION_MAX_RELATIVE_RMS:
-        problems.append(f"the loops close only to within {relative:.2g} of the mean link length "
-                        f"(rms residual {float(cal.rms):.3g})")
+        problems.append(f"rms residual {float(cal.rms):.3g}, {100 * relative:.3g}% of the mean link length")
     angles = np.abs(np.concatenate([np.ravel(q), np.ravel(pose[:, 2:])]))
     if problems and np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
-        problems.append(f"angles up to {np.max(angles):.4g} were read: they must be in radians, not degrees")
+        problems.append(f"angles up to {np.max(angles):.4g} read: degrees? angles are radians")
     return problems
 
 
