@@ -449,7 +449,8 @@ def _sides(points):
 def calibration_problems(nominal, cal, q, pose) -> list:
     """Why a calibration result is not a plausible robot (empty if it is): not converged,
     lengths changed by more than CALIBRATION_MAX_LENGTH_FACTOR, base points coinciding, an RMS
-    residual above CALIBRATION_MAX_RELATIVE_RMS of the mean link length. (A fit worse than the
+    residual above CALIBRATION_MAX_RELATIVE_RMS of the mean link length; a crank or coupler
+    length <= 0 (the fit is unconstrained) counts as infinitely far off. (A fit worse than the
     nominal design in absolute terms cannot happen: Levenberg-Marquardt takes descending steps
     only; a worse fit relative to the robot's size needs its lengths to shrink, caught above.)"""
     import numpy as np
@@ -463,9 +464,9 @@ def calibration_problems(nominal, cal, q, pose) -> list:
                                 _sides(np.asarray(new.platform)))):
         old_v, new_v = np.asarray(old_v, float), np.asarray(new_v, float)
         ok = old_v > 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.abs(new_v[ok]) / old_v[ok]
-        factor = float(np.max(np.maximum(ratio, 1 / ratio), initial=1.0))
+        with np.errstate(divide="ignore", invalid="ignore"):  # a length <= 0 is infinitely off
+            ratio = np.where(new_v[ok] > 0, new_v[ok] / old_v[ok], np.inf)
+            factor = float(np.max(np.maximum(ratio, 1 / ratio), initial=1.0))
         if not factor <= CALIBRATION_MAX_LENGTH_FACTOR:
             problems.append(f"{name} off the nominal by a factor of {factor:.3g}")
     base_sides = _sides(np.asarray(new.base, float))
