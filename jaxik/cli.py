@@ -24,10 +24,6 @@ class UsageError(Exception):
     """A user mistake: reported in one line, exit status 2."""
 
 
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that ``finally`` blocks and atomic writes clean up."""
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, status 2, no usage dump
         raise UsageError(message)
@@ -147,7 +143,7 @@ def load_robot(args):
     flags = {k: getattr(args, k) for k in ("base_side", "crank", "coupler", "platform_radius")}
     given = {k: v for k, v in flags.items() if v is not None}
     try:
-        if args.robot:
+        if args.robot is not None:
             if given:
                 raise UsageError("give either --robot or the symmetric-robot flags, not both")
             return robot_from_toml(args.robot)
@@ -608,11 +604,27 @@ def build_parser():
     return p
 
 
+def _stop(code) -> None:
+    """Remove the temporary files of unfinished writes, say why, flush, and end the process at
+    once: the interpreter's teardown while XLA's threads still run can crash (SIGSEGV)."""
+    from ._io import remove_pending
+
+    remove_pending()
+    for stream, text in ((sys.stdout, ""), (sys.stderr, f"jaxik: {'terminated' if code == 143 else 'interrupted'}\n")):
+        try:
+            stream.write(text)
+            stream.flush()
+        except (OSError, ValueError, RuntimeError):  # a closed pipe, or a write it interrupted
+            pass
+    os._exit(code)
+
+
 def _on_signal(signum, frame):
-    # Once: the clean-up that follows is not interrupted again.
+    # Not by raising KeyboardInterrupt: code that runs at that moment may swallow it (a JAX
+    # garbage-collector callback did, in 1 of 5 tries, and the sweep ran on to the end).
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
-    raise KeyboardInterrupt if signum == signal.SIGINT else _Terminated
+    _stop(130 if signum == signal.SIGINT else 143)
 
 
 def _install_signal_handlers():
@@ -624,14 +636,6 @@ def _install_signal_handlers():
         signal.signal(signal.SIGINT, _on_signal)
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _on_signal)
-
-
-def _flush_quietly():
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
 
 
 def _stdout_to_devnull():
@@ -647,13 +651,11 @@ def main(argv=None, *, standalone=None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
     ``standalone`` (default: ``argv is None``, as in the ``jaxik`` console script) means this
-    call owns the process: SIGTERM is handled like SIGINT, and an interrupt ends the process
-    with ``os._exit`` (130, or 143 for SIGTERM) once the temporary files are removed, because
-    tearing the interpreter down while XLA's threads still run can crash it. A broken pipe on
-    stdout (``jaxik ... | head``) ends quietly with status 141.
+    call owns the process: SIGINT and SIGTERM, at any moment, remove the temporary files of
+    unfinished writes and end the process with ``os._exit`` (130, 143), because tearing the
+    interpreter down while XLA's threads still run can crash it. Otherwise a KeyboardInterrupt
+    returns 130. A broken pipe on stdout (``jaxik ... | head``) ends quietly with status 141.
     """
-    from ._io import remove_pending
-
     standalone = argv is None if standalone is None else standalone
     if standalone:
         _install_signal_handlers()
@@ -672,17 +674,11 @@ def main(argv=None, *, standalone=None) -> int:
         if standalone:
             _stdout_to_devnull()
         return 141
-    except (KeyboardInterrupt, _Terminated) as err:
-        remove_pending()
-        code = 143 if isinstance(err, _Terminated) else 130
-        try:
-            print(f"jaxik: {'terminated' if code == 143 else 'interrupted'}", file=sys.stderr)
-        except OSError:
-            pass
-        _flush_quietly()
-        if standalone:
-            os._exit(code)
-        return code
+    except KeyboardInterrupt:
+        if standalone:  # a KeyboardInterrupt raised by other means than the signal handler
+            _stop(130)
+        print("jaxik: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -308,6 +308,8 @@ def test_measurement_and_robot_files_hold_plain_numbers(tmp_path, monkeypatch, c
         (tmp_path / "r.toml").write_text(content)
         code, _, err = main_in_process(["ik", "0", "0", "0", "--robot", "r.toml"], capsys)
         assert one_line_error(code, err) and msg in err, (content, err)
+    code, _, err = main_in_process(["ik", "0", "0", "0", "--robot", ""], capsys)  # not the default robot
+    assert one_line_error(code, err) and "not found" in err, err
 
 
 # Real processes: signals, pipes -------------------------------------------------------------
@@ -321,7 +323,10 @@ SLOW_SAVE = textwrap.dedent("""
         with jaxik._io.atomic_path(path, suffix) as tmp:
             yield tmp
             print("SAVING", file=sys.stderr, flush=True)
-            time.sleep(60)
+            try:  # code that swallows an interrupt, as a JAX garbage-collector callback once did
+                time.sleep(60)
+            except KeyboardInterrupt:
+                pass
 
     jaxik._workspace.atomic_path = slow
     # A thread still working when the main thread stops, as XLA's are: the old exit path waited
