@@ -654,7 +654,8 @@ def main(argv=None, *, standalone=None) -> int:
     call owns the process: SIGINT and SIGTERM, at any moment, remove the temporary files of
     unfinished writes and end the process with ``os._exit`` (130, 143), because tearing the
     interpreter down while XLA's threads still run can crash it. Otherwise a KeyboardInterrupt
-    returns 130. A broken pipe on stdout (``jaxik ... | head``) ends quietly with status 141.
+    returns 130. A broken pipe on stdout (``jaxik ... | head``) ends quietly with status 141;
+    another OSError (a full disk) is one line and status 1.
     """
     standalone = argv is None if standalone is None else standalone
     if standalone:
@@ -674,6 +675,10 @@ def main(argv=None, *, standalone=None) -> int:
         if standalone:
             _stdout_to_devnull()
         return 141
+    except OSError as err:  # the file system, not the user: a full disk, a folder gone
+        where = f": {err.filename}" if err.filename else ""
+        print(f"jaxik: error: {err.strerror or err}{where}; nothing written", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         if standalone:  # a KeyboardInterrupt raised by other means than the signal handler
             _stop(130)

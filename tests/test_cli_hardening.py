@@ -238,6 +238,24 @@ def test_calibrate_refuses_an_implausible_result_unless_forced(tmp_path, monkeyp
     np.testing.assert_allclose(np.asarray(got.crank), np.asarray(true.crank), atol=1e-10, rtol=0)
 
 
+def test_a_failed_write_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    import errno
+
+    monkeypatch.chdir(tmp_path)
+    _, _, q, P = calibration_data(np.random.default_rng(7))
+    np.savez(tmp_path / "m.npz", q=q, pose=P)
+
+    def full(self, *args, **kwargs):
+        with open(self, "w") as fh:
+            fh.write("partial")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    code, out, err = main_in_process(["calibrate", "m.npz", "--out", "r.toml"], capsys)
+    assert one_line_error(code, err, status=1) and "No space left" in err, err
+    assert sorted(os.listdir(tmp_path)) == ["m.npz"]
+
+
 def _cal(robot, rms=1e-9, converged=True):
     return SimpleNamespace(robot=robot, rms=rms, converged=converged, iterations=7)
 
