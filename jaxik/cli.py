@@ -578,18 +578,21 @@ def build_parser():
     s.set_defaults(func=cmd_position)
 
     s = sub.add_parser("sweep", help="sweep an (x, y, alpha) grid and write workspace maps (.npz)")
-    s.add_argument("--nx", type=_positive_int, default=200)
-    s.add_argument("--ny", type=_positive_int, default=200)
-    s.add_argument("--nalpha", type=_positive_int, default=36)
+    s.add_argument("--nx", type=_positive_int, default=200, help="cells along x (default: %(default)s)")
+    s.add_argument("--ny", type=_positive_int, default=200, help="cells along y (default: %(default)s)")
+    s.add_argument("--nalpha", type=_positive_int, default=36,
+                   help="orientations, ends included (default: %(default)s)")
     s.add_argument("--x", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
-                   help="x window (default: the robot's whole reach)")
+                   help="x window, length (default: the robot's whole reach)")
     s.add_argument("--y", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
-                   help="y window (default: the robot's whole reach)")
-    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"))
-    s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes (default all)")
-    s.add_argument("--no-error-maps", action="store_true", help="skip positioning-error/condition maps")
-    s.add_argument("--out", default="sweep.npz", help="output .npz (written atomically)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+                   help="y window, length (default: the robot's whole reach)")
+    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"),
+                   help="orientation range, rad (default: -pi pi)")
+    s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes 0..7 (default: all)")
+    s.add_argument("--no-error-maps", action="store_true",
+                   help="skip the positioning-error and condition maps (default: computed)")
+    s.add_argument("--out", default="sweep.npz", help="output .npz, written atomically (default: %(default)s)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_sweep)
 
