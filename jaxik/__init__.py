@@ -5,42 +5,106 @@ pose and the geometry. Conventions (geometry, angles, working modes, the paper's
 CONVENTIONS.md in the source repository. Plotting lives in ``jaxik.plot`` (matplotlib).
 """
 
-from ._manipulator import Manipulator as Manipulator
-from ._manipulator import elbows as elbows
-from ._manipulator import platform_vertices as platform_vertices
-from ._manipulator import MODES as MODES
-from ._ik import IKSolution as IKSolution
-from ._ik import closure_residual as closure_residual
-from ._ik import ik as ik
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
-from ._jacobians import POSITIONING_ERRORS as POSITIONING_ERRORS
-from ._jacobians import Singularity as Singularity
-from ._jacobians import characteristic_length as characteristic_length
-from ._jacobians import forward_jacobian as forward_jacobian
-from ._jacobians import jacobians as jacobians
-from ._jacobians import positioning_error as positioning_error
-from ._jacobians import singularity as singularity
-from ._workspace import Workspace as Workspace
-from ._workspace import grid_axis as grid_axis
-from ._workspace import SingularityLoci as SingularityLoci
-from ._workspace import singularity_loci as singularity_loci
-from ._workspace import sweep as sweep
-from ._criteria import CRITERIA as CRITERIA
-from ._position import RULES as RULES
-from ._position import PositionSolution as PositionSolution
-from ._orientation_search import chain_orientations as chain_orientations
-from ._position import ik_position as ik_position
-from ._fk import FKSolution as FKSolution
-from ._fk import TrackResult as TrackResult
-from ._fk import fk as fk
-from ._fk import fk_track as fk_track
-from ._trajectory import JointPath as JointPath
-from ._trajectory import PosePath as PosePath
-from ._trajectory import PositionPath as PositionPath
-from ._trajectory import fk_path as fk_path
-from ._trajectory import ik_path as ik_path
-from ._trajectory import position_path as position_path
-from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
-from ._calibration import Calibration as Calibration
-from ._calibration import calibrate as calibrate
+
+#: Public name -> (module, name there). Loaded on first use, so that ``import jaxik`` (and the
+#: command line, which installs its signal handlers first) does not wait for JAX to import.
+_EXPORTS = {
+    "Manipulator": ("_manipulator", "Manipulator"),
+    "elbows": ("_manipulator", "elbows"),
+    "platform_vertices": ("_manipulator", "platform_vertices"),
+    "MODES": ("_manipulator", "MODES"),
+    "IKSolution": ("_ik", "IKSolution"),
+    "closure_residual": ("_ik", "closure_residual"),
+    "ik": ("_ik", "ik"),
+    "POSITIONING_ERRORS": ("_jacobians", "POSITIONING_ERRORS"),
+    "Singularity": ("_jacobians", "Singularity"),
+    "characteristic_length": ("_jacobians", "characteristic_length"),
+    "forward_jacobian": ("_jacobians", "forward_jacobian"),
+    "jacobians": ("_jacobians", "jacobians"),
+    "positioning_error": ("_jacobians", "positioning_error"),
+    "singularity": ("_jacobians", "singularity"),
+    "Workspace": ("_workspace", "Workspace"),
+    "grid_axis": ("_workspace", "grid_axis"),
+    "SingularityLoci": ("_workspace", "SingularityLoci"),
+    "singularity_loci": ("_workspace", "singularity_loci"),
+    "sweep": ("_workspace", "sweep"),
+    "CRITERIA": ("_criteria", "CRITERIA"),
+    "RULES": ("_position", "RULES"),
+    "PositionSolution": ("_position", "PositionSolution"),
+    "chain_orientations": ("_orientation_search", "chain_orientations"),
+    "ik_position": ("_position", "ik_position"),
+    "FKSolution": ("_fk", "FKSolution"),
+    "TrackResult": ("_fk", "TrackResult"),
+    "fk": ("_fk", "fk"),
+    "fk_track": ("_fk", "fk_track"),
+    "JointPath": ("_trajectory", "JointPath"),
+    "PosePath": ("_trajectory", "PosePath"),
+    "PositionPath": ("_trajectory", "PositionPath"),
+    "fk_path": ("_trajectory", "fk_path"),
+    "ik_path": ("_trajectory", "ik_path"),
+    "position_path": ("_trajectory", "position_path"),
+    "CALIBRATION_PARAMETERS": ("_calibration", "PARAMETERS"),
+    "Calibration": ("_calibration", "Calibration"),
+    "calibrate": ("_calibration", "calibrate"),
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    try:
+        module, attr = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'jaxik' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+if TYPE_CHECKING:  # static analysers see the names directly
+    from ._manipulator import Manipulator as Manipulator
+    from ._manipulator import elbows as elbows
+    from ._manipulator import platform_vertices as platform_vertices
+    from ._manipulator import MODES as MODES
+    from ._ik import IKSolution as IKSolution
+    from ._ik import closure_residual as closure_residual
+    from ._ik import ik as ik
+    from ._jacobians import POSITIONING_ERRORS as POSITIONING_ERRORS
+    from ._jacobians import Singularity as Singularity
+    from ._jacobians import characteristic_length as characteristic_length
+    from ._jacobians import forward_jacobian as forward_jacobian
+    from ._jacobians import jacobians as jacobians
+    from ._jacobians import positioning_error as positioning_error
+    from ._jacobians import singularity as singularity
+    from ._workspace import Workspace as Workspace
+    from ._workspace import grid_axis as grid_axis
+    from ._workspace import SingularityLoci as SingularityLoci
+    from ._workspace import singularity_loci as singularity_loci
+    from ._workspace import sweep as sweep
+    from ._criteria import CRITERIA as CRITERIA
+    from ._position import RULES as RULES
+    from ._position import PositionSolution as PositionSolution
+    from ._orientation_search import chain_orientations as chain_orientations
+    from ._position import ik_position as ik_position
+    from ._fk import FKSolution as FKSolution
+    from ._fk import TrackResult as TrackResult
+    from ._fk import fk as fk
+    from ._fk import fk_track as fk_track
+    from ._trajectory import JointPath as JointPath
+    from ._trajectory import PosePath as PosePath
+    from ._trajectory import PositionPath as PositionPath
+    from ._trajectory import fk_path as fk_path
+    from ._trajectory import ik_path as ik_path
+    from ._trajectory import position_path as position_path
+    from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
+    from ._calibration import Calibration as Calibration
+    from ._calibration import calibrate as calibrate
