@@ -111,8 +111,36 @@ class Manipulator:
         platform of circumradius ``platform_radius`` with S at its centroid.
 
         B = (0, 0), (s, 0), (s/2, s sqrt(3)/2); p_i = l3 (cos phi_i, sin phi_i) with
-        phi = (pi, -pi/3, pi/3), so alpha is the direction from vertex a to S.
+        phi = (pi, -pi/3, pi/3), so alpha is the direction from vertex a to S. ``crank`` and
+        ``coupler`` are scalars or (3,). Every argument may be a traced scalar (inside
+        ``jax.grad``, ``jit`` or ``vmap``), so gradients flow from a parametrisation; concrete
+        values are validated (positive, finite), traced ones only by shape.
+
+        >>> g = jax.grad(lambda c: Manipulator.symmetric(crank=c).crank.sum())(1.0)
+        >>> float(g)
+        3.0
         """
+        args = (base_side, crank, coupler, platform_radius)
+        if any(_is_traced(v) for v in args + (joint_limits,)):
+            for name, v in (("base_side", base_side), ("platform_radius", platform_radius)):
+                if jnp.ndim(v) != 0:
+                    raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
+                if not _is_traced(v) and not (np.isfinite(float(v)) and float(v) > 0):
+                    raise ValueError(f"Manipulator.symmetric: {name} must be positive, got {v}")
+            dt = jnp.result_type(*(jnp.asarray(v) for v in args), float)
+            s, l3 = jnp.asarray(base_side, dt), jnp.asarray(platform_radius, dt)
+            lengths = []
+            for name, v in (("crank", crank), ("coupler", coupler)):
+                if jnp.ndim(v) not in (0, 1) or (jnp.ndim(v) == 1 and jnp.shape(v) != (3,)):
+                    raise ValueError(f"Manipulator.symmetric: {name} must be a scalar or have shape (3,), "
+                                     f"got {jnp.shape(v)}")
+                if not _is_traced(v) and np.any(~(np.asarray(v, float) > 0)):
+                    raise ValueError(f"Manipulator.symmetric: {name} lengths must be positive, got {v}")
+                lengths.append(jnp.broadcast_to(jnp.asarray(v, dt), (3,)))
+            unit = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(3) / 2]], dt)
+            phi = np.array([np.pi, -np.pi / 3, np.pi / 3])
+            circle = jnp.asarray(np.stack([np.cos(phi), np.sin(phi)], axis=-1), dt)
+            return cls(s * unit, lengths[0], lengths[1], l3 * circle, joint_limits)
         s, l3 = float(base_side), float(platform_radius)
         if not (np.isfinite(s) and s > 0):
             raise ValueError(f"Manipulator.symmetric: base_side must be positive, got {base_side}")
