@@ -44,3 +44,6 @@ from ._trajectory import position_path as position_path
 from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
 from ._calibration import Calibration as Calibration
 from ._calibration import calibrate as calibrate
+from ._area import annulus_circles as annulus_circles
+from ._area import constant_orientation_area as constant_orientation_area
+from ._area import workspace_perimeter as workspace_perimeter

@@ -1,0 +1,158 @@
+"""Exact constant-orientation workspace area (no grid), by Green's theorem on circle arcs.
+
+At a fixed orientation alpha, leg i reaches the working point S exactly when
+|l1_i - l2_i| <= |S - C_i| <= l1_i + l2_i with C_i = B_i - R(alpha) p_i: S lies on an
+annulus. The (joint-limit free) workspace is the intersection of three annuli, bounded by
+arcs of 6 circles. An arc of circle k lies on the boundary where it is inside the annuli of
+the two other legs (its own annulus holds it: the two circles of a leg are concentric with
+different radii), so each circle is cut by the 4 circles of the other legs (at most 8
+points) and
+
+    area = sum over boundary arcs of 1/2 (x dy - y dx)
+         = sigma_k / 2 [r^2 (t1 - t0) + r (cx (sin t1 - sin t0) - cy (cos t1 - cos t0))],
+
+sigma = +1 on outer circles (counter-clockwise), -1 on inner ones. Fixed-size arrays
+throughout: jit, vmap and grad over the Manipulator pytree and alpha.
+
+Degenerate cases: tangency gives arcs of zero length; an inner radius 0 (l1 = l2) is a
+circle of zero length; containment and empty intersections follow from the arc tests.
+Coincident circles (same centre and radius, within a rounding tolerance) are resolved as if
+circle k's radius were enlarged by (k + 1) * epsilon (circles numbered outer legs 0-2, inner
+legs 3-5): a point of circle k is inside coincident circle j iff k < j, so a shared
+boundary counts once (or, for an outer and an inner circle bounding an empty sliver, its
+two opposite traversals cancel).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._ik import check_robot
+from ._manipulator import Manipulator
+from ._numerics import float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
+
+# Circle k (0..5): leg k % 3, outer for k < 3; the 4 circles of the other legs.
+_LEG = np.array([0, 1, 2, 0, 1, 2])
+_OTHERS = np.array([[j for j in range(6) if _LEG[j] != _LEG[k]] for k in range(6)])   # (6, 4)
+_SIGN = np.array([1.0, 1.0, 1.0, -1.0, -1.0, -1.0])
+_K_LT_J = np.arange(6)[:, None] < _OTHERS                                           # (6, 4)
+
+
+def annulus_circles(robot: Manipulator, alpha):
+    """Centres (6, 2) and radii (6,) of the workspace circles at one orientation alpha ().
+
+    Rows 0-2: outer circles (radius l1 + l2) of legs 1-3; rows 3-5: inner ones (|l1 - l2|);
+    centre C_i = B_i - R(alpha) p_i for both circles of leg i.
+    """
+    dt = jnp.result_type(alpha)
+    base, l1, l2, p = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler, robot.platform))
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    rp = jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], axis=-1)
+    centre = base - rp
+    return jnp.concatenate([centre, centre]), jnp.concatenate([l1 + l2, jnp.abs(l1 - l2)])
+
+
+def _wrap(t):
+    """Angles to [-pi, pi)."""
+    return jnp.remainder(t + jnp.pi, 2 * jnp.pi) - jnp.pi
+
+
+def _area_one(robot: Manipulator, alpha):
+    """(area, perimeter) of the workspace at one orientation; alpha a 0-d float array."""
+    centres, radii = annulus_circles(robot, alpha)
+    centres = centres - jnp.mean(centres[:3], axis=0)          # translation invariant; for accuracy
+    tol = reach_tol(alpha.dtype) * (jnp.max(radii) + jnp.max(jnp.abs(centres)))
+    ck, rk = centres[:, None, :], radii[:, None]                # circle k
+    cj, rj = centres[_OTHERS], radii[_OTHERS]                   # (6, 4, 2), (6, 4): circle j
+    v = cj - ck
+    d = safe_norm(v)
+    concentric = d <= tol
+    coincident = concentric & (jnp.abs(rk - rj) <= tol)
+    dd = jnp.where(concentric, 1.0, d)
+    a = (rk * rk - rj * rj + d * d) / (2 * dd)                  # along v, from C_k to the chord
+    h2 = rk * rk - a * a
+    cross = (~concentric) & (h2 >= 0)
+    phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
+    dummy = jnp.asarray(-jnp.pi, alpha.dtype)
+    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)   # (6, 4, 2)
+    t = jnp.sort(jnp.concatenate([cuts.reshape(6, 8), jnp.full((6, 1), dummy)], -1), axis=-1)  # (6, 9)
+    t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)                        # 9 arcs
+    tm = 0.5 * (t0 + t1)
+    mid = ck + rk[..., None] * jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                   # (6, 9, 2)
+    # Is the midpoint inside (outer j) / outside (inner j) each of the 4 other circles?
+    dist = safe_norm(mid[:, :, None, :] - cj[:, None, :, :])                              # (6, 9, 4)
+    sj = jnp.asarray(_SIGN, alpha.dtype)[_OTHERS][:, None, :]
+    side = sj * (rj[:, None, :] - dist) >= 0
+    tie = jnp.where(sj > 0, _K_LT_J[:, None, :], ~_K_LT_J[:, None, :])
+    on = jnp.all(jnp.where(coincident[:, None, :], tie, side), axis=-1)                   # (6, 9)
+    cx, cy, r = ck[..., 0], ck[..., 1], rk
+    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (jnp.sin(t1) - jnp.sin(t0)) - cy * (jnp.cos(t1) - jnp.cos(t0))))
+    sk = jnp.asarray(_SIGN, alpha.dtype)[:, None]
+    zero = jnp.zeros((), alpha.dtype)
+    area = jnp.sum(jnp.where(on, sk * green, zero))
+    perimeter = jnp.sum(jnp.where(on, r * (t1 - t0), zero))
+    return area, perimeter
+
+
+@jax.jit
+def _area(robot, alpha):
+    return jnp.vectorize(functools.partial(_area_one, robot))(alpha)
+
+
+def _prepare(robot, alpha, fn: str):
+    check_robot(robot, fn)
+    if robot.joint_limits is not None:
+        raise ValueError(f"{fn}: joint limits are not supported by the exact area yet; "
+                         "use jaxik.sweep for a grid-counted area")
+    if jnp.ndim(robot.crank) != 1:
+        raise ValueError(f"{fn}: one robot at a time (crank shape {jnp.shape(robot.crank)}); "
+                         "use jax.vmap over a stacked Manipulator")
+    try:
+        alpha = jnp.asarray(alpha)
+    except TypeError as err:
+        raise TypeError(f"{fn}: alpha must be a real number or array: {err}") from None
+    if not (jnp.issubdtype(alpha.dtype, jnp.floating) or jnp.issubdtype(alpha.dtype, jnp.integer)):
+        raise TypeError(f"{fn}: alpha must be real, got dtype {alpha.dtype}")
+    dt = float_dtype(alpha, robot.crank)
+    return robot.astype(dt), jnp.asarray(alpha, dt)
+
+
+def constant_orientation_area(robot: Manipulator, alpha):
+    """Exact area of the constant-orientation workspace (all working modes, no joint limits).
+
+    The set of S = (x, y) that every leg reaches at orientation ``alpha``: an intersection of
+    three annuli, integrated exactly along its boundary arcs (see the module docstring).
+    Differentiable in the geometry and alpha: the derivative is exact wherever the
+    boundary's topology does not change (no new tangency), finite everywhere.
+
+    Args:
+      robot: the mechanism (a traced one is fine: jit, grad, vmap over designs).
+      alpha: orientation(s) in radians, any shape.
+    Returns:
+      Area (alpha's shape), in the robot's length unit squared.
+
+    >>> import jaxik
+    >>> robot = jaxik.Manipulator.symmetric(crank=1.0, coupler=1.0)   # l1 = l2: discs
+    >>> a = jaxik.constant_orientation_area(robot, 0.0)
+    >>> a.shape, round(float(a), 6)
+    ((), 9.091043)
+    """
+    robot, alpha = _prepare(robot, alpha, "constant_orientation_area")
+    return _area(robot, alpha)[0]
+
+
+def workspace_perimeter(robot: Manipulator, alpha):
+    """Exact boundary length of the constant-orientation workspace (alpha's shape).
+
+    Every boundary arc, outer and inner, counted once (see :func:`constant_orientation_area`).
+
+    >>> import jaxik
+    >>> round(float(jaxik.workspace_perimeter(jaxik.Manipulator.paper(), 0.0)), 6) > 0
+    True
+    """
+    robot, alpha = _prepare(robot, alpha, "workspace_perimeter")
+    return _area(robot, alpha)[1]

@@ -1,0 +1,153 @@
+"""Exact constant-orientation workspace area: independent references, grids, gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.flatten_util import ravel_pytree
+
+import jaxik
+from area_reference import equilateral_three_discs, lens_area, slice_area
+from helpers import assert_close, random_geometry
+
+M = jaxik.Manipulator
+_batched = jax.jit(jax.vmap(jaxik.constant_orientation_area))
+
+
+def _areas(robots, alphas):
+    return np.asarray(_batched(M.stack(robots), jnp.asarray(alphas, float)))
+
+
+def test_matches_slice_integration_on_random_robots(rng):
+    """Random non-symmetric robots and orientations against quad over vertical slices."""
+    robots = [random_geometry(rng) for _ in range(16)]
+    alphas = rng.uniform(-np.pi, np.pi, 16)
+    got = _areas(robots, alphas)
+    want = np.array([slice_area(r, a) for r, a in zip(robots, alphas)])
+    assert np.count_nonzero(want > 0.05) >= 8          # most cases have a real workspace
+    assert_close(got, want, atol=1e-11, rtol=1e-11, what="area vs slices")
+
+
+def test_disc_closed_forms():
+    """l1 = l2 (inner radius 0): two discs and a third containing their lens; three equal
+    discs on an equilateral triangle (every symmetric robot's centres C_i are one)."""
+    base = np.array([[0.0, 0.0], [0.9, 0.1], [0.4, 0.3]])
+    l = np.array([0.6, 0.45, 2.5])
+    lens = M(base, l, l, np.zeros((3, 2)))
+    s3 = [M.symmetric(base_side=1.0, crank=l, coupler=l, platform_radius=0.1) for l in (0.35, 0.38, 0.41)]
+    alphas = [0.0, 0.0, np.pi / 6, 1.0]
+    got = _areas([lens] + s3, alphas)
+    want = [lens_area(1.2, 0.9, np.hypot(0.9, 0.1))]
+    for r, a in zip(s3, alphas[1:]):
+        C = jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))[0][:3]
+        side = float(np.linalg.norm(C[0] - C[1]))
+        assert side / np.sqrt(3) <= 2 * float(r.crank[0]) <= side
+        want.append(equilateral_three_discs(2 * float(r.crank[0]), side))
+    assert_close(got, want, atol=1e-13, rtol=1e-13, what="disc closed forms")
+
+
+def _degenerate_cases():
+    base = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.9]])
+    zero = np.zeros((3, 2))
+    same01 = np.array([[0.0, 0.0], [1.0, 0.0], [0.1, 0.2]])    # C_0 = C_1 at alpha = 0
+    same012 = base.copy()                                       # C_0 = C_1 = C_2
+    return {
+        "coincident annuli": M(base, [0.9, 0.9, 1.0], [0.5, 0.5, 0.8], same01),
+        "coincident discs": M(base, [0.7, 0.7, 1.0], [0.7, 0.7, 0.8], same01),
+        "outer 1 = inner 0": M(base, [2.0, 1.0, 1.5], [0.5, 0.5, 1.0], same01),
+        "inner 1 = inner 0": M(base, [2.0, 2.2, 1.5], [0.5, 0.7, 1.0], same01),
+        "three coincident": M(base, [0.9, 0.9, 0.9], [0.5, 0.5, 0.5], same012),
+        "external tangency": M(base, [0.3, 0.3, 3.0], [0.2, 0.2, 3.0], zero),
+        "internal tangency": M(base, [0.8, 0.3, 3.0], [0.8, 0.3, 3.0], zero),
+        "inner tangent": M(base, [1.0, 0.25, 3.0], [0.5, 0.25, 3.0], zero),
+        "empty": M(base, [0.2, 0.2, 3.0], [0.2, 0.2, 3.0], zero),
+        "containment": M(base, [1.5, 0.2, 3.0], [1.5, 0.1, 3.0], zero),
+    }
+
+
+def test_degenerate_configurations_and_finite_gradients():
+    """Coincident circles (the index rule), tangency, containment, empty: exact values
+    against slice integration, and finite gradients in every case."""
+    cases = _degenerate_cases()
+    robots = list(cases.values())
+    got = _areas(robots, np.zeros(len(robots)))
+    want = np.array([slice_area(r, 0.0) for r in robots])
+    for name, g, w in zip(cases, got, want):
+        assert_close(g, w, atol=1e-12, rtol=1e-12, what=name)
+    assert got[list(cases).index("outer 1 = inner 0")] == 0 and got[list(cases).index("empty")] == 0
+    grads = jax.jit(jax.vmap(jax.grad(jaxik.constant_orientation_area, argnums=(0, 1))))(
+        M.stack(robots), jnp.zeros(len(robots)))
+    for leaf in jax.tree.leaves(grads):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+
+
+def test_converges_to_grid_counted_ik_validity(rng):
+    """Cell-centre counts of jaxik.ik's validity (any mode) over the box of the outer discs:
+    |grid - exact| <= 0.05 perimeter * h at every cell size h (measured: <= 0.01) and the
+    finest grid within 2e-4 relative."""
+    robots, alphas = [], []
+    while len(robots) < 3:
+        r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
+        if float(jaxik.constant_orientation_area(r, a)) > 0.05:
+            robots.append(r), alphas.append(a)
+    exact = _areas(robots, alphas)
+    perim = np.asarray(jax.vmap(jaxik.workspace_perimeter)(M.stack(robots), jnp.asarray(alphas)))
+    for r, a, area, P in zip(robots, alphas, exact, perim):
+        C, ro = jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))
+        C, ro = np.asarray(C[:3]), np.asarray(ro[:3])
+        lo, hi = np.max(C - ro[:, None], 0), np.min(C + ro[:, None], 0)
+        for n in (256, 1024):
+            x, y = jaxik.grid_axis(lo[0], hi[0], n), jaxik.grid_axis(lo[1], hi[1], n)
+            inside = jaxik.ik(r, x[:, None], y[None, :], a).valid.any(-1)
+            cell = (hi[0] - lo[0]) * (hi[1] - lo[1]) / n ** 2
+            err = abs(float(np.count_nonzero(inside)) * cell - area)
+            assert err <= 0.05 * P * np.sqrt(cell), (n, err, P * np.sqrt(cell))
+        assert err <= 2e-4 * area
+
+
+def test_gradient_matches_central_differences(rng):
+    """d area / d (base, crank, coupler, platform, alpha) against central differences of the
+    exact value (h = 1e-5), random robots away from tangencies: relative error <= 1e-6."""
+    robots, alphas = [], []
+    while len(robots) < 4:
+        r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
+        if float(jaxik.constant_orientation_area(r, a)) > 0.05:
+            robots.append(r), alphas.append(a)
+    flats = [ravel_pytree((r, jnp.float64(a))) for r, a in zip(robots, alphas)]
+    unravel = flats[0][1]
+    f = lambda v: jaxik.constant_orientation_area(*unravel(v))
+    V = jnp.stack([v for v, _ in flats])                                     # (4, 19)
+    grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(V))
+    h = 1e-5
+    E = h * np.eye(V.shape[1])
+    pts = jnp.concatenate([V[:, None, :] + E, V[:, None, :] - E], axis=1)   # (4, 38, 19)
+    vals = np.asarray(jax.jit(jax.vmap(jax.vmap(f)))(pts))
+    n = V.shape[1]
+    fd = (vals[:, :n] - vals[:, n:]) / (2 * h)
+    scale = np.max(np.abs(fd), axis=1, keepdims=True)
+    assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
+
+
+def test_batching_jit_and_validation():
+    robot = M.symmetric(crank=0.9, coupler=1.1)
+    alphas = np.linspace(-1, 1, 5)
+    batch = np.asarray(jaxik.constant_orientation_area(robot, alphas.reshape(5, 1)))
+    assert batch.shape == (5, 1)
+    one = [float(jaxik.constant_orientation_area(robot, a)) for a in alphas]
+    assert_close(batch[:, 0], one, atol=0, rtol=1e-14)
+    with pytest.raises(TypeError, match="Manipulator"):
+        jaxik.constant_orientation_area("robot", 0.0)
+    with pytest.raises(ValueError, match="joint limits"):
+        jaxik.constant_orientation_area(M.symmetric(joint_limits=[[-3, 3]] * 3), 0.0)
+    with pytest.raises(ValueError, match="vmap"):
+        jaxik.constant_orientation_area(M.stack([robot, robot]), 0.0)
+    with pytest.raises(TypeError, match="real"):
+        jaxik.constant_orientation_area(robot, 1j)
+
+
+def test_docstring_examples():
+    import doctest
+
+    import jaxik._area
+    result = doctest.testmod(jaxik._area, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
