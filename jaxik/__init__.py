@@ -47,3 +47,4 @@ from ._calibration import calibrate as calibrate
 from ._area import annulus_circles as annulus_circles
 from ._area import constant_orientation_area as constant_orientation_area
 from ._area import workspace_perimeter as workspace_perimeter
+from ._area import orientation_volume as orientation_volume

@@ -151,3 +151,33 @@ def test_docstring_examples():
     import jaxik._area
     result = doctest.testmod(jaxik._area, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
+def test_orientation_volume_converges_to_adaptive_quadrature(rng):
+    """Composite Gauss-Legendre over alpha against SciPy's adaptive quad of the exact area
+    (full turn and a partial range): relative error <= 5e-6 at 64 panels, <= 2e-7 at 256;
+    its gradient against central differences."""
+    from scipy import integrate
+
+    area = jax.jit(jaxik.constant_orientation_area)
+    robots = [random_geometry(rng) for _ in range(3)]
+    ranges = [(-np.pi, np.pi), (-0.7, 1.9), (-np.pi, np.pi)]
+    for r, (lo, hi) in zip(robots, ranges):
+        ref = integrate.quad(lambda a: float(area(r, a)), lo, hi, epsabs=1e-13, epsrel=1e-13, limit=2000)[0]
+        assert ref > 0.1
+        for panels, tol in ((64, 5e-6), (256, 2e-7)):
+            v = float(jaxik.orientation_volume(r, (lo, hi), panels=panels))
+            assert abs(v - ref) <= tol * ref, (panels, v, ref)
+    v0, unravel = ravel_pytree(robots[0])
+    vol = lambda v: jaxik.orientation_volume(unravel(v), (-0.7, 1.9), panels=32)
+    g = np.asarray(jax.grad(vol)(v0))
+    h = 1e-5
+    E = h * np.eye(v0.size)
+    vals = np.asarray(jax.jit(jax.vmap(vol))(jnp.concatenate([v0 + E, v0 - E])))
+    fd = (vals[:v0.size] - vals[v0.size:]) / (2 * h)
+    assert np.max(np.abs(g - fd)) <= 1e-6 * np.max(np.abs(fd))
+    with pytest.raises(ValueError, match="lo < hi"):
+        jaxik.orientation_volume(robots[0], (1.0, 0.0))
+    with pytest.raises(ValueError, match="panels"):
+        jaxik.orientation_volume(robots[0], panels=0)
