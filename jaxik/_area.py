@@ -81,16 +81,19 @@ def _area_one(robot: Manipulator, alpha):
     cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)   # (6, 4, 2)
     t = jnp.sort(jnp.concatenate([cuts.reshape(6, 8), jnp.full((6, 1), dummy)], -1), axis=-1)  # (6, 9)
     t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)                        # 9 arcs
+    sin0, cos0 = jnp.sin(t0), jnp.cos(t0)
+    sin1, cos1 = jnp.roll(sin0, -1, axis=-1), jnp.roll(cos0, -1, axis=-1)   # t1 = next t0 (mod 2 pi)
     tm = 0.5 * (t0 + t1)
     mid = ck + rk[..., None] * jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                   # (6, 9, 2)
     # Is the midpoint inside (outer j) / outside (inner j) each of the 4 other circles?
-    dist = safe_norm(mid[:, :, None, :] - cj[:, None, :, :])                              # (6, 9, 4)
+    diff = mid[:, :, None, :] - cj[:, None, :, :]
+    dist2 = jnp.sum(diff * diff, axis=-1)                                                  # (6, 9, 4)
     sj = jnp.asarray(_SIGN, alpha.dtype)[_OTHERS][:, None, :]
-    side = sj * (rj[:, None, :] - dist) >= 0
+    side = sj * (jnp.square(rj[:, None, :]) - dist2) >= 0
     tie = jnp.where(sj > 0, _K_LT_J[:, None, :], ~_K_LT_J[:, None, :])
     on = jnp.all(jnp.where(coincident[:, None, :], tie, side), axis=-1)                   # (6, 9)
     cx, cy, r = ck[..., 0], ck[..., 1], rk
-    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (jnp.sin(t1) - jnp.sin(t0)) - cy * (jnp.cos(t1) - jnp.cos(t0))))
+    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (sin1 - sin0) - cy * (cos1 - cos0)))
     sk = jnp.asarray(_SIGN, alpha.dtype)[:, None]
     zero = jnp.zeros((), alpha.dtype)
     area = jnp.sum(jnp.where(on, sk * green, zero))
