@@ -48,3 +48,5 @@ from ._area import annulus_circles as annulus_circles
 from ._area import constant_orientation_area as constant_orientation_area
 from ._area import workspace_perimeter as workspace_perimeter
 from ._area import orientation_volume as orientation_volume
+from . import _design as design  # jaxik.design.optimize, .symmetric_family, .FAMILIES
+from ._design import DesignResult as DesignResult
