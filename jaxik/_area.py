@@ -31,9 +31,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ik import check_robot
+from ._ik import branch_angles, check_robot, within_limits
 from ._manipulator import Manipulator
-from ._numerics import float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
+from ._numerics import eps, float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
 
 # Circle k (0..5): leg k % 3, outer for k < 3; the 4 circles of the other legs.
 _LEG = np.array([0, 1, 2, 0, 1, 2])
@@ -101,16 +101,104 @@ def _area_one(robot: Manipulator, alpha):
     return area, perimeter
 
 
+# With crank limits [lo_i, hi_i], leg i reaches S on the set swept by the coupler circle about
+# the elbow A_i(q), q in [lo_i, hi_i]: bounded by arcs of the outer and inner circles and of the
+# two circles of radius l2 about the limit elbows. Each of these 12 circles is cut by the 11
+# others; an arc is on the workspace boundary where membership (the exact reach-and-limits test)
+# differs just inside and just outside it, at a distance of _SIDE_ULPS * eps * scale.
+_SIDE_ULPS = 4096.0
+_OTHERS12 = np.array([[j for j in range(12) if j != k] for k in range(12)])          # (12, 11)
+# Pairs tangent by construction (outer or inner circle and a limit-elbow circle of one leg, at
+# the stretched or folded limit configuration): their crossing is not computed (rounding would
+# make it appear or vanish); the tangent points enter as known cuts instead.
+_TANGENT = {frozenset((a + i, b + i)) for i in range(3) for a in (0, 3) for b in (6, 9)}
+_TANGENT12 = np.array([[frozenset((k, j)) in _TANGENT for j in _OTHERS12[k]] for k in range(12)])
+
+
+def _limited_circles(robot, alpha):
+    """Centres (12, 2) and radii (12,): outer, inner, elbow-at-lower, elbow-at-upper (rows
+    0-2, 3-5, 6-8, 9-11 for legs 1-3), in the plane of S at orientation alpha; the leg
+    centres B_i - R p_i (3, 2); the polar angles (12, 2) of each circle's tangent points
+    (the stretched and folded limit configurations)."""
+    dt = jnp.result_type(alpha)
+    base, l1, l2, p, lim = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler, robot.platform,
+                                                         robot.joint_limits))
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    shift = -jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], axis=-1)
+    elbow = lambda q: base + l1[:, None] * jnp.stack([jnp.cos(q), jnp.sin(q)], -1) + shift
+    centres = jnp.concatenate([base + shift, base + shift, elbow(lim[:, 0]), elbow(lim[:, 1])])
+    lo, hi = lim[:, 0], lim[:, 1]
+    fold = jnp.where(l1 >= l2, 0.0, jnp.pi)
+    known = jnp.concatenate([jnp.stack(v, -1) for v in ((lo, hi), (lo + fold, hi + fold), (lo, lo + jnp.pi),
+                                                         (hi, hi + jnp.pi))])
+    return centres, jnp.concatenate([l1 + l2, jnp.abs(l1 - l2), l2, l2]), base + shift, known
+
+
+def _member(robot, leg_centre, pts):
+    """pts (..., 2) -> (...,) bool: every leg reaches S = pts within its crank limits."""
+    dt = pts.dtype
+    l1, l2 = (jnp.asarray(v, dt) for v in (robot.crank, robot.coupler))
+    d = pts[..., None, :] - leg_centre                          # a_i - B_i, (..., 3, 2)
+    dx, dy = d[..., 0], d[..., 1]
+    r2 = dx * dx + dy * dy
+    folded, stretched = r2 - (l1 - l2) ** 2, (l1 + l2) ** 2 - r2
+    h = safe_sqrt(jnp.maximum(folded, 0.0) * jnp.maximum(stretched, 0.0))
+    q_p, q_m = branch_angles(dx, dy, l1 * l1 - l2 * l2 + r2, h)
+    ok = (folded >= 0) & (stretched >= 0) & (within_limits(robot, q_p) | within_limits(robot, q_m))
+    return jnp.all(ok, axis=-1)
+
+
+def _limited_area_one(robot, alpha):
+    """(area, perimeter) with crank joint limits; alpha a 0-d float array."""
+    centres, radii, leg_centre, known = _limited_circles(robot, alpha)
+    ref = jnp.mean(leg_centre, axis=0)
+    centres, leg_centre = centres - ref, leg_centre - ref
+    scale = jnp.max(radii) + jnp.max(jnp.abs(centres))
+    tol = reach_tol(alpha.dtype) * scale
+    delta = _SIDE_ULPS * eps(alpha.dtype) * scale
+    ck, rk = centres[:, None, :], radii[:, None]
+    cj, rj = centres[_OTHERS12], radii[_OTHERS12]               # (12, 11, 2), (12, 11)
+    v = cj - ck
+    d = safe_norm(v)
+    concentric = d <= tol
+    # A circle coincident with a lower-numbered one is counted by that one only.
+    dup = jnp.any(concentric & (jnp.abs(rk - rj) <= tol) & (_OTHERS12 < np.arange(12)[:, None]), axis=-1)
+    dd = jnp.where(concentric, 1.0, d)
+    a = (rk * rk - rj * rj + d * d) / (2 * dd)
+    h2 = rk * rk - a * a
+    cross = (~concentric) & (h2 >= 0) & ~_TANGENT12
+    phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
+    dummy = jnp.asarray(-jnp.pi, alpha.dtype)
+    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)   # (12, 11, 2)
+    cuts = jnp.concatenate([cuts.reshape(12, 22), _wrap(known), jnp.full((12, 1), dummy)], -1)
+    t = jnp.sort(cuts, axis=-1)                                                             # (12, 25)
+    t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)
+    sin0, cos0 = jnp.sin(t0), jnp.cos(t0)
+    sin1, cos1 = jnp.roll(sin0, -1, axis=-1), jnp.roll(cos0, -1, axis=-1)
+    tm = 0.5 * (t0 + t1)
+    normal = jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                                      # (12, 25, 2)
+    mid = ck + rk[..., None] * normal
+    inside = _member(robot, leg_centre, mid - delta * normal)
+    outside = _member(robot, leg_centre, mid + delta * normal)
+    zero = jnp.zeros((), alpha.dtype)
+    sign = jnp.where(inside & ~outside, 1.0, jnp.where(outside & ~inside, -1.0, zero))
+    sign = jnp.where(dup[:, None], zero, sign)
+    cx, cy, r = ck[..., 0], ck[..., 1], rk
+    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (sin1 - sin0) - cy * (cos1 - cos0)))
+    return jnp.sum(sign * green), jnp.sum(jnp.abs(sign) * r * (t1 - t0))
+
+
+def _area_any(robot, alpha):
+    return (_area_one if robot.joint_limits is None else _limited_area_one)(robot, alpha)
+
+
 @jax.jit
 def _area(robot, alpha):
-    return jnp.vectorize(functools.partial(_area_one, robot))(alpha)
+    return jnp.vectorize(functools.partial(_area_any, robot))(alpha)
 
 
 def _prepare(robot, alpha, fn: str):
     check_robot(robot, fn)
-    if robot.joint_limits is not None:
-        raise ValueError(f"{fn}: joint limits are not supported by the exact area yet; "
-                         "use jaxik.sweep for a grid-counted area")
     if jnp.ndim(robot.crank) != 1:
         raise ValueError(f"{fn}: one robot at a time (crank shape {jnp.shape(robot.crank)}); "
                          "use jax.vmap over a stacked Manipulator")
@@ -125,12 +213,17 @@ def _prepare(robot, alpha, fn: str):
 
 
 def constant_orientation_area(robot: Manipulator, alpha):
-    """Exact area of the constant-orientation workspace (all working modes, no joint limits).
+    """Exact area of the constant-orientation workspace (all working modes).
 
-    The set of S = (x, y) that every leg reaches at orientation ``alpha``: an intersection of
-    three annuli, integrated exactly along its boundary arcs (see the module docstring).
-    Differentiable in the geometry and alpha: the derivative is exact wherever the
-    boundary's topology does not change (no new tangency), finite everywhere.
+    The set of S = (x, y) that every leg reaches at orientation ``alpha``: without joint
+    limits an intersection of three annuli; with crank limits (``robot.joint_limits``) each
+    leg's set is bounded by arcs of its outer and inner circles and of the circles of radius
+    l2 about its two limit elbows. Integrated exactly along the boundary arcs (module
+    docstring). With limits, an arc is judged by the exact membership test at
+    4096 eps * scale on either side of its midpoint, so arcs cut by circles crossing at
+    angles below ~sqrt(4096 eps) may be misjudged. Differentiable in the geometry, the
+    limits and alpha: the derivative is exact wherever the boundary's topology does not
+    change (no new tangency), finite everywhere.
 
     Args:
       robot: the mechanism (a traced one is fine: jit, grad, vmap over designs).
@@ -168,7 +261,7 @@ def _volume(robot, lo, hi, panels, order):
     width = (hi - lo) / panels
     left = lo + width * jnp.arange(panels, dtype=dt)
     alpha = left[:, None] + width * jnp.asarray((nodes + 1) / 2, dt)            # (panels, order)
-    area = jax.vmap(jax.vmap(lambda a: _area_one(robot, a)[0]))(alpha)
+    area = jax.vmap(jax.vmap(lambda a: _area_any(robot, a)[0]))(alpha)
     return 0.5 * width * jnp.sum(area * jnp.asarray(weights, dt))
 
 

@@ -137,8 +137,6 @@ def test_batching_jit_and_validation():
     assert_close(batch[:, 0], one, atol=0, rtol=1e-14)
     with pytest.raises(TypeError, match="Manipulator"):
         jaxik.constant_orientation_area("robot", 0.0)
-    with pytest.raises(ValueError, match="joint limits"):
-        jaxik.constant_orientation_area(M.symmetric(joint_limits=[[-3, 3]] * 3), 0.0)
     with pytest.raises(ValueError, match="vmap"):
         jaxik.constant_orientation_area(M.stack([robot, robot]), 0.0)
     with pytest.raises(TypeError, match="real"):
@@ -181,3 +179,85 @@ def test_orientation_volume_converges_to_adaptive_quadrature(rng):
         jaxik.orientation_volume(robots[0], (1.0, 0.0))
     with pytest.raises(ValueError, match="panels"):
         jaxik.orientation_volume(robots[0], panels=0)
+
+
+def _limited(rng, n):
+    """n random robots with random crank limits (width 0.8..4 rad), each with a workspace."""
+    out = []
+    while len(out) < n:
+        r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
+        lo = rng.uniform(-np.pi, np.pi, 3)
+        lim = M(r.base, r.crank, r.coupler, r.platform, np.stack([lo, lo + rng.uniform(0.8, 4.0, 3)], -1))
+        if float(jaxik.constant_orientation_area(lim, a)) > 0.05:
+            out.append((lim, a))
+    return out
+
+
+def _member_numpy(robot, alpha, X, Y):
+    """Independent NumPy membership: every leg reaches S with a crank angle in its limits."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    ok = np.ones(X.shape, bool)
+    for i in range(3):
+        B, p = np.asarray(robot.base[i]), np.asarray(robot.platform[i])
+        l1, l2 = float(robot.crank[i]), float(robot.coupler[i])
+        lo, hi = np.asarray(robot.joint_limits[i])
+        dx, dy = X + c * p[0] - s * p[1] - B[0], Y + s * p[0] + c * p[1] - B[1]
+        rho = np.hypot(dx, dy)
+        reach = (rho >= abs(l1 - l2)) & (rho <= l1 + l2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            th = np.arccos(np.clip((l1 * l1 - l2 * l2 + rho * rho) / (2 * l1 * rho), -1, 1))
+        phi = np.arctan2(dy, dx)
+        inside = lambda q: np.mod(q - lo, 2 * np.pi) <= hi - lo
+        ok &= reach & (inside(phi - th) | inside(phi + th))
+    return ok
+
+
+def test_joint_limits_against_numpy_grid_and_full_range(rng):
+    """Crank limits: grid counts of an independent NumPy membership converge to the exact area
+    (|err| <= 0.05 perimeter * h, finest within 1e-3 relative); limits a full turn wide give the
+    limit-free area; the jitted and eager evaluations agree (structural tangencies of the limit
+    circles are cut explicitly, not found by rounding)."""
+    from jaxik._area import _limited_area_one
+
+    cases = _limited(rng, 3)
+    robots = [r for r, _ in cases]
+    alphas = np.array([a for _, a in cases])
+    exact = _areas(robots, alphas)
+    perim = np.asarray(jax.vmap(jaxik.workspace_perimeter)(M.stack(robots), jnp.asarray(alphas)))
+    for r, a, area, P in zip(robots, alphas, exact, perim):
+        eager = float(_limited_area_one(r.astype(jnp.float64), jnp.float64(a))[0])
+        assert abs(eager - area) <= 1e-12 * area
+        C = np.asarray(jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))[0][:3])
+        ro = np.asarray(r.crank) + np.asarray(r.coupler)
+        lo, hi = np.max(C - ro[:, None], 0), np.min(C + ro[:, None], 0)
+        for n in (128, 512):
+            x, y = jaxik.grid_axis(lo[0], hi[0], n), jaxik.grid_axis(lo[1], hi[1], n)
+            X, Y = np.meshgrid(x, y, indexing="ij")
+            cell = (hi[0] - lo[0]) * (hi[1] - lo[1]) / n ** 2
+            err = abs(np.count_nonzero(_member_numpy(r, a, X, Y)) * cell - area)
+            assert err <= 0.05 * P * np.sqrt(cell), (n, err, P * np.sqrt(cell))
+        assert err <= 1e-3 * area
+    free = [M(r.base, r.crank, r.coupler, r.platform) for r in robots]
+    full = [M(r.base, r.crank, r.coupler, r.platform,
+              np.stack([r.joint_limits[:, 0], r.joint_limits[:, 0] + 2 * np.pi - 1e-12], -1)) for r in robots]
+    assert_close(_areas(full, alphas), _areas(free, alphas), atol=1e-9, what="full-turn limits")
+    assert np.all(exact <= _areas(free, alphas) + 1e-12)
+
+
+def test_joint_limits_gradient_matches_central_differences(rng):
+    """d area / d (geometry, joint limits, alpha) with crank limits, against central
+    differences (h = 1e-5): relative error <= 1e-6."""
+    cases = _limited(rng, 3)
+    flats = [ravel_pytree((r, jnp.float64(a))) for r, a in cases]
+    unravel = flats[0][1]
+    f = lambda v: jaxik.constant_orientation_area(*unravel(v))
+    V = jnp.stack([v for v, _ in flats])                                     # (3, 25)
+    grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(V))
+    h, n = 1e-5, V.shape[1]
+    E = h * np.eye(n)
+    vals = np.asarray(jax.jit(jax.vmap(jax.vmap(f)))(jnp.concatenate([V[:, None] + E, V[:, None] - E], 1)))
+    fd = (vals[:, :n] - vals[:, n:]) / (2 * h)
+    scale = np.max(np.abs(fd), axis=1, keepdims=True)
+    assert np.all(np.isfinite(grads))
+    assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
+    assert np.any(np.abs(grads[:, 18:24]) > 1e-3)       # the limits matter
