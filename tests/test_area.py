@@ -215,18 +215,16 @@ def _member_numpy(robot, alpha, X, Y):
 def test_joint_limits_against_numpy_grid_and_full_range(rng):
     """Crank limits: grid counts of an independent NumPy membership converge to the exact area
     (|err| <= 0.05 perimeter * h, finest within 1e-3 relative); limits a full turn wide give the
-    limit-free area; the jitted and eager evaluations agree (structural tangencies of the limit
-    circles are cut explicitly, not found by rounding)."""
-    from jaxik._area import _limited_area_one
-
+    limit-free area; one robot and a batch agree. (Before the structural tangencies of the limit
+    circles were cut explicitly, rounding decided them and the grid check failed.)"""
     cases = _limited(rng, 3)
     robots = [r for r, _ in cases]
     alphas = np.array([a for _, a in cases])
     exact = _areas(robots, alphas)
     perim = np.asarray(jax.vmap(jaxik.workspace_perimeter)(M.stack(robots), jnp.asarray(alphas)))
     for r, a, area, P in zip(robots, alphas, exact, perim):
-        eager = float(_limited_area_one(r.astype(jnp.float64), jnp.float64(a))[0])
-        assert abs(eager - area) <= 1e-12 * area
+        single = float(jaxik.constant_orientation_area(r, a))
+        assert abs(single - area) <= 1e-12 * area
         C = np.asarray(jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))[0][:3])
         ro = np.asarray(r.crank) + np.asarray(r.coupler)
         lo, hi = np.max(C - ro[:, None], 0), np.min(C + ro[:, None], 0)
