@@ -11,7 +11,163 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ._ik import MODES, check_robot, leg_terms, normalize_mode
+from ._jacobians import adjugate_det_rows, characteristic_length, leg_rows
 from ._manipulator import Manipulator
+from ._numerics import safe_sqrt
+
+
+# -- smooth grid measures ---------------------------------------------------------------------
+
+
+def _leg_quantities(robot, X, Y, alpha):
+    """IK leg terms (each (..., 3)) at S = (X, Y) and orientation alpha (broadcast), and the
+    reach margin min_i min(|d_i| - |l1 - l2|, l1 + l2 - |d_i|) (...)."""
+    dt = X.dtype
+    s, c = jnp.sin(alpha)[..., None], jnp.cos(alpha)[..., None]
+    dx, dy, r2, K, h, _, rpx, rpy = leg_terms(robot, X[..., None], Y[..., None], s, c)
+    l1, l2 = (jnp.asarray(v, dt) for v in (robot.crank, robot.coupler))
+    r = safe_sqrt(r2)
+    margin = jnp.min(jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r), axis=-1)
+    return (dx, dy, r2, K, h, rpx, rpy), margin
+
+
+def inverse_condition(legs, plus, length):
+    """1 / kappa_F of J = A^-1 B with the orientation row scaled by ``length``, where
+    kappa_F = |D J|_F |(D J)^-1|_F / 3 is the Frobenius-norm condition number that Gosselin
+    and Angeles (1991) integrate; in [0, 1], 1 where isotropic, 0 at type-I and type-II
+    singularities, a polynomial ratio (smooth) in between.
+
+    legs: the 7 IK leg terms (..., 3); plus: (3,) bool, sigma_i = +1. Returns (...).
+    With M = B^-1 A D^-1 (rows m_i = a_i D^-1 / B_ii): 1 / kappa_F = 3 |det(A D^-1)| |prod B_ii|
+    / sqrt(sum_i |a_i D^-1|^2 prod_{j != i} B_jj^2 * sum_rc adj(A D^-1)_rc^2 B_cc^2).
+    """
+    rows, b = [], []
+    for i in range(3):
+        row, b_i = leg_rows(*(v[..., i] for v in legs), bool(plus[i]))
+        rows.append((row[0], row[1], row[2] / length))
+        b.append(b_i)
+    adj, det = adjugate_det_rows(rows)
+    b2 = [v * v for v in b]
+    n2 = [sum(x * x for x in row) for row in rows]
+    s1 = n2[0] * b2[1] * b2[2] + n2[1] * b2[0] * b2[2] + n2[2] * b2[0] * b2[1]
+    s2 = sum(adj[r][c] * adj[r][c] * b2[c] for r in range(3) for c in range(3))
+    tiny = jnp.finfo(det.dtype).tiny
+    return 3 * jnp.abs(det * b[0] * b[1] * b[2]) / safe_sqrt(jnp.maximum(s1 * s2, tiny))
+
+
+def _grid(box, n, dt):
+    x = jnp.asarray(np.linspace(box[0], box[1], n + 1)[:-1] + (box[1] - box[0]) / (2 * n), dt)
+    y = jnp.asarray(np.linspace(box[2], box[3], n + 1)[:-1] + (box[3] - box[2]) / (2 * n), dt)
+    return jnp.meshgrid(x, y, indexing="ij")
+
+
+def _check_grid(fn, robot, box, n, width, mode):
+    check_robot(robot, fn)
+    try:
+        box = tuple(float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: box must be (x_lo, x_hi, y_lo, y_hi), got {box!r}") from None
+    if len(box) != 4 or not (box[0] < box[1] and box[2] < box[3]) or not np.all(np.isfinite(box)):
+        raise ValueError(f"{fn}: box must be finite (x_lo, x_hi, y_lo, y_hi) with lo < hi, got {box!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"{fn}: n must be an int >= 2, got {n!r}")
+    h = max((box[1] - box[0]) / n, (box[3] - box[2]) / n)
+    width = h if width is None else width
+    if not isinstance(width, jax.core.Tracer) and not float(width) > 0:
+        raise ValueError(f"{fn}: width must be positive, got {width!r}")
+    return box, int(n), width, (None if mode is None else normalize_mode(mode))
+
+
+@functools.partial(jax.jit, static_argnames=("box", "n", "mode"))
+def _smooth_maps(robot, alpha, box, n, width, mode, length):
+    dt = jnp.result_type(alpha, float)
+    X, Y = _grid(box, n, dt)
+    alpha = jnp.asarray(alpha, dt).reshape(-1)[:, None, None]                 # (na, 1, 1)
+    legs, margin = _leg_quantities(robot.astype(dt), X, Y, alpha)
+    weight = jax.nn.sigmoid(margin / width)                                   # (na, n, n)
+    length = characteristic_length(robot) if length is None else length
+    modes = range(8) if mode is None else (mode,)
+    inv = jnp.max(jnp.stack([inverse_condition(legs, MODES[m] > 0, length) for m in modes]), axis=0)
+    # Outside the reach the B_ii are rounding noise (0 / 0): 0 there, continuous since a leg at
+    # its reach limit has B_ii = 0.
+    inv = jnp.where(margin > 0, inv, 0.0)
+    cell = (box[1] - box[0]) * (box[3] - box[2]) / n ** 2
+    return weight, inv, cell
+
+
+def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
+    """Smoothed grid area of the constant-orientation workspace (no joint limits), averaged
+    over the orientations ``alpha`` (scalar or (na,)): sum over the n x n cell centres of
+    ``box`` = (x_lo, x_hi, y_lo, y_hi) of sigmoid(reach margin / width) * cell area.
+    ``width`` (length, default the cell size) and the cell shrink together: the value and
+    its gradient converge to those of :func:`jaxik.constant_orientation_area` (tested).
+
+    >>> import jaxik
+    >>> robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
+    >>> a = jaxik.design.smooth_area(robot, 0.0, (-2.0, 3.0, -2.0, 3.0), n=128)
+    >>> abs(float(a) - float(jaxik.constant_orientation_area(robot, 0.0))) < 0.05
+    True
+    """
+    box, n, width, _ = _check_grid("smooth_area", robot, box, n, width, 0)
+    weight, _, cell = _smooth_maps(robot, alpha, box, n, width, 0, None)
+    return jnp.sum(weight) * cell / weight.shape[0]
+
+
+def conditioning_index(robot: Manipulator, alpha, box, n: int = 128, mode=0, width=None, length=None):
+    """Global conditioning index (Gosselin and Angeles 1991): the mean of 1 / kappa_F
+    (:func:`inverse_condition`) over the workspace, in working mode ``mode`` (an int, a sign
+    triple, or None for the best mode at each point), on the smoothed grid of
+    :func:`smooth_area` and averaged over the orientations ``alpha``. In [0, 1]; smooth in the
+    geometry. Joint limits are not considered.
+
+    >>> import jaxik
+    >>> g = jaxik.design.conditioning_index(jaxik.Manipulator.paper(), 0.0, (-2.0, 3.0, -2.0, 3.0), n=32)
+    >>> 0 < float(g) < 1
+    True
+    """
+    box, n, width, mode = _check_grid("conditioning_index", robot, box, n, width, mode)
+    weight, inv, _ = _smooth_maps(robot, alpha, box, n, width, mode, length)
+    return jnp.sum(weight * inv) / jnp.sum(weight)
+
+
+@functools.partial(jax.jit, static_argnames=("mode",))
+def _feasibility(robot, poses, mode, width, kappa, tau, length):
+    dt = poses.dtype
+    legs, margin = _leg_quantities(robot.astype(dt), poses[:, 0], poses[:, 1], poses[:, 2])
+    length = characteristic_length(robot) if length is None else length
+    inv = jnp.where(margin > 0, inverse_condition(legs, MODES[mode] > 0, length), 0.0)
+    score = jax.nn.sigmoid(margin / width)
+    if kappa is not None:
+        log_inv = jnp.log(jnp.maximum(inv, jnp.finfo(dt).tiny))
+        score = score * jax.nn.sigmoid((jnp.log(kappa) + log_inv) / tau)
+    return jnp.mean(score)
+
+
+def task_feasibility(robot: Manipulator, poses, mode=0, kappa=None, width=0.01, tau=0.05, length=None):
+    """Smooth share of a task reached in one working mode: the mean over poses (N, 3) of
+    sigmoid(reach margin / width), times sigmoid((log kappa - log kappa_F) / tau) when a
+    condition bound ``kappa`` is given (kappa_F: :func:`inverse_condition`). In [0, 1]; 1 when
+    every pose is reached well inside with kappa_F well below kappa. Joint limits are not
+    considered. For an (x, y) box times an alpha range, pass a grid of its poses.
+
+    >>> import jaxik
+    >>> poses = jnp.array([[0.5, 0.3, 0.1], [0.4, 0.35, 0.0], [9.0, 9.0, 0.0]])
+    >>> round(float(jaxik.design.task_feasibility(jaxik.Manipulator.paper(), poses)), 3)
+    0.667
+    """
+    check_robot(robot, "task_feasibility")
+    poses = jnp.asarray(poses)
+    if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] == 0:
+        raise ValueError(f"task_feasibility: poses must have shape (N, 3), got {poses.shape}")
+    for name, v in (("width", width), ("tau", tau)) + ((("kappa", kappa),) if kappa is not None else ()):
+        if not isinstance(v, jax.core.Tracer) and not float(v) > (1.0 if name == "kappa" else 0.0):
+            raise ValueError(f"task_feasibility: {name} must be positive (kappa > 1), got {v!r}")
+    poses = jnp.asarray(poses, jnp.result_type(poses, float))
+    return _feasibility(robot, poses, normalize_mode(mode), width, kappa, tau, length)
+
+
+# -- the optimiser -------------------------------------------------------------------------------
 
 
 def symmetric_family(theta) -> Manipulator:

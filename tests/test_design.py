@@ -125,3 +125,88 @@ def test_docstring_examples():
     import jaxik._design
     result = doctest.testmod(jaxik._design, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_smooth_area_and_its_gradient_converge_to_the_exact_area():
+    """Smoothed grid area (width = cell) against the exact area: value and gradient errors
+    shrink as the cell does (measured: value 4.0e-2 -> 1.9e-3, gradient 2.6e-2 -> 8.0e-3
+    relative, n = 64 -> 512)."""
+    from jax.flatten_util import ravel_pytree
+
+    robot = M.symmetric(base_side=1.1, crank=0.8, coupler=1.15, platform_radius=0.3)
+    alpha, box = 0.3, (-2.2, 3.3, -2.2, 3.2)
+    v0, unravel = ravel_pytree(robot)
+    exact = float(jaxik.constant_orientation_area(robot, alpha))
+    g_exact = np.asarray(jax.grad(lambda v: jaxik.constant_orientation_area(unravel(v), alpha))(v0))
+    errs = []
+    for n in (64, 512):
+        val, g = jax.value_and_grad(lambda v: jaxik.design.smooth_area(unravel(v), alpha, box, n=n))(v0)
+        errs.append((abs(float(val) - exact), np.max(np.abs(np.asarray(g) - g_exact)) / np.max(np.abs(g_exact))))
+    assert errs[1][0] < errs[0][0] / 10 and errs[1][0] < 5e-3 * exact, errs
+    assert errs[1][1] < errs[0][1] / 2.5 and errs[1][1] < 1.5e-2, errs
+
+
+def _kappa_frobenius_numpy(robot, q, pose, length):
+    A, B = (np.asarray(m) for m in jaxik.jacobians(robot, q, *pose))
+    J = np.linalg.solve(A, B)                             # (xdot, ydot, alphadot) per qdot
+    DJ = np.diag([1.0, 1.0, length]) @ J
+    return np.linalg.norm(DJ) * np.linalg.norm(np.linalg.inv(DJ)) / 3
+
+
+def test_inverse_condition_matches_numpy_frobenius_condition(rng):
+    """1 / kappa_F from the IK leg terms against |D J|_F |(D J)^-1|_F / 3 from jaxik.jacobians
+    and NumPy, random robots, poses and modes."""
+    from helpers import random_geometry
+    from jaxik._design import _leg_quantities, inverse_condition
+
+    checked = 0
+    while checked < 12:
+        robot = random_geometry(rng)
+        pose = rng.uniform(-1, 1, 3)
+        sol = jaxik.ik(robot, *pose)
+        m = int(rng.integers(8))
+        if not bool(sol.valid[m]):
+            continue
+        length = float(jaxik.characteristic_length(robot))
+        legs, _ = _leg_quantities(robot.astype(jnp.float64), jnp.float64(pose[0]), jnp.float64(pose[1]),
+                                  jnp.float64(pose[2]))
+        got = float(inverse_condition(legs, jaxik.MODES[m] > 0, length))
+        want = 1 / _kappa_frobenius_numpy(robot, np.asarray(sol.q[m]), pose, length)
+        assert abs(got - want) <= 1e-10 * max(want, 1e-3), (got, want)
+        checked += 1
+
+
+def test_conditioning_index_and_task_feasibility():
+    """GCI on the smoothed grid against the hard grid mean of 1 / kappa_F (NumPy, from IK and
+    jaxik.jacobians) within 2e-2; both measures differentiable (central differences, which
+    failed before 1 / kappa_F was zeroed outside the reach, where it is 0 / 0 noise) and in
+    range; poses far outside score 0, well inside 1."""
+    robot = M.symmetric(crank=0.9, coupler=1.1)
+    box, n = (-1.5, 2.5, -1.5, 2.5), 48
+    gci = float(jaxik.design.conditioning_index(robot, 0.2, box, n=n))
+    x = np.linspace(box[0], box[1], n + 1)[:-1] + (box[1] - box[0]) / (2 * n)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    sol = jaxik.ik(robot, X.ravel(), Y.ravel(), 0.2, mode=0)
+    valid = np.asarray(sol.valid)
+    q = np.asarray(sol.q)[valid]
+    A, B = (np.asarray(v) for v in jaxik.jacobians(robot, q, X.ravel()[valid], Y.ravel()[valid], 0.2))
+    DJ = np.diag([1.0, 1.0, float(jaxik.characteristic_length(robot))]) @ np.linalg.solve(A, B)
+    inv = 3 / (np.linalg.norm(DJ, axis=(1, 2)) * np.linalg.norm(np.linalg.inv(DJ), axis=(1, 2)))
+    assert 0 < gci < 1 and abs(gci - inv.mean()) < 2e-2, (gci, inv.mean())
+
+    f = lambda c: jaxik.design.conditioning_index(M.symmetric(crank=c, coupler=1.1), 0.2, box, n=n)
+    g, h = float(jax.grad(f)(0.9)), 1e-6     # 1/kappa_F ~ sqrt(margin) at the edge: a small step
+    assert np.isfinite(g) and abs(g - (f(0.9 + h) - f(0.9 - h)) / (2 * h)) <= 1e-5 * max(abs(g), 1e-3)
+
+    poses = jnp.array([[0.5, 0.3, 0.1], [0.45, 0.35, 0.0], [9.0, 9.0, 0.0]])
+    feas = jaxik.design.task_feasibility
+    assert float(feas(robot, poses[:2])) > 0.999 and float(feas(robot, poses[2:])) < 1e-6
+    tight = float(feas(robot, poses[:2], kappa=1.01))
+    assert 0 <= tight < 0.5
+    fk = lambda c: feas(M.symmetric(crank=c, coupler=1.1), poses, kappa=5.0)
+    g = float(jax.grad(fk)(0.9))
+    assert np.isfinite(g) and abs(g - (fk(0.9 + h) - fk(0.9 - h)) / (2 * h)) <= 1e-5 * max(abs(g), 1e-3)
+    with pytest.raises(ValueError, match="box"):
+        jaxik.design.conditioning_index(robot, 0.0, (1.0, 0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="poses"):
+        feas(robot, jnp.zeros((3, 2)))
