@@ -105,8 +105,9 @@ def _area_one(robot: Manipulator, alpha):
 # the elbow A_i(q), q in [lo_i, hi_i]: bounded by arcs of the outer and inner circles and of the
 # two circles of radius l2 about the limit elbows. Each of these 12 circles is cut by the 11
 # others; an arc is on the workspace boundary where membership (the exact reach-and-limits test)
-# differs just inside and just outside it, at a distance of _SIDE_ULPS * eps * scale.
-_SIDE_ULPS = 4096.0
+# differs just inside and just outside it, at a distance of _SIDE_ULPS * eps * scale
+# (64: as the reach tolerance; 4096 misjudged arcs beside the structural tangencies in float32).
+_SIDE_ULPS = 64.0
 _OTHERS12 = np.array([[j for j in range(12) if j != k] for k in range(12)])          # (12, 11)
 # Pairs tangent by construction (outer or inner circle and a limit-elbow circle of one leg, at
 # the stretched or folded limit configuration): their crossing is not computed (rounding would
@@ -220,8 +221,9 @@ def constant_orientation_area(robot: Manipulator, alpha):
     leg's set is bounded by arcs of its outer and inner circles and of the circles of radius
     l2 about its two limit elbows. Integrated exactly along the boundary arcs (module
     docstring). With limits, an arc is judged by the exact membership test at
-    4096 eps * scale on either side of its midpoint, so arcs cut by circles crossing at
-    angles below ~sqrt(4096 eps) may be misjudged. Differentiable in the geometry, the
+    64 eps * scale on either side of its midpoint, so arcs cut by circles crossing at
+    angles below ~sqrt(64 eps) may be misjudged (in float32 with limits: errors up to ~4e-3
+    relative measured on random robots; float64 to rounding). Differentiable in the geometry, the
     limits and alpha: the derivative is exact wherever the boundary's topology does not
     change (no new tangency), finite everywhere.
 

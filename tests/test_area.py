@@ -259,3 +259,18 @@ def test_joint_limits_gradient_matches_central_differences(rng):
     assert np.all(np.isfinite(grads))
     assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
     assert np.any(np.abs(grads[:, 18:24]) > 1e-3)       # the limits matter
+
+
+def test_float32_follows_float64(rng):
+    """float32 robots and orientations give float32 areas within 1e-5 relative of float64
+    without limits; with crank limits within 1e-2 (measured up to 4.2e-3 on these cases; with
+    4096 eps instead of 64 eps as the side offset, the symmetric case was 3% off)."""
+    cases = _limited(rng, 4) + [(M.symmetric(crank=0.9, coupler=1.1, joint_limits=[[-1, 2]] * 3), 0.3)]
+    for rtol, robots in ((1e-2, [r for r, _ in cases]),
+                         (1e-5, [M(r.base, r.crank, r.coupler, r.platform) for r, _ in cases])):
+        alphas = np.array([a for _, a in cases])
+        want = _areas(robots, alphas)
+        got = jax.jit(jax.vmap(jaxik.constant_orientation_area))(M.stack(robots).astype(jnp.float32),
+                                                                 jnp.asarray(alphas, jnp.float32))
+        assert got.dtype == jnp.float32
+        assert_close(got, want, atol=1e-6, rtol=rtol, what="float32")
