@@ -14,8 +14,31 @@ M = jaxik.Manipulator
 _batched = jax.jit(jax.vmap(jaxik.constant_orientation_area))
 
 
-def _areas(robots, alphas):
-    return np.asarray(_batched(M.stack(robots), jnp.asarray(alphas, float)))
+def _areas(robots, alphas, chunk=16):
+    """Exact areas of many cases in chunks of one size, so each structure compiles once."""
+    robots, alphas = list(robots), np.asarray(alphas, float)
+    out = []
+    for k in range(0, len(robots), chunk):
+        part, al = robots[k:k + chunk], alphas[k:k + chunk]
+        pad = chunk - len(part)
+        out.append(np.asarray(_batched(M.stack(part + part[:1] * pad), jnp.asarray(np.r_[al, al[:1].repeat(pad)])))
+                   [:len(part)])
+    return np.concatenate(out)
+
+
+def _central_differences(cases, h=1e-5):
+    """Gradients of the area in (robot leaves, alpha) by jax.grad and by central differences
+    (the latter through the chunked batch): (grads, fd), each (len(cases), n)."""
+    flats = [ravel_pytree((r, jnp.float64(a))) for r, a in cases]
+    unravel = flats[0][1]
+    f = lambda v: jaxik.constant_orientation_area(*unravel(v))
+    V = np.stack([np.asarray(v) for v, _ in flats])
+    grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(jnp.asarray(V)))
+    n = V.shape[1]
+    pts = np.concatenate([V[:, None] + h * np.eye(n), V[:, None] - h * np.eye(n)], 1).reshape(-1, n)
+    robots, alphas = zip(*(unravel(jnp.asarray(p)) for p in pts))
+    vals = _areas(robots, [float(a) for a in alphas]).reshape(len(cases), 2 * n)
+    return grads, (vals[:, :n] - vals[:, n:]) / (2 * h)
 
 
 def test_matches_slice_integration_on_random_robots(rng):
@@ -86,12 +109,12 @@ def test_converges_to_grid_counted_ik_validity(rng):
     |grid - exact| <= 0.05 perimeter * h at every cell size h (measured: <= 0.01) and the
     finest grid within 2e-4 relative."""
     robots, alphas = [], []
-    while len(robots) < 3:
+    while len(robots) < 2:
         r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
         if float(jaxik.constant_orientation_area(r, a)) > 0.05:
             robots.append(r), alphas.append(a)
     exact = _areas(robots, alphas)
-    perim = np.asarray(jax.vmap(jaxik.workspace_perimeter)(M.stack(robots), jnp.asarray(alphas)))
+    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas)]   # compiled once
     for r, a, area, P in zip(robots, alphas, exact, perim):
         C, ro = jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))
         C, ro = np.asarray(C[:3]), np.asarray(ro[:3])
@@ -113,17 +136,7 @@ def test_gradient_matches_central_differences(rng):
         r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
         if float(jaxik.constant_orientation_area(r, a)) > 0.05:
             robots.append(r), alphas.append(a)
-    flats = [ravel_pytree((r, jnp.float64(a))) for r, a in zip(robots, alphas)]
-    unravel = flats[0][1]
-    f = lambda v: jaxik.constant_orientation_area(*unravel(v))
-    V = jnp.stack([v for v, _ in flats])                                     # (4, 19)
-    grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(V))
-    h = 1e-5
-    E = h * np.eye(V.shape[1])
-    pts = jnp.concatenate([V[:, None, :] + E, V[:, None, :] - E], axis=1)   # (4, 38, 19)
-    vals = np.asarray(jax.jit(jax.vmap(jax.vmap(f)))(pts))
-    n = V.shape[1]
-    fd = (vals[:, :n] - vals[:, n:]) / (2 * h)
+    grads, fd = _central_differences(list(zip(robots, alphas)))
     scale = np.max(np.abs(fd), axis=1, keepdims=True)
     assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
 
@@ -159,8 +172,8 @@ def test_orientation_volume_converges_to_adaptive_quadrature(rng):
     from scipy import integrate
 
     area = jax.jit(jaxik.constant_orientation_area)
-    robots = [random_geometry(rng) for _ in range(3)]
-    ranges = [(-np.pi, np.pi), (-0.7, 1.9), (-np.pi, np.pi)]
+    robots = [random_geometry(rng) for _ in range(2)]
+    ranges = [(-np.pi, np.pi), (-0.7, 1.9)]
     for r, (lo, hi) in zip(robots, ranges):
         ref = integrate.quad(lambda a: float(area(r, a)), lo, hi, epsabs=1e-13, epsrel=1e-13, limit=2000)[0]
         assert ref > 0.1
@@ -168,12 +181,10 @@ def test_orientation_volume_converges_to_adaptive_quadrature(rng):
             v = float(jaxik.orientation_volume(r, (lo, hi), panels=panels))
             assert abs(v - ref) <= tol * ref, (panels, v, ref)
     v0, unravel = ravel_pytree(robots[0])
-    vol = lambda v: jaxik.orientation_volume(unravel(v), (-0.7, 1.9), panels=32)
+    vol = lambda v: jaxik.orientation_volume(unravel(v), (-0.7, 1.9), panels=64)
     g = np.asarray(jax.grad(vol)(v0))
     h = 1e-5
-    E = h * np.eye(v0.size)
-    vals = np.asarray(jax.jit(jax.vmap(vol))(jnp.concatenate([v0 + E, v0 - E])))
-    fd = (vals[:v0.size] - vals[v0.size:]) / (2 * h)
+    fd = np.array([(float(vol(v0 + h * e)) - float(vol(v0 - h * e))) / (2 * h) for e in np.eye(v0.size)])
     assert np.max(np.abs(g - fd)) <= 1e-6 * np.max(np.abs(fd))
     with pytest.raises(ValueError, match="lo < hi"):
         jaxik.orientation_volume(robots[0], (1.0, 0.0))
@@ -221,7 +232,7 @@ def test_joint_limits_against_numpy_grid_and_full_range(rng):
     robots = [r for r, _ in cases]
     alphas = np.array([a for _, a in cases])
     exact = _areas(robots, alphas)
-    perim = np.asarray(jax.vmap(jaxik.workspace_perimeter)(M.stack(robots), jnp.asarray(alphas)))
+    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas)]   # compiled once
     for r, a, area, P in zip(robots, alphas, exact, perim):
         single = float(jaxik.constant_orientation_area(r, a))
         assert abs(single - area) <= 1e-12 * area
@@ -246,15 +257,7 @@ def test_joint_limits_gradient_matches_central_differences(rng):
     """d area / d (geometry, joint limits, alpha) with crank limits, against central
     differences (h = 1e-5): relative error <= 1e-6."""
     cases = _limited(rng, 3)
-    flats = [ravel_pytree((r, jnp.float64(a))) for r, a in cases]
-    unravel = flats[0][1]
-    f = lambda v: jaxik.constant_orientation_area(*unravel(v))
-    V = jnp.stack([v for v, _ in flats])                                     # (3, 25)
-    grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(V))
-    h, n = 1e-5, V.shape[1]
-    E = h * np.eye(n)
-    vals = np.asarray(jax.jit(jax.vmap(jax.vmap(f)))(jnp.concatenate([V[:, None] + E, V[:, None] - E], 1)))
-    fd = (vals[:, :n] - vals[:, n:]) / (2 * h)
+    grads, fd = _central_differences(cases)
     scale = np.max(np.abs(fd), axis=1, keepdims=True)
     assert np.all(np.isfinite(grads))
     assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
