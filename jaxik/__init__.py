@@ -52,11 +52,22 @@ _EXPORTS = {
     "CALIBRATION_PARAMETERS": ("_calibration", "PARAMETERS"),
     "Calibration": ("_calibration", "Calibration"),
     "calibrate": ("_calibration", "calibrate"),
+    "annulus_circles": ("_area", "annulus_circles"),
+    "constant_orientation_area": ("_area", "constant_orientation_area"),
+    "workspace_perimeter": ("_area", "workspace_perimeter"),
+    "orientation_volume": ("_area", "orientation_volume"),
+    "DesignResult": ("design", "DesignResult"),
+    "default_box": ("_workspace", "default_box"),
+    "sweep_memory": ("_workspace", "sweep_memory"),
 }
-__all__ = sorted(_EXPORTS)
+#: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
+_SUBMODULES = ("design", "plot")
+__all__ = sorted(_EXPORTS) + list(_SUBMODULES)
 
 
 def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     try:
         module, attr = _EXPORTS[name]
     except KeyError:
@@ -67,7 +78,7 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+    return sorted(set(globals()) | set(__all__))
 
 
 if TYPE_CHECKING:  # static analysers see the names directly
@@ -108,3 +119,12 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
     from ._calibration import Calibration as Calibration
     from ._calibration import calibrate as calibrate
+    from . import design as design
+    from . import plot as plot
+    from ._area import annulus_circles as annulus_circles
+    from ._area import constant_orientation_area as constant_orientation_area
+    from ._area import orientation_volume as orientation_volume
+    from ._area import workspace_perimeter as workspace_perimeter
+    from ._workspace import default_box as default_box
+    from ._workspace import sweep_memory as sweep_memory
+    from .design import DesignResult as DesignResult
