@@ -538,6 +538,65 @@ def cmd_calibrate(args):
     return 0
 
 
+def budget_family(budget):
+    """theta (4,) = (base_side, crank share of the link budget, platform_radius, unused 0) ->
+    the symmetric robot with crank = share * budget and coupler = (1 - share) * budget."""
+    import jaxik
+
+    def family(theta):
+        return jaxik.Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget,
+                                           coupler=(1 - theta[1]) * budget, platform_radius=theta[2])
+
+    return family
+
+
+def cmd_design(args):
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxik
+    from ._io import atomic_path
+
+    robot = load_robot(args)
+    out = _output_file(args.out, ".toml")
+    lo, hi = args.alpha
+    if not lo < hi:
+        raise UsageError(f"design: --alpha needs LO < HI, got {lo} {hi}")
+    if robot.joint_limits is not None:
+        raise UsageError("design: the volume objective ignores joint limits; use a robot without them")
+    budget = float(np.mean(np.asarray(robot.crank) + np.asarray(robot.coupler))) if args.budget is None \
+        else args.budget
+    if not (np.isfinite(budget) and budget > 0):
+        raise UsageError(f"design: --budget must be a positive length, got {budget}")
+    side = float(np.linalg.norm(np.asarray(robot.base)[1] - np.asarray(robot.base)[0]))
+    radius = float(np.sqrt(np.mean(np.sum(np.asarray(robot.platform) ** 2, -1))))
+    bounds = (np.array([args.base_side_range[0], 0.05, args.platform_radius_range[0]]),
+              np.array([args.base_side_range[1], 0.95, args.platform_radius_range[1]]))
+    if not (np.all(bounds[0] > 0) and np.all(bounds[0] < bounds[1])):
+        raise UsageError("design: each range needs 0 < LO < HI")
+    family = budget_family(budget)
+    objective = lambda r: jaxik.orientation_volume(r, (lo, hi))
+    start = np.clip([side, float(np.asarray(robot.crank).mean()) / budget, radius], bounds[0], bounds[1])
+    before = float(objective(family(jnp.asarray(start))))
+    res = jaxik.design.optimize(objective, family, bounds, starts=args.starts, steps=args.steps, seed=args.seed,
+                                init=np.vstack([start, np.random.default_rng(args.seed).uniform(
+                                    bounds[0], bounds[1], (args.starts - 1, 3))]))
+    theta = np.asarray(res.theta, float)
+    print(f"design: maximise the (x, y, alpha) workspace volume over alpha in [{lo:.6g}, {hi:.6g}] rad, "
+          f"symmetric layout, crank + coupler = {budget:.6g}; {args.starts} starts x {args.steps} Adam steps")
+    print(f"  before: volume {before:.6g}  (base side {start[0]:.6g}, crank {start[1] * budget:.6g}, "
+          f"coupler {(1 - start[1]) * budget:.6g}, platform radius {start[2]:.6g}; clipped to the ranges)")
+    print(f"  after:  volume {float(res.value):.6g}  (base side {theta[0]:.6g}, crank {theta[1] * budget:.6g}, "
+          f"coupler {(1 - theta[1]) * budget:.6g}, platform radius {theta[2]:.6g})")
+    notes = [f"designed by jaxik {jaxik.__version__}: maximal (x, y, alpha) workspace volume over alpha in "
+             f"[{lo:.12g}, {hi:.12g}] with crank + coupler = {budget:.12g}",
+             f"volume {float(res.value):.12g} (start {before:.12g})"]
+    with atomic_path(out) as tmp:
+        tmp.write_text(robot_to_toml(res.robot, notes))
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser():
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
                 "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
@@ -608,6 +667,24 @@ def build_parser():
                    "the link length); default: refuse with exit status 1")
     _add_robot_args(s)
     s.set_defaults(func=cmd_calibrate)
+
+    s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients")
+    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
+                   help="orientation range whose (x, y, alpha) volume is maximised, rad (default: -pi/4 pi/4)")
+    s.add_argument("--budget", type=_finite, default=None,
+                   help="crank + coupler length, held fixed (default: the robot options' mean l1 + l2)")
+    s.add_argument("--base-side-range", type=_finite, nargs=2, default=(0.3, 3.0), metavar=("LO", "HI"),
+                   help="allowed base side, length (default: 0.3 3)")
+    s.add_argument("--platform-radius-range", type=_finite, nargs=2, default=(0.05, 1.0), metavar=("LO", "HI"),
+                   help="allowed platform circumradius, length (default: 0.05 1)")
+    s.add_argument("--starts", type=_positive_int, default=16, help="initial designs, the robot options' first "
+                   "(default: %(default)s)")
+    s.add_argument("--steps", type=_positive_int, default=200, help="Adam steps per start (default: %(default)s)")
+    s.add_argument("--seed", type=_positive_int, default=1, help="seed of the random starts (default: %(default)s)")
+    s.add_argument("--out", default="designed.toml",
+                   help="designed robot file (.toml, written atomically, loadable by --robot; default: %(default)s)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_design)
 
     s = sub.add_parser("figures", help="write the paper's figures (Figs. 5-14) and extra maps as PNG")
     s.add_argument("--out", default="figures", help="output folder, created if needed (default: %(default)s)")

@@ -397,3 +397,21 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
     err = p.stderr.read()
     p.wait(timeout=120)
     assert p.returncode == 141 and err == "", (p.returncode, err)
+
+
+def test_design_writes_a_loadable_robot_with_a_larger_volume(tmp_path, capsys):
+    from jaxik.cli import main, robot_from_toml
+
+    out = tmp_path / "d.toml"
+    code = main(["design", "--starts", "2", "--steps", "30", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    before, after = (float(line.split("volume")[1].split()[0]) for line in text.splitlines()
+                     if line.strip().startswith(("before:", "after:")))
+    robot = robot_from_toml(out)
+    exact = float(jaxik.orientation_volume(robot, (-np.pi / 4, np.pi / 4)))
+    assert after > before and abs(exact - after) <= 1e-5 * after  # printed to 6 digits
+    assert np.allclose(np.asarray(robot.crank) + np.asarray(robot.coupler), 2.0)
+    for bad in (["--alpha", "1", "0"], ["--budget", "-1"], ["--out", str(tmp_path)], ["--base-side-range", "2", "1"]):
+        assert main(["design", *bad]) == 2, bad
+        assert capsys.readouterr().err.startswith("jaxik: error:")
