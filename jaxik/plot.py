@@ -1,12 +1,14 @@
 """Figures: the paper's Figs. 5-14 and workspace, singularity, error and mechanism plots.
 
 The only module that imports matplotlib (``pip install 'jaxik[plot]'``). Functions return
-``matplotlib.figure.Figure`` objects built without pyplot, so they work headless and in
-notebooks; :func:`write_all` saves every figure atomically as PNG.
+``matplotlib.figure.Figure`` objects built without pyplot, so they work headless; in Jupyter a
+figure that ends a cell is shown as PNG (:class:`JaxikFigure`, no ``%matplotlib`` needed);
+:func:`write_all` saves every figure atomically as PNG.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -24,8 +26,20 @@ PI_LABELS = {np.pi / 2: "π/2", np.pi / 4: "π/4", np.pi / 6: "π/6"}
 Q_LABEL = "angle (rad, wrapped to (-π, π])"
 
 
+class JaxikFigure(Figure):
+    """A matplotlib Figure that IPython/Jupyter display as PNG (``_repr_png_``) without pyplot
+    or an inline backend; everything else is ``matplotlib.figure.Figure``."""
+
+    repr_dpi = 72  # notebook PNGs: modest size (a 15-inch figure is 1080 px wide)
+
+    def _repr_png_(self):
+        buf = io.BytesIO()
+        self.savefig(buf, format="png", dpi=self.repr_dpi)
+        return buf.getvalue()
+
+
 def _figure(w=12.0, h=4.0):
-    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
+    fig = JaxikFigure(figsize=(w, h), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 

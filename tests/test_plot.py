@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 import jaxik
 from jaxik import plot
@@ -26,3 +27,17 @@ def test_draw_returns_figure():
     sol = jaxik.ik(robot, 0.5, 0.3, 0.2, mode=0)
     fig = plot.draw(robot, sol.q, 0.5, 0.3, 0.2)
     assert len(fig.axes) == 1
+
+
+def test_figures_display_as_png_in_ipython():
+    """A jaxik.plot figure ending a notebook cell is shown as a picture, without pyplot or
+    %matplotlib inline (IPython's formatter finds _repr_png_)."""
+    formatters = pytest.importorskip("IPython.core.formatters")
+    fig = plot._figure(2, 1.5)
+    fig.add_subplot(1, 1, 1).plot([0, 1], [1, 0])
+    data, _ = formatters.DisplayFormatter().format(fig)
+    assert data["image/png"][:8] == b"\x89PNG\r\n\x1a\n"
+    from matplotlib.figure import Figure
+
+    plain = Figure()
+    assert "image/png" not in formatters.DisplayFormatter().format(plain)[0], "the test relies on no backend hook"

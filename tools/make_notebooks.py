@@ -1,5 +1,14 @@
-"""Regenerate notebooks/*.ipynb from the cell sources below (outputs are not stored)."""
+"""Regenerate notebooks/*.ipynb from the cell sources below, executed, with their outputs.
 
+    PYTHONPATH=$PWD python tools/make_notebooks.py [NAME ...]   # all notebooks by default
+
+Cells tagged ``figure`` must show a figure (an ``image/png`` output); tests/test_notebooks.py
+checks that the committed notebooks match these sources and were executed top to bottom.
+Grids are small so that executing all notebooks stays cheap (the test suite runs them).
+"""
+
+import sys
+import tempfile
 from pathlib import Path
 
 import nbformat
@@ -14,47 +23,196 @@ import jaxik
 from jaxik import plot
 robot = jaxik.Manipulator.paper()"""
 
-NOTEBOOKS = {
-    "01_quickstart.ipynb": [
-        new_markdown_cell("# jaxik quick start\nInverse kinematics of one pose, a drawing, then a grid."),
-        new_code_cell(SETUP),
-        new_code_cell("sol = jaxik.ik(robot, 0.5, 0.35, np.pi / 6)\n"
-                      "for m in range(8):\n"
-                      "    print(m, jaxik.MODES[m], bool(sol.valid[m]), np.round(np.asarray(sol.q[m]), 6))"),
-        new_code_cell("print('loop closure:', np.abs(np.asarray(jaxik.closure_residual(robot, sol.q, 0.5, 0.35, np.pi / 6))).max())\n"
-                      "plot.mechanism_modes(robot)"),
-        new_code_cell("xs, ys = np.linspace(-1.5, 2.5, 300), np.linspace(-1.5, 2.5, 300)\n"
-                      "grid = jaxik.ik(robot, xs[:, None], ys[None, :], np.pi / 4)\n"
-                      "print(grid.q.shape, 'reachable share', float(grid.valid[..., 0].mean()))\n"
-                      "plot.joint_maps(robot, np.pi / 4, n=121)"),
-    ],
-    "02_workspace_and_figures.ipynb": [
-        new_markdown_cell("# Workspace and the paper's figures"),
-        new_code_cell(SETUP),
-        new_code_cell("ws = jaxik.sweep(robot, x=(-1.5, 2.5, 120), y=(-1.5, 2.5, 120), alpha=(-np.pi, np.pi, 24))\n"
-                      "ws.summary()"),
-        new_code_cell("plot.workspace_maps(robot, n=101, n_alpha=24)"),
-        new_code_cell("plot.joint_surfaces(robot, np.pi / 2, n=61)"),
-        new_code_cell("plot.singularity_maps(robot, alpha=np.pi / 4, n=161)"),
-    ],
-    "03_redundancy_and_optimisation.ipynb": [
-        new_markdown_cell("# Position-only IK: the paper's rules and the optimal orientation\n"
-                          "With only (x, y) given the orientation is free. The paper's crank rule, the hold rule and "
-                          "the gradient-based optimum of the RMS positioning error."),
-        new_code_cell(SETUP),
-        new_code_cell("x, y = np.linspace(-0.5, 1.5, 9), np.full(9, 0.4)\n"
-                      "for method, kw in [('crank', {}), ('hold', {'q1': 0.9}), ('optimal', {})]:\n"
-                      "    p = jaxik.ik_position(robot, x, y, method=method, **kw)\n"
-                      "    print(method, 'valid', np.asarray(p.valid).astype(int), 'cost', np.round(np.asarray(p.cost), 4))"),
-        new_code_cell("safe = jaxik.ik_position(robot, x, y, criterion='rms_safe')\n"
-                      "cond = jaxik.singularity(robot, safe.q, x, y, safe.alpha).cond\n"
-                      "print('rms_safe: cost', np.round(np.asarray(safe.cost), 3), 'cond', np.round(np.asarray(cond), 2))"),
-        new_code_cell("plot.positioning_error_line(robot, n=120)"),
-    ],
-}
 
-for name, cells in NOTEBOOKS.items():
-    nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
-                                                            "language": "python"}})
-    nbformat.write(nb, HERE / name)
-    print("wrote", HERE / name)
+def md(text):
+    return new_markdown_cell(text)
+
+
+def code(source, figure=False):
+    cell = new_code_cell(source)
+    if figure:
+        cell.metadata["tags"] = ["figure"]
+    return cell
+
+
+def sources():
+    """{notebook file name: [cells]} (fresh cell objects, no outputs)."""
+    return {
+        "01_quickstart.ipynb": [
+            md("# jaxik quick start\n"
+               "The inverse kinematics of the planar 3-RRR manipulator of the paper: one pose and its 8 "
+               "working modes, a drawing of each, then a whole grid of poses in one call."),
+            code(SETUP),
+            md("## One pose, 8 working modes\n"
+               "`jaxik.ik` solves every leg in closed form. Without a `mode` it returns all 8 sign "
+               "combinations of the three legs (the working modes); `valid` says which are reachable."),
+            code("sol = jaxik.ik(robot, 0.5, 0.35, np.pi / 6)\n"
+                 "for m in range(8):\n"
+                 "    print(m, jaxik.MODES[m], bool(sol.valid[m]), np.round(np.asarray(sol.q[m]), 6))"),
+            md("## Checking and drawing them\n"
+               "The loop-closure residual of the solution is at rounding level. Every `jaxik.plot` "
+               "function returns a figure that Jupyter shows when it ends a cell."),
+            code("print('loop closure:', np.abs(np.asarray(jaxik.closure_residual(robot, sol.q, 0.5, 0.35, np.pi / 6))).max())\n"
+                 "plot.mechanism_modes(robot)", figure=True),
+            md("## A grid of poses\n"
+               "Arrays broadcast: a 100 x 100 grid of positions at one orientation is one call. Unreachable "
+               "poses are NaN with `valid` False (white in the maps)."),
+            code("xs, ys = np.linspace(-1.5, 2.5, 100), np.linspace(-1.5, 2.5, 100)\n"
+                 "grid = jaxik.ik(robot, xs[:, None], ys[None, :], np.pi / 4)\n"
+                 "print(grid.q.shape, 'reachable share', float(grid.valid[..., 0].mean()))\n"
+                 "plot.joint_maps(robot, np.pi / 4, n=61)", figure=True),
+        ],
+        "02_workspace_and_figures.ipynb": [
+            md("# Workspace and the paper's figures\n"
+               "Where the platform can go (workspaces), how the joint angles vary over it (the paper's "
+               "Figs. 5-7) and where the mechanism is singular."),
+            code(SETUP),
+            md("## A sweep over (x, y, alpha)\n"
+               "`jaxik.sweep` evaluates the IK on a 3-D grid and summarises the reachable sets: areas of "
+               "the constant-orientation, maximal and dexterous workspaces."),
+            code("ws = jaxik.sweep(robot, x=(-1.5, 2.5, 80), y=(-1.5, 2.5, 80), alpha=(-np.pi, np.pi, 24))\n"
+                 "ws.summary()"),
+            md("## Workspaces\n"
+               "Constant-orientation slices at a few alphas, and the maximal (some alpha) and dexterous "
+               "(every alpha) workspaces, with their areas."),
+            code("plot.workspace_maps(robot, n=61, n_alpha=24)", figure=True),
+            md("## Joint angles over the workspace (Fig. 5)\n"
+               "q1, q2, q3 as surfaces over (xS, yS) at alpha = pi/2 in one working mode; the surfaces are "
+               "cut where an angle wraps at +-pi."),
+            code("plot.joint_surfaces(robot, np.pi / 2, n=41)", figure=True),
+            md("## Singularities\n"
+               "Type I (a leg stretched or folded, the reach edge) and type II (det A = 0, the platform "
+               "gains a freedom) loci at alpha = pi/4 in four working modes."),
+            code("plot.singularity_maps(robot, alpha=np.pi / 4, n=101)", figure=True),
+        ],
+        "03_redundancy_and_optimisation.ipynb": [
+            md("# Position-only IK: the paper's rules and the optimal orientation\n"
+               "With only (x, y) given the orientation is free. We compare the paper's crank rule, the "
+               "hold rule and the gradient-based optimum of the RMS positioning error."),
+            code(SETUP),
+            md("## Three rules on a line of points\n"
+               "`cost` is the RMS error of S per unit joint error of the chosen configuration: lower is "
+               "more accurate. The optimum is lowest wherever the point is reachable."),
+            code("x, y = np.linspace(-0.5, 1.5, 9), np.full(9, 0.4)\n"
+                 "for method, kw in [('crank', {}), ('hold', {'q1': 0.9}), ('optimal', {})]:\n"
+                 "    p = jaxik.ik_position(robot, x, y, method=method, **kw)\n"
+                 "    print(method, 'valid', np.asarray(p.valid).astype(int), 'cost', np.round(np.asarray(p.cost), 4))"),
+            md("## Staying away from singularities\n"
+               "The `rms_safe` criterion penalises the condition number of the Jacobian, trading a "
+               "little accuracy for a well-conditioned configuration."),
+            code("safe = jaxik.ik_position(robot, x, y, criterion='rms_safe')\n"
+                 "cond = jaxik.singularity(robot, safe.q, x, y, safe.alpha).cond\n"
+                 "print('rms_safe: cost', np.round(np.asarray(safe.cost), 3), 'cond', np.round(np.asarray(cond), 2))"),
+            md("## Positioning error along xS (Fig. 14)\n"
+               "Left: the closed form's own error is rounding. Right: the joint-error sensitivity, for a "
+               "fixed orientation and for the optimal one."),
+            code("plot.positioning_error_line(robot, n=120)", figure=True),
+        ],
+        "04_trajectories_calibration_design.ipynb": [
+            md("# Trajectories, calibration and design gradients\n"
+               "Beyond the paper: joint paths with exact rates, the direct kinematics along a joint path, "
+               "the paper's hold rule along a path of points, calibration from measurements, and gradients "
+               "with respect to the geometry."),
+            code("""import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp
+import numpy as np
+import matplotlib.pyplot as plt
+import jaxik
+robot = jaxik.Manipulator.paper()"""),
+            md("## A circle in one working mode\n"
+               "`ik_path` returns continuous joint angles and the joint rates and accelerations that the "
+               "pose rates require (from A pose' = B q')."),
+            code("""t = np.linspace(0, 2 * np.pi, 400)
+pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
+dot = np.stack([-0.15 * np.sin(t), 0.15 * np.cos(t), 0.6 * np.cos(2 * t)], -1)
+ddot = np.stack([-0.15 * np.cos(t), -0.15 * np.sin(t), -1.2 * np.sin(2 * t)], -1)
+for m in range(8):
+    jp = jaxik.ik_path(robot, pose, m, dot, ddot)
+    print(m, jaxik.MODES[m], 'reachable', bool(jp.valid.all()), 'parallel-singularity crossings', int(jp.type2_crossing.sum()))
+jp = jaxik.ik_path(robot, pose, 1, dot, ddot)
+fig, ax = plt.subplots(1, 2, figsize=(9, 3), layout='constrained')
+ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
+ax[1].plot(t, jp.q_dot); ax[1].set(xlabel='t', ylabel="q' (rad per unit t)")
+plt.show()""", figure=True),
+            md("## Back from the joints\n"
+               "`fk_path` follows the assembly mode by continuation and refuses steps that disagree with "
+               "pose' = J q'; here it recovers the circle from the joint path."),
+            code("""pp = jaxik.fk_path(robot, jp.q, pose[0])
+print('all accepted:', bool(pp.converged.all()), ' max |pose error|:', float(jnp.abs(pp.pose - pose).max()))"""),
+            md("## The paper's hold rule along a path of points\n"
+               "`position_path` applies the paper's position-only rule sample by sample: crank 1 is held "
+               "while the points stay reachable with it."),
+            code("""s = np.linspace(0, 1, 30)
+q1 = np.arctan2(0.15, 1.75)
+r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
+x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
+path = jaxik.position_path(robot, x, y)
+print('rule per sample:', [jaxik.RULES[int(k)] for k in path.rule[:4]], '...')
+print('crank 1 held at', np.unique(np.round(np.asarray(path.q[:, 0]), 12)))"""),
+            md("## Calibration\n"
+               "Synthetic measurements of a robot that differs from its drawing by about 1%, with noisy "
+               "pose measurements and joint offsets: `calibrate` recovers the geometry within its "
+               "estimated standard deviations."),
+            code("""rng = np.random.default_rng(0)
+true = jaxik.Manipulator(base=robot.base + rng.normal(0, 0.01, (3, 2)), crank=robot.crank + rng.normal(0, 0.01, 3),
+                         coupler=robot.coupler + rng.normal(0, 0.01, 3), platform=robot.platform + rng.normal(0, 0.01, (3, 2)))
+offsets = rng.normal(0, 0.02, 3)
+P = np.stack([rng.uniform(0.2, 0.8, 400), rng.uniform(0.1, 0.6, 400), rng.uniform(-0.6, 0.6, 400)], -1)
+sol = jaxik.ik(true, *P.T, mode=0)
+ok = np.asarray(sol.valid)
+q_meas, P_meas = np.asarray(sol.q)[ok][:80] - offsets, P[ok][:80] + rng.normal(0, 1e-4, (80, 3))
+cal = jaxik.calibrate(robot, q_meas, P_meas)
+print('rank', cal.rank, 'of 21; rms residual', float(cal.rms))
+for g in ('crank', 'coupler'):
+    print(g, 'error', np.abs(np.asarray(getattr(cal.robot, g)) - getattr(true, g)).max(), 'std', cal.std[g].max())"""),
+            md("## Design gradients\n"
+               "The mean RMS positioning error over a task region at alpha = 0, in mode 0, and its "
+               "gradient with respect to the link lengths; a few steps of gradient descent."),
+            code("""xs, ys = jnp.meshgrid(jnp.linspace(0.35, 0.65, 15), jnp.linspace(0.2, 0.45, 15))
+
+def mean_error(lengths):
+    r = jaxik.Manipulator(base=robot.base, crank=lengths[:3], coupler=lengths[3:], platform=robot.platform)
+    q = jaxik.ik(r, xs, ys, 0.0, mode=0).q
+    return jnp.mean(jaxik.positioning_error(r, q, xs, ys, 0.0))
+
+lengths = jnp.ones(6)
+value_and_grad = jax.jit(jax.value_and_grad(mean_error))
+for k in range(5):
+    v, g = value_and_grad(lengths)
+    print(k, float(v), np.round(np.asarray(g), 4))
+    lengths = lengths - 0.05 * g"""),
+        ],
+    }
+
+
+def build(name):
+    """The unexecuted notebook ``name`` (a file name in notebooks/)."""
+    return new_notebook(cells=sources()[name], metadata={
+        "kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"},
+        "language_info": {"name": "python"}})
+
+
+def execute(nb, timeout=600):
+    """Run ``nb`` in place top to bottom in a fresh kernel (cwd: a temporary folder)."""
+    from nbclient import NotebookClient
+
+    with tempfile.TemporaryDirectory() as tmp:
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False, resources={"metadata": {"path": tmp}}).execute()
+    return nb
+
+
+def main(names=()):
+    for name in names or sources():
+        nb = execute(build(name))
+        errors = [o for c in nb.cells for o in c.get("outputs", []) if o.output_type == "error"]
+        if errors:
+            raise SystemExit(f"{name}: {errors[0].ename}: {errors[0].evalue}")
+        tmp = HERE / (name + ".tmp")
+        nbformat.write(nb, tmp)
+        tmp.replace(HERE / name)
+        print("wrote", HERE / name, f"{(HERE / name).stat().st_size / 1e3:.0f} kB")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
