@@ -23,7 +23,7 @@ from ._manipulator import Manipulator, elbows, platform_vertices
 from ._workspace import grid_axis, singularity_loci, sweep
 
 PI_LABELS = {np.pi / 2: "π/2", np.pi / 4: "π/4", np.pi / 6: "π/6"}
-Q_LABEL = "angle (rad, wrapped to (-π, π])"
+X_LABEL, Y_LABEL = "xS (length)", "yS (length)"
 
 
 class JaxikFigure(Figure):
@@ -38,10 +38,35 @@ class JaxikFigure(Figure):
         return buf.getvalue()
 
 
-def _figure(w=12.0, h=4.0):
-    fig = JaxikFigure(figsize=(w, h), dpi=100, layout="constrained")
+def _figure(w=12.0, h=4.0, layout="constrained"):
+    """A JaxikFigure on an Agg canvas; layout 'compressed' for rows of equal-aspect maps."""
+    fig = JaxikFigure(figsize=(w, h), dpi=100, layout=layout)
     FigureCanvasAgg(fig)
     return fig
+
+
+def _axes3d(fig, rows, cols, k, zlabel, title):
+    """A 3-D axes over (xS, yS) with few ticks and room for the axis labels."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax = fig.add_subplot(rows, cols, k, projection="3d")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+    ax.set_box_aspect(None, zoom=0.82)
+    ax.set_title(title)
+    ax.set_xlabel(X_LABEL, labelpad=12)
+    ax.set_ylabel(Y_LABEL, labelpad=12)
+    ax.set_zlabel(zlabel, labelpad=6)
+    ax.tick_params(labelsize=8, pad=0)
+    return ax
+
+
+def _map_axes(fig, robot, rows, cols, k, title):
+    """A 2-D axes over (xS, yS), equal aspect, with the base triangle drawn."""
+    ax = fig.add_subplot(rows, cols, k)
+    _draw_base(ax, robot)
+    ax.set(xlabel=X_LABEL, ylabel=Y_LABEL, title=title, aspect="equal")
+    return ax
 
 
 def default_box(robot: Manipulator, margin=0.05):
@@ -52,6 +77,20 @@ def default_box(robot: Manipulator, margin=0.05):
     hi = np.min(base + reach[:, None], axis=0)
     pad = margin * (hi - lo)
     return lo[0] - pad[0], hi[0] + pad[0], lo[1] - pad[1], hi[1] + pad[1]
+
+
+def inner_pose(robot, n=31, n_alpha=12):
+    """(x, y, alpha) deepest inside the workspace on a coarse grid (largest smallest reach
+    margin of the three legs, among poses reachable in some mode): a pose to draw any robot at."""
+    xs, ys = _grid(robot, n)
+    al = np.linspace(-np.pi, np.pi, n_alpha, endpoint=False)
+    X, Y, A = np.meshgrid(xs, ys, al, indexing="ij")
+    sol = _ik.ik(robot, X, Y, A)
+    score = np.where(np.asarray(sol.valid).any(-1), np.asarray(sol.margin).min(-1), -np.inf)
+    k = np.unravel_index(np.argmax(score - 1e-9 * np.abs(A)), score.shape)  # ties: the smallest |alpha|
+    if not np.isfinite(score[k]):
+        raise ValueError("no pose of the grid is reachable: the robot has an empty workspace")
+    return float(X[k]), float(Y[k]), float(A[k])
 
 
 def _grid(robot, n):
@@ -72,12 +111,11 @@ def joint_surfaces(robot, alpha, mode=0, n=121, title=None):
     sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha, mode=mode)
     q = np.asarray(sol.q)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    fig = _figure(15, 4.8)
+    fig = _figure(15, 5)
     for i in range(3):
-        ax = fig.add_subplot(1, 3, i + 1, projection="3d")
+        ax = _axes3d(fig, 1, 3, i + 1, f"q{i + 1} (rad)", f"q{i + 1}")
         Z = np.ma.masked_invalid(_break_wraps(q[..., i]))
         ax.plot_surface(X, Y, Z, cmap="viridis", rstride=1, cstride=1, linewidth=0, antialiased=False)
-        ax.set(xlabel="xS", ylabel="yS", zlabel=f"q{i + 1}", title=f"q{i + 1}")
     fig.suptitle(title or f"Joint angles over (xS, yS) for α = {_alpha_label(alpha)}, working mode {mode} "
                  f"({_mode_signs(mode)}); blank: unreachable")
     return fig
@@ -107,14 +145,12 @@ def joint_maps(robot, alpha, mode=0, n=121, title=None):
     """q1, q2, q3 over (xS, yS) at fixed alpha as colour maps; unreachable cells white."""
     xs, ys = _grid(robot, n)
     q = np.asarray(_ik.ik(robot, xs[:, None], ys[None, :], alpha, mode=mode).q)
-    fig = _figure(15, 4.4)
+    fig = _figure(15, 4.4, "compressed")
     for i in range(3):
-        ax = fig.add_subplot(1, 3, i + 1)
+        ax = _map_axes(fig, robot, 1, 3, i + 1, f"q{i + 1}")
         m = ax.pcolormesh(xs, ys, np.ma.masked_invalid(q[..., i]).T, cmap="twilight", vmin=-np.pi, vmax=np.pi,
-                          shading="nearest")
-        _draw_base(ax, robot)
-        ax.set(xlabel="xS", ylabel="yS", title=f"q{i + 1}", aspect="equal")
-        fig.colorbar(m, ax=ax, label=Q_LABEL)
+                          shading="nearest", zorder=-1)
+        fig.colorbar(m, ax=ax, label=f"q{i + 1} (rad), wrapped to (-π, π]")
     fig.suptitle(title or f"Joint angles over (xS, yS) for α = {_alpha_label(alpha)}, mode {mode}; white: unreachable")
     return fig
 
@@ -129,30 +165,90 @@ def joint_scatter(robot, joints=(0, 1, 2), mode=0, n=25, n_alpha=24, title=None)
     q = np.asarray(sol.q)
     fig = _figure(5.5 * len(joints), 5)
     for k, i in enumerate(joints):
-        ax = fig.add_subplot(1, len(joints), k + 1, projection="3d")
+        ax = _axes3d(fig, 1, len(joints), k + 1, "α (rad)", f"q{i + 1}")
         sc = ax.scatter(X[ok], Y[ok], A[ok], c=q[ok][:, i], cmap="twilight", vmin=-np.pi, vmax=np.pi, s=2)
-        ax.set(xlabel="xS", ylabel="yS", zlabel="α", title=f"q{i + 1}")
-        fig.colorbar(sc, ax=ax, shrink=0.6, label=f"q{i + 1} (rad)")
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label=f"q{i + 1} (rad)")
     names = ", ".join(f"q{i + 1}" for i in joints)
     fig.suptitle(title or f"{names} over (xS, yS, α), mode {mode}: reachable poses only")
     return fig
 
 
-def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
-    """Fig. 11: q2, q3 over (xS, yS) with crank 1 held at q1 (no fallback); and the alpha it implies."""
+def distinct_solutions(q, valid, tol=1e-6):
+    """Number of distinct configurations among the modes: q (..., 8, 3), valid (..., 8) ->
+    (...,) int; two modes count once when every angle agrees within tol (rad, wrapped)."""
+    q, valid = np.asarray(q, float), np.asarray(valid, bool)
+    d = np.abs(np.angle(np.exp(1j * (q[..., :, None, :] - q[..., None, :, :])))).max(-1)  # (..., 8, 8)
+    same_earlier = (d <= tol) & valid[..., None, :] & np.tri(8, k=-1, dtype=bool)
+    return (valid & ~same_earlier.any(-1)).sum(-1)
+
+
+def solution_count(robot, alpha=np.pi / 4, n=121, title=None):
+    """Fig. 8: where the solution is unique and where several exist at fixed alpha: the paper's
+    q1 over (xS, yS, alpha) and, per (xS, yS), the number of distinct configurations."""
     xs, ys = _grid(robot, n)
-    pos = _position.ik_position(robot, xs[:, None], ys[None, :], method="hold", q1=q1, mode=mode)
-    held = np.asarray(pos.valid) & (np.asarray(pos.rule) == _position.RULES.index("hold"))
-    fig = _figure(15, 4.4)
-    panels = [(np.asarray(pos.q)[..., 1], "q2"), (np.asarray(pos.q)[..., 2], "q3"), (np.asarray(pos.alpha), "α")]
-    for k, (v, name) in enumerate(panels):
-        ax = fig.add_subplot(1, 3, k + 1)
-        m = ax.pcolormesh(xs, ys, np.ma.masked_where(~held, v).T, cmap="twilight", vmin=-np.pi, vmax=np.pi,
-                          shading="nearest")
-        _draw_base(ax, robot)
-        ax.set(xlabel="xS", ylabel="yS", title=name, aspect="equal")
-        fig.colorbar(m, ax=ax, label="rad")
-    fig.suptitle(f"q2, q3 over (xS, yS) for fixed q1 = {q1:.4g} (mode {mode}); white: infeasible with this q1")
+    sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha)
+    count = distinct_solutions(sol.q, sol.valid)
+    fig = _figure(13, 5.2)
+    jx, jy = _grid(robot, 25)
+    al = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+    X, Y, A = np.meshgrid(jx, jy, al, indexing="ij")
+    s3 = _ik.ik(robot, X, Y, A, mode=0)
+    ok, q = np.asarray(s3.valid), np.asarray(s3.q)
+    ax = _axes3d(fig, 1, 2, 1, "α (rad)", "q1 over (xS, yS, α), mode 0")
+    sc = ax.scatter(X[ok], Y[ok], A[ok], c=q[ok][:, 0], cmap="twilight", vmin=-np.pi, vmax=np.pi, s=2)
+    fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label="q1 (rad)")
+    ax = _map_axes(fig, robot, 1, 2, 2, f"distinct (q1, q2, q3) at α = {_alpha_label(alpha)}: "
+                   f"{count.max()} inside")
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    levels = [0, 1, 2, 4, 8]
+    cmap = ListedColormap(["white", "tab:red", "tab:orange", "gold", "tab:blue"])
+    m = ax.pcolormesh(xs, ys, count.T, cmap=cmap, norm=BoundaryNorm([-0.5, 0.5, 1.5, 3, 6, 8.5], cmap.N),
+                      shading="nearest", zorder=-1)
+    cb = fig.colorbar(m, ax=ax, ticks=levels, label="number of configurations (count)")
+    cb.ax.set_yticklabels([str(v) for v in levels])
+    fig.suptitle(title or "Uniqueness: every reachable pose has 8 configurations (one per working mode), merging "
+                 "pairwise only where a leg is stretched or folded\n(the workspace edge); a unique solution "
+                 "needs the working mode fixed")
+    return fig
+
+
+def fixed_q1_branches(robot, xs, ys, q1, tau, legs23):
+    """Crank 1 held at q1 on a grid, one chain branch and one leg-2/3 branch pair over the
+    whole map (continuous), unlike the hold rule's per-point choice by cost.
+
+    xs (nx,), ys (ny,); tau = +1 or -1 (the chain elbow, CONVENTIONS #6-7); legs23 = (s2, s3)
+    signs. Returns q (nx, ny, 3), alpha (nx, ny), valid (nx, ny); q[..., 0] == q1 where valid.
+    """
+    X, Y = np.meshgrid(np.asarray(xs, float), np.asarray(ys, float), indexing="ij")
+    alpha2, ok = _position.chain_orientations(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(q1, float))
+    alpha = np.asarray(alpha2)[..., 0 if tau > 0 else 1]
+    sol = _ik.ik(robot, X, Y, alpha)  # (nx, ny, 8, 3): pick the leg-1 branch that is the held crank
+    q, v = np.asarray(sol.q), np.asarray(sol.valid) & np.asarray(ok)[..., None]
+    modes = [m for m in range(8) if tuple(_ik.MODES[m][1:]) == tuple(legs23)]
+    held = [v[..., m] & (np.abs(np.angle(np.exp(1j * (q[..., m, 0] - q1)))) < 1e-6) for m in modes]
+    pick = np.where(held[0], modes[0], modes[1])
+    qq = np.take_along_axis(q, pick[..., None, None], -2)[..., 0, :]
+    valid = held[0] | held[1]
+    return np.where(valid[..., None], qq, np.nan), np.where(valid, alpha, np.nan), valid
+
+
+def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
+    """Fig. 11: q2, q3 and the implied alpha over (xS, yS) with crank 1 held at q1, on each
+    chain branch (rows), legs 2 and 3 in the branches of ``mode`` over the whole map."""
+    xs, ys = _grid(robot, n)
+    legs23 = tuple(_ik.MODES[mode][1:])
+    fig = _figure(15, 8.4, "compressed")
+    for r, tau in enumerate((1, -1)):
+        q, alpha, valid = fixed_q1_branches(robot, xs, ys, q1, tau, legs23)
+        for k, (v, name) in enumerate([(q[..., 1], "q2"), (q[..., 2], "q3"), (alpha, "α")]):
+            ax = _map_axes(fig, robot, 2, 3, 3 * r + k + 1, f"{name}, chain branch τ = {tau:+d}")
+            m = ax.pcolormesh(xs, ys, np.ma.masked_invalid(v).T, cmap="twilight", vmin=-np.pi, vmax=np.pi,
+                              shading="nearest", zorder=-1)
+            fig.colorbar(m, ax=ax, label=f"{name} (rad)")
+    s2, s3 = ("+" if s > 0 else "-" for s in legs23)
+    fig.suptitle(f"q2, q3 over (xS, yS) for fixed q1 = {q1:.4g} rad: one chain branch per row, legs 2, 3 in "
+                 f"branches ({s2}, {s3}) everywhere (continuous); white: not closable")
     return fig
 
 
@@ -164,10 +260,9 @@ def feasibility_q1(robot, n=31, n_q1=24):
     pos = _position.ik_position(robot, X, Y, method="hold", q1=Q)
     ok = np.asarray(pos.valid) & (np.asarray(pos.rule) == _position.RULES.index("hold"))
     fig = _figure(7, 6)
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    ax = _axes3d(fig, 1, 1, 1, "q1 (rad)", f"{ok.mean():.1%} of (xS, yS, q1) samples feasible")
     sc = ax.scatter(X[ok], Y[ok], Q[ok], c=np.asarray(pos.q)[ok][:, 1], cmap="twilight", s=3, vmin=-np.pi, vmax=np.pi)
-    fig.colorbar(sc, ax=ax, shrink=0.6, label="q2 (rad)")
-    ax.set(xlabel="xS", ylabel="yS", zlabel="q1", title=f"{ok.mean():.1%} of (xS, yS, q1) samples feasible")
+    fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label="q2 (rad)")
     fig.suptitle("Feasibility over (xS, yS, q1) with crank 1 held (coloured by q2)")
     return fig
 
@@ -177,24 +272,28 @@ def position_only_maps(robot, n=61, criterion="rms"):
     xs, ys = _grid(robot, n)
     pos = _position.ik_position(robot, xs[:, None], ys[None, :], criterion=criterion)
     v = np.asarray(pos.valid)
-    panels = [(np.asarray(pos.q)[..., i], f"q{i + 1}", "twilight", (-np.pi, np.pi)) for i in range(3)]
-    panels += [(np.asarray(pos.alpha), "α (chosen)", "twilight", (-np.pi, np.pi)),
-               (np.asarray(pos.cost), f"{criterion} error", "magma", (None, None))]
-    fig = _figure(22, 4.4)
-    for k, (val, name, cmap, (lo, hi)) in enumerate(panels):
-        ax = fig.add_subplot(1, 5, k + 1)
-        m = ax.pcolormesh(xs, ys, np.ma.masked_where(~v, val).T, cmap=cmap, vmin=lo, vmax=hi, shading="nearest")
-        _draw_base(ax, robot)
-        ax.set(xlabel="xS", ylabel="yS", title=name, aspect="equal")
-        fig.colorbar(m, ax=ax, shrink=0.8)
+    panels = [(np.asarray(pos.q)[..., i], f"q{i + 1}", "twilight", (-np.pi, np.pi), f"q{i + 1} (rad)")
+              for i in range(3)]
+    panels += [(np.asarray(pos.alpha), "α (chosen)", "twilight", (-np.pi, np.pi), "α (rad)"),
+               (np.asarray(pos.cost), f"{criterion} error", "magma", (None, None), "error (length per rad)")]
+    fig = _figure(22, 4.4, "compressed")
+    for k, (val, name, cmap, (lo, hi), label) in enumerate(panels):
+        ax = _map_axes(fig, robot, 1, 5, k + 1, name)
+        m = ax.pcolormesh(xs, ys, np.ma.masked_where(~v, val).T, cmap=cmap, vmin=lo, vmax=hi, shading="nearest",
+                          zorder=-1)
+        fig.colorbar(m, ax=ax, shrink=0.8, label=label)
     fig.suptitle(f"Position-only IK with the optimal orientation ({criterion!r} criterion): joint angles, "
                  "α and positioning error per unit joint error")
     return fig
 
 
-def positioning_error_line(robot, y=0.4, alpha=np.pi / 4, mode=0, n=400):
+def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     """Fig. 14: along xS, the closed form's loop-closure error (rounding level) and the
-    joint-error sensitivity (RMS error of S per unit joint error) that actually matters."""
+    joint-error sensitivity (RMS error of S per unit joint error) that actually matters.
+    y, alpha default to :func:`inner_pose`'s (a line through the workspace of any robot)."""
+    if y is None or alpha is None:
+        _, y0, a0 = inner_pose(robot)
+        y, alpha = y0 if y is None else y, a0 if alpha is None else alpha
     xlo, xhi, _, _ = default_box(robot)
     xs = np.linspace(xlo, xhi, n)
     sol = _ik.ik(robot, xs, y, alpha, mode=mode, elbow=True)
@@ -218,7 +317,7 @@ def positioning_error_line(robot, y=0.4, alpha=np.pi / 4, mode=0, n=400):
     ax.semilogy(xs[v], np.maximum(err[v], floor), ".", ms=3, label="|S(fk of leg 1) - S|")
     ax.semilogy(xs[v], np.maximum(res[v], floor), ".", ms=3, label="max loop residual")
     ax.axhline(np.finfo(q.dtype).eps, color="k", lw=0.8, ls=":", label=f"{q.dtype} eps")
-    ax.set(xlabel="xS", ylabel="length", ylim=(floor / 3, 1e-12),
+    ax.set(xlabel=X_LABEL, ylabel="error (length)", ylim=(floor / 3, 1e-12),
            title=f"closed-form error (rounding level; exact 0 drawn at {floor:g})")
     ax.legend()
     ax = fig.add_subplot(1, 2, 2)
@@ -226,10 +325,10 @@ def positioning_error_line(robot, y=0.4, alpha=np.pi / 4, mode=0, n=400):
     ax.plot(xs[v], worst[v], label=f"worst case, α = {_alpha_label(alpha)}")
     pv = np.asarray(pos.valid)
     ax.plot(xs[pv], np.asarray(pos.cost)[pv], label="RMS, optimal α and mode")
-    ax.set(xlabel="xS", ylabel="error of S per unit joint error", title="joint-error sensitivity",
+    ax.set(xlabel=X_LABEL, ylabel="S error per joint error (length per rad)", title="joint-error sensitivity",
            ylim=(0, np.nanpercentile(np.where(v, worst, np.nan), 95) * 1.2 if v.any() else 1))
     ax.legend()
-    fig.suptitle(f"Positioning error along xS at yS = {y}")
+    fig.suptitle(f"Positioning error along xS at yS = {y:.4g}")
     return fig
 
 
@@ -241,12 +340,10 @@ def workspace_maps(robot, n=161, n_alpha=72, alphas=(0.0, np.pi / 6, np.pi / 4, 
     ws = sweep(robot, x=(xlo, xhi, n), y=(ylo, yhi, n), alpha=al, error_maps=False)
     panels = [(ws.constant_orientation(int(np.argmin(np.abs(al - a)))), f"α = {_alpha_label(a)}") for a in alphas]
     panels += [(ws.maximal(), "maximal (some α)"), (ws.dexterous(), "dexterous (every α)")]
-    fig = _figure(4 * len(panels), 4.4)
+    fig = _figure(4 * len(panels), 4.8, "compressed")
     for k, (mask, name) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), k + 1)
-        ax.pcolormesh(ws.x, ws.y, mask.T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest")
-        _draw_base(ax, robot)
-        ax.set(xlabel="xS", ylabel="yS", title=f"{name}\narea {ws.area(mask):.4g}", aspect="equal")
+        ax = _map_axes(fig, robot, 1, len(panels), k + 1, f"{name}\narea {ws.area(mask):.4g} (length²)")
+        ax.pcolormesh(ws.x, ws.y, mask.T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest", zorder=-1)
     fig.suptitle("Workspaces (any working mode; without joint limits every mode has the same one)")
     return fig
 
@@ -254,19 +351,17 @@ def workspace_maps(robot, n=161, n_alpha=72, alphas=(0.0, np.pi / 6, np.pi / 4, 
 def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241):
     """Type-I (a leg stretched or folded: B_ii = 0) and type-II (det A = 0) loci at fixed alpha."""
     xlo, xhi, ylo, yhi = default_box(robot)
-    fig = _figure(4.4 * len(modes), 4.6)
+    fig = _figure(4.4 * len(modes), 4.6, "compressed")
     for k, m in enumerate(modes):
         loci = singularity_loci(robot, alpha, m, x=(xlo, xhi, n), y=(ylo, yhi, n))
         xs, ys, det = loci.x, loci.y, loci.det_a
-        ax = fig.add_subplot(1, len(modes), k + 1)
+        ax = _map_axes(fig, robot, 1, len(modes), k + 1,
+                       f"mode {m} ({_mode_signs(m)})\nblack: type II, green: type I (reach edge)")
         ax.pcolormesh(xs, ys, np.ma.masked_invalid(np.sign(det)).T, cmap="coolwarm", vmin=-3, vmax=3,
-                      shading="nearest")
+                      shading="nearest", zorder=-1)
         if np.nanmin(det) < 0 < np.nanmax(det):
             ax.contour(xs, ys, det.T, levels=[0], colors="k", linewidths=1.2)
         ax.contour(xs, ys, np.nan_to_num(loci.margin, nan=-1.0).T, levels=[0], colors="tab:green", linewidths=1.2)
-        _draw_base(ax, robot)
-        ax.set(xlabel="xS", ylabel="yS", aspect="equal",
-               title=f"mode {m} ({_mode_signs(m)})\nblack: type II, green: type I (reach edge)")
     fig.suptitle(f"Singularity loci at α = {_alpha_label(alpha)}; colour: sign of det A")
     return fig
 
@@ -295,12 +390,15 @@ def draw(robot, q, x, y, alpha, ax=None, title=None):
     ax.plot(*b.T, "ks", ms=7)
     ax.plot(*A.T, "o", color="tab:blue", ms=5)
     ax.plot(x, y, "r+", ms=10, mew=2, label="S")
-    ax.set(aspect="equal", title=title or f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f})")
+    ax.set(aspect="equal", xlabel="x (length)", ylabel="y (length)",
+           title=title or f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) rad")
     return ax.figure
 
 
-def mechanism_modes(robot, x=0.5, y=0.35, alpha=np.pi / 6):
-    """All 8 working modes of one pose, drawn."""
+def mechanism_modes(robot, x=None, y=None, alpha=None):
+    """All 8 working modes of one pose, drawn; the pose defaults to :func:`inner_pose`."""
+    if x is None or y is None or alpha is None:
+        x, y, alpha = inner_pose(robot)
     sol = _ik.ik(robot, x, y, alpha)
     fig = _figure(16, 8.5)
     pts = np.concatenate([np.asarray(robot.base), np.asarray(elbows(robot, sol.q)).reshape(-1, 2)])
@@ -314,7 +412,7 @@ def mechanism_modes(robot, x=0.5, y=0.35, alpha=np.pi / 6):
             ax.set_title(f"mode {m}: unreachable")
         ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
     fig.axes[0].legend(loc="lower left", fontsize=7)
-    fig.suptitle(f"The 8 working modes at S = ({x}, {y}), α = {_alpha_label(alpha)}")
+    fig.suptitle(f"The 8 working modes at S = ({x:.4g}, {y:.4g}), α = {_alpha_label(alpha)}")
     return fig
 
 
@@ -332,15 +430,16 @@ def paper_figures(robot, resolution=121):
         ("fig05_q_surfaces_alpha_pi2.png", lambda: joint_surfaces(robot, np.pi / 2, n=n)),
         ("fig06_q_surfaces_alpha_pi4.png", lambda: joint_surfaces(robot, np.pi / 4, n=n)),
         ("fig07_q_surfaces_alpha_pi6.png", lambda: joint_surfaces(robot, np.pi / 6, n=n)),
-        ("fig08_q1_over_x_y_alpha.png", lambda: joint_scatter(robot, joints=(0,))),
-        ("fig09_q_over_x_y_alpha.png", lambda: joint_scatter(robot)),
+        ("fig08_uniqueness_alpha_pi4.png", lambda: solution_count(robot, np.pi / 4, n=n)),
+        ("fig09_q2_q3_over_x_y_alpha.png", lambda: joint_scatter(robot, joints=(1, 2))),
         ("fig10_q_maps_alpha_pi4.png", lambda: joint_maps(robot, np.pi / 4, n=n)),
         ("fig11_q2_q3_fixed_q1_pi4.png", lambda: fixed_q1_maps(robot, np.pi / 4, n=n)),
         ("fig12_feasibility_x_y_q1.png", lambda: feasibility_q1(robot)),
-        ("fig13_position_only_optimal.png", lambda: position_only_maps(robot, n=max(21, n // 2))),
+        ("fig13_q_over_x_y_alpha.png", lambda: joint_scatter(robot)),
         ("fig14_positioning_error_along_x.png", lambda: positioning_error_line(robot)),
         ("extra_workspaces.png", lambda: workspace_maps(robot, n=n)),
         ("extra_singularity_loci.png", lambda: singularity_maps(robot, n=2 * n)),
+        ("extra_position_only_optimal.png", lambda: position_only_maps(robot, n=max(21, n // 2))),
         ("extra_positioning_error_optimal_safe.png",
          lambda: position_only_maps(robot, n=max(21, n // 2), criterion="rms_safe")),
         ("extra_mechanism_modes.png", lambda: mechanism_modes(robot)),

@@ -5,15 +5,22 @@ import jaxik
 from jaxik import plot
 
 
-def test_write_all_figures(tmp_path):
+def test_write_all_writes_every_builder(tmp_path, monkeypatch):
+    """write_all saves each (name, builder) of paper_figures, atomically. Cheap builders here:
+    every real figure is built, checked and saved by tests/test_figures_layout.py."""
     robot = jaxik.Manipulator.paper()
+
+    def tiny():
+        fig = plot._figure(2, 2)
+        fig.add_subplot(1, 1, 1).plot([0, 1], [0, 1])
+        return fig
+
+    monkeypatch.setattr(plot, "paper_figures", lambda robot, resolution: [("a.png", tiny), ("b.png", tiny)])
     written = plot.write_all(robot, tmp_path / "figs", resolution=21)
-    names = sorted(p.name for p in written)
-    for k in range(5, 15):
-        assert any(n.startswith(f"fig{k:02d}_") for n in names), k
+    assert [p.name for p in written] == ["a.png", "b.png"]
     for p in written:
-        assert p.stat().st_size > 5000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == names, "no temporary files left"
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["a.png", "b.png"], "no temporary files left"
 
 
 def test_break_wraps_cuts_only_jumps():
@@ -41,3 +48,77 @@ def test_figures_display_as_png_in_ipython():
 
     plain = Figure()
     assert "image/png" not in formatters.DisplayFormatter().format(plain)[0], "the test relies on no backend hook"
+
+
+def test_distinct_solutions_counts_merged_and_wrapped_modes():
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-3, 3, (4, 8, 3))
+    valid = np.ones((4, 8), bool)
+    q[1] = q[1, 0]                       # all 8 the same configuration
+    q[2, 4:] = q[2, :4]                  # pairs merged (one leg on its reach edge)
+    q[2, 5, 1] = np.pi - 1e-9            # ... also across the +-pi wrap
+    q[2, 1, 1] = -np.pi + 1e-9
+    valid[3, 2:] = False                 # unreachable modes do not count
+    assert plot.distinct_solutions(q, valid).tolist() == [8, 1, 4, 2]
+
+
+def test_fixed_q1_branches_are_continuous_closed_and_hold_q1():
+    """Fig. 11: one chain branch and leg-2/3 branch pair over the map: the loops close, crank 1
+    is q1, and alpha has no jump between neighbours (the hold rule's per-point choice jumps)."""
+    robot = jaxik.Manipulator.paper()
+    xs, ys = np.linspace(-1.0, 2.0, 41), np.linspace(-1.0, 2.0, 41)
+    q1 = np.pi / 4
+    jumps = []
+    for tau in (1, -1):
+        q, alpha, valid = plot.fixed_q1_branches(robot, xs, ys, q1, tau, (1, 1))
+        assert valid.sum() > 100
+        assert np.allclose(q[valid][:, 0], q1, atol=1e-9)
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        res = np.asarray(jaxik.closure_residual(robot, np.where(valid[..., None], q, 0.0), X, Y,
+                                                np.where(valid, alpha, 0.0)))
+        assert np.abs(res[valid]).max() < 1e-12
+        inner = _eroded(valid, 2)  # at the edges (a leg or the chain stretched) angles vary like sqrt
+        jumps.append(_max_jump(np.where(inner, alpha, np.nan)))
+        # With l1 = l2 a crank swings by ~pi where its platform vertex passes over its base.
+        a = np.asarray(jaxik.platform_vertices(robot, X, Y, np.where(valid, alpha, 0.0)))  # (nx, ny, 3, 2)
+        far = np.linalg.norm(a - np.asarray(robot.base), axis=-1) > 0.3
+        for i in (1, 2):
+            jumps.append(_max_jump(np.where(_eroded(inner & far[..., i], 1), q[..., i], np.nan)))
+    assert max(jumps) < 0.5, jumps
+    pos = jaxik.ik_position(robot, *np.meshgrid(xs, ys, indexing="ij"), method="hold", q1=q1, mode=0)
+    held = np.asarray(pos.valid) & (np.asarray(pos.rule) == 2)
+    old = _max_jump(np.where(_eroded(held, 2), np.asarray(pos.alpha), np.nan))
+    assert old > 1.0, "the per-point choice by cost jumps (why Fig. 11 draws the branches)"
+
+
+def _eroded(mask, k):
+    for _ in range(k):
+        inner = mask.copy()
+        inner[1:] &= mask[:-1]
+        inner[:-1] &= mask[1:]
+        inner[:, 1:] &= mask[:, :-1]
+        inner[:, :-1] &= mask[:, 1:]
+        inner[[0, -1]] = inner[:, [0, -1]] = False
+        mask = inner
+    return mask
+
+
+def _max_jump(v):
+    """Largest wrapped difference between grid neighbours (NaN cells skipped)."""
+    return max(np.nanmax(np.abs(np.angle(np.exp(1j * np.diff(v, axis=a))))) for a in (0, 1))
+
+
+def test_mechanism_drawing_of_any_robot_uses_a_reachable_pose():
+    """A shifted, non-symmetric robot: the old fixed pose (0.5, 0.35, pi/6) is out of its
+    workspace (8 empty panels before); inner_pose is reachable and every panel is drawn."""
+    rng = np.random.default_rng(3)
+    paper = jaxik.Manipulator.paper()
+    robot = jaxik.Manipulator(base=1.6 * np.asarray(paper.base) + [3.0, -2.0] + rng.normal(0, 0.05, (3, 2)),
+                              crank=1.4 + rng.normal(0, 0.1, 3), coupler=1.2 + rng.normal(0, 0.1, 3),
+                              platform=np.asarray(paper.platform) + rng.normal(0, 0.03, (3, 2)))
+    assert not np.asarray(jaxik.ik(robot, 0.5, 0.35, np.pi / 6).valid).any()
+    x, y, alpha = plot.inner_pose(robot)
+    sol = jaxik.ik(robot, x, y, alpha)
+    assert np.asarray(sol.valid).all() and np.asarray(sol.margin).min() > 0.1
+    fig = plot.mechanism_modes(robot)
+    assert all("unreachable" not in ax.get_title() and len(ax.lines) >= 6 for ax in fig.axes)
