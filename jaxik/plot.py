@@ -416,6 +416,160 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
     return fig
 
 
+def explore(robot, x, y, alpha, mode=0, n=61):
+    """One view of a pose for interactive exploration (what a slider callback redraws): the
+    constant-orientation workspace of ``mode`` at alpha with its singularity curves and S,
+    the mechanism in ``mode`` over its other valid modes (grey), and the legs' reach margins
+    with the Jacobian's condition number. x, y, alpha: floats; mode: 0..7."""
+    if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < 8:
+        raise ValueError(f"explore: mode must be an int in 0..7, got {mode!r}")
+    x, y, alpha = (float(v) for v in (x, y, alpha))
+    from ._jacobians import singularity
+
+    xlo, xhi, ylo, yhi = default_box(robot)
+    loci = singularity_loci(robot, alpha, mode, x=(xlo, xhi, n), y=(ylo, yhi, n))
+    sol = _ik.ik(robot, x, y, alpha)
+    valid, q, margin = np.asarray(sol.valid), np.asarray(sol.q), np.asarray(sol.margin)
+    fig = _figure(15, 4.8)
+    ax = _map_axes(fig, robot, 1, 3, 1, f"workspace at α = {_alpha_label(alpha)}, mode {mode}\n"
+                   "black: type II, green: type I")
+    reach = np.where(np.isnan(loci.margin), 0.0, (loci.margin >= 0).astype(float))
+    ax.pcolormesh(loci.x, loci.y, reach.T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest", zorder=-1)
+    det = np.asarray(loci.det_a)
+    if np.nanmin(det) < 0 < np.nanmax(det):
+        ax.contour(loci.x, loci.y, det.T, levels=[0], colors="k", linewidths=1.0)
+    ax.contour(loci.x, loci.y, np.nan_to_num(loci.margin, nan=-1.0).T, levels=[0], colors="tab:green",
+               linewidths=1.0)
+    ax.plot(x, y, "r+", ms=12, mew=2)
+    ax = fig.add_subplot(1, 3, 2)
+    if valid[mode]:
+        for m in np.flatnonzero(valid):
+            if m != mode:
+                A = np.asarray(elbows(robot, q[m]))
+                for i in range(3):
+                    ax.plot(*np.stack([robot.base[i], A[i]]).T, color="0.8", lw=1)
+        cond = float(np.asarray(singularity(robot, q[mode], x, y, alpha).cond))
+        draw(robot, q[mode], x, y, alpha, ax=ax, title=f"mode {mode} ({_mode_signs(mode)}): cond J = {cond:.3g}")
+    else:
+        ax.set(xlabel="x (length)", ylabel="y (length)", aspect="equal",
+               title=f"mode {mode}: S = ({x:.3g}, {y:.3g}) unreachable")
+        _draw_base(ax, robot)
+        ax.plot(x, y, "r+", ms=12, mew=2)
+    ax = fig.add_subplot(1, 3, 3)
+    ax.barh([1, 2, 3], margin, color=["tab:blue" if v >= 0 else "tab:red" for v in margin])
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set(yticks=[1, 2, 3], yticklabels=["leg 1", "leg 2", "leg 3"], xlabel="reach margin (length)",
+           title=f"reach margins: {int(valid.sum())} of 8 modes valid")
+    ax.invert_yaxis()
+    return fig
+
+
+def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=1):
+    """Write a GIF (or MP4 when ffmpeg is present) of the mechanism following a path, atomically.
+
+    path: a result of :func:`jaxik.ik_path` (give ``pose`` (T, 3)), :func:`jaxik.fk_path` (give
+    the joint path ``q`` (T, 3)) or :func:`jaxik.position_path` (give ``pose`` (T, 2) or (T, 3)).
+    Shows the trace of S, marks type-II crossings (black x) and restarts (orange o), and the
+    joint angles over the samples. Frames every ``stride`` samples. Returns the output path.
+    """
+    from matplotlib import animation
+
+    out = Path(out)
+    if out.suffix not in (".gif", ".mp4"):
+        raise ValueError(f"animate_path: out must end in .gif or .mp4, got {out.name!r}")
+    if out.suffix == ".mp4" and not animation.FFMpegWriter.isAvailable():
+        raise ValueError("animate_path: .mp4 needs ffmpeg on PATH; write a .gif instead")
+    fields = getattr(path, "_fields", ())
+    crossings = restarts = None
+    if "converged" in fields:                       # PosePath: the joints were given
+        if q is None:
+            raise ValueError("animate_path: an fk_path result needs q=, the joint path (T, 3)")
+        P, ok, crossings = np.asarray(path.pose), np.asarray(path.converged), np.asarray(path.type2_crossing)
+        Q = np.asarray(q, float)
+    elif "type2_crossing" in fields:                # JointPath: the poses were given
+        if pose is None:
+            raise ValueError("animate_path: an ik_path result needs pose=, the pose path (T, 3)")
+        Q, ok, crossings = np.asarray(path.q), np.asarray(path.valid), np.asarray(path.type2_crossing)
+        P = np.asarray(pose, float)
+    elif "restart" in fields:                       # PositionPath: the points were given
+        if pose is None:
+            raise ValueError("animate_path: a position_path result needs pose=, the points (T, 2)")
+        Q, ok, restarts = np.asarray(path.q), np.asarray(path.valid), np.asarray(path.restart)
+        P = np.concatenate([np.asarray(pose, float)[:, :2], np.asarray(path.alpha)[:, None]], -1)
+    else:
+        raise TypeError(f"animate_path: path must come from ik_path, fk_path or position_path, got {type(path)}")
+    if Q.ndim != 2 or P.shape != Q.shape or Q.shape[-1] != 3 or ok.shape != Q.shape[:1]:
+        raise ValueError(f"animate_path: one path of T samples expected, got q {Q.shape}, pose {P.shape}")
+    if not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"animate_path: stride must be a positive int, got {stride!r}")
+    T = len(Q)
+    t = np.arange(T)
+    b = np.asarray(robot.base)
+    A = np.asarray(elbows(robot, np.where(ok[:, None], Q, 0.0)))                      # (T, 3, 2)
+    V = np.asarray(platform_vertices(robot, *np.where(ok[:, None], P, 0.0).T))           # (T, 3, 2)
+    pts = np.concatenate([b, A[ok].reshape(-1, 2), V[ok].reshape(-1, 2)])
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.06 * (hi - lo).max()
+    fig = _figure(10, 4.6)
+    ax = fig.add_subplot(1, 2, 1)
+    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal",
+           xlabel="x (length)", ylabel="y (length)")
+    ax.fill(*b.T, color="0.9", zorder=0)
+    ax.plot(*b.T, "ks", ms=6)
+    ax.plot(P[ok, 0], P[ok, 1], ":", color="0.5", lw=1)
+    marks = []
+    for flags, marker, color, name in ((crossings, "x", "k", "type-II crossing"),
+                                       (restarts, "o", "tab:orange", "restart")):
+        if flags is not None and flags.any():
+            ax.plot(P[flags, 0], P[flags, 1], marker, color=color, ms=7, mfc="none", ls="none", label=name)
+            marks.append((flags, name))
+    cranks = [ax.plot([], [], "-", color="tab:blue", lw=3)[0] for _ in range(3)]
+    couplers = [ax.plot([], [], "-", color="tab:orange", lw=2)[0] for _ in range(3)]
+    plat = ax.fill(*V[0].T, color="tab:green", alpha=0.5)[0]
+    trace, = ax.plot([], [], "r-", lw=1.2)
+    s_mark, = ax.plot([], [], "r+", ms=10, mew=2)
+    if marks:
+        ax.legend(loc="upper right", fontsize=7)
+    bx = fig.add_subplot(1, 2, 2)
+    bx.plot(t, np.where(ok[:, None], Q, np.nan), lw=1.2, label=["q1", "q2", "q3"])
+    for flags, name in marks:
+        for k in np.flatnonzero(flags):
+            bx.axvline(k, color="k" if name != "restart" else "tab:orange", lw=0.8, ls="--")
+    now = bx.axvline(0, color="r", lw=1)
+    bx.set(xlabel="sample (index)", ylabel="joint angle (rad)", title="joint angles")
+    bx.legend(loc="upper right", fontsize=7)
+
+    def frame(k):
+        for i in range(3):
+            if ok[k]:
+                cranks[i].set_data([b[i, 0], A[k, i, 0]], [b[i, 1], A[k, i, 1]])
+                couplers[i].set_data([A[k, i, 0], V[k, i, 0]], [A[k, i, 1], V[k, i, 1]])
+            else:
+                cranks[i].set_data([], [])
+                couplers[i].set_data([], [])
+        plat.set_xy(V[k] if ok[k] else np.zeros((3, 2)) + np.nan)
+        plat.set_visible(bool(ok[k]))
+        done = ok & (t <= k)
+        trace.set_data(P[done, 0], P[done, 1])
+        s_mark.set_data([P[k, 0]] if ok[k] else [], [P[k, 1]] if ok[k] else [])
+        now.set_xdata([k, k])
+        flag = "".join(f", {name}" for flags, name in marks if flags[k])
+        ax.set_title(f"sample {k} of {T}" + ("" if ok[k] else ", unreachable") + flag)
+
+    frame(0)
+    ax.set_title(f"sample {T} of {T}, type-II crossing, restart, unreachable")  # room for the longest title
+    fig.set_dpi(dpi)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")  # freeze the layout: it would be solved again for every frame
+    writer = animation.PillowWriter(fps=fps) if out.suffix == ".gif" else animation.FFMpegWriter(fps=fps)
+    with atomic_path(out) as tmp:
+        with writer.saving(fig, str(tmp), dpi):
+            for k in range(0, T, stride):
+                frame(k)
+                writer.grab_frame()
+    return out
+
+
 def save(fig, path):
     """Save a figure as PNG atomically (temporary file, then rename)."""
     with atomic_path(path, suffix=".png") as tmp:

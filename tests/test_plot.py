@@ -122,3 +122,40 @@ def test_mechanism_drawing_of_any_robot_uses_a_reachable_pose():
     assert np.asarray(sol.valid).all() and np.asarray(sol.margin).min() > 0.1
     fig = plot.mechanism_modes(robot)
     assert all("unreachable" not in ax.get_title() and len(ax.lines) >= 6 for ax in fig.axes)
+
+
+def test_explore_draws_reachable_and_unreachable_poses():
+    """The callback an interactive widget calls: any pose, reachable or not; bad mode refused."""
+    import test_figures_layout as layout
+
+    robot = jaxik.Manipulator.paper()
+    for x, n_modes in ((0.5, 8), (3.5, 0)):
+        fig = plot.explore(robot, x, 0.3, 0.2, mode=1, n=31)
+        assert len(fig.axes) == 3 and f"{n_modes} of 8 modes valid" in fig.axes[2].get_title()
+        assert layout.layout_problems(fig) == []
+    assert "unreachable" in fig.axes[1].get_title()
+    with pytest.raises(ValueError, match="mode"):
+        plot.explore(robot, 0.5, 0.3, 0.2, mode=8)
+
+
+def test_animate_path_writes_a_gif_atomically(tmp_path):
+    """A circle in mode 7 crosses a type-II singularity: a GIF of every other sample; bad
+    input refused before anything is written."""
+    from PIL import Image
+
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 2 * np.pi, 24)
+    pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
+    jp = jaxik.ik_path(robot, pose, 7)
+    assert np.asarray(jp.type2_crossing).any()
+    out = plot.animate_path(robot, jp, tmp_path / "circle.gif", pose=pose, stride=2, dpi=40)
+    with Image.open(out) as im:
+        assert im.format == "GIF" and im.n_frames == 12
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["circle.gif"]
+    with pytest.raises(ValueError, match="pose="):
+        plot.animate_path(robot, jp, tmp_path / "b.gif")
+    with pytest.raises(ValueError, match="gif"):
+        plot.animate_path(robot, jp, tmp_path / "b.png", pose=pose)
+    with pytest.raises(ValueError, match="one path"):
+        plot.animate_path(robot, jp, tmp_path / "b.gif", pose=pose[:5])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["circle.gif"]
