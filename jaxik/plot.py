@@ -570,6 +570,49 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
     return out
 
 
+def sweep_maps(ws):
+    """Maps of a saved sweep (:class:`jaxik.Workspace`, no recomputation): the maximal and
+    dexterous workspaces, the share of alphas reachable, and, when the sweep kept them, the
+    best error, condition number, and the orientation and mode where the error is least."""
+    robot = ws.robot
+    share = np.asarray(ws.alpha_share).max(-1)
+    panels = [(ws.maximal().astype(float), f"maximal (some α)\narea {ws.area(ws.maximal()):.4g} (length²)",
+               "Blues", (0, 1.3), None),
+              (ws.dexterous().astype(float), f"dexterous (every α)\narea {ws.area(ws.dexterous()):.4g} (length²)",
+               "Blues", (0, 1.3), None),
+              (np.where(share > 0, share, np.nan), "share of α reachable\n(best mode)", "viridis", (0, 1),
+               "share of α samples (fraction)")]
+    err = np.asarray(ws.best_error, float)
+    if np.isfinite(err).any():
+        ok = np.isfinite(err)
+        panels += [(np.where(ok, err, np.nan), "least RMS error\nover α and modes", "magma",
+                    (None, float(np.nanpercentile(np.where(ok, err, np.nan), 95))), "error (length per rad)"),
+                   (np.where(ok, np.asarray(ws.best_cond, float), np.nan), "least cond J\nover α and modes",
+                    "magma", (1, None), "condition number (ratio)"),
+                   (np.where(ok, np.asarray(ws.best_alpha, float), np.nan), "α of the least error", "twilight",
+                    (-np.pi, np.pi), "α (rad)")]
+    fig = _figure(4.6 * len(panels), 4.8, "compressed")
+    for k, (v, title, cmap, (lo, hi), label) in enumerate(panels):
+        ax = _map_axes(fig, robot, 1, len(panels), k + 1, title)
+        m = ax.pcolormesh(ws.x, ws.y, np.ma.masked_invalid(v).T, cmap=cmap, vmin=lo, vmax=hi, shading="nearest",
+                          zorder=-1)
+        if label:
+            fig.colorbar(m, ax=ax, shrink=0.8, label=label)
+    fig.suptitle(f"Sweep of {ws.n_poses} poses ({len(ws.x)} x {len(ws.y)} x {len(ws.alpha)}), modes "
+                 f"{', '.join(str(int(m)) for m in ws.modes)}")
+    return fig
+
+
+def write_sweep_figures(sweep_file, folder):
+    """``jaxik plot SWEEP.npz --out DIR``: :func:`sweep_maps` of a saved sweep, written as
+    ``DIR/sweep_maps.png`` (atomically); returns the written paths."""
+    from ._workspace import Workspace
+
+    ws = Workspace.load(sweep_file)
+    folder = check_writable_dir(folder)
+    return [save(sweep_maps(ws), folder / "sweep_maps.png")]
+
+
 def save(fig, path):
     """Save a figure as PNG atomically (temporary file, then rename)."""
     with atomic_path(path, suffix=".png") as tmp:

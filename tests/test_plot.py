@@ -159,3 +159,20 @@ def test_animate_path_writes_a_gif_atomically(tmp_path):
     with pytest.raises(ValueError, match="one path"):
         plot.animate_path(robot, jp, tmp_path / "b.gif", pose=pose[:5])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["circle.gif"]
+
+
+def test_sweep_maps_from_a_saved_sweep(tmp_path):
+    """jaxik plot SWEEP.npz: the maps come from the file (no recomputation), text laid out."""
+    import test_figures_layout as layout
+
+    robot = jaxik.Manipulator.paper()
+    ws = jaxik.sweep(robot, x=(-1, 2, 9), y=(-1, 2, 8), alpha=(-1, 1, 5))  # as in test_workspace: one compile
+    ws.save(tmp_path / "s.npz")
+    (path,) = plot.write_sweep_figures(tmp_path / "s.npz", tmp_path / "figs")
+    assert path.name == "sweep_maps.png" and path.read_bytes()[:4] == b"\x89PNG"
+    fig = plot.sweep_maps(jaxik.Workspace.load(tmp_path / "s.npz"))
+    assert len([ax for ax in fig.axes if ax.get_label() != "<colorbar>"]) == 6
+    assert layout.layout_problems(fig) == []
+    with pytest.raises(ValueError, match="not a jaxik workspace"):
+        np.savez(tmp_path / "bad.npz", meta=np.array('{"format": "other"}'))
+        plot.write_sweep_figures(tmp_path / "bad.npz", tmp_path / "figs")
