@@ -27,6 +27,9 @@ def _check_outputs(nb):
     for c in figure_cells:
         pngs = [o for o in c.outputs if o.output_type in ("display_data", "execute_result") and "image/png" in o.data]
         assert len(pngs) == 1, (c.source, [o.get("data", {}).keys() for o in c.outputs])
+    for c in nb.cells:
+        if "animation" in c.metadata.get("tags", []):
+            assert any("image/gif" in o.get("data", {}) for o in c.outputs), c.source
     # No figure shown only as its text repr ("<Figure size ... with 8 Axes>").
     texts = [o.data["text/plain"] for c in code for o in c.outputs if o.output_type == "execute_result"
              and "image/png" not in o.data and "text/plain" in o.data]
@@ -58,7 +61,7 @@ def test_figure_cells_are_tagged():
     for name, cells in make_notebooks.sources().items():
         for c in cells:
             if c.cell_type == "code" and ("plot." in c.source or "plt." in c.source) and "import" not in c.source:
-                assert "figure" in c.metadata.get("tags", []), (name, c.source)
+                assert {"figure", "animation"} & set(c.metadata.get("tags", [])), (name, c.source)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

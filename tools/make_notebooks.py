@@ -2,7 +2,8 @@
 
     PYTHONPATH=$PWD python tools/make_notebooks.py [NAME ...]   # all notebooks by default
 
-Cells tagged ``figure`` must show a figure (an ``image/png`` output); tests/test_notebooks.py
+Cells tagged ``figure`` must show a figure (an ``image/png`` output), ``animation`` a GIF;
+tests/test_notebooks.py
 checks that the committed notebooks match these sources and were executed top to bottom.
 Grids are small so that executing all notebooks stays cheap (the test suite runs them).
 """
@@ -28,10 +29,10 @@ def md(text):
     return new_markdown_cell(text)
 
 
-def code(source, figure=False):
+def code(source, figure=False, animation=False):
     cell = new_code_cell(source)
-    if figure:
-        cell.metadata["tags"] = ["figure"]
+    if figure or animation:
+        cell.metadata["tags"] = ["figure" if figure else "animation"]
     return cell
 
 
@@ -84,6 +85,17 @@ def sources():
                "Type I (a leg stretched or folded, the reach edge) and type II (det A = 0, the platform "
                "gains a freedom) loci at alpha = pi/4 in four working modes."),
             code("plot.singularity_maps(robot, alpha=np.pi / 4, n=101)", figure=True),
+            md("## Exploring one pose\n"
+               "`plot.explore(robot, x, y, alpha, mode)` draws what an interactive view needs: the "
+               "constant-orientation workspace of the mode with its singularity curves and S, the "
+               "mechanism over its other working modes (grey), and the legs' reach margins with the "
+               "Jacobian's condition number. With ipywidgets installed, sliders are one line:\n\n"
+               "```python\n"
+               "import ipywidgets as w\n"
+               "w.interact(lambda x, y, alpha, mode: display(plot.explore(robot, x, y, alpha, mode)),\n"
+               "           x=(-1.0, 2.0, 0.05), y=(-1.0, 2.0, 0.05), alpha=(-np.pi, np.pi, 0.05), mode=(0, 7))\n"
+               "```"),
+            code("plot.explore(robot, 0.5, 0.3, 0.2, mode=1)", figure=True),
         ],
         "03_redundancy_and_optimisation.ipynb": [
             md("# Position-only IK: the paper's rules and the optimal orientation\n"
@@ -107,6 +119,11 @@ def sources():
                "Left: the closed form's own error is rounding. Right: the joint-error sensitivity, for a "
                "fixed orientation and for the optimal one."),
             code("plot.positioning_error_line(robot, n=120)", figure=True),
+            md("## Crank 1 held (Fig. 11)\n"
+               "The paper's hold rule fixes q1; the orientation then follows from a closed chain with two "
+               "branches. Each row keeps one chain branch, and legs 2, 3 one branch pair, over the whole "
+               "map, so the angles vary continuously (a per-point choice by cost would jump)."),
+            code("plot.fixed_q1_maps(robot, np.pi / 4, n=41)", figure=True),
         ],
         "04_trajectories_calibration_design.ipynb": [
             md("# Trajectories, calibration and design gradients\n"
@@ -135,6 +152,14 @@ fig, ax = plt.subplots(1, 2, figsize=(9, 3), layout='constrained')
 ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
 ax[1].plot(t, jp.q_dot); ax[1].set(xlabel='t', ylabel="q' (rad per unit t)")
 plt.show()""", figure=True),
+            md("## Watching it move\n"
+               "`plot.animate_path` writes a GIF of the mechanism along the path (atomically), marking "
+               "the samples where it crosses a parallel (type-II) singularity; mode 7 does on this circle."),
+            code("""from IPython.display import Image
+from jaxik import plot
+jp7 = jaxik.ik_path(robot, pose[::10], 7)
+print('type-II crossings at samples', np.flatnonzero(np.asarray(jp7.type2_crossing)))
+Image(filename=str(plot.animate_path(robot, jp7, 'circle.gif', pose=pose[::10], dpi=45)))""", animation=True),
             md("## Back from the joints\n"
                "`fk_path` follows the assembly mode by continuation and refuses steps that disagree with "
                "pose' = J q'; here it recovers the circle from the joint path."),
