@@ -219,7 +219,7 @@ def _setup_jax(args):
     # (benchmarks/README.md). XLA_FLAGS from the user still apply.
     import jax
 
-    if not args.float32:
+    if not getattr(args, "float32", False):
         jax.config.update("jax_enable_x64", True)
 
 
@@ -370,6 +370,33 @@ def _cell(text, path, line, name):
     return v
 
 
+def _csv_columns(path, required, optional, names):
+    """The columns ``required`` and those of ``optional`` the header names (N, k) from a CSV
+    (UTF-8, a byte-order mark allowed; blank and # lines skipped; cells plain decimals)."""
+    import numpy as np
+
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1)
+                if r and "".join(r).strip() and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise UsageError(f"{path}: empty file")
+    header = [h.strip().lower() for h in rows[0][1]]
+    need = tuple(required) + tuple(h for h in optional if h in header)
+    missing = [h for h in need if h not in header]
+    if missing:
+        raise UsageError(f"{path}: the header must name {names}; missing {', '.join(missing)}")
+    twice = [h for h in need if header.count(h) > 1]
+    if twice:
+        raise UsageError(f"{path}: the header names {', '.join(twice)} more than once")
+    cols = [header.index(h) for h in need]
+    table = []
+    for n, r in rows[1:]:
+        if len(r) < len(header):
+            raise UsageError(f"{path}, line {n}: {len(r)} cells for a header of {len(header)}")
+        table.append([_cell(r[c], path, n, h) for c, h in zip(cols, need)])
+    return np.array(table, float).reshape(-1, len(need))
+
+
 def read_measurements(path):
     """(q (N, 3), pose (N, 3) or (N, 2)) from a CSV with a header naming q1 q2 q3 x y and, if
     measured, alpha (any order, other columns ignored; UTF-8, a byte-order mark allowed) or
@@ -393,27 +420,8 @@ def read_measurements(path):
                                  f"{', '.join(str(a.dtype) for a in (q, pose) if a.dtype.kind not in 'iuf')}")
             q, pose = np.asarray(q, float), np.asarray(pose, float)
         else:
-            with open(path, newline="", encoding="utf-8-sig") as fh:
-                rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1)
-                        if r and "".join(r).strip() and not r[0].lstrip().startswith("#")]
-            if not rows:
-                raise UsageError(f"{path}: empty file")
-            header = [h.strip().lower() for h in rows[0][1]]
-            need = ("q1", "q2", "q3", "x", "y") + (("alpha",) if "alpha" in header else ())
-            missing = [h for h in need if h not in header]
-            if missing:
-                raise UsageError(f"{path}: the header must name q1, q2, q3, x, y (and alpha if measured); "
-                                 f"missing {', '.join(missing)}")
-            twice = [h for h in need if header.count(h) > 1]
-            if twice:
-                raise UsageError(f"{path}: the header names {', '.join(twice)} more than once")
-            cols = [header.index(h) for h in need]
-            table = []
-            for n, r in rows[1:]:
-                if len(r) < len(header):
-                    raise UsageError(f"{path}, line {n}: {len(r)} cells for a header of {len(header)}")
-                table.append([_cell(r[c], path, n, h) for c, h in zip(cols, need)])
-            table = np.array(table, float).reshape(-1, len(need))
+            table = _csv_columns(path, ("q1", "q2", "q3", "x", "y"), ("alpha",),
+                                 "q1, q2, q3, x, y (and alpha if measured)")
             q, pose = table[:, :3], table[:, 3:]
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
@@ -597,6 +605,63 @@ def cmd_design(args):
     return 0
 
 
+def _plot_module():
+    try:
+        from . import plot
+    except ImportError as err:
+        raise UsageError(f"this command needs matplotlib (pip install 'jaxik[plot]'): {err}") from None
+    return plot
+
+
+def cmd_plot(args):
+    plot = _plot_module()
+    from ._io import check_writable_dir, output_target
+    from ._workspace import Workspace
+
+    try:
+        folder = check_writable_dir(args.out)
+        output_target(folder / "sweep_maps.png")
+    except ValueError as err:
+        raise UsageError(f"--out: {err}") from None
+    try:
+        Workspace.load(args.sweep)
+    except (OSError, ValueError) as err:
+        raise UsageError(str(err)) from None
+    written = plot.write_sweep_figures(args.sweep, folder)
+    print("plot: wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_animate(args):
+    import numpy as np
+
+    import jaxik
+
+    plot = _plot_module()
+    robot = load_robot(args)
+    out = _output_file(args.out, Path(args.out).suffix if Path(args.out).suffix in (".gif", ".mp4") else ".gif")
+    path = Path(args.poses)
+    if not path.is_file():
+        raise UsageError(f"pose file not found or not a file: {path}")
+    try:
+        pose = _csv_columns(path, ("x", "y", "alpha"), (), "x, y, alpha")
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a UTF-8 text file (CSV)") from None
+    if len(pose) < 2:
+        raise UsageError(f"{path}: a path needs at least 2 poses, got {len(pose)}")
+    jp = jaxik.ik_path(robot, pose, args.mode)
+    valid = np.asarray(jp.valid)
+    try:
+        plot.animate_path(robot, jp, out, pose=pose, fps=args.fps, stride=args.stride)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    print(f"animate: {len(pose)} poses, reachable in mode {args.mode} at {int(valid.sum())}, "
+          f"type-II crossings at {int(np.asarray(jp.type2_crossing).sum())}; wrote {out}")
+    return 0
+
+
 def build_parser():
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
                 "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
@@ -685,6 +750,21 @@ def build_parser():
                    help="designed robot file (.toml, written atomically, loadable by --robot; default: %(default)s)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_design)
+
+    s = sub.add_parser("plot", help="draw the workspace, error and condition maps of a saved sweep (.npz)")
+    s.add_argument("sweep", help="a file written by 'jaxik sweep'")
+    s.add_argument("--out", default="out", help="folder for sweep_maps.png (default: %(default)s)")
+    s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("animate", help="animate the mechanism along a pose path (GIF, or MP4 with ffmpeg)")
+    s.add_argument("poses", help="CSV whose header names x, y, alpha (lengths, rad), one pose per row")
+    s.add_argument("--mode", type=int, choices=range(8), default=0, metavar="M",
+                   help="working mode 0..7 followed along the path (default: %(default)s)")
+    s.add_argument("--fps", type=_positive_int, default=12, help="frames per second (default: %(default)s)")
+    s.add_argument("--stride", type=_positive_int, default=1, help="a frame every STRIDE poses (default: %(default)s)")
+    s.add_argument("--out", default="path.gif", help="output .gif or .mp4, written atomically (default: %(default)s)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_animate)
 
     s = sub.add_parser("figures", help="write the paper's figures (Figs. 5-14) and extra maps as PNG")
     s.add_argument("--out", default="figures", help="output folder, created if needed (default: %(default)s)")

@@ -415,3 +415,27 @@ def test_design_writes_a_loadable_robot_with_a_larger_volume(tmp_path, capsys):
     for bad in (["--alpha", "1", "0"], ["--budget", "-1"], ["--out", str(tmp_path)], ["--base-side-range", "2", "1"]):
         assert main(["design", *bad]) == 2, bad
         assert capsys.readouterr().err.startswith("jaxik: error:")
+
+
+def test_plot_and_animate_commands(tmp_path, capsys):
+    from jaxik.cli import main
+
+    t = np.linspace(0, 2 * np.pi, 8)
+    rows = [f"{0.5 + 0.15 * np.cos(a)},{0.3 + 0.15 * np.sin(a)},{0.3 * np.sin(2 * a)}" for a in t]
+    (tmp_path / "p.csv").write_text("x,y,alpha\n" + "\n".join(rows) + "\n")
+    assert main(["animate", str(tmp_path / "p.csv"), "--mode", "1", "--stride", "2", "--out",
+                 str(tmp_path / "c.gif")]) == 0
+    assert (tmp_path / "c.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert "reachable in mode 1 at 8" in capsys.readouterr().out
+    ws = jaxik.sweep(jaxik.Manipulator.paper(), x=(-1, 2, 12), y=(-1, 2, 10), alpha=(-3, 3, 4))
+    ws.save(tmp_path / "s.npz")
+    assert main(["plot", str(tmp_path / "s.npz"), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "sweep_maps.png").read_bytes()[:4] == b"\x89PNG"
+    capsys.readouterr()
+    for bad in (["plot", str(tmp_path / "p.csv"), "--out", str(tmp_path / "figs")],
+                ["plot", str(tmp_path / "s.npz"), "--out", str(tmp_path / "s.npz")],
+                ["animate", str(tmp_path / "p.csv"), "--out", str(tmp_path / "c.txt")],
+                ["animate", str(tmp_path / "s.npz")], ["animate", str(tmp_path / "none.csv")]):
+        assert main(bad) == 2, bad
+        assert capsys.readouterr().err.startswith("jaxik: error:")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.gif", "figs", "p.csv", "s.npz"]
