@@ -282,13 +282,40 @@ def cmd_position(args):
     except ValueError as err:
         raise UsageError(str(err)) from None
     if not bool(pos.valid):
-        print(f"# position x={args.x} y={args.y}: unreachable")
+        print(f"# position x={args.x} y={args.y} method={args.method}: no configuration: "
+              f"{_position_reason(robot, args)}")
         return 0
     q = np.asarray(pos.q)
     print(f"# position x={args.x} y={args.y} method={args.method} rule={jaxik.RULES[int(pos.rule)]}")
     print(f"alpha {_fmt(float(pos.alpha))}  mode {int(pos.mode)}  cost({args.criterion}) {float(pos.cost):.10g}")
     print("q     " + " ".join(_fmt(v) for v in q))
     return 0
+
+
+def _position_reason(robot, args) -> str:
+    """Why the position-only rule found nothing at (x, y), in words."""
+    import numpy as np
+
+    mode = "" if args.mode is None else f" in mode {args.mode}"
+    if args.method == "optimal":
+        return f"no orientation reaches this point{mode} (within the joint limits, if any)"
+    b1, l1, l2 = np.asarray(robot.base[0]), float(robot.crank[0]), float(robot.coupler[0])
+    l3 = float(np.linalg.norm(np.asarray(robot.platform[0])))
+    lo, hi = abs(l2 - l3), l2 + l3
+    s = np.array([args.x, args.y])
+    d1 = float(np.linalg.norm(s - b1))
+    crank_ok = lo <= abs(d1 - l1) <= hi
+    ranges = [f"[{max(l1 - hi, 0):.4g}, {max(l1 - lo, 0):.4g}]", f"[{l1 + lo:.4g}, {l1 + hi:.4g}]"]
+    crank = (f"the crank rule (crank 1 pointed at S) needs |S - B_1| in {' or '.join(ranges)} on this robot "
+             f"(here {d1:.4g})" if not crank_ok else
+             f"with crank 1 pointed at S, legs 2 and 3 reach at neither chain orientation{mode}")
+    if args.method == "crank":
+        return crank + "; --method optimal chooses the orientation freely"
+    a = b1 + l1 * np.array([np.cos(args.q1), np.sin(args.q1)])
+    sa = float(np.linalg.norm(s - a))
+    held = (f"crank 1 held at q1 = {args.q1:.6g} needs |S - A_1| in [{lo:.4g}, {hi:.4g}] (here {sa:.4g})"
+            if not lo <= sa <= hi else f"with crank 1 held at q1, legs 2 and 3 do not reach{mode}")
+    return f"{held}, and, as the fallback, {crank}; --method optimal chooses the orientation freely"
 
 
 def _output_file(name, suffix) -> Path:

@@ -439,3 +439,15 @@ def test_plot_and_animate_commands(tmp_path, capsys):
         assert main(bad) == 2, bad
         assert capsys.readouterr().err.startswith("jaxik: error:")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.gif", "figs", "p.csv", "s.npz"]
+
+
+def test_position_says_why_a_rule_finds_nothing(capsys):
+    from jaxik.cli import main
+
+    assert main(["position", "0.5", "0.3", "--method", "crank"]) == 0
+    out = capsys.readouterr().out
+    assert "needs |S - B_1| in [0, 0.3] or [1.7, 2.3]" in out and "(here 0.5831)" in out and "optimal" in out
+    assert main(["position", "0.5", "0.3", "--method", "hold", "--q1", "0.9"]) == 0
+    assert "needs |S - A_1| in [0.7, 1.3] (here 0.4984)" in capsys.readouterr().out
+    assert main(["position", "0.5", "0.3", "--method", "hold", "--q1", "-1"]) == 0
+    assert "rule=hold" in capsys.readouterr().out
