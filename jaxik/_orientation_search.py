@@ -156,6 +156,8 @@ SEEDS_PER_MODE = 2
 #: Newton runs: from the N_SEEDS best scan minima, and on the feasible side of each of the
 #: N_TOP_ENDS best reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
 N_SEEDS, N_TOP_ENDS = 8, 8
+#: Seeds from the ladders about the leg-length extremes, used where they beat the scan.
+LADDER_SEEDS = 2
 #: The side of each end of reach_interval_ends (then lo, hi) on which that leg reaches: +1 above.
 #: |a_i - B_i|^2 falls with alpha at delta + arccos(t) and rises at delta - arccos(t); a leg
 #: reaches below the stretched length (l1 + l2)^2 and above the folded (l1 - l2)^2.
@@ -323,12 +325,16 @@ def _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode):
         cand = (_argsmallest(local, SEEDS_PER_MODE) * 8 + jnp.arange(8)).reshape(-1)
     else:
         cand = jnp.arange(n_scan * 8)
-    # The leg-length extremes compete for the seeds too (see leg_length_extremes).
-    pool_alpha = jnp.concatenate([scan[cand // 8], jnp.repeat(extremes, 8)])
-    pool_modes = jnp.concatenate([cand % 8, jnp.tile(jnp.arange(8), extremes.shape[0])])
-    pool_cost = jnp.concatenate([local.reshape(-1)[cand], c_x])
-    seeds = _argsmallest(pool_cost, N_SEEDS)
-    a0, s_modes, c0 = pool_alpha[seeds], pool_modes[seeds], pool_cost[seeds]
+    seeds = cand[_argsmallest(local.reshape(-1)[cand], N_SEEDS)]
+    a0, s_modes, c0 = scan[seeds // 8], seeds % 8, c_scan.reshape(-1)[seeds]
+    # The best LADDER_SEEDS samples about the leg-length extremes (see leg_length_extremes)
+    # take the last seeds' places where they beat every scan minimum: a dip the scan missed.
+    lad = _argsmallest(c_x, LADDER_SEEDS)
+    beats = c_x[lad] < c0[0]
+    slots = N_SEEDS - 1 - jnp.arange(LADDER_SEEDS)
+    a0 = a0.at[slots].set(jnp.where(beats, extremes[lad // 8], a0[slots]))
+    s_modes = s_modes.at[slots].set(jnp.where(beats, lad % 8, s_modes[slots]))
+    c0 = c0.at[slots].set(jnp.where(beats, c_x[lad], c0[slots]))
 
     e_modes = jnp.broadcast_to(jnp.arange(8), (n_ends, 8)).reshape(-1)
     e_alpha = jnp.repeat(jnp.where(missing, 0.0, ends), 8)

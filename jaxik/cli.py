@@ -738,7 +738,7 @@ def build_parser():
     s.add_argument("--y", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
                    help="y window, length (default: the robot's whole reach)")
     s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"),
-                   help="orientation range, rad (default: -pi pi)")
+                   help="orientation range, radians (default: -pi pi)")
     s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes 0..7 (default: all)")
     s.add_argument("--no-error-maps", action="store_true",
                    help="skip the positioning-error and condition maps (default: computed)")
@@ -762,7 +762,7 @@ def build_parser():
 
     s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients")
     s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
-                   help="orientation range whose (x, y, alpha) volume is maximised, rad (default: -pi/4 pi/4)")
+                   help="orientation range whose (x, y, alpha) volume is maximised, radians (default: -pi/4 pi/4)")
     s.add_argument("--budget", type=_finite, default=None,
                    help="crank + coupler length, held fixed (default: the robot options' mean l1 + l2)")
     s.add_argument("--base-side-range", type=_finite, nargs=2, default=(0.3, 3.0), metavar=("LO", "HI"),
@@ -784,7 +784,7 @@ def build_parser():
     s.set_defaults(func=cmd_plot)
 
     s = sub.add_parser("animate", help="animate the mechanism along a pose path (GIF, or MP4 with ffmpeg)")
-    s.add_argument("poses", help="CSV whose header names x, y, alpha (lengths, rad), one pose per row")
+    s.add_argument("poses", help="CSV whose header names x, y, alpha (length, radians), one pose per row")
     s.add_argument("--mode", type=int, choices=range(8), default=0, metavar="M",
                    help="working mode 0..7 followed along the path (default: %(default)s)")
     s.add_argument("--fps", type=_positive_int, default=12, help="frames per second (default: %(default)s)")
