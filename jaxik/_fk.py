@@ -39,7 +39,8 @@ import numpy as np
 from ._ik import check_robot
 from ._jacobians import adjugate_det_rows
 from ._manipulator import Manipulator, elbows
-from ._numerics import eps, sincos_cephes, sincos_xla, wrap_angle
+from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS, eps, sincos_cephes,
+                        sincos_xla, wrap_angle)
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -59,13 +60,22 @@ BLOCK = 4096
 class FKSolution(NamedTuple):
     """Result of :func:`fk`.
 
-    pose:  (*batch, 6, 3) every real assembly mode (x, y, alpha), by increasing alpha,
-           NaN-padded.
-    valid: (*batch, 6) bool.
+    pose:        (*batch, 6, 3) every real assembly mode (x, y, alpha), by increasing alpha,
+                 NaN-padded.
+    valid:       (*batch, 6) bool.
+    uncertain:   (*batch, 6) bool, valid poses at a near-double root of the eliminant
+                 (a type-II singular pose: |det A| with rows scaled by l2_i and the
+                 orientation column by the robot size below UNCERTAIN_SQRT_EPS sqrt(eps)),
+                 where rounding can merge two modes or split one, and every pose of a
+                 self-motion.
+    self_motion: (*batch,) bool, the platform can move with q locked (a continuum of
+                 poses); each branch is then reported by one valid, uncertain pose.
     """
 
     pose: jax.Array
     valid: jax.Array
+    uncertain: jax.Array
+    self_motion: jax.Array
 
 
 def _elbow_lists(robot, q):
@@ -219,42 +229,176 @@ def _sorted_by(key, values):
             for v in values]
 
 
+def _reference_first(robot, q):
+    """Legs cycled so that leg 1, the reference circle of the eliminant, has the shortest
+    coupler: subtracting a long leg's squared closure from a short one's loses the short
+    leg's digits (lengths spanning decades). Returns (robot, q (n, 3)) reordered."""
+    order = (jnp.argmin(robot.coupler) + jnp.arange(3)) % 3
+    leaves = [jnp.take(jnp.asarray(v), order, axis=0) for v in (robot.base, robot.crank, robot.coupler,
+                                                                   robot.platform)]
+    return Manipulator.tree_unflatten(None, leaves + [None]), jnp.take(q, order, axis=1)
+
+
+class _Starts(NamedTuple):
+    """Translation starts at an orientation: Cramer's u and the two intersections u_+- of the
+    dominant linear row with leg 1's circle |u| = l2_1 (u = a_1 - A_1), each (x, y) of S."""
+
+    cramer: tuple
+    plus: tuple
+    minus: tuple
+    sine: jax.Array       # |det M| / (|m_0|^2 + |m_1|^2) (<= 1/2): 0 where M has rank < 2
+    r_plus: jax.Array     # the other row's residual at u_+ and u_-
+    r_minus: jax.Array
+    row_scale: jax.Array  # |m_k| l2_1 + |b_k| of the dominant row k (the residuals' scale)
+
+
+def _starts(robot, Ax, Ay, c, s):
+    """Every translation start at cos/sin c, s (see :class:`_Starts`)."""
+    p, l2 = robot.platform, robot.coupler
+    rows = []
+    for i in (1, 2):
+        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
+        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
+        rx, ry = c * ex - s * ey, s * ex + c * ey
+        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
+        rows.append((2 * (rx - gx), 2 * (ry - gy), b))
+    (m00, m01, b0), (m10, m11, b1) = rows
+    det, nx, ny = m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
+    n0, n1 = m00 * m00 + m01 * m01, m10 * m10 + m11 * m11
+    first = n0 >= n1
+    mx, my, b, nn = (jnp.where(first, u, v) for u, v in ((m00, m10), (m01, m11), (b0, b1), (n0, n1)))
+    ox, oy, bo = (jnp.where(first, v, u) for u, v in ((m00, m10), (m01, m11), (b0, b1)))
+    nn_safe = jnp.where(nn > 0, nn, 1.0)
+    t = b / nn_safe                                                    # u_0 = t m: foot on the line
+    h = jnp.sqrt(jnp.maximum(l2[0] ** 2 - t * t * nn, 0.0) / nn_safe)  # half chord / |m|
+    p1 = robot.platform[0]
+    rpx, rpy = c * p1[0] - s * p1[1], s * p1[0] + c * p1[1]
+
+    def pose(ux, uy):
+        return Ax[0] + ux - rpx, Ay[0] + uy - rpy
+
+    safe = jnp.where(det == 0, 1.0, det)
+    rp = t * (ox * mx + oy * my) - bo
+    rh = h * (oy * mx - ox * my)
+    norm = n0 + n1
+    return _Starts(pose(nx / safe, ny / safe), pose(t * mx - h * my, t * my + h * mx),
+                   pose(t * mx + h * my, t * my - h * mx), jnp.abs(det) / jnp.where(norm > 0, norm, 1.0),
+                   rp + rh, rp - rh, jnp.sqrt(nn) * l2[0] + jnp.abs(b))
+
+
+def _scaled_det_a(robot, legs, size):
+    """det A with row i divided by l2_i and the orientation column by the robot size:
+    about 1 for a well-conditioned pose, 0 at a type-II singularity."""
+    rows = [(dx / robot.coupler[i], dy / robot.coupler[i], (rx * dy - ry * dx) / (robot.coupler[i] * size))
+            for i, (dx, dy, rx, ry) in enumerate(legs)]
+    return adjugate_det_rows(rows)[1]
+
+
+def _translational_self_motion(robot, Ax, Ay, size):
+    """Elbow triangle congruent to the platform triangle (same orientation) with equal
+    couplers: at alpha_0 = arg((A_2 - A_1) / (p_2 - p_1)) the legs are parallel and equal
+    and the platform translates on a circle. Returns (flag (n,), representative pose)."""
+    p, l2 = robot.platform, robot.coupler
+    e = [(p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]) for i in (1, 2)]
+    g = [(Ax[i] - Ax[0], Ay[i] - Ay[0]) for i in (1, 2)]
+    # w_i = g_i / e_i as complex numbers: equal and of modulus 1 at such a configuration.
+    w = []
+    for (ex, ey), (gx, gy) in zip(e, g):
+        ee = ex * ex + ey * ey
+        ee = jnp.where(ee > 0, ee, 1.0)
+        w.append(((gx * ex + gy * ey) / ee, (gy * ex - gx * ey) / ee))
+    tol = SELF_MOTION_ULPS * eps(Ax[0].dtype)
+    lmax = jnp.max(l2)
+    flag = (jnp.abs(w[0][0] - w[1][0]) + jnp.abs(w[0][1] - w[1][1]) <= tol)
+    flag = flag & (jnp.abs(jnp.hypot(*w[0]) - 1) <= tol) & (jnp.max(l2) - jnp.min(l2) <= tol * lmax)
+    flag = flag & (e[0][0] * e[1][1] - e[0][1] * e[1][0] != 0)          # a platform triangle
+    alpha = jnp.arctan2(w[0][1], w[0][0])
+    gx, gy = g[0]
+    gn = jnp.sqrt(gx * gx + gy * gy)
+    gn = jnp.where(gn > 0, gn, 1.0)
+    c, s = jnp.cos(alpha), jnp.sin(alpha)
+    x = Ax[0] + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1])
+    y = Ay[0] + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1])
+    return flag, (x, y, alpha)
+
+
 def _fk_flat(robot, q):
-    """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid."""
+    """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid, and status
+    (n, 7) float: columns 0-5 are 1 where a pose is uncertain (near a double root or on a
+    self-motion), column 6 is 1 where the configuration has a self-motion."""
     dt = q.dtype
+    robot, q = _reference_first(robot, q)
     Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (n,)
-    F = eliminant(robot, Ax, Ay, jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt),
-                  jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt))    # (8, n)
+    cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
+    det8, nx8, ny8 = _cramer(robot, Ax, Ay, *cs)
+    l2s = robot.coupler[0] ** 2
+    F = nx8 * nx8 + ny8 * ny8 - l2s * det8 * det8                      # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
     # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
     dft = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)  # no TF32 on GPUs
     fr = dft(jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt), F)
     fi = -dft(jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt), F)
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
-    degenerate = ~(scale > 0)
-    fr, fi = fr / jnp.where(degenerate, 1.0, scale), fi / jnp.where(degenerate, 1.0, scale)
+    # F vanishes identically (relative to its terms): the platform moves with q locked.
+    terms = jnp.max(nx8 * nx8 + ny8 * ny8 + l2s * det8 * det8, 0)
+    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * terms
+    fr, fi = fr / jnp.where(scale > 0, scale, 1.0), fi / jnp.where(scale > 0, scale, 1.0)
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
     zr, zi, _ = _aberth(cr, ci, ABERTH_MAX_ITERS)                      # (6, n)
     near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < 0.05
     alpha = jnp.arctan2(zi, zr)
-    start = _translation(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha)) + (alpha,)
-    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
     size = _size(robot)
+    # Translational self-motion: its roots (a quadruple one at alpha_0) give way to one pose.
+    trans, rep = _translational_self_motion(robot, Ax, Ay, size)
+    cluster = trans & (jnp.abs(wrap_angle(alpha - rep[2])) < 1e-2)
+    first = cluster & (jnp.cumsum(cluster, 0) == 1)
+    # A self-motion over every orientation: starts at the best-conditioned sample.
+    best = jnp.argmax(_starts(robot, Ax, Ay, *cs).sine, 0)
+    alpha = jnp.where(vanishing, jnp.asarray(_SAMPLE_ALPHA, dt)[best], alpha)
+    st = _starts(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha))
+    # Where the two linear rows are (nearly) parallel, Cramer's u is meaningless (0 / 0 at a
+    # parallelogram leg pair): start from the line-circle intersection that fits the other
+    # row; at a double root both may fit, and the second root of the pair takes the other one.
+    line = st.sine < LINE_SINE
+    plus = jnp.abs(st.r_plus) <= jnp.abs(st.r_minus)
+    ambiguous = jnp.abs(st.r_plus - st.r_minus) <= AMBIGUOUS_ROW * st.row_scale
+    close = jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) < PAIR_GAP    # (6, 6, n)
+    earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
+    pair = line & ambiguous & near
+    flip = jnp.any(earlier & close & pair[:, None] & pair[None] & (plus[:, None] == plus[None]), 1)
+    plus = plus ^ flip
+    pick = lambda k: jnp.where(line, jnp.where(plus, st.plus[k], st.minus[k]), st.cramer[k])
+    # On a self-motion over every orientation: Cramer's pose in slot 0, the two intersections
+    # in slots 1 and 2 (those that close are kept).
+    slot = jnp.arange(6)[:, None]
+    sm_x = jnp.where(slot == 0, st.cramer[0], jnp.where(slot == 1, st.plus[0], st.minus[0]))
+    sm_y = jnp.where(slot == 0, st.cramer[1], jnp.where(slot == 1, st.plus[1], st.minus[1]))
+    start = (jnp.where(vanishing, sm_x, pick(0)), jnp.where(vanishing, sm_y, pick(1)), alpha)
+    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
+    # No Newton on a continuum of poses (singular Jacobian): the starts close already.
+    keep = vanishing | first
+    x = jnp.where(first, rep[0], jnp.where(vanishing, start[0], x))
+    y = jnp.where(first, rep[1], jnp.where(vanishing, start[1], y))
+    alpha = wrap_angle(jnp.where(first, rep[2], jnp.where(vanishing, start[2], alpha)))
     tol = 1e4 * eps(dt) * size
-    ok = near & ~degenerate & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
-    for r in safe_closure(robot, Ax, Ay, x, y, alpha):
-        ok = ok & (jnp.abs(r) <= tol)
+    ok = (near | keep) & ~(cluster & ~first) & (~vanishing | (slot < 3)) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
+    legs = _closure_legs(robot, Ax, Ay, x, y, alpha)
+    for i, (dx, dy, _, _) in enumerate(legs):
+        ok = ok & (jnp.abs(jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]) <= tol)
     # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
     # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
     gap = jnp.maximum(jnp.maximum(jnp.abs(x[:, None] - x[None]), jnp.abs(y[:, None] - y[None])),
                       jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) * size)
-    earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
     dup = jnp.any(earlier & (gap <= 30 * jnp.sqrt(eps(dt)) * size) & ok[None] & ok[:, None], 1)
     ok = ok & ~dup
-    x, y, alpha, ok = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok])
+    motion = vanishing | trans
+    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs, size)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
+                      | motion)
+    x, y, alpha, ok, uncertain = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok, uncertain])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
-    return jnp.where(ok.T[..., None], pose, jnp.nan)
+    status = jnp.concatenate([uncertain.T, motion[:, None]], 1).astype(dt)
+    return jnp.where(ok.T[..., None], pose, jnp.nan), status
 
 
 @jax.custom_jvp
@@ -267,7 +411,7 @@ def _fk_pose_jvp(primals, tangents):
     """Implicit differentiation of closure(pose, q, robot) = 0: d pose = -(dF/dpose)^-1 dF."""
     robot, q = primals
     d_robot, dq = tangents
-    pose = _fk_pose(robot, q)                                          # (n, 6, 3)
+    pose, status = _fk_pose(robot, q)                                  # (n, 6, 3), (n, 7)
     ok = jnp.all(jnp.isfinite(pose), -1).T                             # (6, n)
     x, y, alpha = (jnp.where(ok, pose[..., k].T, 0.0) for k in range(3))
     rows = _closure_rows(_closure_legs(robot, *_elbow_lists(robot, q), x, y, alpha))
@@ -275,7 +419,7 @@ def _fk_pose_jvp(primals, tangents):
     rows = [[jnp.where(ok, v, e) for v, e in zip(row, er)] for row, er in zip(rows, eye)]
     _, dF = jax.jvp(lambda q, r: closure_sq(r, *_elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
     d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in _solve3(rows, dF)], -1).swapaxes(0, 1)
-    return pose, d_pose
+    return (pose, status), (d_pose, jnp.zeros_like(status))
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
@@ -284,12 +428,14 @@ def _fk(robot, q, block=BLOCK):
     flat = q.reshape(-1, 3)
     n = flat.shape[0]
     if n <= block:
-        pose = _fk_pose(robot, flat)
+        pose, status = _fk_pose(robot, flat)
     else:  # blocks in sequence: memory stays bounded and each block's Aberth stops on its own
         padded = jnp.pad(flat, ((0, -n % block), (0, 0)), mode="edge").reshape(-1, block, 3)
-        pose = jax.lax.map(lambda qb: _fk_pose(robot, qb), padded).reshape(-1, N_SOLUTIONS, 3)[:n]
+        pose, status = jax.lax.map(lambda qb: _fk_pose(robot, qb), padded)
+        pose, status = pose.reshape(-1, N_SOLUTIONS, 3)[:n], status.reshape(-1, N_SOLUTIONS + 1)[:n]
     pose = pose.reshape(shape + (N_SOLUTIONS, 3))
-    return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1))
+    status = status.reshape(shape + (N_SOLUTIONS + 1,)) > 0.5
+    return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1), status[..., :N_SOLUTIONS], status[..., N_SOLUTIONS])
 
 
 def _prepare_q(robot, q, fn):

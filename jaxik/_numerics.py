@@ -12,6 +12,19 @@ import numpy as np
 # a pose within rounding of a stretched or folded leg counts as reachable.
 REACH_TOL_ULPS = 64.0
 
+# Direct kinematics (jaxik._fk). Where |det M| / |M|_F^2 of the two subtracted closure rows
+# is below LINE_SINE the translation starts from the line-circle intersections, not Cramer's
+# rule; two intersections whose other-row residuals differ by at most AMBIGUOUS_ROW x the
+# row's scale both fit (a parallelogram leg pair), and of two such roots within PAIR_GAP rad
+# (a double root, split by rounding up to about 1e-5) the second takes the other one. The eliminant vanishes identically
+# (a self-motion) below SELF_MOTION_ULPS eps x its terms; a pose is uncertain where the
+# scaled det A is below UNCERTAIN_SQRT_EPS sqrt(eps).
+LINE_SINE = 1e-3
+AMBIGUOUS_ROW = 1e-3
+PAIR_GAP = 1e-3
+SELF_MOTION_ULPS = 1e4
+UNCERTAIN_SQRT_EPS = 100.0
+
 
 def float_dtype(*arrays):
     """The floating dtype a computation on ``arrays`` runs in (float32 or float64).
