@@ -39,8 +39,8 @@ import numpy as np
 from ._ik import check_robot
 from ._jacobians import adjugate_det_rows
 from ._manipulator import Manipulator, elbows
-from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS, eps, sincos_cephes,
-                        sincos_xla, wrap_angle)
+from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS, WIDE_RATIO,
+                        eps, sincos_cephes, sincos_xla, wrap_angle)
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -51,6 +51,8 @@ _HARMONIC = np.arange(4)[:, None] * _SAMPLE_ALPHA                     # (4, 8): 
 #: the closure equations. On 80,000 random joint vectors of 4 robots every root near the unit
 #: circle had converged to 1e-10 after 16 Aberth iterations.
 ABERTH_MAX_ITERS, NEWTON_ITERS = 60, 6
+#: Newton steps for robots whose size exceeds WIDE_RATIO x their shortest coupler.
+NEWTON_ITERS_WIDE = 40
 #: Joint vectors solved together (on 2 CPU cores 4096 was as fast as 2048 and faster than 8192
 #: to 65536, and than one block at 2 x 10^4 and 10^6 points); larger batches
 #: run block after block.
@@ -66,8 +68,10 @@ class FKSolution(NamedTuple):
     uncertain:   (*batch, 6) bool, valid poses at a near-double root of the eliminant
                  (a type-II singular pose: |det A| with rows scaled by l2_i and the
                  orientation column by the robot size below UNCERTAIN_SQRT_EPS sqrt(eps)),
-                 where rounding can merge two modes or split one, and every pose of a
-                 self-motion.
+                 where rounding can merge two modes or split one; every pose of a
+                 self-motion; every pose of a robot outside the supported range
+                 (platform diameter > RANGE_RATIO x shortest coupler), where a mode
+                 can be missed.
     self_motion: (*batch,) bool, the platform can move with q locked (a continuum of
                  poses); each branch is then reported by one valid, uncertain pose.
     """
@@ -250,6 +254,8 @@ class _Starts(NamedTuple):
     r_plus: jax.Array     # the other row's residual at u_+ and u_-
     r_minus: jax.Array
     row_scale: jax.Array  # |m_k| l2_1 + |b_k| of the dominant row k (the residuals' scale)
+    terms: jax.Array      # |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2): bounds the eliminant's two terms
+    chord: jax.Array      # (l2_1^2 - |u_0|^2) / l2_1^2: >= 0 where the line meets the circle
 
 
 def _starts(robot, Ax, Ay, c, s):
@@ -283,7 +289,8 @@ def _starts(robot, Ax, Ay, c, s):
     norm = n0 + n1
     return _Starts(pose(nx / safe, ny / safe), pose(t * mx - h * my, t * my + h * mx),
                    pose(t * mx + h * my, t * my - h * mx), jnp.abs(det) / jnp.where(norm > 0, norm, 1.0),
-                   rp + rh, rp - rh, jnp.sqrt(nn) * l2[0] + jnp.abs(b))
+                   rp + rh, rp - rh, jnp.sqrt(nn) * l2[0] + jnp.abs(b), norm * (b0 * b0 + b1 * b1 + l2[0] ** 2 * norm),
+                   1 - t * t * nn / l2[0] ** 2)
 
 
 def _scaled_det_a(robot, legs, size):
@@ -322,6 +329,16 @@ def _translational_self_motion(robot, Ax, Ay, size):
     return flag, (x, y, alpha)
 
 
+def _self_motion_alpha(robot, Ax, Ay):
+    """An orientation of a self-motion over every orientation, (n,): among 64, the one with
+    the best-conditioned Cramer system, or (rows parallel everywhere) where the line meets
+    leg 1's circle by the widest chord."""
+    a = jnp.asarray(2 * np.pi * np.arange(64) / 64, Ax[0].dtype)[:, None]
+    st = _starts(robot, Ax, Ay, jnp.cos(a), jnp.sin(a))
+    score = jnp.where(st.sine > 1e-6, 1 + st.sine, st.chord)
+    return jnp.take(a[:, 0], jnp.argmax(score, 0))
+
+
 def _fk_flat(robot, q):
     """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid, and status
     (n, 7) float: columns 0-5 are 1 where a pose is uncertain (near a double root or on a
@@ -331,17 +348,17 @@ def _fk_flat(robot, q):
     Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (n,)
     cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
     det8, nx8, ny8 = _cramer(robot, Ax, Ay, *cs)
-    l2s = robot.coupler[0] ** 2
-    F = nx8 * nx8 + ny8 * ny8 - l2s * det8 * det8                      # (8, n)
+    F = nx8 * nx8 + ny8 * ny8 - robot.coupler[0] ** 2 * det8 * det8    # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
     # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
     dft = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)  # no TF32 on GPUs
     fr = dft(jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt), F)
     fi = -dft(jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt), F)
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
-    # F vanishes identically (relative to its terms): the platform moves with q locked.
-    terms = jnp.max(nx8 * nx8 + ny8 * ny8 + l2s * det8 * det8, 0)
-    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * terms
+    # F vanishes identically (relative to a bound on its terms, |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2)):
+    # the platform moves with q locked.
+    st8 = _starts(robot, Ax, Ay, *cs)
+    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(st8.terms, 0)
     fr, fi = fr / jnp.where(scale > 0, scale, 1.0), fi / jnp.where(scale > 0, scale, 1.0)
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
@@ -354,8 +371,8 @@ def _fk_flat(robot, q):
     cluster = trans & (jnp.abs(wrap_angle(alpha - rep[2])) < 1e-2)
     first = cluster & (jnp.cumsum(cluster, 0) == 1)
     # A self-motion over every orientation: starts at the best-conditioned sample.
-    best = jnp.argmax(_starts(robot, Ax, Ay, *cs).sine, 0)
-    alpha = jnp.where(vanishing, jnp.asarray(_SAMPLE_ALPHA, dt)[best], alpha)
+    alpha = jnp.where(vanishing, jax.lax.cond(jnp.any(vanishing), _self_motion_alpha, lambda *a: jnp.zeros_like(Ax[0]),
+                                              robot, Ax, Ay), alpha)
     st = _starts(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha))
     # Where the two linear rows are (nearly) parallel, Cramer's u is meaningless (0 / 0 at a
     # parallelogram leg pair): start from the line-circle intersection that fits the other
@@ -375,7 +392,11 @@ def _fk_flat(robot, q):
     sm_x = jnp.where(slot == 0, st.cramer[0], jnp.where(slot == 1, st.plus[0], st.minus[0]))
     sm_y = jnp.where(slot == 0, st.cramer[1], jnp.where(slot == 1, st.plus[1], st.minus[1]))
     start = (jnp.where(vanishing, sm_x, pick(0)), jnp.where(vanishing, sm_y, pick(1)), alpha)
-    x, y, alpha = _newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
+    # Lengths spanning decades (the robot's size over its shortest coupler above WIDE_RATIO):
+    # the roots come less accurately and Newton needs more steps.
+    wide = size > WIDE_RATIO * jnp.min(robot.coupler)
+    x, y, alpha = jax.lax.cond(wide, lambda s: _newton(robot, Ax, Ay, s, NEWTON_ITERS_WIDE),
+                               lambda s: _newton(robot, Ax, Ay, s, NEWTON_ITERS), start)  # alpha in (-pi, pi]
     # No Newton on a continuum of poses (singular Jacobian): the starts close already.
     keep = vanishing | first
     x = jnp.where(first, rep[0], jnp.where(vanishing, start[0], x))
@@ -393,8 +414,14 @@ def _fk_flat(robot, q):
     dup = jnp.any(earlier & (gap <= 30 * jnp.sqrt(eps(dt)) * size) & ok[None] & ok[:, None], 1)
     ok = ok & ~dup
     motion = vanishing | trans
+    # Outside the supported range (platform diameter over the shortest coupler above
+    # RANGE_RATIO) the eliminant's roots cluster too closely and a mode can be missed.
+    p = robot.platform
+    diam = functools.reduce(jnp.maximum, [jnp.hypot(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1])
+                                          for i, j in ((0, 1), (0, 2), (1, 2))])
+    outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
     uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs, size)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
-                      | motion)
+                      | motion | outside)
     x, y, alpha, ok, uncertain = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok, uncertain])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
     status = jnp.concatenate([uncertain.T, motion[:, None]], 1).astype(dt)

@@ -24,6 +24,11 @@ AMBIGUOUS_ROW = 1e-3
 PAIR_GAP = 1e-3
 SELF_MOTION_ULPS = 1e4
 UNCERTAIN_SQRT_EPS = 100.0
+# Robots larger than WIDE_RATIO x their shortest coupler get more Newton steps in fk.
+WIDE_RATIO = 100.0
+# fk's supported range: platform diameter <= RANGE_RATIO x shortest coupler (no mode missed
+# in 482 random robots with lengths over 1e-3..1e3 inside it; 14 of 118 outside it).
+RANGE_RATIO = 1e3
 
 
 def float_dtype(*arrays):

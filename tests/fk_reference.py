@@ -4,7 +4,9 @@ For each alpha, S lies on the circles |S + R p_1 - A_1| = l2_1 and |S + R p_2 - 
 their two intersections S_+-(alpha) are tested against leg 3:
 h_+-(alpha) = |S_+- + R p_3 - A_3| - l2_3. Sign changes of h over a dense grid (plus the
 exact edges where circles 1 and 2 stop meeting, where a root can hide), refined by Brent's
-method (scipy), are the assembly modes. NumPy float64, no jaxik code involved.
+method (scipy), are the assembly modes, alpha in (-pi, pi]. NumPy float64, no jaxik code
+involved. Where legs 1 and 2 have one coupler vector (a parallelogram pair) circles 1 and 2
+coincide: give the scan such a pair as legs 2 and 3.
 """
 
 import numpy as np
@@ -41,7 +43,10 @@ def _feasible_edge(f, a_in, a_out):
 
 def scan_solutions(base, crank, coupler, platform, q, n=20000):
     A = base + crank[:, None] * np.stack([np.cos(q), np.sin(q)], -1)
-    grid = np.linspace(-np.pi, np.pi, n + 1)
+    # One turn starting off -pi by a fraction of a step, so that a root at alpha = +-pi lies
+    # inside an interval (not on the grid's ends); roots are wrapped to (-pi, pi] at the end.
+    start = -np.pi - 0.37 * 2 * np.pi / n
+    grid = np.linspace(start, start + 2 * np.pi, n + 1)
     out = []
     for sign in (1.0, -1.0):
         f = lambda a: float(_h(a, A, coupler, platform, sign)[0])
@@ -57,5 +62,5 @@ def scan_solutions(base, crank, coupler, platform, q, n=20000):
         for k in np.flatnonzero(np.isfinite(v0) & np.isfinite(v1) & (v0 * v1 <= 0) & (v1 != 0)):
             root = brentq(f, al[k], al[k + 1], xtol=1e-15) if v0[k] != 0 else al[k]
             S = _h(root, A, coupler, platform, sign)[1]
-            out.append([S[0], S[1], root])
+            out.append([S[0], S[1], np.pi - np.mod(np.pi - root, 2 * np.pi)])
     return np.array(out).reshape(-1, 3)
