@@ -3,10 +3,17 @@ versions of the same eliminant's sextic: all companion matrices' eigenvalues in 
 numpy.linalg.eigvals call, and numpy.roots point by point. Neither NumPy version polishes the
 roots or checks residuals (jaxik does both, and sorts and de-duplicates the modes).
 
-python benchmarks/fk.py [--n 20000] [--rounds 5]
+python benchmarks/fk.py [--n 20000] [--rounds 5] [--against REV]
+
+--against REV also times jaxik.fk as of git revision REV (its jaxik/_fk.py loaded as a module
+of this jaxik, in this process), alternating with the current one, and prints the ratio.
 """
 
 import argparse
+import importlib.util
+import os
+import subprocess
+import tempfile
 import time
 
 import jax
@@ -97,10 +104,26 @@ def track_numpy(robot, q, guess, iters=8):
     return pose
 
 
+def load_fk_at(rev):
+    """jaxik/_fk.py as of git revision rev, loaded as the module jaxik._fk_at_rev (relative
+    imports resolve against the current jaxik)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    src = subprocess.run(["git", "show", f"{rev}:jaxik/_fk.py"], cwd=root, check=True, capture_output=True,
+                         text=True).stdout
+    path = os.path.join(tempfile.mkdtemp(), "_fk_at_rev.py")
+    with open(path, "w") as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("jaxik._fk_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--against", default=None, help="git revision whose jaxik.fk is timed alongside")
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(1)
@@ -134,6 +157,19 @@ def main():
     print(table(rows, ["method", "seconds", "solves/s", "time vs jaxik"]))
     print(f"# same number of assembly modes as NumPy's roots near the unit circle on {agree:.2%} of {n} points "
           f"(NumPy without polishing or residual check)")
+    if args.against:
+        old = load_fk_at(args.against)
+        dk_old = jax.block_until_ready(old.fk(robot, qj))
+        same = np.array_equal(np.asarray(dk_old.valid), valid)
+        d = np.nanmax(np.abs(np.where(valid[..., None], np.asarray(dk.pose) - np.asarray(dk_old.pose), 0)))
+        ratios = []
+        for _ in range(3):  # alternating rounds, each a median of args.rounds calls
+            t = alternate({"new": lambda: jaxik.fk(robot, qj).pose, "old": lambda: old.fk(robot, qj).pose},
+                          repeat=args.rounds)
+            ratios.append(t["new"] / t["old"])
+        print(f"# jaxik.fk against {args.against}: time ratio new / old {np.median(ratios):.3f} "
+              f"(3 alternating sets: {', '.join(f'{r:.3f}' for r in ratios)}); same valid masks: {same}, "
+              f"poses within {d:.1e}; modes {int(valid.sum())} new, {int(np.asarray(dk_old.valid).sum())} old")
     # Tracking: Newton from a nearby pose (the reachable IK poses, perturbed), 8 steps each.
     k = int(np.sum(np.asarray(sol.valid)))
     guess = pose[np.asarray(sol.valid)] + rng.normal(0, 0.01, (k, 3))

@@ -17,12 +17,13 @@ REACH_TOL_ULPS = 64.0
 # rule; two intersections whose other-row residuals differ by at most AMBIGUOUS_ROW x the
 # row's scale both fit (a parallelogram leg pair), and of two such roots within PAIR_GAP rad
 # (a double root, split by rounding up to about 1e-5) the second takes the other one. The eliminant vanishes identically
-# (a self-motion) below SELF_MOTION_ULPS eps x its terms; a pose is uncertain where the
+# (a self-motion) below SELF_MOTION_ULPS eps x a bound on its terms (on random joint vectors
+# of the paper robot it stays above 1.5e-3 of the bound); a pose is uncertain where the
 # scaled det A is below UNCERTAIN_SQRT_EPS sqrt(eps).
 LINE_SINE = 1e-3
 AMBIGUOUS_ROW = 1e-3
 PAIR_GAP = 1e-3
-SELF_MOTION_ULPS = 1e4
+SELF_MOTION_ULPS = 64.0
 UNCERTAIN_SQRT_EPS = 100.0
 # Robots larger than WIDE_RATIO x their shortest coupler get more Newton steps in fk.
 WIDE_RATIO = 100.0
