@@ -293,6 +293,19 @@ def _starts(robot, Ax, Ay, c, s):
                    1 - t * t * nn / l2[0] ** 2)
 
 
+def _terms_bound(robot, Ax, Ay, c, s):
+    """|M|_F^2 (|b|^2 + l2_1^2 |M|_F^2) at cos/sin c, s: bounds both terms of the eliminant."""
+    p, l2 = robot.platform, robot.coupler
+    mm, bb = 0.0, 0.0
+    for i in (1, 2):
+        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
+        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
+        rx, ry = c * ex - s * ey, s * ex + c * ey
+        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
+        mm, bb = mm + 4 * ((rx - gx) ** 2 + (ry - gy) ** 2), bb + b * b
+    return mm * (bb + l2[0] ** 2 * mm)
+
+
 def _scaled_det_a(robot, legs, size):
     """det A with row i divided by l2_i and the orientation column by the robot size:
     about 1 for a well-conditioned pose, 0 at a type-II singularity."""
@@ -319,14 +332,18 @@ def _translational_self_motion(robot, Ax, Ay, size):
     flag = (jnp.abs(w[0][0] - w[1][0]) + jnp.abs(w[0][1] - w[1][1]) <= tol)
     flag = flag & (jnp.abs(jnp.hypot(*w[0]) - 1) <= tol) & (jnp.max(l2) - jnp.min(l2) <= tol * lmax)
     flag = flag & (e[0][0] * e[1][1] - e[0][1] * e[1][0] != 0)          # a platform triangle
-    alpha = jnp.arctan2(w[0][1], w[0][0])
-    gx, gy = g[0]
-    gn = jnp.sqrt(gx * gx + gy * gy)
-    gn = jnp.where(gn > 0, gn, 1.0)
-    c, s = jnp.cos(alpha), jnp.sin(alpha)
-    x = Ax[0] + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1])
-    y = Ay[0] + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1])
-    return flag, (x, y, alpha)
+
+    def pose(w0, g0, Ax0, Ay0):
+        alpha = jnp.arctan2(w0[1], w0[0])
+        gx, gy = g0
+        gn = jnp.sqrt(gx * gx + gy * gy)
+        gn = jnp.where(gn > 0, gn, 1.0)
+        c, s = jnp.cos(alpha), jnp.sin(alpha)
+        return (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]), Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]),
+                alpha)
+
+    # Trigonometry only where some point of the batch has such a motion.
+    return flag, jax.lax.cond(jnp.any(flag), pose, lambda *a: (Ax[0], Ax[0], Ax[0]), w[0], g[0], Ax[0], Ay[0])
 
 
 def _self_motion_alpha(robot, Ax, Ay):
@@ -357,8 +374,7 @@ def _fk_flat(robot, q):
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
     # F vanishes identically (relative to a bound on its terms, |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2)):
     # the platform moves with q locked.
-    st8 = _starts(robot, Ax, Ay, *cs)
-    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(st8.terms, 0)
+    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(_terms_bound(robot, Ax, Ay, *cs), 0)
     fr, fi = fr / jnp.where(scale > 0, scale, 1.0), fi / jnp.where(scale > 0, scale, 1.0)
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
