@@ -244,18 +244,19 @@ def _reference_first(robot, q):
 
 
 class _Starts(NamedTuple):
-    """Translation starts at an orientation: Cramer's u and the two intersections u_+- of the
-    dominant linear row with leg 1's circle |u| = l2_1 (u = a_1 - A_1), each (x, y) of S."""
+    """Translation starts at an orientation, as S = (x, y): Cramer's rule on the two linear rows
+    M u = b (u = a_1 - A_1), and the intersections foot +- chord of the dominant row's line with
+    leg 1's circle |u| = l2_1 (the other row's residual there: r_foot +- r_chord)."""
 
     cramer: tuple
-    plus: tuple
-    minus: tuple
-    sine: jax.Array       # |det M| / (|m_0|^2 + |m_1|^2) (<= 1/2): 0 where M has rank < 2
-    r_plus: jax.Array     # the other row's residual at u_+ and u_-
-    r_minus: jax.Array
-    row_scale: jax.Array  # |m_k| l2_1 + |b_k| of the dominant row k (the residuals' scale)
-    terms: jax.Array      # |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2): bounds the eliminant's two terms
-    chord: jax.Array      # (l2_1^2 - |u_0|^2) / l2_1^2: >= 0 where the line meets the circle
+    foot: tuple
+    chord: tuple
+    det: jax.Array        # det M
+    frob: jax.Array       # |M|_F^2
+    r_foot: jax.Array
+    r_chord: jax.Array
+    row_scale2: jax.Array  # |m_k|^2 l2_1^2 + b_k^2 of the dominant row k (the residuals' scale, squared)
+    reach: jax.Array      # (l2_1^2 - |foot|^2) / l2_1^2: >= 0 where the line meets the circle
 
 
 def _starts(robot, Ax, Ay, c, s):
@@ -274,23 +275,16 @@ def _starts(robot, Ax, Ay, c, s):
     first = n0 >= n1
     mx, my, b, nn = (jnp.where(first, u, v) for u, v in ((m00, m10), (m01, m11), (b0, b1), (n0, n1)))
     ox, oy, bo = (jnp.where(first, v, u) for u, v in ((m00, m10), (m01, m11), (b0, b1)))
-    nn_safe = jnp.where(nn > 0, nn, 1.0)
-    t = b / nn_safe                                                    # u_0 = t m: foot on the line
-    h = jnp.sqrt(jnp.maximum(l2[0] ** 2 - t * t * nn, 0.0) / nn_safe)  # half chord / |m|
+    inv = jax.lax.rsqrt(jnp.where(nn > 0, nn, 1.0))                   # 1 / |m|
+    t = b * inv * inv                                                  # foot of the line: u_0 = t m
+    reach = 1 - t * t * nn / l2[0] ** 2
+    h = jnp.sqrt(jnp.maximum(reach, 0.0)) * l2[0] * inv                # half chord / |m|
     p1 = robot.platform[0]
-    rpx, rpy = c * p1[0] - s * p1[1], s * p1[0] + c * p1[1]
-
-    def pose(ux, uy):
-        return Ax[0] + ux - rpx, Ay[0] + uy - rpy
-
-    safe = jnp.where(det == 0, 1.0, det)
-    rp = t * (ox * mx + oy * my) - bo
-    rh = h * (oy * mx - ox * my)
-    norm = n0 + n1
-    return _Starts(pose(nx / safe, ny / safe), pose(t * mx - h * my, t * my + h * mx),
-                   pose(t * mx + h * my, t * my - h * mx), jnp.abs(det) / jnp.where(norm > 0, norm, 1.0),
-                   rp + rh, rp - rh, jnp.sqrt(nn) * l2[0] + jnp.abs(b), norm * (b0 * b0 + b1 * b1 + l2[0] ** 2 * norm),
-                   1 - t * t * nn / l2[0] ** 2)
+    sx, sy = Ax[0] - (c * p1[0] - s * p1[1]), Ay[0] - (s * p1[0] + c * p1[1])  # S = u + these
+    inv_det = 1 / jnp.where(det == 0, 1.0, det)
+    return _Starts((sx + nx * inv_det, sy + ny * inv_det), (sx + t * mx, sy + t * my), (-h * my, h * mx),
+                   det, n0 + n1, t * (ox * mx + oy * my) - bo, h * (oy * mx - ox * my),
+                   nn * l2[0] ** 2 + b * b, reach)
 
 
 def _terms_bound(robot, Ax, Ay, c, s):
@@ -309,15 +303,16 @@ def _terms_bound(robot, Ax, Ay, c, s):
 def _scaled_det_a(robot, legs, size):
     """det A with row i divided by l2_i and the orientation column by the robot size:
     about 1 for a well-conditioned pose, 0 at a type-II singularity."""
-    rows = [(dx / robot.coupler[i], dy / robot.coupler[i], (rx * dy - ry * dx) / (robot.coupler[i] * size))
-            for i, (dx, dy, rx, ry) in enumerate(legs)]
-    return adjugate_det_rows(rows)[1]
+    rows = [(dx, dy, rx * dy - ry * dx) for dx, dy, rx, ry in legs]
+    return adjugate_det_rows(rows)[1] * (1 / (robot.coupler[0] * robot.coupler[1] * robot.coupler[2] * size))
 
 
-def _translational_self_motion(robot, Ax, Ay, size):
+def _translational_self_motion(robot, Ax, Ay, alpha):
     """Elbow triangle congruent to the platform triangle (same orientation) with equal
     couplers: at alpha_0 = arg((A_2 - A_1) / (p_2 - p_1)) the legs are parallel and equal
-    and the platform translates on a circle. Returns (flag (n,), representative pose)."""
+    and the platform translates on a circle. Returns flag (n,), the representative pose
+    (x, y, alpha_0) and the roots alpha (6, n) that belong to it (the quadruple root at
+    alpha_0), with the first of them, which carries the pose."""
     p, l2 = robot.platform, robot.coupler
     e = [(p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]) for i in (1, 2)]
     g = [(Ax[i] - Ax[0], Ay[i] - Ay[0]) for i in (1, 2)]
@@ -325,25 +320,31 @@ def _translational_self_motion(robot, Ax, Ay, size):
     w = []
     for (ex, ey), (gx, gy) in zip(e, g):
         ee = ex * ex + ey * ey
-        ee = jnp.where(ee > 0, ee, 1.0)
-        w.append(((gx * ex + gy * ey) / ee, (gy * ex - gx * ey) / ee))
+        inv = 1 / jnp.where(ee > 0, ee, 1.0)
+        w.append(((gx * ex + gy * ey) * inv, (gy * ex - gx * ey) * inv))
     tol = SELF_MOTION_ULPS * eps(Ax[0].dtype)
-    lmax = jnp.max(l2)
     flag = (jnp.abs(w[0][0] - w[1][0]) + jnp.abs(w[0][1] - w[1][1]) <= tol)
-    flag = flag & (jnp.abs(jnp.hypot(*w[0]) - 1) <= tol) & (jnp.max(l2) - jnp.min(l2) <= tol * lmax)
+    flag = flag & (jnp.abs(w[0][0] * w[0][0] + w[0][1] * w[0][1] - 1) <= 2 * tol)
+    flag = flag & (jnp.max(l2) - jnp.min(l2) <= tol * jnp.max(l2))
     flag = flag & (e[0][0] * e[1][1] - e[0][1] * e[1][0] != 0)          # a platform triangle
 
-    def pose(w0, g0, Ax0, Ay0):
-        alpha = jnp.arctan2(w0[1], w0[0])
+    def motion(flag, w0, g0, Ax0, Ay0, alpha):
+        a0 = jnp.arctan2(w0[1], w0[0])
         gx, gy = g0
         gn = jnp.sqrt(gx * gx + gy * gy)
         gn = jnp.where(gn > 0, gn, 1.0)
-        c, s = jnp.cos(alpha), jnp.sin(alpha)
-        return (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]), Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]),
-                alpha)
+        c, s = jnp.cos(a0), jnp.sin(a0)
+        pose = (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]), Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]),
+                a0)
+        cluster = flag & (jnp.abs(wrap_angle(alpha - a0)) < 1e-2)
+        return pose, cluster, cluster & (jnp.cumsum(cluster, 0) == 1)
 
-    # Trigonometry only where some point of the batch has such a motion.
-    return flag, jax.lax.cond(jnp.any(flag), pose, lambda *a: (Ax[0], Ax[0], Ax[0]), w[0], g[0], Ax[0], Ay[0])
+    def none(flag, w0, g0, Ax0, Ay0, alpha):
+        no = jnp.zeros(alpha.shape, bool)
+        return (Ax0, Ax0, Ax0), no, no
+
+    # Only where some point of the batch has such a motion.
+    return (flag,) + jax.lax.cond(jnp.any(flag), motion, none, flag, w[0], g[0], Ax[0], Ay[0], alpha)
 
 
 def _self_motion_alpha(robot, Ax, Ay):
@@ -352,7 +353,8 @@ def _self_motion_alpha(robot, Ax, Ay):
     leg 1's circle by the widest chord."""
     a = jnp.asarray(2 * np.pi * np.arange(64) / 64, Ax[0].dtype)[:, None]
     st = _starts(robot, Ax, Ay, jnp.cos(a), jnp.sin(a))
-    score = jnp.where(st.sine > 1e-6, 1 + st.sine, st.chord)
+    sine = jnp.abs(st.det) / jnp.where(st.frob > 0, st.frob, 1.0)
+    score = jnp.where(sine > 1e-6, 1 + sine, st.reach)
     return jnp.take(a[:, 0], jnp.argmax(score, 0))
 
 
@@ -383,31 +385,32 @@ def _fk_flat(robot, q):
     alpha = jnp.arctan2(zi, zr)
     size = _size(robot)
     # Translational self-motion: its roots (a quadruple one at alpha_0) give way to one pose.
-    trans, rep = _translational_self_motion(robot, Ax, Ay, size)
-    cluster = trans & (jnp.abs(wrap_angle(alpha - rep[2])) < 1e-2)
-    first = cluster & (jnp.cumsum(cluster, 0) == 1)
+    trans, rep, cluster, first = _translational_self_motion(robot, Ax, Ay, alpha)
     # A self-motion over every orientation: starts at the best-conditioned sample.
     alpha = jnp.where(vanishing, jax.lax.cond(jnp.any(vanishing), _self_motion_alpha, lambda *a: jnp.zeros_like(Ax[0]),
                                               robot, Ax, Ay), alpha)
-    st = _starts(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha))
+    sin_a, cos_a = sincos_cephes(alpha)                                # alpha in [-pi, pi]
+    st = _starts(robot, Ax, Ay, cos_a, sin_a)
     # Where the two linear rows are (nearly) parallel, Cramer's u is meaningless (0 / 0 at a
     # parallelogram leg pair): start from the line-circle intersection that fits the other
     # row; at a double root both may fit, and the second root of the pair takes the other one.
-    line = st.sine < LINE_SINE
-    plus = jnp.abs(st.r_plus) <= jnp.abs(st.r_minus)
-    ambiguous = jnp.abs(st.r_plus - st.r_minus) <= AMBIGUOUS_ROW * st.row_scale
-    close = jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) < PAIR_GAP    # (6, 6, n)
-    earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
+    line = jnp.abs(st.det) < LINE_SINE * st.frob
+    plus = st.r_foot * st.r_chord <= 0                                 # |r_foot + r_chord| <= |r_foot - r_chord|
+    ambiguous = 4 * st.r_chord * st.r_chord <= AMBIGUOUS_ROW ** 2 * st.row_scale2
     pair = line & ambiguous & near
-    flip = jnp.any(earlier & close & pair[:, None] & pair[None] & (plus[:, None] == plus[None]), 1)
-    plus = plus ^ flip
-    pick = lambda k: jnp.where(line, jnp.where(plus, st.plus[k], st.minus[k]), st.cramer[k])
+    cos_gap = np.cos(PAIR_GAP)
+    flip = [jnp.zeros_like(near[0])] * 6
+    for j in range(6):
+        for k in range(j):   # |alpha_j - alpha_k| < PAIR_GAP, as cos(alpha_j - alpha_k) > cos(PAIR_GAP)
+            close = cos_a[j] * cos_a[k] + sin_a[j] * sin_a[k] > cos_gap
+            flip[j] = flip[j] | (close & pair[j] & pair[k] & (plus[j] == plus[k]))
+    sign = jnp.where(plus ^ jnp.stack(flip), 1.0, -1.0)
     # On a self-motion over every orientation: Cramer's pose in slot 0, the two intersections
     # in slots 1 and 2 (those that close are kept).
     slot = jnp.arange(6)[:, None]
-    sm_x = jnp.where(slot == 0, st.cramer[0], jnp.where(slot == 1, st.plus[0], st.minus[0]))
-    sm_y = jnp.where(slot == 0, st.cramer[1], jnp.where(slot == 1, st.plus[1], st.minus[1]))
-    start = (jnp.where(vanishing, sm_x, pick(0)), jnp.where(vanishing, sm_y, pick(1)), alpha)
+    sign = jnp.where(vanishing, jnp.where(slot == 1, 1.0, -1.0), sign)
+    line = jnp.where(vanishing, slot > 0, line)
+    start = tuple(jnp.where(line, f + sign * h, cr) for f, h, cr in zip(st.foot, st.chord, st.cramer)) + (alpha,)
     # Lengths spanning decades (the robot's size over its shortest coupler above WIDE_RATIO):
     # the roots come less accurately and Newton needs more steps.
     wide = size > WIDE_RATIO * jnp.min(robot.coupler)
@@ -415,18 +418,22 @@ def _fk_flat(robot, q):
                                lambda s: _newton(robot, Ax, Ay, s, NEWTON_ITERS), start)  # alpha in (-pi, pi]
     # No Newton on a continuum of poses (singular Jacobian): the starts close already.
     keep = vanishing | first
-    x = jnp.where(first, rep[0], jnp.where(vanishing, start[0], x))
-    y = jnp.where(first, rep[1], jnp.where(vanishing, start[1], y))
-    alpha = wrap_angle(jnp.where(first, rep[2], jnp.where(vanishing, start[2], alpha)))
+    # (Under a cond: elsewhere XLA would recompute the starts here.)
+    x, y, alpha = jax.lax.cond(
+        jnp.any(vanishing | trans),
+        lambda v, s: tuple(jnp.where(first, r, jnp.where(vanishing, s0, s1)) for r, s0, s1 in zip(rep, s, v)),
+        lambda v, s: v, (x, y, alpha), start)
+    alpha = wrap_angle(alpha)
     tol = 1e4 * eps(dt) * size
     ok = (near | keep) & ~(cluster & ~first) & (~vanishing | (slot < 3)) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
-    legs = _closure_legs(robot, Ax, Ay, x, y, alpha)
+    legs = _closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_cephes)  # alpha in (-pi, pi]
     for i, (dx, dy, _, _) in enumerate(legs):
         ok = ok & (jnp.abs(jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]) <= tol)
     # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
     # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
     gap = jnp.maximum(jnp.maximum(jnp.abs(x[:, None] - x[None]), jnp.abs(y[:, None] - y[None])),
                       jnp.abs(wrap_angle(alpha[:, None] - alpha[None])) * size)
+    earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
     dup = jnp.any(earlier & (gap <= 30 * jnp.sqrt(eps(dt)) * size) & ok[None] & ok[:, None], 1)
     ok = ok & ~dup
     motion = vanishing | trans
@@ -438,10 +445,10 @@ def _fk_flat(robot, q):
     outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
     uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs, size)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
                       | motion | outside)
-    x, y, alpha, ok, uncertain = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok, uncertain])
+    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain, 0.0)])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
-    status = jnp.concatenate([uncertain.T, motion[:, None]], 1).astype(dt)
-    return jnp.where(ok.T[..., None], pose, jnp.nan), status
+    status = jnp.concatenate([(code > 1.5).T, motion[:, None]], 1).astype(dt)
+    return jnp.where((code > 0.5).T[..., None], pose, jnp.nan), status
 
 
 @jax.custom_jvp
