@@ -15,8 +15,15 @@ real assembly modes. Its coefficients are computed exactly from 8 samples of F b
 Fourier transform (no symbolic expansion), its roots by Aberth-Ehrlich iterations (pure jnp:
 runs on CPU and GPU, inside jit and vmap), and each root is polished by Newton on the full
 three-equation system (closed-form Jacobian, 2 A of the kinematics) and accepted only if it
-closes every loop. alpha = pi is an ordinary point here (no tan(alpha/2) blow-up); a
-singular 2x2 system at a root is handled by Newton.
+closes every loop. alpha = pi is an ordinary point here (no tan(alpha/2) blow-up).
+
+Degenerate cases. Leg 1 (the reference of the eliminant) is the leg with the shortest coupler.
+Where the 2x2 system is rank-deficient at a root (a parallelogram leg pair: two modes share
+one orientation, a double root), the translation starts from the two intersections of the
+remaining line with leg 1's circle, one per root of the pair. Poses at a near-double root
+(type-II singular) are kept and flagged ``uncertain``; a continuum of poses (the eliminant
+vanishing identically, or a circular translation) is flagged ``self_motion`` and reported by
+one pose per branch.
 
 Layout. The kernel works on a flat batch of n joint vectors with the batch as the last axis
 and the 6 roots (and the 3 legs) as leading axes or Python lists, in real arithmetic: every
@@ -106,14 +113,6 @@ def _cramer(robot, Ax, Ay, c, s):
         rows.append((2 * (rx - gx), 2 * (ry - gy), b))
     (m00, m01, b0), (m10, m11, b1) = rows
     return m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
-
-
-def _translation(robot, Ax, Ay, c, s):
-    """S = a_1 - R p_1 from the linear equations at cos/sin c, s (a start for Newton)."""
-    det, nx, ny = _cramer(robot, Ax, Ay, c, s)
-    safe = jnp.where(det == 0, 1.0, det)
-    p1 = robot.platform[0]
-    return Ax[0] + nx / safe - (c * p1[0] - s * p1[1]), Ay[0] + ny / safe - (s * p1[0] + c * p1[1])
 
 
 def _aberth(cr, ci, max_iters):
@@ -233,14 +232,16 @@ def _sorted_by(key, values):
             for v in values]
 
 
-def _reference_first(robot, q):
+def _reference_first(robot, Ax, Ay):
     """Legs cycled so that leg 1, the reference circle of the eliminant, has the shortest
     coupler: subtracting a long leg's squared closure from a short one's loses the short
-    leg's digits (lengths spanning decades). Returns (robot, q (n, 3)) reordered."""
-    order = (jnp.argmin(robot.coupler) + jnp.arange(3)) % 3
+    leg's digits (lengths spanning decades). Returns (robot, Ax, Ay) reordered."""
+    k = jnp.argmin(robot.coupler)
+    order = (k + jnp.arange(3)) % 3
     leaves = [jnp.take(jnp.asarray(v), order, axis=0) for v in (robot.base, robot.crank, robot.coupler,
                                                                    robot.platform)]
-    return Manipulator.tree_unflatten(None, leaves + [None]), jnp.take(q, order, axis=1)
+    cycle = lambda v: [jnp.where(k == 0, v[j], jnp.where(k == 1, v[(j + 1) % 3], v[(j + 2) % 3])) for j in range(3)]
+    return Manipulator.tree_unflatten(None, leaves + [None]), cycle(Ax), cycle(Ay)
 
 
 class _Starts(NamedTuple):
@@ -363,8 +364,7 @@ def _fk_flat(robot, q):
     (n, 7) float: columns 0-5 are 1 where a pose is uncertain (near a double root or on a
     self-motion), column 6 is 1 where the configuration has a self-motion."""
     dt = q.dtype
-    robot, q = _reference_first(robot, q)
-    Ax, Ay = _elbow_lists(robot, q)                                    # 3 x (n,)
+    robot, Ax, Ay = _reference_first(robot, *_elbow_lists(robot, q))  # 3 x (n,) each
     cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
     det8, nx8, ny8 = _cramer(robot, Ax, Ay, *cs)
     F = nx8 * nx8 + ny8 * ny8 - robot.coupler[0] ** 2 * det8 * det8    # (8, n)

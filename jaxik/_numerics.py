@@ -16,10 +16,10 @@ REACH_TOL_ULPS = 64.0
 # is below LINE_SINE the translation starts from the line-circle intersections, not Cramer's
 # rule; two intersections whose other-row residuals differ by at most AMBIGUOUS_ROW x the
 # row's scale both fit (a parallelogram leg pair), and of two such roots within PAIR_GAP rad
-# (a double root, split by rounding up to about 1e-5) the second takes the other one. The eliminant vanishes identically
-# (a self-motion) below SELF_MOTION_ULPS eps x a bound on its terms (on random joint vectors
-# of the paper robot it stays above 1.5e-3 of the bound); a pose is uncertain where the
-# scaled det A is below UNCERTAIN_SQRT_EPS sqrt(eps).
+# (a double root, split by rounding up to about 1e-5) the second takes the other one. The
+# eliminant vanishes identically (a self-motion) below SELF_MOTION_ULPS eps x a bound on its
+# terms (on random joint vectors of the paper robot it stays above 1.5e-3 of the bound); a
+# pose is uncertain where the scaled det A is below UNCERTAIN_SQRT_EPS sqrt(eps).
 LINE_SINE = 1e-3
 AMBIGUOUS_ROW = 1e-3
 PAIR_GAP = 1e-3
