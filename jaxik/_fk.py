@@ -74,7 +74,8 @@ class FKSolution(NamedTuple):
     valid:       (*batch, 6) bool.
     uncertain:   (*batch, 6) bool, valid poses at a near-double root of the eliminant
                  (a type-II singular pose: |det A| with rows scaled by l2_i and the
-                 orientation column by the robot size below UNCERTAIN_SQRT_EPS sqrt(eps)),
+                 orientation column by the platform's RMS radius below
+                 UNCERTAIN_SQRT_EPS sqrt(eps)),
                  where rounding can merge two modes or split one; every pose of a
                  self-motion; every pose of a robot outside the supported range
                  (platform diameter > RANGE_RATIO x shortest coupler), where a mode
@@ -301,11 +302,15 @@ def _terms_bound(robot, Ax, Ay, c, s):
     return mm * (bb + l2[0] ** 2 * mm)
 
 
-def _scaled_det_a(robot, legs, size):
-    """det A with row i divided by l2_i and the orientation column by the robot size:
-    about 1 for a well-conditioned pose, 0 at a type-II singularity."""
+def _scaled_det_a(robot, legs):
+    """det A with row i divided by l2_i and the orientation column by the platform's RMS
+    radius about its centroid (det A does not depend on the reference point): about 1 for a
+    well-conditioned pose, 0 at a type-II singularity."""
+    p = robot.platform
+    c = p - jnp.mean(p, 0)
+    radius = jnp.sqrt(jnp.mean(jnp.sum(c * c, -1)))
     rows = [(dx, dy, rx * dy - ry * dx) for dx, dy, rx, ry in legs]
-    return adjugate_det_rows(rows)[1] * (1 / (robot.coupler[0] * robot.coupler[1] * robot.coupler[2] * size))
+    return adjugate_det_rows(rows)[1] * (1 / (robot.coupler[0] * robot.coupler[1] * robot.coupler[2] * radius))
 
 
 def _translational_self_motion(robot, Ax, Ay, alpha):
@@ -443,7 +448,7 @@ def _fk_flat(robot, q):
     diam = functools.reduce(jnp.maximum, [jnp.hypot(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1])
                                           for i, j in ((0, 1), (0, 2), (1, 2))])
     outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
-    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs, size)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
+    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
                       | motion | outside)
     x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain, 0.0)])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)

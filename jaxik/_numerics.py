@@ -24,7 +24,7 @@ LINE_SINE = 1e-3
 AMBIGUOUS_ROW = 1e-3
 PAIR_GAP = 1e-3
 SELF_MOTION_ULPS = 64.0
-UNCERTAIN_SQRT_EPS = 100.0
+UNCERTAIN_SQRT_EPS = 10.0
 # Robots larger than WIDE_RATIO x their shortest coupler get more Newton steps in fk.
 WIDE_RATIO = 100.0
 # fk's supported range: platform diameter <= RANGE_RATIO x shortest coupler (no mode missed

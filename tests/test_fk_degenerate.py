@@ -62,13 +62,14 @@ def same_set(robot, q, found, order=(0, 1, 2), tol=1e-6):
 
 
 def scaled_det_a(robot, q, pose):
-    """det A with rows divided by l2_i and the orientation column by the robot size (NumPy)."""
+    """det A with rows divided by l2_i and the orientation column by the platform's RMS radius
+    about its centroid (NumPy)."""
     A = np.asarray(robot.base) + np.asarray(robot.crank)[:, None] * unit(np.asarray(q))
-    rp = np.asarray(robot.platform) @ rot(pose[2]).T
+    p = np.asarray(robot.platform)
+    rp = p @ rot(pose[2]).T
     d = pose[:2] + rp - A
-    size = (np.max(np.asarray(robot.crank) + np.asarray(robot.coupler)) + np.abs(np.asarray(robot.base)).max()
-            + np.abs(np.asarray(robot.platform)).max())
-    rows = np.stack([d[:, 0], d[:, 1], (rp[:, 0] * d[:, 1] - rp[:, 1] * d[:, 0]) / size], -1)
+    radius = np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, -1)))
+    rows = np.stack([d[:, 0], d[:, 1], (rp[:, 0] * d[:, 1] - rp[:, 1] * d[:, 0]) / radius], -1)
     return np.linalg.det(rows / np.asarray(robot.coupler)[:, None])
 
 
