@@ -46,8 +46,8 @@ import numpy as np
 from ._ik import check_robot
 from ._jacobians import adjugate_det_rows
 from ._manipulator import Manipulator, elbows
-from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS, WIDE_RATIO,
-                        eps, sincos_cephes, sincos_xla, wrap_angle)
+from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
+                        WIDE_RATIO, eps, sincos_cephes, sincos_xla, wrap_angle)
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -76,12 +76,13 @@ class FKSolution(NamedTuple):
                  (a type-II singular pose: |det A| with rows scaled by l2_i and the
                  orientation column by the platform's RMS radius below
                  UNCERTAIN_SQRT_EPS sqrt(eps)),
-                 where rounding can merge two modes or split one; every pose of a
-                 self-motion; every pose of a robot outside the supported range
+                 where rounding can merge two modes or split one; every pose where
+                 q has a self-motion; every pose of a robot outside the supported range
                  (platform diameter > RANGE_RATIO x shortest coupler), where a mode
                  can be missed.
     self_motion: (*batch,) bool, the platform can move with q locked (a continuum of
-                 poses); each branch is then reported by one valid, uncertain pose.
+                 poses); each branch is then reported by one valid, uncertain pose
+                 (whose derivative with respect to q does not exist: not finite).
     """
 
     pose: jax.Array
@@ -340,8 +341,8 @@ def _translational_self_motion(robot, Ax, Ay, alpha):
         gn = jnp.sqrt(gx * gx + gy * gy)
         gn = jnp.where(gn > 0, gn, 1.0)
         c, s = jnp.cos(a0), jnp.sin(a0)
-        pose = (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]), Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]),
-                a0)
+        pose = (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]),
+                Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]), a0)
         cluster = flag & (jnp.abs(wrap_angle(alpha - a0)) < 1e-2)
         return pose, cluster, cluster & (jnp.cumsum(cluster, 0) == 1)
 
@@ -366,8 +367,8 @@ def _self_motion_alpha(robot, Ax, Ay):
 
 def _fk_flat(robot, q):
     """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid, and status
-    (n, 7) float: columns 0-5 are 1 where a pose is uncertain (near a double root or on a
-    self-motion), column 6 is 1 where the configuration has a self-motion."""
+    (n, 7) float: columns 0-5 are 1 where a pose is uncertain (see FKSolution), column 6 is
+    1 where the configuration has a self-motion."""
     dt = q.dtype
     robot, Ax, Ay = _reference_first(robot, *_elbow_lists(robot, q))  # 3 x (n,) each
     cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
@@ -430,7 +431,8 @@ def _fk_flat(robot, q):
         lambda v, s: v, (x, y, alpha), start)
     alpha = wrap_angle(alpha)
     tol = 1e4 * eps(dt) * size
-    ok = (near | keep) & ~(cluster & ~first) & (~vanishing | (slot < 3)) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
+    ok = (near | keep) & ~(cluster & ~first) & (~vanishing | (slot < 3))
+    ok = ok & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
     legs = _closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_cephes)  # alpha in (-pi, pi]
     for i, (dx, dy, _, _) in enumerate(legs):
         ok = ok & (jnp.abs(jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]) <= tol)
