@@ -58,7 +58,8 @@ _HARMONIC = np.arange(4)[:, None] * _SAMPLE_ALPHA                     # (4, 8): 
 #: the closure equations. On 80,000 random joint vectors of 4 robots every root near the unit
 #: circle had converged to 1e-10 after 16 Aberth iterations.
 ABERTH_MAX_ITERS, NEWTON_ITERS = 60, 6
-#: Newton steps for robots whose size exceeds WIDE_RATIO x their shortest coupler.
+#: Newton steps (rounded up to a multiple of NEWTON_ITERS) for robots whose size exceeds
+#: WIDE_RATIO x their shortest coupler.
 NEWTON_ITERS_WIDE = 40
 #: Joint vectors solved together (on 2 CPU cores 4096 was as fast as 2048 and faster than 8192
 #: to 65536, and than one block at 2 x 10^4 and 10^6 points); larger batches
@@ -420,8 +421,8 @@ def _fk_flat(robot, q):
     # Lengths spanning decades (the robot's size over its shortest coupler above WIDE_RATIO):
     # the roots come less accurately and Newton needs more steps.
     wide = size > WIDE_RATIO * jnp.min(robot.coupler)
-    x, y, alpha = jax.lax.cond(wide, lambda s: _newton(robot, Ax, Ay, s, NEWTON_ITERS_WIDE),
-                               lambda s: _newton(robot, Ax, Ay, s, NEWTON_ITERS), start)  # alpha in (-pi, pi]
+    rounds = jnp.where(wide, -(-NEWTON_ITERS_WIDE // NEWTON_ITERS), 1)  # one compiled Newton body
+    x, y, alpha = jax.lax.fori_loop(0, rounds, lambda _, s: _newton(robot, Ax, Ay, s, NEWTON_ITERS), start)
     # No Newton on a continuum of poses (singular Jacobian): the starts close already.
     keep = vanishing | first
     # (Under a cond: elsewhere XLA would recompute the starts here.)
