@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from typing import Optional, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._numerics import JOINT_LIMIT_MAX
+
 _LEAVES = ("base", "crank", "coupler", "platform", "joint_limits")
+
+#: Working modes: row m holds the elbow signs (sigma_1, sigma_2, sigma_3) of mode m,
+#: in ``itertools.product((+1, -1), repeat=3)`` order: mode 0 = (+,+,+) ... mode 7 = (-,-,-).
+MODES = np.array(list(itertools.product((1, -1), repeat=3)), dtype=np.int8)
+MODES.setflags(write=False)
 
 
 def _is_traced(v) -> bool:
@@ -28,6 +36,20 @@ def _as_geometry(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
+def _check_joint_limits(lim: np.ndarray) -> np.ndarray:
+    """[lower, upper] rows with 0 < upper - lower <= 2 pi (up to the rounding of lower + 2 pi),
+    anywhere on the real line up to JOINT_LIMIT_MAX (compared modulo 2 pi, see within_limits)."""
+    if np.any(np.abs(lim) > JOINT_LIMIT_MAX):
+        raise ValueError(f"Manipulator: joint_limits beyond +-{JOINT_LIMIT_MAX:g} rad lose their place "
+                         f"modulo 2 pi; give them within a few turns of zero, got {lim.tolist()}")
+    width = lim[:, 1] - lim[:, 0]
+    full = 2 * np.pi + 4 * np.spacing(np.maximum(np.abs(lim).max(axis=1), 2 * np.pi))
+    if np.any(width <= 0) or np.any(width > full):
+        raise ValueError("Manipulator: joint_limits need lower < upper <= lower + 2 pi, "
+                         f"got {lim.tolist()}")
+    return lim
+
+
 @jax.tree_util.register_pytree_node_class
 @dataclasses.dataclass(frozen=True, eq=False)
 class Manipulator:
@@ -43,7 +65,8 @@ class Manipulator:
       coupler: (3,) coupler lengths l2_i > 0.
       platform: (3, 2) platform vertices p_i in the platform frame, relative to S.
       joint_limits: optional (3, 2) [lower, upper] per actuated joint, radians,
-        lower < upper <= lower + 2 pi; an interval may cross +-pi (e.g. [2, 4]).
+        lower < upper <= lower + 2 pi, compared modulo 2 pi: an interval may cross +-pi
+        ([2, 4]) or lie turns away ([2 + 2 pi, 4 + 2 pi] is the same joint range).
 
     Every array is a pytree leaf, so ``jax.grad`` flows into the geometry and
     ``jax.vmap`` over a stacked batch (:meth:`stack`) evaluates many designs.
@@ -85,11 +108,7 @@ class Manipulator:
                 if np.linalg.norm(base[i] - base[j]) <= 1e-12 * scale:
                     raise ValueError(f"Manipulator: base points {i} and {j} coincide ({base[i].tolist()})")
             if joint_limits is not None:
-                joint_limits = _as_geometry("joint_limits", joint_limits, (3, 2))
-                width = joint_limits[:, 1] - joint_limits[:, 0]
-                if np.any(width <= 0) or np.any(width > 2 * np.pi):
-                    raise ValueError("Manipulator: joint_limits need lower < upper <= lower + 2 pi, "
-                                     f"got {joint_limits.tolist()}")
+                joint_limits = _check_joint_limits(_as_geometry("joint_limits", joint_limits, (3, 2)))
         for name, v in zip(_LEAVES, (base, crank, coupler, platform, joint_limits)):
             object.__setattr__(self, name, v)
 
@@ -111,8 +130,36 @@ class Manipulator:
         platform of circumradius ``platform_radius`` with S at its centroid.
 
         B = (0, 0), (s, 0), (s/2, s sqrt(3)/2); p_i = l3 (cos phi_i, sin phi_i) with
-        phi = (pi, -pi/3, pi/3), so alpha is the direction from vertex a to S.
+        phi = (pi, -pi/3, pi/3), so alpha is the direction from vertex a to S. ``crank`` and
+        ``coupler`` are scalars or (3,). Every argument may be a traced scalar (inside
+        ``jax.grad``, ``jit`` or ``vmap``), so gradients flow from a parametrisation; concrete
+        values are validated (positive, finite), traced ones only by shape.
+
+        >>> g = jax.grad(lambda c: Manipulator.symmetric(crank=c).crank.sum())(1.0)
+        >>> float(g)
+        3.0
         """
+        args = (base_side, crank, coupler, platform_radius)
+        if any(_is_traced(v) for v in args + (joint_limits,)):
+            for name, v in (("base_side", base_side), ("platform_radius", platform_radius)):
+                if jnp.ndim(v) != 0:
+                    raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
+                if not _is_traced(v) and not (np.isfinite(float(v)) and float(v) > 0):
+                    raise ValueError(f"Manipulator.symmetric: {name} must be positive, got {v}")
+            dt = jnp.result_type(*(jnp.asarray(v) for v in args), float)
+            s, l3 = jnp.asarray(base_side, dt), jnp.asarray(platform_radius, dt)
+            lengths = []
+            for name, v in (("crank", crank), ("coupler", coupler)):
+                if jnp.ndim(v) not in (0, 1) or (jnp.ndim(v) == 1 and jnp.shape(v) != (3,)):
+                    raise ValueError(f"Manipulator.symmetric: {name} must be a scalar or have shape (3,), "
+                                     f"got {jnp.shape(v)}")
+                if not _is_traced(v) and np.any(~(np.asarray(v, float) > 0)):
+                    raise ValueError(f"Manipulator.symmetric: {name} lengths must be positive, got {v}")
+                lengths.append(jnp.broadcast_to(jnp.asarray(v, dt), (3,)))
+            unit = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(3) / 2]], dt)
+            phi = np.array([np.pi, -np.pi / 3, np.pi / 3])
+            circle = jnp.asarray(np.stack([np.cos(phi), np.sin(phi)], axis=-1), dt)
+            return cls(s * unit, lengths[0], lengths[1], l3 * circle, joint_limits)
         s, l3 = float(base_side), float(platform_radius)
         if not (np.isfinite(s) and s > 0):
             raise ValueError(f"Manipulator.symmetric: base_side must be positive, got {base_side}")
