@@ -15,8 +15,15 @@ real assembly modes. Its coefficients are computed exactly from 8 samples of F b
 Fourier transform (no symbolic expansion), its roots by Aberth-Ehrlich iterations (pure jnp:
 runs on CPU and GPU, inside jit and vmap), and each root is polished by Newton on the full
 three-equation system (closed-form Jacobian, 2 A of the kinematics) and accepted only if it
-closes every loop. alpha = pi is an ordinary point here (no tan(alpha/2) blow-up); a
-singular 2x2 system at a root is handled by Newton.
+closes every loop. alpha = pi is an ordinary point here (no tan(alpha/2) blow-up).
+
+Degenerate cases. Leg 1 (the reference of the eliminant) is the leg with the shortest coupler.
+Where the 2x2 system is rank-deficient at a root (a parallelogram leg pair: two modes share
+one orientation, a double root), the translation starts from the two intersections of the
+remaining line with leg 1's circle, one per root of the pair. Poses at a near-double root
+(type-II singular) are kept and flagged ``uncertain``; a continuum of poses (the eliminant
+vanishing identically, or a circular translation) is flagged ``self_motion`` and reported by
+one pose per branch.
 
 Layout. The kernel works on a flat batch of n joint vectors with the batch as the last axis
 and the 6 roots (and the 3 legs) as leading axes or Python lists, in real arithmetic: every
@@ -40,11 +47,12 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._closure import (closure_legs, closure_lengths, closure_rows, closure_sq, default_closure_tol, elbow_lists,
                        max_closure, newton, robot_size)
-from ._manipulator import Manipulator
-from ._matrix3 import solve3
-from ._numerics import UNIT_CIRCLE_BAND, eps, same_root_tol, wrap_angle
-from ._validation import prepare_joints
 from ._display import result_repr
+from ._manipulator import Manipulator
+from ._matrix3 import adjugate_det_rows, solve3
+from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
+                        UNIT_CIRCLE_BAND, WIDE_RATIO, eps, same_root_tol, sincos_cephes, wrap_angle)
+from ._validation import prepare_joints
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -55,6 +63,9 @@ _HARMONIC = np.arange(4)[:, None] * _SAMPLE_ALPHA                     # (4, 8): 
 #: the closure equations. On 80,000 random joint vectors of 4 robots every root near the unit
 #: circle had converged to 1e-10 after 16 Aberth iterations.
 ABERTH_MAX_ITERS, NEWTON_ITERS = 60, 6
+#: Newton steps (rounded up to a multiple of NEWTON_ITERS) for robots whose size exceeds
+#: WIDE_RATIO x their shortest coupler.
+NEWTON_ITERS_WIDE = 40
 #: Joint vectors solved together (on 2 CPU cores 4096 was as fast as 2048 and faster than 8192
 #: to 65536, and than one block at 2 x 10^4 and 10^6 points); larger batches
 #: run block after block.
@@ -64,13 +75,26 @@ BLOCK = 4096
 class FKSolution(NamedTuple):
     """Result of :func:`fk`.
 
-    pose:  (*batch, 6, 3) every real assembly mode (x, y, alpha), by increasing alpha,
-           NaN-padded.
-    valid: (*batch, 6) bool.
+    pose:        (*batch, 6, 3) every real assembly mode (x, y, alpha), by increasing alpha,
+                 NaN-padded.
+    valid:       (*batch, 6) bool.
+    uncertain:   (*batch, 6) bool, valid poses at a near-double root of the eliminant
+                 (a type-II singular pose: |det A| with rows scaled by l2_i and the
+                 orientation column by the platform's RMS radius below
+                 UNCERTAIN_SQRT_EPS sqrt(eps)),
+                 where rounding can merge two modes or split one; every pose where
+                 q has a self-motion; every pose of a robot outside the supported range
+                 (platform diameter > RANGE_RATIO x shortest coupler), where a mode
+                 can be missed.
+    self_motion: (*batch,) bool, the platform can move with q locked (a continuum of
+                 poses); each branch is then reported by one valid, uncertain pose
+                 (whose derivative with respect to q does not exist: not finite).
     """
 
     pose: jax.Array
     valid: jax.Array
+    uncertain: jax.Array
+    self_motion: jax.Array
 
     __repr__ = result_repr
 
@@ -93,14 +117,6 @@ def _cramer(robot, Ax, Ay, c, s):
         rows.append((2 * (rx - gx), 2 * (ry - gy), b))
     (m00, m01, b0), (m10, m11, b1) = rows
     return m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
-
-
-def _translation(robot, Ax, Ay, c, s):
-    """S = a_1 - R p_1 from the linear equations at cos/sin c, s (a start for Newton)."""
-    det, nx, ny = _cramer(robot, Ax, Ay, c, s)
-    safe = jnp.where(det == 0, 1.0, det)
-    p1 = robot.platform[0]
-    return Ax[0] + nx / safe - (c * p1[0] - s * p1[1]), Ay[0] + ny / safe - (s * p1[0] + c * p1[1])
 
 
 def _aberth(cr, ci, max_iters):
@@ -159,32 +175,208 @@ def _sorted_by(key, values):
             for v in values]
 
 
+def _reference_first(robot, Ax, Ay):
+    """Legs cycled so that leg 1, the reference circle of the eliminant, has the shortest
+    coupler: subtracting a long leg's squared closure from a short one's loses the short
+    leg's digits (lengths spanning decades). Returns (robot, Ax, Ay) reordered."""
+    k = jnp.argmin(robot.coupler)
+    order = (k + jnp.arange(3)) % 3
+    leaves = [jnp.take(jnp.asarray(v), order, axis=0) for v in (robot.base, robot.crank, robot.coupler,
+                                                                   robot.platform)]
+    cycle = lambda v: [jnp.where(k == 0, v[j], jnp.where(k == 1, v[(j + 1) % 3], v[(j + 2) % 3])) for j in range(3)]
+    return Manipulator.tree_unflatten(None, leaves + [None]), cycle(Ax), cycle(Ay)
+
+
+class _Starts(NamedTuple):
+    """Translation starts at an orientation, as S = (x, y): Cramer's rule on the two linear rows
+    M u = b (u = a_1 - A_1), and the intersections foot +- chord of the dominant row's line with
+    leg 1's circle |u| = l2_1 (the other row's residual there: r_foot +- r_chord)."""
+
+    cramer: tuple
+    foot: tuple
+    chord: tuple
+    det: jax.Array        # det M
+    frob: jax.Array       # |M|_F^2
+    r_foot: jax.Array
+    r_chord: jax.Array
+    row_scale2: jax.Array  # |m_k|^2 l2_1^2 + b_k^2 of the dominant row k (the residuals' scale, squared)
+    reach: jax.Array      # (l2_1^2 - |foot|^2) / l2_1^2: >= 0 where the line meets the circle
+
+
+def _starts(robot, Ax, Ay, c, s):
+    """Every translation start at cos/sin c, s (see :class:`_Starts`)."""
+    p, l2 = robot.platform, robot.coupler
+    rows = []
+    for i in (1, 2):
+        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
+        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
+        rx, ry = c * ex - s * ey, s * ex + c * ey
+        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
+        rows.append((2 * (rx - gx), 2 * (ry - gy), b))
+    (m00, m01, b0), (m10, m11, b1) = rows
+    det, nx, ny = m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
+    n0, n1 = m00 * m00 + m01 * m01, m10 * m10 + m11 * m11
+    first = n0 >= n1
+    mx, my, b, nn = (jnp.where(first, u, v) for u, v in ((m00, m10), (m01, m11), (b0, b1), (n0, n1)))
+    ox, oy, bo = (jnp.where(first, v, u) for u, v in ((m00, m10), (m01, m11), (b0, b1)))
+    inv = jax.lax.rsqrt(jnp.where(nn > 0, nn, 1.0))                   # 1 / |m|
+    t = b * inv * inv                                                  # foot of the line: u_0 = t m
+    reach = 1 - t * t * nn / l2[0] ** 2
+    h = jnp.sqrt(jnp.maximum(reach, 0.0)) * l2[0] * inv                # half chord / |m|
+    p1 = robot.platform[0]
+    sx, sy = Ax[0] - (c * p1[0] - s * p1[1]), Ay[0] - (s * p1[0] + c * p1[1])  # S = u + these
+    inv_det = 1 / jnp.where(det == 0, 1.0, det)
+    return _Starts((sx + nx * inv_det, sy + ny * inv_det), (sx + t * mx, sy + t * my), (-h * my, h * mx),
+                   det, n0 + n1, t * (ox * mx + oy * my) - bo, h * (oy * mx - ox * my),
+                   nn * l2[0] ** 2 + b * b, reach)
+
+
+def _terms_bound(robot, Ax, Ay, c, s):
+    """|M|_F^2 (|b|^2 + l2_1^2 |M|_F^2) at cos/sin c, s: bounds both terms of the eliminant."""
+    p, l2 = robot.platform, robot.coupler
+    mm, bb = 0.0, 0.0
+    for i in (1, 2):
+        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
+        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
+        rx, ry = c * ex - s * ey, s * ex + c * ey
+        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
+        mm, bb = mm + 4 * ((rx - gx) ** 2 + (ry - gy) ** 2), bb + b * b
+    return mm * (bb + l2[0] ** 2 * mm)
+
+
+def _scaled_det_a(robot, legs):
+    """det A with row i divided by l2_i and the orientation column by the platform's RMS
+    radius about its centroid (det A does not depend on the reference point): about 1 for a
+    well-conditioned pose, 0 at a type-II singularity."""
+    p = robot.platform
+    c = p - jnp.mean(p, 0)
+    radius = jnp.sqrt(jnp.mean(jnp.sum(c * c, -1)))
+    rows = [(dx, dy, rx * dy - ry * dx) for dx, dy, rx, ry in legs]
+    return adjugate_det_rows(rows)[1] * (1 / (robot.coupler[0] * robot.coupler[1] * robot.coupler[2] * radius))
+
+
+def _translational_self_motion(robot, Ax, Ay, alpha):
+    """Elbow triangle congruent to the platform triangle (same orientation) with equal
+    couplers: at alpha_0 = arg((A_2 - A_1) / (p_2 - p_1)) the legs are parallel and equal
+    and the platform translates on a circle. Returns flag (n,), the representative pose
+    (x, y, alpha_0) and the roots alpha (6, n) that belong to it (the quadruple root at
+    alpha_0), with the first of them, which carries the pose."""
+    p, l2 = robot.platform, robot.coupler
+    e = [(p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]) for i in (1, 2)]
+    g = [(Ax[i] - Ax[0], Ay[i] - Ay[0]) for i in (1, 2)]
+    # w_i = g_i / e_i as complex numbers: equal and of modulus 1 at such a configuration.
+    w = []
+    for (ex, ey), (gx, gy) in zip(e, g):
+        ee = ex * ex + ey * ey
+        inv = 1 / jnp.where(ee > 0, ee, 1.0)
+        w.append(((gx * ex + gy * ey) * inv, (gy * ex - gx * ey) * inv))
+    tol = SELF_MOTION_ULPS * eps(Ax[0].dtype)
+    flag = (jnp.abs(w[0][0] - w[1][0]) + jnp.abs(w[0][1] - w[1][1]) <= tol)
+    flag = flag & (jnp.abs(w[0][0] * w[0][0] + w[0][1] * w[0][1] - 1) <= 2 * tol)
+    flag = flag & (jnp.max(l2) - jnp.min(l2) <= tol * jnp.max(l2))
+    flag = flag & (e[0][0] * e[1][1] - e[0][1] * e[1][0] != 0)          # a platform triangle
+
+    def motion(flag, w0, g0, Ax0, Ay0, alpha):
+        a0 = jnp.arctan2(w0[1], w0[0])
+        gx, gy = g0
+        gn = jnp.sqrt(gx * gx + gy * gy)
+        gn = jnp.where(gn > 0, gn, 1.0)
+        c, s = jnp.cos(a0), jnp.sin(a0)
+        pose = (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]),
+                Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]), a0)
+        cluster = flag & (jnp.abs(wrap_angle(alpha - a0)) < 1e-2)
+        return pose, cluster, cluster & (jnp.cumsum(cluster, 0) == 1)
+
+    def none(flag, w0, g0, Ax0, Ay0, alpha):
+        no = jnp.zeros(alpha.shape, bool)
+        return (Ax0, Ax0, Ax0), no, no
+
+    # Only where some point of the batch has such a motion.
+    return (flag,) + jax.lax.cond(jnp.any(flag), motion, none, flag, w[0], g[0], Ax[0], Ay[0], alpha)
+
+
+def _self_motion_alpha(robot, Ax, Ay):
+    """An orientation of a self-motion over every orientation, (n,): among 64, the one with
+    the best-conditioned Cramer system, or (rows parallel everywhere) where the line meets
+    leg 1's circle by the widest chord."""
+    a = jnp.asarray(2 * np.pi * np.arange(64) / 64, Ax[0].dtype)[:, None]
+    st = _starts(robot, Ax, Ay, jnp.cos(a), jnp.sin(a))
+    sine = jnp.abs(st.det) / jnp.where(st.frob > 0, st.frob, 1.0)
+    score = jnp.where(sine > 1e-6, 1 + sine, st.reach)
+    return jnp.take(a[:, 0], jnp.argmax(score, 0))
+
+
 def _fk_flat(robot, q):
-    """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid."""
+    """Every assembly mode for q (n, 3): pose (n, 6, 3), NaN where invalid, and status
+    (n, 7) float: columns 0-5 are 1 where a pose is uncertain (see FKSolution), column 6 is
+    1 where the configuration has a self-motion."""
     dt = q.dtype
-    Ax, Ay = elbow_lists(robot, q)                                    # 3 x (n,)
-    F = eliminant(robot, Ax, Ay, jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt),
-                  jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt))    # (8, n)
+    robot, Ax, Ay = _reference_first(robot, *elbow_lists(robot, q))  # 3 x (n,) each
+    cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
+    det8, nx8, ny8 = _cramer(robot, Ax, Ay, *cs)
+    F = nx8 * nx8 + ny8 * ny8 - robot.coupler[0] ** 2 * det8 * det8    # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
     # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
     dft = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)  # no TF32 on GPUs
     fr = dft(jnp.asarray(np.cos(_HARMONIC) / _N_SAMPLES, dt), F)
     fi = -dft(jnp.asarray(np.sin(_HARMONIC) / _N_SAMPLES, dt), F)
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
-    degenerate = ~(scale > 0)
-    fr, fi = fr / jnp.where(degenerate, 1.0, scale), fi / jnp.where(degenerate, 1.0, scale)
+    # F vanishes identically (relative to a bound on its terms, |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2)):
+    # the platform moves with q locked.
+    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(_terms_bound(robot, Ax, Ay, *cs), 0)
+    fr, fi = fr / jnp.where(scale > 0, scale, 1.0), fi / jnp.where(scale > 0, scale, 1.0)
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
     zr, zi, _ = _aberth(cr, ci, ABERTH_MAX_ITERS)                      # (6, n)
     near = jnp.abs(jnp.sqrt(zr * zr + zi * zi) - 1) < UNIT_CIRCLE_BAND
     alpha = jnp.arctan2(zi, zr)
-    start = _translation(robot, Ax, Ay, jnp.cos(alpha), jnp.sin(alpha)) + (alpha,)
-    x, y, alpha = newton(robot, Ax, Ay, start, NEWTON_ITERS)             # alpha in (-pi, pi]
     size = robot_size(robot)
+    # Translational self-motion: its roots (a quadruple one at alpha_0) give way to one pose.
+    trans, rep, cluster, first = _translational_self_motion(robot, Ax, Ay, alpha)
+    # A self-motion over every orientation: starts at the best-conditioned sample.
+    alpha = jnp.where(vanishing, jax.lax.cond(jnp.any(vanishing), _self_motion_alpha, lambda *a: jnp.zeros_like(Ax[0]),
+                                              robot, Ax, Ay), alpha)
+    sin_a, cos_a = sincos_cephes(alpha)                                # alpha in [-pi, pi]
+    st = _starts(robot, Ax, Ay, cos_a, sin_a)
+    # Where the two linear rows are (nearly) parallel, Cramer's u is meaningless (0 / 0 at a
+    # parallelogram leg pair): start from the line-circle intersection that fits the other
+    # row; at a double root both may fit, and the second root of the pair takes the other one.
+    line = jnp.abs(st.det) < LINE_SINE * st.frob
+    plus = st.r_foot * st.r_chord <= 0                                 # |r_foot + r_chord| <= |r_foot - r_chord|
+    ambiguous = 4 * st.r_chord * st.r_chord <= AMBIGUOUS_ROW ** 2 * st.row_scale2
+    pair = line & ambiguous & near
+    cos_gap = np.cos(PAIR_GAP)
+    flip = [jnp.zeros_like(near[0])] * 6
+    for j in range(6):
+        for k in range(j):   # |alpha_j - alpha_k| < PAIR_GAP, as cos(alpha_j - alpha_k) > cos(PAIR_GAP)
+            close = cos_a[j] * cos_a[k] + sin_a[j] * sin_a[k] > cos_gap
+            flip[j] = flip[j] | (close & pair[j] & pair[k] & (plus[j] == plus[k]))
+    sign = jnp.where(plus ^ jnp.stack(flip), 1.0, -1.0)
+    # On a self-motion over every orientation: Cramer's pose in slot 0, the two intersections
+    # in slots 1 and 2 (those that close are kept).
+    slot = jnp.arange(6)[:, None]
+    sign = jnp.where(vanishing, jnp.where(slot == 1, 1.0, -1.0), sign)
+    line = jnp.where(vanishing, slot > 0, line)
+    start = tuple(jnp.where(line, f + sign * h, cr) for f, h, cr in zip(st.foot, st.chord, st.cramer)) + (alpha,)
+    # Lengths spanning decades (the robot's size over its shortest coupler above WIDE_RATIO):
+    # the roots come less accurately and Newton needs more steps.
+    wide = size > WIDE_RATIO * jnp.min(robot.coupler)
+    rounds = jnp.where(wide, -(-NEWTON_ITERS_WIDE // NEWTON_ITERS), 1)  # one compiled Newton body
+    x, y, alpha = jax.lax.fori_loop(0, rounds, lambda _, s: newton(robot, Ax, Ay, s, NEWTON_ITERS), start)
+    # No Newton on a continuum of poses (singular Jacobian): the starts close already.
+    keep = vanishing | first
+    # (Under a cond: elsewhere XLA would recompute the starts here.)
+    x, y, alpha = jax.lax.cond(
+        jnp.any(vanishing | trans),
+        lambda v, s: tuple(jnp.where(first, r, jnp.where(vanishing, s0, s1)) for r, s0, s1 in zip(rep, s, v)),
+        lambda v, s: v, (x, y, alpha), start)
+    alpha = wrap_angle(alpha)
     tol = default_closure_tol(robot, dt)
-    ok = near & ~degenerate & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
-    for r in closure_lengths(robot, Ax, Ay, x, y, alpha):
-        ok = ok & (jnp.abs(r) <= tol)
+    ok = (near | keep) & ~(cluster & ~first) & (~vanishing | (slot < 3))
+    ok = ok & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
+    legs = closure_legs(robot, Ax, Ay, x, y, alpha, sincos=sincos_cephes)  # alpha in (-pi, pi]
+    for i, (dx, dy, _, _) in enumerate(legs):
+        ok = ok & (jnp.abs(jnp.sqrt(dx * dx + dy * dy) - robot.coupler[i]) <= tol)
     # Duplicates (two roots polished onto one pose, e.g. at a double root): keep the first.
     # Roots polished from a double root agree to about sqrt(eps); distinct modes are farther.
     gap = jnp.maximum(jnp.maximum(jnp.abs(x[:, None] - x[None]), jnp.abs(y[:, None] - y[None])),
@@ -192,9 +384,19 @@ def _fk_flat(robot, q):
     earlier = np.tril(np.ones((6, 6), bool), -1)[..., None]           # entry k < j
     dup = jnp.any(earlier & (gap <= same_root_tol(dt) * size) & ok[None] & ok[:, None], 1)
     ok = ok & ~dup
-    x, y, alpha, ok = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, ok])
+    motion = vanishing | trans
+    # Outside the supported range (platform diameter over the shortest coupler above
+    # RANGE_RATIO) the eliminant's roots cluster too closely and a mode can be missed.
+    p = robot.platform
+    diam = functools.reduce(jnp.maximum, [jnp.hypot(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1])
+                                          for i, j in ((0, 1), (0, 2), (1, 2))])
+    outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
+    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
+                      | motion | outside)
+    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain, 0.0)])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
-    return jnp.where(ok.T[..., None], pose, jnp.nan)
+    status = jnp.concatenate([(code > 1.5).T, motion[:, None]], 1).astype(dt)
+    return jnp.where((code > 0.5).T[..., None], pose, jnp.nan), status
 
 
 @jax.custom_jvp
@@ -207,7 +409,7 @@ def _fk_pose_jvp(primals, tangents):
     """Implicit differentiation of closure(pose, q, robot) = 0: d pose = -(dF/dpose)^-1 dF."""
     robot, q = primals
     d_robot, dq = tangents
-    pose = _fk_pose(robot, q)                                          # (n, 6, 3)
+    pose, status = _fk_pose(robot, q)                                  # (n, 6, 3), (n, 7)
     ok = jnp.all(jnp.isfinite(pose), -1).T                             # (6, n)
     x, y, alpha = (jnp.where(ok, pose[..., k].T, 0.0) for k in range(3))
     rows = closure_rows(closure_legs(robot, *elbow_lists(robot, q), x, y, alpha))
@@ -215,7 +417,7 @@ def _fk_pose_jvp(primals, tangents):
     rows = [[jnp.where(ok, v, e) for v, e in zip(row, er)] for row, er in zip(rows, eye)]
     _, dF = jax.jvp(lambda q, r: closure_sq(r, *elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
     d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in solve3(rows, dF)], -1).swapaxes(0, 1)
-    return pose, d_pose
+    return (pose, status), (d_pose, jnp.zeros_like(status))
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
@@ -224,12 +426,14 @@ def _fk(robot, q, block=BLOCK):
     flat = q.reshape(-1, 3)
     n = flat.shape[0]
     if n <= block:
-        pose = _fk_pose(robot, flat)
+        pose, status = _fk_pose(robot, flat)
     else:  # blocks in sequence: memory stays bounded and each block's Aberth stops on its own
         padded = jnp.pad(flat, ((0, -n % block), (0, 0)), mode="edge").reshape(-1, block, 3)
-        pose = jax.lax.map(lambda qb: _fk_pose(robot, qb), padded).reshape(-1, N_SOLUTIONS, 3)[:n]
+        pose, status = jax.lax.map(lambda qb: _fk_pose(robot, qb), padded)
+        pose, status = pose.reshape(-1, N_SOLUTIONS, 3)[:n], status.reshape(-1, N_SOLUTIONS + 1)[:n]
     pose = pose.reshape(shape + (N_SOLUTIONS, 3))
-    return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1))
+    status = status.reshape(shape + (N_SOLUTIONS + 1,)) > 0.5
+    return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1), status[..., :N_SOLUTIONS], status[..., N_SOLUTIONS])
 
 
 def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:

@@ -32,6 +32,25 @@ JOINT_LIMIT_MAX = 1e6
 # this fraction of the mean step (plus rounding of the coordinates).
 GRID_STEP_RTOL = 1e-6
 
+# Direct kinematics (jaxik._fk). Where |det M| / |M|_F^2 of the two subtracted closure rows
+# is below LINE_SINE the translation starts from the line-circle intersections, not Cramer's
+# rule; two intersections whose other-row residuals differ by at most AMBIGUOUS_ROW x the
+# row's scale both fit (a parallelogram leg pair), and of two such roots within PAIR_GAP rad
+# (a double root, split by rounding up to about 1e-5) the second takes the other one. The
+# eliminant vanishes identically (a self-motion) below SELF_MOTION_ULPS eps x a bound on its
+# terms (on random joint vectors of the paper robot it stays above 1.5e-3 of the bound); a
+# pose is uncertain where the scaled det A is below UNCERTAIN_SQRT_EPS sqrt(eps).
+LINE_SINE = 1e-3
+AMBIGUOUS_ROW = 1e-3
+PAIR_GAP = 1e-3
+SELF_MOTION_ULPS = 64.0
+UNCERTAIN_SQRT_EPS = 10.0
+# Robots larger than WIDE_RATIO x their shortest coupler get more Newton steps in fk.
+WIDE_RATIO = 100.0
+# fk's supported range: platform diameter <= RANGE_RATIO x shortest coupler (no mode missed
+# in 482 random robots with lengths over 1e-3..1e3 inside it; 14 of 118 outside it).
+RANGE_RATIO = 1e3
+
 
 def float_dtype(*arrays):
     """The floating dtype a computation on ``arrays`` runs in (float32 or float64).
