@@ -594,6 +594,33 @@ def sweep_maps(ws):
     return fig
 
 
+def design_maps(before, after, alpha_range, n=101, n_alpha=13):
+    """Before/after maps of a design: the maximal and dexterous workspaces of two robots over
+    an orientation range (grids of the IK's validity on one common window), titled with the
+    exact (x, y, alpha) volume of each (:func:`jaxik.orientation_volume`)."""
+    from ._area import orientation_volume
+
+    lo, hi = (float(v) for v in alpha_range)
+    boxes = np.array([default_box(before), default_box(after)])
+    box = (boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max())
+    xs, ys = grid_axis(box[0], box[1], n), grid_axis(box[2], box[3], n)
+    al = np.linspace(lo, hi, n_alpha)
+    fig = _figure(8.5, 8.0, "compressed")
+    for row, (name, robot) in enumerate((("before", before), ("after", after))):
+        valid = np.asarray(_ik.ik(robot, xs[:, None, None], ys[None, :, None], al).valid).any(-1)  # (n, n, na)
+        volume = float(orientation_volume(robot, (lo, hi)))
+        for col, (mask, what) in enumerate(((valid.any(-1), "maximal (some α)"), (valid.all(-1), "dexterous (every α)"))):
+            ax = _map_axes(fig, robot, 2, 2, 2 * row + col + 1, f"{name}: {what}")
+            ax.pcolormesh(xs, ys, np.where(mask, 1.0, np.nan).T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest",
+                          zorder=-1)
+            ax.set_xlim(box[0], box[1])
+            ax.set_ylim(box[2], box[3])
+            if col == 0:
+                ax.text(0.02, 0.02, f"volume {volume:.4g} (length² rad)", transform=ax.transAxes, fontsize=9)
+    fig.suptitle(f"Design for the (x, y, α) workspace volume over α in [{lo:.3g}, {hi:.3g}] rad")
+    return fig
+
+
 def write_sweep_figures(sweep_file, folder):
     """``jaxik plot SWEEP.npz --out DIR``: :func:`sweep_maps` of a saved sweep, written as
     ``DIR/sweep_maps.png`` (atomically); returns the written paths."""

@@ -207,6 +207,23 @@ for k in range(5):
     v, g = value_and_grad(lengths)
     print(k, float(v), np.round(np.asarray(g), 4))
     lengths = lengths - 0.05 * g"""),
+            md("## Designing a robot for its workspace volume\n"
+               "The exact (x, y, alpha) workspace volume over alpha in [-pi/4, pi/4] (Green's theorem "
+               "on the annulus arcs, integrated over alpha: no grid), maximised by `jaxik.design.optimize` "
+               "over a symmetric layout with the crank + coupler length fixed at 2: 16 starts of projected "
+               "Adam in one jitted, vmapped call. Then the maximal and dexterous workspaces before and after."),
+            code("""budget = 2.0
+
+def family(theta):  # base side, crank share of the budget, platform radius
+    return jaxik.Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget,
+                                       coupler=(1 - theta[1]) * budget, platform_radius=theta[2])
+
+volume = lambda r: jaxik.orientation_volume(r, (-np.pi / 4, np.pi / 4))
+res = jaxik.design.optimize(volume, family, (np.array([0.3, 0.05, 0.05]), np.array([3.0, 0.95, 1.0])),
+                            starts=16, steps=200)
+print('volume before', float(volume(robot)), 'after', float(res.value))
+print('base side, crank share, platform radius:', np.round(np.asarray(res.theta), 4))"""),
+            code("plot.design_maps(robot, res.robot, (-np.pi / 4, np.pi / 4), n=61)", figure=True),
         ],
     }
 
