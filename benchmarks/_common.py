@@ -67,3 +67,18 @@ def run_child(code, *args, env=None):
     out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True,
                          env=dict(os.environ, **(env or {})), check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def calibration_measurements(robot, m, rng):
+    """m noisy measurements (q (m, 3), pose (m, 3)) of a robot 1% off ``robot`` with joint
+    offsets of 0.02 rad (the measured angles are the true ones minus the offsets), in mode 0,
+    poses in the middle of the paper robot's workspace, pose noise sigma 1e-4."""
+    import jaxik
+
+    true = jaxik.Manipulator(**{g: np.asarray(getattr(robot, g)) + rng.normal(0, 0.01, np.shape(getattr(robot, g)))
+                                for g in ("base", "crank", "coupler", "platform")})
+    offsets = rng.normal(0, 0.02, 3)
+    P = np.stack([rng.uniform(0.2, 0.8, 10 * m), rng.uniform(0.1, 0.6, 10 * m), rng.uniform(-0.6, 0.6, 10 * m)], -1)
+    sol = jaxik.ik(true, *P.T, mode=0)
+    ok = np.asarray(sol.valid)
+    return np.asarray(sol.q)[ok][:m] - offsets, P[ok][:m] + rng.normal(0, 1e-4, (m, 3))

@@ -20,25 +20,15 @@ import optimistix as optx  # noqa: E402
 
 import jaxik  # noqa: E402
 from jaxik import _calibration as C  # noqa: E402
-from _common import alternate, block, machine, table  # noqa: E402
-
-
-def measurements(m, rng):
-    robot = jaxik.Manipulator.paper()
-    true = jaxik.Manipulator(**{g: np.asarray(getattr(robot, g)) + rng.normal(0, 0.01, np.shape(getattr(robot, g)))
-                                for g in ("base", "crank", "coupler", "platform")})
-    offsets = rng.normal(0, 0.02, 3)
-    P = np.stack([rng.uniform(0.2, 0.8, 10 * m), rng.uniform(0.1, 0.6, 10 * m), rng.uniform(-0.6, 0.6, 10 * m)], -1)
-    sol = jaxik.ik(true, *P.T, mode=0)
-    ok = np.asarray(sol.valid)
-    return robot, np.asarray(sol.q)[ok][:m] - offsets, P[ok][:m] + rng.normal(0, 1e-4, (m, 3))
+from _common import alternate, block, calibration_measurements, machine, table  # noqa: E402
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--measurements", type=int, default=200)
     args = ap.parse_args()
-    robot, q, P = measurements(args.measurements, np.random.default_rng(3))
+    robot = jaxik.Manipulator.paper()
+    q, P = calibration_measurements(robot, args.measurements, np.random.default_rng(3))
     groups = tuple(C.PARAMETERS)
     qj, Pj, off = jnp.asarray(q), jnp.asarray(P), jnp.zeros(3)
     xtol = C.calibration_xtol(np.float64)

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import alternate, machine, table  # noqa: E402
+from _common import alternate, calibration_measurements, machine, table  # noqa: E402
 from numpy_reference import closure_residuals_numpy, fk_path_numpy, path_rates_numpy  # noqa: E402
 
 
@@ -84,13 +84,7 @@ def main():
 
     # calibrate.
     m = args.measurements
-    true = jaxik.Manipulator(**{g: np.asarray(getattr(robot, g)) + rng.normal(0, 0.01, np.shape(getattr(robot, g)))
-                                for g in ("base", "crank", "coupler", "platform")})
-    offsets = rng.normal(0, 0.02, 3)
-    P = np.stack([rng.uniform(0.2, 0.8, 10 * m), rng.uniform(0.1, 0.6, 10 * m), rng.uniform(-0.6, 0.6, 10 * m)], -1)
-    sol = jaxik.ik(true, *P.T, mode=0)
-    ok = np.asarray(sol.valid)
-    qm, Pm = np.asarray(sol.q)[ok][:m] - offsets, P[ok][:m] + rng.normal(0, 1e-4, (m, 3))
+    qm, Pm = calibration_measurements(robot, m, rng)
     t0 = time.perf_counter()
     cal = jaxik.calibrate(robot, qm, Pm)
     c_cal = time.perf_counter() - t0
