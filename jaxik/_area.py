@@ -34,7 +34,7 @@ import numpy as np
 from ._legs import branch_angles, within_limits
 from ._manipulator import Manipulator
 from ._numerics import eps, float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
-from ._validation import check_robot
+from ._validation import as_real, check_robot, is_traced
 
 # Circle k (0..5): leg k % 3, outer for k < 3; the 4 circles of the other legs.
 _LEG = np.array([0, 1, 2, 0, 1, 2])
@@ -196,7 +196,13 @@ def _area_any(robot, alpha):
 
 @jax.jit
 def _area(robot, alpha):
-    return jnp.vectorize(functools.partial(_area_any, robot))(alpha)
+    """(area, perimeter), NaN where alpha or the geometry is not finite (a traced NaN would
+    otherwise read as an empty workspace)."""
+    area, perimeter = jnp.vectorize(functools.partial(_area_any, robot))(alpha)
+    finite = jnp.isfinite(alpha)
+    for leaf in jax.tree_util.tree_leaves(robot):
+        finite = finite & jnp.all(jnp.isfinite(leaf))
+    return jnp.where(finite, area, jnp.nan), jnp.where(finite, perimeter, jnp.nan)
 
 
 def _prepare(robot, alpha, fn: str):
@@ -204,12 +210,9 @@ def _prepare(robot, alpha, fn: str):
     if jnp.ndim(robot.crank) != 1:
         raise ValueError(f"{fn}: one robot at a time (crank shape {jnp.shape(robot.crank)}); "
                          "use jax.vmap over a stacked Manipulator")
-    try:
-        alpha = jnp.asarray(alpha)
-    except TypeError as err:
-        raise TypeError(f"{fn}: alpha must be a real number or array: {err}") from None
-    if not (jnp.issubdtype(alpha.dtype, jnp.floating) or jnp.issubdtype(alpha.dtype, jnp.integer)):
-        raise TypeError(f"{fn}: alpha must be real, got dtype {alpha.dtype}")
+    alpha = alpha if isinstance(alpha, (int, float)) and not isinstance(alpha, bool) else as_real(alpha, fn, "alpha")
+    if not is_traced(alpha) and not np.all(np.isfinite(np.asarray(alpha))):
+        raise ValueError(f"{fn}: alpha must be finite, got {alpha!r}")
     dt = float_dtype(alpha, robot.crank)
     return robot.astype(dt), jnp.asarray(alpha, dt)
 
@@ -297,7 +300,8 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
         raise ValueError(f"{fn}: order must be an int in 1..32, got {order!r}")
     if len(alpha_range) != 2:
         raise ValueError(f"{fn}: alpha_range must be (lo, hi), got {alpha_range!r}")
-    lo, hi = (jnp.asarray(v, robot.dtype) for v in alpha_range)
+    lo, hi = (jnp.asarray(v if isinstance(v, (int, float)) else as_real(v, fn, "alpha_range"), robot.dtype)
+              for v in alpha_range)
     if not any(isinstance(v, jax.core.Tracer) for v in (lo, hi)) and not (float(lo) < float(hi)):
         raise ValueError(f"{fn}: alpha_range needs lo < hi, got {alpha_range!r}")
     return _volume(robot, lo, hi, int(panels), int(order))

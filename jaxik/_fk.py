@@ -52,7 +52,7 @@ from ._manipulator import Manipulator
 from ._matrix3 import adjugate_det_rows, solve3
 from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
                         UNIT_CIRCLE_BAND, WIDE_RATIO, eps, same_root_tol, sincos_cephes, wrap_angle)
-from ._validation import prepare_joints
+from ._validation import as_real, prepare_joints
 
 N_SOLUTIONS = 6
 _N_SAMPLES = 8
@@ -488,7 +488,7 @@ def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[A
     type-II singularity, where the assembly mode cannot be followed).
     """
     robot, q = prepare_joints(robot, q, "fk_track")
-    guess = jnp.asarray(guess, q.dtype)
+    guess = jnp.asarray(as_real(guess, "fk_track", "guess"), q.dtype)
     if guess.shape[-1:] != (3,):
         raise ValueError(f"fk_track: guess must have shape (*batch, 3), got {guess.shape}")
     try:

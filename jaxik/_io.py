@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+import tempfile
 import stat
 from pathlib import Path
 
@@ -23,6 +24,12 @@ def check_writable_dir(folder) -> Path:
         raise ValueError(f"cannot create output folder {str(folder)!r}: {err.strerror}") from None
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
         raise ValueError(f"output folder {str(folder)!r} is not writable")
+    try:  # access() says yes as root and on file systems like /proc that refuse new files
+        fd, probe = tempfile.mkstemp(prefix=".jaxik-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ValueError(f"output folder {str(folder)!r} is not writable: {err.strerror}") from None
     return folder
 
 

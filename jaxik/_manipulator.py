@@ -25,6 +25,8 @@ def _is_traced(v) -> bool:
 
 
 def _as_geometry(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    if np.iscomplexobj(value):
+        raise ValueError(f"Manipulator: {name} must be real, got complex values")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
@@ -95,10 +97,9 @@ class Manipulator:
                     raise ValueError(f"Manipulator: {name} must have shape {shape}, got {v.shape}")
         else:
             base = _as_geometry("base", base, (3, 2))
-            crank = _as_geometry("crank", np.broadcast_to(np.asarray(crank, float), (3,))
-                                 if np.ndim(crank) == 0 else crank, (3,))
-            coupler = _as_geometry("coupler", np.broadcast_to(np.asarray(coupler, float), (3,))
-                                   if np.ndim(coupler) == 0 else coupler, (3,))
+            crank = _as_geometry("crank", np.broadcast_to(crank, (3,)) if np.ndim(crank) == 0 else crank, (3,))
+            coupler = _as_geometry("coupler", np.broadcast_to(coupler, (3,)) if np.ndim(coupler) == 0 else coupler,
+                                   (3,))
             platform = _as_geometry("platform", platform, (3, 2))
             for name, v in (("crank", crank), ("coupler", coupler)):
                 if np.any(v <= 0):

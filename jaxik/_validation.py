@@ -44,10 +44,12 @@ def as_real(value, fn: str, name: str):
             value = np.empty(0, object)
         if value.dtype == object or value.dtype.kind in "SU":
             raise ValueError(f"{fn}: {name} must be a real number or array, got a ragged or mixed sequence")
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{fn}: {name} must be a real number or array, got {value!r}")
     try:
         arr = jnp.asarray(value)
     except TypeError as err:
-        raise TypeError(f"{fn}: {name} must be a real number or array: {err}") from None
+        raise ValueError(f"{fn}: {name} must be a real number or array: {err}") from None
     if arr.dtype == bool or jnp.issubdtype(arr.dtype, jnp.integer):
         return arr.astype(jnp.result_type(float))
     check_dtype(arr.dtype, fn, name)

@@ -645,15 +645,17 @@ def cmd_plot(args):
     from ._io import check_writable_dir, output_target
     from ._workspace import Workspace
 
-    try:
-        folder = check_writable_dir(args.out)
-        output_target(folder / "sweep_maps.png")
-    except ValueError as err:
-        raise UsageError(f"--out: {err}") from None
+    if not Path(args.sweep).is_file():
+        raise UsageError(f"sweep file not found or not a file: {args.sweep}")
     try:
         Workspace.load(args.sweep)
     except (OSError, ValueError) as err:
         raise UsageError(str(err)) from None
+    try:  # after the input is known good: bad input leaves no folder behind
+        folder = check_writable_dir(args.out)
+        output_target(folder / "sweep_maps.png")
+    except ValueError as err:
+        raise UsageError(f"--out: {err}") from None
     written = plot.write_sweep_figures(args.sweep, folder)
     print("plot: wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -831,9 +833,12 @@ def _install_signal_handlers():
 
     if threading.current_thread() is not threading.main_thread():
         return
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not if ignored (background job)
+    from ._entry import early_exit
+
+    # Not where ignored (a background job); the console script's early handler is replaced.
+    if signal.getsignal(signal.SIGINT) in (signal.default_int_handler, early_exit):
         signal.signal(signal.SIGINT, _on_signal)
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+    if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, early_exit):
         signal.signal(signal.SIGTERM, _on_signal)
 
 

@@ -6,6 +6,7 @@ the pose must come back (and, where the independent scan applies, every mode it 
 import numpy as np
 
 import jaxik
+from jaxik._numerics import RANGE_RATIO
 from fk_reference import scan_solutions
 from helpers import angle_diff
 
@@ -146,13 +147,30 @@ def test_lengths_spanning_decades():
         robot, pose, q = robot_from_elbows(rng, S, alpha, p, A, l1)
         size = l1.max() + l2.max() + np.abs(np.asarray(robot.base)).max() + np.abs(p).max()
         _, found, unc = solve(robot, q)
-        if max(np.linalg.norm(p[i] - p[j]) for i, j in ((0, 1), (0, 2), (1, 2))) <= 1e3 * l2.min():
+        diameter = max(np.linalg.norm(p[i] - p[j]) for i, j in ((0, 1), (0, 2), (1, 2)))
+        if diameter <= 1e3 * l2.min():
             inside += 1
             if not contains(found, pose, np.array([1e-9 * size, 1e-9 * size, 1e-6])):
                 missed.append((k, pose, found))
-        else:
+        if diameter > RANGE_RATIO * l2.min():
             assert np.all(unc), (k, found, unc)
     assert not missed and inside >= 80, (inside, missed)
+
+
+def test_a_wide_robot_that_misses_a_mode_is_flagged():
+    # Found by an independent review: platform diameter 990 x the shortest coupler; fk finds 3
+    # of the 4 modes (the fourth, (-0.037651, -0.255249, 0.7860949), closes to 1e-14 with
+    # det A = 2.4, its root within 1e-3 rad of another). Outside RANGE_RATIO: all flagged.
+    robot = jaxik.Manipulator(
+        base=[[34.50937293634101, 2.339374610991458], [-25.023721425540476, -78.8413011924817],
+              [-775.7675317197707, -666.3931695499708]],
+        crank=[1.0648527425061698, 2.0940358495029825, 939.7269903317783],
+        coupler=[0.15770814679812428, 0.11389849400563856, 1.57673348619826],
+        platform=[[25.273881042908165, -23.192070427449373], [-75.34409510601658, -38.465161468026864],
+                  [-83.89332699866593, 5.088150504997943]])
+    dk = jaxik.fk(robot, [-1.9476446635660465, -2.1077667467772745, 0.7071071880441118])
+    valid = np.asarray(dk.valid)
+    assert valid.sum() >= 3 and np.all(np.asarray(dk.uncertain)[valid])
 
 
 def test_type_two_singular_poses_are_found_and_flagged():
