@@ -153,9 +153,11 @@ def _leg_reach(robot, x, y):
 #: Scan minima kept per mode, with a free mode, before the 8 best over all modes are chosen
 #: (2: as good as 8 on the 6956 reachable points of a 6-robot check, 18% less time, A/B).
 SEEDS_PER_MODE = 2
-#: Newton runs: from the N_SEEDS best scan minima, and on the feasible side of each of the
-#: N_TOP_ENDS best reach ends (16 runs: XLA CPU vectorises the run axis best at a multiple of 8).
-N_SEEDS, N_TOP_ENDS = 8, 8
+#: Newton runs: from the N_SEEDS best scan minima (16: with 8, a narrow interior minimum of one
+#: mode whose scan sample ranked below 8 other modes' minima was missed, 42% worse, at 1 of 600
+#: reviewed points; 1.3-1.4x the time), and on the feasible side of each of the
+#: N_TOP_ENDS best reach ends (24 runs: XLA CPU vectorises the run axis best at a multiple of 8).
+N_SEEDS, N_TOP_ENDS = 16, 8
 #: Seeds from the ladders about the leg-length extremes, used where they beat the scan.
 LADDER_SEEDS = 2
 #: The side of each end of reach_interval_ends (then lo, hi) on which that leg reaches: +1 above.
@@ -315,7 +317,7 @@ def _seed_point(robot, costs, x, y, ref, lo, hi, periodic, n_scan, free_mode):
     c_scan = c_both[:n_scan]                                           # (n_scan, 8)
     c_e = jnp.where(missing[:, None], jnp.inf, c_both[n_scan:n_scan + n_ends]).reshape(-1)
     c_x = c_both[n_scan + n_ends:].reshape(-1)                         # (66 * 8,)
-    # The 8 best local minima of the scan (over samples and modes; with a free mode, at most
+    # The 16 best local minima of the scan (over samples and modes; with a free mode, at most
     # SEEDS_PER_MODE of each mode) seed the refinement.
     prev, nxt = jnp.roll(c_scan, 1, axis=0), jnp.roll(c_scan, -1, axis=0)
     if not periodic:

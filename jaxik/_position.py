@@ -50,14 +50,14 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
     Methods:
       "optimal" (default): alpha (and, with ``mode=None``, the working mode) minimising
         ``criterion``: a scan of ``n_scan`` orientations in every mode, safeguarded Newton on
-        the autodiff derivatives from the 8 best local minima of the scan (at most
+        the autodiff derivatives from the 16 best local minima of the scan (at most
         SEEDS_PER_MODE = 2 per mode unless ``mode`` is fixed; the last LADDER_SEEDS = 2 are
         replaced by samples of a ladder down to 1/32 of the scan step about each orientation
         where a leg is longest or shortest, where those beat every scan minimum: a leg passing
         close to stretched or folded makes the error dip in a window narrower than the scan's
         step) and on the feasible side of the 8
         best closed-form ends of the feasible alpha intervals (where a leg is stretched or
-        folded), ``n_newton`` steps in all: the first N_STEPS_ALL = 5 on all 16 runs, the
+        folded), ``n_newton`` steps in all: the first N_STEPS_ALL = 5 on all 24 runs, the
         rest on each point's N_KEPT = 4 best; the ends themselves compete too. Points where
         some leg is out of reach for every orientation are found on the host and not solved.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S

@@ -430,3 +430,22 @@ def test_narrow_minima_near_a_folded_leg_are_found():
     e = jaxik.positioning_error(robot, q, pts[:, :1, None], pts[:, 1:, None], A[None, :, None])
     scan = np.where(np.asarray(sol.valid), np.asarray(e), np.inf).reshape(3, -1).min(-1)
     assert np.all(np.asarray(pos.cost) <= scan * (1 + 1e-6)), (np.asarray(pos.cost), scan)
+
+
+def test_a_narrow_interior_minimum_of_another_mode_is_found():
+    # Found by an independent review (1 of 600 random points): mode 2's minimum (0.7517) lies in
+    # a dip between two steep walls, where the 72-sample scan sees 1.34, worse than 8 other
+    # modes' minima; with 8 seeds the default returned mode 3 at 1.0647 (42% worse).
+    robot = jaxik.Manipulator(
+        base=[[2.0409191213851825, -2.5556650313141818], [0.41809884672577885, -0.5677696061279298],
+              [-0.45264929211044586, -0.2155971630897659]],
+        crank=[0.9445024163313422, 1.0694388571505125, 1.190270229833728],
+        coupler=[1.3650138038688788, 0.8273609309990331, 1.11883776566386],
+        platform=[[-0.6059958387441753, -0.06957971329325684], [-0.2595639228824825, 0.9968998549934648],
+                  [0.06773598396837653, -0.10578923830247862]])
+    x, y = 0.6831394406269921, -1.564523265286103
+    A = np.linspace(-np.pi, np.pi, 40000, endpoint=False)
+    sol = jaxik.ik(robot, x, y, A)
+    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
+    scan = np.where(np.asarray(sol.valid), np.asarray(jaxik.positioning_error(robot, q, x, y, A[:, None])), np.inf)
+    assert float(jaxik.ik_position(robot, x, y).cost) <= scan.min() * (1 + 1e-6)
