@@ -152,8 +152,11 @@ def test_batching_jit_and_validation():
         jaxik.constant_orientation_area("robot", 0.0)
     with pytest.raises(ValueError, match="vmap"):
         jaxik.constant_orientation_area(M.stack([robot, robot]), 0.0)
-    with pytest.raises(TypeError, match="real"):
+    with pytest.raises(ValueError, match="float32 or float64"):   # CONVENTIONS: a ValueError naming the function
         jaxik.constant_orientation_area(robot, 1j)
+    with pytest.raises(ValueError, match="finite"):
+        jaxik.constant_orientation_area(robot, float("nan"))
+    assert np.isnan(jax.jit(lambda a: jaxik.constant_orientation_area(robot, a))(jnp.nan))
 
 
 def test_docstring_examples():

@@ -449,3 +449,12 @@ def test_position_says_why_a_rule_finds_nothing(capsys):
     assert "needs |S - A_1| in [0.7, 1.3] (here 0.4984)" in capsys.readouterr().out
     assert main(["position", "0.5", "0.3", "--method", "hold", "--q1", "-1"]) == 0
     assert "rule=hold" in capsys.readouterr().out
+
+
+def test_unwritable_out_and_bad_plot_input_fail_before_any_work(tmp_path, capsys):
+    from jaxik.cli import main
+
+    assert main(["sweep", "--nx", "3", "--ny", "3", "--nalpha", "2", "--out", "/proc/x.npz"]) == 2
+    assert "not writable" in capsys.readouterr().err
+    assert main(["plot", str(tmp_path / "none.npz"), "--out", str(tmp_path / "new")]) == 2
+    assert "not found" in capsys.readouterr().err and not (tmp_path / "new").exists()

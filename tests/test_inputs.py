@@ -63,3 +63,12 @@ def test_options_are_keyword_only():
         jaxik.fk_track(ROBOT, Q, [0.5, 0.3, 0.2], 8)        # iters
     with pytest.raises(TypeError):
         jaxik.positioning_error(ROBOT, Q, 0.5, 0.3, 0.2, "worst")
+
+
+def test_complex_geometry_guesses_and_strings_are_refused():
+    with pytest.raises(ValueError, match="crank must be real"):
+        jaxik.Manipulator.symmetric(crank=np.complex128(1.0))
+    with pytest.raises(ValueError, match="fk_track: guess has dtype complex128"):
+        jaxik.fk_track(ROBOT, Q, np.array([0.5, 0.3, 0.2], np.complex128))
+    with pytest.raises(ValueError, match="ik: x must be a real number or array"):
+        jaxik.ik(ROBOT, "0.5", 0.3, 0.2)

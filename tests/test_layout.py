@@ -10,7 +10,8 @@ BASE = {"_numerics", "_validation", "_manipulator", "_matrix3", "_legs", "_closu
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_area", "design", "plot", "cli", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
 ALLOWED = {("_workspace", "_ik", "ik"), ("plot", "_ik", None), ("plot", "_position", None), ("plot", "_workspace", None),
-           ("plot", "_jacobians", None), ("plot", "_area", None), ("design", "_area", None)}
+           ("plot", "_jacobians", None), ("plot", "_area", None), ("design", "_area", None),
+           ("_entry", "cli", None)}
 
 
 def _imports(path):
