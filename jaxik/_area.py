@@ -283,7 +283,7 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
 
     Args:
       robot: the mechanism (no joint limits).
-      alpha_range: (lo, hi) radians, lo < hi.
+      alpha_range: (lo, hi) radians, lo < hi <= lo + 2 pi.
     Returns:
       () volume in length^2 * radian.
 
@@ -302,6 +302,8 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
         raise ValueError(f"{fn}: alpha_range must be (lo, hi), got {alpha_range!r}")
     lo, hi = (jnp.asarray(v if isinstance(v, (int, float)) else as_real(v, fn, "alpha_range"), robot.dtype)
               for v in alpha_range)
-    if not any(isinstance(v, jax.core.Tracer) for v in (lo, hi)) and not (float(lo) < float(hi)):
-        raise ValueError(f"{fn}: alpha_range needs lo < hi, got {alpha_range!r}")
+    traced = any(isinstance(v, jax.core.Tracer) for v in (lo, hi))
+    if not traced and not (float(lo) < float(hi) <= float(lo) + 2 * np.pi):
+        raise ValueError(f"{fn}: alpha_range needs lo < hi <= lo + 2 pi (a longer range counts orientations twice), "
+                         f"got {alpha_range!r}")
     return _volume(robot, lo, hi, int(panels), int(order))

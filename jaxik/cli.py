@@ -205,8 +205,10 @@ def robot_from_toml(path):
             raise UsageError(f"{path}: {err}") from None
     known = {"base", "crank", "coupler", "platform", "joint_limits"}
     if set(doc) - known or not {"base", "crank", "coupler", "platform"} <= set(doc):
+        unknown, missing = sorted(set(doc) - known), sorted({"base", "crank", "coupler", "platform"} - set(doc))
         raise UsageError(f"{path}: expected keys base, crank, coupler, platform (and joint_limits) "
-                         f"or a [symmetric] table; got {sorted(doc)}")
+                         f"or a [symmetric] table; got {sorted(doc)}"
+                         + (f"; unknown: {unknown}" if unknown else "") + (f"; missing: {missing}" if missing else ""))
     try:
         return jaxik.Manipulator(**doc)
     except (TypeError, ValueError) as err:

@@ -72,3 +72,8 @@ def test_complex_geometry_guesses_and_strings_are_refused():
         jaxik.fk_track(ROBOT, Q, np.array([0.5, 0.3, 0.2], np.complex128))
     with pytest.raises(ValueError, match="ik: x must be a real number or array"):
         jaxik.ik(ROBOT, "0.5", 0.3, 0.2)
+
+
+def test_volume_ranges_longer_than_a_turn_are_refused():
+    with pytest.raises(ValueError, match="lo < hi <= lo \\+ 2 pi"):
+        jaxik.orientation_volume(ROBOT, (-4.0, 4.0))
