@@ -101,12 +101,17 @@ class FKSolution(NamedTuple):
 
 def eliminant(robot, Ax, Ay, c, s):
     """F(alpha) = |adj(M) b|^2 - l2_1^2 det(M)^2 at cos/sin c, s; Ax, Ay per-leg lists; broadcast."""
-    det, nx, ny = _cramer(robot, Ax, Ay, c, s)
+    return _eliminant_of(robot, _linear_rows(robot, Ax, Ay, c, s))
+
+
+def _eliminant_of(robot, rows):
+    det, nx, ny = _cramer(rows)
     return nx * nx + ny * ny - robot.coupler[0] ** 2 * det * det
 
 
-def _cramer(robot, Ax, Ay, c, s):
-    """det M and adj(M) b (the numerators of Cramer's rule for u = P - A_1) at cos/sin c, s."""
+def _linear_rows(robot, Ax, Ay, c, s):
+    """The closure equations of legs 2 and 3 less leg 1's at cos/sin c, s, linear in u = P - A_1:
+    rows (m_k0, m_k1, b_k) with M u = b."""
     p, l2 = robot.platform, robot.coupler
     rows = []
     for i in (1, 2):
@@ -115,6 +120,11 @@ def _cramer(robot, Ax, Ay, c, s):
         rx, ry = c * ex - s * ey, s * ex + c * ey                     # R e_i
         b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
         rows.append((2 * (rx - gx), 2 * (ry - gy), b))
+    return rows
+
+
+def _cramer(rows):
+    """det M and adj(M) b (the numerators of Cramer's rule for u) of :func:`_linear_rows`."""
     (m00, m01, b0), (m10, m11, b1) = rows
     return m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
 
@@ -205,16 +215,10 @@ class _Starts(NamedTuple):
 
 def _starts(robot, Ax, Ay, c, s):
     """Every translation start at cos/sin c, s (see :class:`_Starts`)."""
-    p, l2 = robot.platform, robot.coupler
-    rows = []
-    for i in (1, 2):
-        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
-        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
-        rx, ry = c * ex - s * ey, s * ex + c * ey
-        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
-        rows.append((2 * (rx - gx), 2 * (ry - gy), b))
+    l2 = robot.coupler
+    rows = _linear_rows(robot, Ax, Ay, c, s)
     (m00, m01, b0), (m10, m11, b1) = rows
-    det, nx, ny = m00 * m11 - m01 * m10, m11 * b0 - m01 * b1, m00 * b1 - m10 * b0
+    det, nx, ny = _cramer(rows)
     n0, n1 = m00 * m00 + m01 * m01, m10 * m10 + m11 * m11
     first = n0 >= n1
     mx, my, b, nn = (jnp.where(first, u, v) for u, v in ((m00, m10), (m01, m11), (b0, b1), (n0, n1)))
@@ -231,17 +235,11 @@ def _starts(robot, Ax, Ay, c, s):
                    nn * l2[0] ** 2 + b * b, reach)
 
 
-def _terms_bound(robot, Ax, Ay, c, s):
-    """|M|_F^2 (|b|^2 + l2_1^2 |M|_F^2) at cos/sin c, s: bounds both terms of the eliminant."""
-    p, l2 = robot.platform, robot.coupler
-    mm, bb = 0.0, 0.0
-    for i in (1, 2):
-        ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
-        gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
-        rx, ry = c * ex - s * ey, s * ex + c * ey
-        b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
-        mm, bb = mm + 4 * ((rx - gx) ** 2 + (ry - gy) ** 2), bb + b * b
-    return mm * (bb + l2[0] ** 2 * mm)
+def _terms_bound(robot, rows):
+    """|M|_F^2 (|b|^2 + l2_1^2 |M|_F^2) of :func:`_linear_rows`: bounds both terms of the eliminant."""
+    mm = sum(m0 * m0 + m1 * m1 for m0, m1, _ in rows)
+    bb = sum(b * b for _, _, b in rows)
+    return mm * (bb + robot.coupler[0] ** 2 * mm)
 
 
 def _scaled_det_a(robot, legs):
@@ -313,8 +311,8 @@ def _fk_flat(robot, q):
     dt = q.dtype
     robot, Ax, Ay = _reference_first(robot, *elbow_lists(robot, q))  # 3 x (n,) each
     cs = jnp.asarray(np.cos(_SAMPLE_ALPHA)[:, None], dt), jnp.asarray(np.sin(_SAMPLE_ALPHA)[:, None], dt)
-    det8, nx8, ny8 = _cramer(robot, Ax, Ay, *cs)
-    F = nx8 * nx8 + ny8 * ny8 - robot.coupler[0] ** 2 * det8 * det8    # (8, n)
+    rows8 = _linear_rows(robot, Ax, Ay, *cs)
+    F = _eliminant_of(robot, rows8)                                    # (8, n)
     # Harmonics f_k = mean_j F_j exp(-i k alpha_j), k = 0..3 (f_-k = conj f_k); z^3 F(z) has
     # coefficients c_{3+k} = f_k, c_{3-k} = conj f_k.
     dft = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)  # no TF32 on GPUs
@@ -323,7 +321,7 @@ def _fk_flat(robot, q):
     scale = jnp.max(jnp.sqrt(fr * fr + fi * fi), 0)
     # F vanishes identically (relative to a bound on its terms, |M|_F^2 (|b|^2 + l2_1^2 |M|_F^2)):
     # the platform moves with q locked.
-    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(_terms_bound(robot, Ax, Ay, *cs), 0)
+    vanishing = scale <= SELF_MOTION_ULPS * eps(dt) * jnp.max(_terms_bound(robot, rows8), 0)
     fr, fi = fr / jnp.where(scale > 0, scale, 1.0), fi / jnp.where(scale > 0, scale, 1.0)
     cr = [fr[3], fr[2], fr[1], fr[0], fr[1], fr[2], fr[3]]
     ci = [-fi[3], -fi[2], -fi[1], jnp.zeros_like(fi[0]), fi[1], fi[2], fi[3]]
