@@ -122,13 +122,9 @@ def prepare_path(robot: Manipulator, name: str, value, fn: str):
 
 def point_dtype(robot: Manipulator, x, y, fn: str):
     """The float dtype of a computation on points (x, y): theirs, the robot's for Python scalars."""
-    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (x, y)):
-        dt = jnp.dtype(robot.dtype) if jnp.issubdtype(robot.dtype, jnp.floating) else jnp.dtype(jnp.result_type(float))
-    else:
-        parts = [v if isinstance(v, (int, float)) else as_real(v, fn, name) for name, v in (("x", x), ("y", y))]
-        dt = jnp.dtype(jnp.result_type(*parts))
-        if not jnp.issubdtype(dt, jnp.floating):
-            dt = jnp.dtype(jnp.result_type(dt, float))
+    parts = [v if isinstance(v, (int, float)) and not isinstance(v, bool) else as_real(v, fn, name)
+             for name, v in (("x", x), ("y", y))]
+    dt = pose_dtype(*parts, 0.0, robot.dtype)
     check_dtype(dt, fn, "the points")
     return dt
 

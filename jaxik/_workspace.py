@@ -26,7 +26,7 @@ from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branc
 from ._manipulator import MODES, Manipulator
 from ._matrix3 import adjugate_det
 from ._numerics import GRID_STEP_RTOL, with_fast_sincos
-from ._validation import check_robot, normalize_mode
+from ._validation import check_robot, is_traced, normalize_mode
 from ._display import describe, result_repr
 
 
@@ -119,11 +119,12 @@ def _even_step(v: np.ndarray) -> float:
 
 
 def _refuse_traced(fn: str, *values) -> None:
-    if any(isinstance(v, jax.core.Tracer) for v in jax.tree.leaves(values)):
+    if is_traced(values):
         raise TypeError(f"{fn} runs on the host (NumPy maps filled chunk by chunk) and cannot be traced by "
                         "jax.jit, grad or vmap: call it with concrete values, outside transformations. Its "
-                        "maps count grid cells and have no gradient; to differentiate, use the pointwise "
-                        "functions (ik's margin, positioning_error, singularity) on your own grid")
+                        "maps count grid cells and have no gradient; to differentiate, use "
+                        "jaxik.constant_orientation_area, jaxik.orientation_volume or jaxik.design's smooth "
+                        "measures (smooth_area, conditioning_index, task_feasibility)")
 
 
 def _check_single_robot(fn: str, robot: Manipulator) -> None:
