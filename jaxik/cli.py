@@ -575,18 +575,6 @@ def cmd_calibrate(args):
     return 0
 
 
-def budget_family(budget):
-    """theta (4,) = (base_side, crank share of the link budget, platform_radius, unused 0) ->
-    the symmetric robot with crank = share * budget and coupler = (1 - share) * budget."""
-    import jaxik
-
-    def family(theta):
-        return jaxik.Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget,
-                                           coupler=(1 - theta[1]) * budget, platform_radius=theta[2])
-
-    return family
-
-
 def cmd_design(args):
     import jax.numpy as jnp
     import numpy as np
@@ -611,7 +599,7 @@ def cmd_design(args):
               np.array([args.base_side_range[1], 0.95, args.platform_radius_range[1]]))
     if not (np.all(bounds[0] > 0) and np.all(bounds[0] < bounds[1])):
         raise UsageError("design: each range needs 0 < LO < HI")
-    family = budget_family(budget)
+    family = jaxik.design.budget_family(budget)
     objective = lambda r: jaxik.orientation_volume(r, (lo, hi))
     start = np.clip([side, float(np.asarray(robot.crank).mean()) / budget, radius], bounds[0], bounds[1])
     before = float(objective(family(jnp.asarray(start))))

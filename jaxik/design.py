@@ -181,6 +181,26 @@ def symmetric_family(theta) -> Manipulator:
     return Manipulator.symmetric(base_side=theta[0], crank=theta[1], coupler=theta[2], platform_radius=theta[3])
 
 
+@functools.lru_cache(maxsize=32)
+def budget_family(budget: float) -> Callable:
+    """The symmetric layout at a fixed link budget: theta (3,) = (base_side, crank share,
+    platform_radius) -> crank = share * budget, coupler = (1 - share) * budget. Cached per
+    budget, so that :func:`optimize` reuses its compiled code.
+
+    >>> budget_family(2.0)(jnp.array([1.0, 0.25, 0.3])).coupler.tolist()
+    [1.5, 1.5, 1.5]
+    """
+    budget = float(budget)
+    if not (np.isfinite(budget) and budget > 0):
+        raise ValueError(f"budget_family: budget must be a positive length, got {budget}")
+
+    def family(theta):
+        return Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget, coupler=(1 - theta[1]) * budget,
+                                     platform_radius=theta[2])
+
+    return family
+
+
 #: Built-in families: name -> (theta -> Manipulator, parameter names, default (lo, hi) bounds).
 FAMILIES = {
     "symmetric": (symmetric_family, ("base_side", "crank", "coupler", "platform_radius"),

@@ -212,12 +212,7 @@ for k in range(5):
                "on the annulus arcs, integrated over alpha: no grid), maximised by `jaxik.design.optimize` "
                "over a symmetric layout with the crank + coupler length fixed at 2: 16 starts of projected "
                "Adam in one jitted, vmapped call. Then the maximal and dexterous workspaces before and after."),
-            code("""budget = 2.0
-
-def family(theta):  # base side, crank share of the budget, platform radius
-    return jaxik.Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget,
-                                       coupler=(1 - theta[1]) * budget, platform_radius=theta[2])
-
+            code("""family = jaxik.design.budget_family(2.0)  # theta: base side, crank share of the budget, platform radius
 volume = lambda r: jaxik.orientation_volume(r, (-np.pi / 4, np.pi / 4))
 res = jaxik.design.optimize(volume, family, (np.array([0.3, 0.05, 0.05]), np.array([3.0, 0.95, 1.0])),
                             starts=16, steps=200)
