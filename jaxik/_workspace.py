@@ -300,7 +300,9 @@ class Workspace:
         bad = lambda why: _NotWorkspace(f"{path}: not a jaxik workspace file ({why})")
         try:
             f = np.load(path, allow_pickle=False)
-        except (ValueError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as err:
+        except (ValueError, pickle.UnpicklingError):  # numpy's guess for anything that is not .npy/.npz
+            raise bad("not an .npz archive") from None
+        except (EOFError, zipfile.BadZipFile) as err:
             raise bad(f"unreadable: {err}") from None
         if not isinstance(f, np.lib.npyio.NpzFile):
             raise bad("a single .npy array, not an .npz archive")
