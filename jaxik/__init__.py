@@ -59,6 +59,8 @@ _EXPORTS = {
     "DesignResult": ("design", "DesignResult"),
     "default_box": ("_workspace", "default_box"),
     "sweep_memory": ("_workspace", "sweep_memory"),
+    "Failure": ("_constraints", "Failure"),
+    "failure_names": ("_constraints", "failure_names"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -128,3 +130,5 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._workspace import default_box as default_box
     from ._workspace import sweep_memory as sweep_memory
     from .design import DesignResult as DesignResult
+    from ._constraints import Failure as Failure
+    from ._constraints import failure_names as failure_names

@@ -13,7 +13,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._closure import loop_residuals
-from ._manipulator import Manipulator
+from ._manipulator import OPTIONAL, Manipulator
 from ._numerics import calibration_xtol, float_dtype, wrap_angle
 from ._validation import as_real, check_robot
 from ._display import result_repr
@@ -85,8 +85,8 @@ def _unpack(theta, robot, offsets, groups, u1):
             v = jnp.concatenate([v[0] * u1, v[1:]])
         values[g] = v.reshape(np.shape(values[g]))
         k += n
-    new = Manipulator.tree_unflatten(None, (values["base"], values["crank"], values["coupler"], values["platform"],
-                                            robot.joint_limits))
+    new = Manipulator.tree_unflatten(None, (values["base"], values["crank"], values["coupler"], values["platform"])
+                                     + tuple(getattr(robot, n) for n in OPTIONAL))
     return new, values["offsets"], (theta[k:] if theta.shape[0] > k else None)
 
 

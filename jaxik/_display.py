@@ -39,3 +39,22 @@ def result_repr(self) -> str:
     """repr of a named tuple of arrays: ``Name(field=f64[8, 3] (2 NaN, -3.1..3.1), ...)``."""
     fields = ", ".join(f"{name}={describe(getattr(self, name))}" for name in self._fields)
     return f"{type(self).__name__}({fields})"
+
+
+def robot_repr(robot) -> str:
+    """repr of a Manipulator: its geometry and the optional fields that are set; small arrays in
+    full (a single robot), stacked or traced ones by shape."""
+    from ._manipulator import OPTIONAL
+
+    names = ("base", "crank", "coupler", "platform") + tuple(n for n in OPTIONAL if getattr(robot, n) is not None)
+
+    def show(v):
+        try:
+            arr = np.asarray(v)
+        except Exception:  # a tracer
+            return repr(v)
+        if arr.size <= 6 * 2 and arr.dtype.kind == "f":
+            return np.array2string(arr, precision=6, separator=", ").replace("\n", "")
+        return describe(arr)
+
+    return "Manipulator(" + ", ".join(f"{n}={show(getattr(robot, n))}" for n in names) + ")"

@@ -48,7 +48,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._closure import (closure_legs, closure_lengths, closure_rows, closure_sq, default_closure_tol, elbow_lists,
                        max_closure, newton, robot_size)
 from ._display import result_repr
-from ._manipulator import Manipulator
+from ._manipulator import OPTIONAL, Manipulator
 from ._matrix3 import adjugate_det_rows, solve3
 from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
                         UNIT_CIRCLE_BAND, WIDE_RATIO, eps, same_root_tol, sincos_cephes, wrap_angle)
@@ -194,7 +194,7 @@ def _reference_first(robot, Ax, Ay):
     leaves = [jnp.take(jnp.asarray(v), order, axis=0) for v in (robot.base, robot.crank, robot.coupler,
                                                                    robot.platform)]
     cycle = lambda v: [jnp.where(k == 0, v[j], jnp.where(k == 1, v[(j + 1) % 3], v[(j + 2) % 3])) for j in range(3)]
-    return Manipulator.tree_unflatten(None, leaves + [None]), cycle(Ax), cycle(Ay)
+    return Manipulator.tree_unflatten(None, leaves + [None] * len(OPTIONAL)), cycle(Ax), cycle(Ay)
 
 
 class _Starts(NamedTuple):

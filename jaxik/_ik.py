@@ -8,11 +8,12 @@ from typing import NamedTuple, Optional
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import loop_residuals
-from ._legs import branch_angles, elbow_magnitude, leg_geometry, select_mode, signed_elbow
-from ._manipulator import MODES, Manipulator
+from ._constraints import Failure
+from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
+from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._numerics import with_fast_sincos
 from ._validation import check_robot, normalize_mode, prepare_configuration, prepare_pose
 from ._display import result_repr
@@ -23,19 +24,25 @@ __all__ = ["MODES", "IKSolution", "ik", "closure_residual"]
 class IKSolution(NamedTuple):
     """Result of :func:`ik`. With ``mode=None`` (all modes) / ``mode=m``:
 
-    q:      (*batch, 8, 3) / (*batch, 3) actuated angles q_i in (-pi, pi], NaN where invalid.
-    valid:  (*batch, 8) / (*batch,) the pose is reachable in that mode (and within joint limits).
+    q:      (*batch, 8, 3) / (*batch, 3) actuated joint readings q_i in (-pi, pi], NaN where
+            invalid (the crank angles less the robot's ``joint_offsets``, if it has them).
+    valid:  (*batch, 8) / (*batch,) the pose is reachable in that mode and meets every
+            constraint the robot models (joint limits, ...).
     elbow:  like q, or None unless ``ik(..., elbow=True)``: passive elbow angle q_i1 in
             (-pi, pi], the coupler's angle relative to the crank (the paper's q_11); its sign
             is the mode sign sigma_i.
     margin: (*batch, 3) per-leg reach margin, min(|d_i| - |l1 - l2|, l1 + l2 - |d_i|), in
             length units; negative where leg i cannot reach (mode independent).
+    failed: like q (uint8), or None unless ``ik(..., reasons=True)``: per mode and leg, the
+            :class:`~jaxik.Failure` bits of the constraints that leg violates (0: none);
+            ``valid`` is ``failed.any(-1) == False``.
     """
 
     q: Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]
     valid: Bool[Array, "*batch 8"] | Bool[Array, "*batch"]
     elbow: Optional[Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]]
     margin: Float[Array, "*batch 3"]
+    failed: Optional[UInt8[Array, "*batch 8 3"] | UInt8[Array, "*batch 3"]] = None
 
     __repr__ = result_repr
 
@@ -47,19 +54,29 @@ def _legs(robot, elbow, sincos, alpha, x, y):
         legs.reach, margin, elbow_magnitude(robot, legs.r2, legs.h) if elbow else None)
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "elbow"))
-def _ik(robot, x, y, alpha, mode, elbow=False):
+def _failures(reach, in_limits):
+    """Failure bits (uint8) per mode and leg from the per-leg constraint masks."""
+    bits = jnp.where(reach, 0, int(Failure.REACH)) | jnp.where(in_limits, 0, int(Failure.JOINT_LIMIT))
+    return bits.astype(jnp.uint8)
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "elbow", "reasons"))
+def _ik(robot, x, y, alpha, mode, elbow=False, reasons=False):
     q_p, q_m, reach, margin, size = with_fast_sincos(functools.partial(_legs, robot, elbow), alpha, x, y)
     plus = MODES > 0 if mode is None else MODES[mode] > 0
     if mode is None:  # a mode axis before the legs
         q_p, q_m, reach, size = (None if v is None else v[..., None, :] for v in (q_p, q_m, reach, size))
-    q, valid = select_mode(robot, q_p, q_m, reach, plus)
+    q = jnp.where(plus, q_p, q_m)
+    in_limits = within_limits(robot, q)
+    valid = jnp.all(reach & in_limits, axis=-1)
     keep = lambda v: jnp.where(valid[..., None], v, jnp.asarray(jnp.nan, x.dtype))
-    return IKSolution(keep(q), valid, None if size is None else keep(signed_elbow(size, plus)), margin)
+    failed = _failures(reach, in_limits) if reasons else None
+    return IKSolution(keep(joint_readings(robot, q)), valid, None if size is None else keep(signed_elbow(size, plus)),
+                      margin, failed)
 
 
 def ik(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, mode=None, *,
-       elbow: bool = False) -> IKSolution:
+       elbow: bool = False, reasons: bool = False) -> IKSolution:
     """Inverse kinematics of a full pose in closed form, for every working mode.
 
     Args:
@@ -70,6 +87,8 @@ def ik(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, mode=No
         0..7 or a sign triple like ``(+1, -1, +1)``.
       elbow: also return the passive elbow angles (one more atan2 per leg and an output
         as large as q; off by default: 2-4x the time of q alone at 10^5 poses, measured).
+      reasons: also return ``failed``, the :class:`~jaxik.Failure` bits per mode and leg
+        saying which constraint an invalid mode violates (off by default).
 
     Returns:
       :class:`IKSolution` with q (*batch, 8, 3), valid (*batch, 8), elbow (*batch, 8, 3)
@@ -84,9 +103,10 @@ def ik(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, mode=No
     check_robot(robot, "ik")
     mode = normalize_mode(mode, "ik")
     x, y, alpha = prepare_pose(robot, x, y, alpha, "ik")
-    if not isinstance(elbow, (bool, np.bool_)):
-        raise TypeError(f"ik: elbow must be True or False, got {elbow!r}")
-    return _ik(robot, x, y, alpha, mode, bool(elbow))
+    for name, flag in (("elbow", elbow), ("reasons", reasons)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"ik: {name} must be True or False, got {flag!r}")
+    return _ik(robot, x, y, alpha, mode, bool(elbow), bool(reasons))
 
 
 _closure_residual = jax.jit(loop_residuals)
@@ -96,7 +116,9 @@ def closure_residual(robot: Manipulator, q: ArrayLike, x: ArrayLike, y: ArrayLik
                      alpha: ArrayLike) -> Float[Array, "*batch 3"]:
     """Loop-closure residual |a_i - A_i| - l2_i of each leg, in length units.
 
-    q: (*batch, 3) actuated angles; x, y, alpha broadcast against ``batch``.
+    q: (*batch, 3) joint readings (the robot's ``joint_offsets`` added); x, y, alpha broadcast
+    against ``batch``.
     Returns (*batch, 3); zero for a configuration that closes.
     """
-    return _closure_residual(*prepare_configuration(robot, q, x, y, alpha, "closure_residual"))
+    robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "closure_residual")
+    return _closure_residual(robot, crank_angles(robot, q), x, y, alpha)

@@ -131,7 +131,8 @@ def signed_elbow(magnitude, plus):
 
 
 def within_limits(robot: Manipulator, q):
-    """True where q_i (*batch, 3) lies in the joint interval [lo_i, hi_i] modulo 2 pi.
+    """True where the crank angles q_i (*batch, 3) (absolute, as the geometry uses them) put
+    the joint readings q_i - offset_i in the joint interval [lo_i, hi_i] modulo 2 pi.
 
     The interval may sit anywhere on the real line and cross +-pi ([2, 4], [2 + 2 pi,
     4 + 2 pi] and [2 - 2 pi, 4 - 2 pi] are the same limits): q is inside when
@@ -142,6 +143,9 @@ def within_limits(robot: Manipulator, q):
         return jnp.ones(q.shape, bool)
     lim = jnp.asarray(robot.joint_limits, q.dtype)
     lo, hi = lim[:, 0], lim[:, 1]
+    if robot.joint_offsets is not None:
+        lo = lo + jnp.asarray(robot.joint_offsets, q.dtype)
+        hi = hi + jnp.asarray(robot.joint_offsets, q.dtype)
     two_pi = 2 * jnp.pi
     width = hi - lo
     # remainder is in [0, 2 pi] (2 pi itself only by rounding just below a lower limit);

@@ -12,7 +12,16 @@ import numpy as np
 
 from ._numerics import JOINT_LIMIT_MAX
 
-_LEAVES = ("base", "crank", "coupler", "platform", "joint_limits")
+_GEOMETRY = ("base", "crank", "coupler", "platform")
+#: Optional per-leg properties of a built robot (None: not modelled), in pytree order after
+#: the geometry; each has a leading axis of 3 legs. See :class:`Manipulator`.
+OPTIONAL = ("joint_limits", "joint_offsets", "elbow_limits", "platform_joint_limits", "link_width",
+            "torque_limits", "speed_limits")
+_LEAVES = _GEOMETRY + OPTIONAL
+#: Shape of each optional field (a scalar given for a per-leg vector is repeated for every leg).
+_OPTIONAL_SHAPES = {"joint_limits": (3, 2), "joint_offsets": (3,), "elbow_limits": (3, 2),
+                    "platform_joint_limits": (3, 2), "link_width": (3, 2), "torque_limits": (3,),
+                    "speed_limits": (3,)}
 
 #: Working modes: row m holds the elbow signs (sigma_1, sigma_2, sigma_3) of mode m,
 #: in ``itertools.product((+1, -1), repeat=3)`` order: mode 0 = (+,+,+) ... mode 7 = (-,-,-).
@@ -38,18 +47,39 @@ def _as_geometry(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
-def _check_joint_limits(lim: np.ndarray) -> np.ndarray:
+def _check_angle_limits(name: str, lim: np.ndarray) -> np.ndarray:
     """[lower, upper] rows with 0 < upper - lower <= 2 pi (up to the rounding of lower + 2 pi),
     anywhere on the real line up to JOINT_LIMIT_MAX (compared modulo 2 pi, see within_limits)."""
     if np.any(np.abs(lim) > JOINT_LIMIT_MAX):
-        raise ValueError(f"Manipulator: joint_limits beyond +-{JOINT_LIMIT_MAX:g} rad lose their place "
+        raise ValueError(f"Manipulator: {name} beyond +-{JOINT_LIMIT_MAX:g} rad lose their place "
                          f"modulo 2 pi; give them within a few turns of zero, got {lim.tolist()}")
     width = lim[:, 1] - lim[:, 0]
     full = 2 * np.pi + 4 * np.spacing(np.maximum(np.abs(lim).max(axis=1), 2 * np.pi))
     if np.any(width <= 0) or np.any(width > full):
-        raise ValueError("Manipulator: joint_limits need lower < upper <= lower + 2 pi, "
+        raise ValueError(f"Manipulator: {name} need lower < upper <= lower + 2 pi, "
                          f"got {lim.tolist()}")
     return lim
+
+
+def _check_optional(name: str, value) -> np.ndarray:
+    """A concrete optional field, validated (see :class:`Manipulator` for each rule)."""
+    shape = _OPTIONAL_SHAPES[name]
+    if np.ndim(value) == 0 and name != "joint_offsets" and len(shape) == 1:
+        value = np.broadcast_to(value, shape)
+    if name == "link_width" and np.ndim(value) in (0, 1) and np.shape(value) in ((), (2,)):
+        value = np.broadcast_to(value, shape)  # one width for all links, or (crank, coupler)
+    arr = _as_geometry(name, value, shape)
+    if name.endswith("limits") and name not in ("torque_limits", "speed_limits"):
+        return _check_angle_limits(name, arr)
+    if name == "joint_offsets":
+        if np.any(np.abs(arr) > JOINT_LIMIT_MAX):
+            raise ValueError(f"Manipulator: joint_offsets beyond +-{JOINT_LIMIT_MAX:g} rad, got {arr.tolist()}")
+        return arr
+    if name == "link_width" and np.any(arr < 0):
+        raise ValueError(f"Manipulator: link_width must be >= 0, got {arr.tolist()}")
+    if name in ("torque_limits", "speed_limits") and np.any(arr <= 0):
+        raise ValueError(f"Manipulator: {name} must be positive, got {arr.tolist()}")
+    return arr
 
 
 @jax.tree_util.register_pytree_node_class
@@ -66,9 +96,24 @@ class Manipulator:
       crank: (3,) crank lengths l1_i > 0.
       coupler: (3,) coupler lengths l2_i > 0.
       platform: (3, 2) platform vertices p_i in the platform frame, relative to S.
-      joint_limits: optional (3, 2) [lower, upper] per actuated joint, radians,
-        lower < upper <= lower + 2 pi, compared modulo 2 pi: an interval may cross +-pi
-        ([2, 4]) or lie turns away ([2 + 2 pi, 4 + 2 pi] is the same joint range).
+
+    Optional properties of a built robot (None, the default: not modelled; keyword-only):
+      joint_limits: (3, 2) [lower, upper] per actuated joint, radians, on the joint readings
+        (the angles :func:`ik` returns and :func:`fk` takes), lower < upper <= lower + 2 pi,
+        compared modulo 2 pi: an interval may cross +-pi ([2, 4]) or lie turns away
+        ([2 + 2 pi, 4 + 2 pi] is the same joint range).
+      joint_offsets: (3,) joint zero offsets, radians: the crank's absolute angle is the joint
+        reading plus its offset (what :func:`calibrate` estimates). Every public function takes
+        and returns joint readings; the geometry uses reading + offset.
+      elbow_limits: (3, 2) [lower, upper] of the passive elbow angle q_i1 (the coupler's angle
+        relative to the crank, as ``ik(..., elbow=True)`` returns it), radians, modulo 2 pi.
+      platform_joint_limits: (3, 2) [lower, upper] of the passive platform joint angle
+        (defined in CONVENTIONS.md), radians, modulo 2 pi.
+      link_width: (3, 2) [crank, coupler] width of each leg's links, length units (a scalar or
+        a pair applies to every leg): links are capsules of that diameter and a configuration
+        where two bodies that are not jointed together touch is invalid. 0 keeps a link a segment.
+      torque_limits: (3,) largest actuator torque of each leg (a scalar: every leg).
+      speed_limits: (3,) largest actuator speed of each leg, rad/s (a scalar: every leg).
 
     Every array is a pytree leaf, so ``jax.grad`` flows into the geometry and
     ``jax.vmap`` over a stacked batch (:meth:`stack`) evaluates many designs.
@@ -83,18 +128,34 @@ class Manipulator:
     coupler: np.ndarray
     platform: np.ndarray
     joint_limits: Optional[np.ndarray] = None
+    joint_offsets: Optional[np.ndarray] = None
+    elbow_limits: Optional[np.ndarray] = None
+    platform_joint_limits: Optional[np.ndarray] = None
+    link_width: Optional[np.ndarray] = None
+    torque_limits: Optional[np.ndarray] = None
+    speed_limits: Optional[np.ndarray] = None
 
-    def __init__(self, base, crank, coupler, platform, joint_limits=None):
-        values = (base, crank, coupler, platform, joint_limits)
+    def __init__(self, base, crank, coupler, platform, joint_limits=None, *, joint_offsets=None,
+                 elbow_limits=None, platform_joint_limits=None, link_width=None, torque_limits=None,
+                 speed_limits=None):
+        optional = dict(joint_limits=joint_limits, joint_offsets=joint_offsets, elbow_limits=elbow_limits,
+                        platform_joint_limits=platform_joint_limits, link_width=link_width,
+                        torque_limits=torque_limits, speed_limits=speed_limits)
+        values = (base, crank, coupler, platform) + tuple(optional.values())
         if any(_is_traced(v) for v in values):
             # Built inside a transformation (e.g. a user's jitted design loop):
             # shapes are checked, values cannot be.
             base, crank, coupler, platform = (jnp.asarray(v) for v in values[:4])
-            joint_limits = None if joint_limits is None else jnp.asarray(joint_limits)
             for name, v, shape in (("base", base, (3, 2)), ("crank", crank, (3,)),
                                    ("coupler", coupler, (3,)), ("platform", platform, (3, 2))):
                 if v.shape != shape:
                     raise ValueError(f"Manipulator: {name} must have shape {shape}, got {v.shape}")
+            for name, v in optional.items():
+                if v is not None:
+                    v = jnp.asarray(v)
+                    if v.shape != _OPTIONAL_SHAPES[name]:
+                        v = jnp.broadcast_to(v, _OPTIONAL_SHAPES[name])
+                    optional[name] = v
         else:
             base = _as_geometry("base", base, (3, 2))
             crank = _as_geometry("crank", np.broadcast_to(crank, (3,)) if np.ndim(crank) == 0 else crank, (3,))
@@ -108,9 +169,8 @@ class Manipulator:
             for i, j in ((0, 1), (0, 2), (1, 2)):
                 if np.linalg.norm(base[i] - base[j]) <= 1e-12 * scale:
                     raise ValueError(f"Manipulator: base points {i} and {j} coincide ({base[i].tolist()})")
-            if joint_limits is not None:
-                joint_limits = _check_joint_limits(_as_geometry("joint_limits", joint_limits, (3, 2)))
-        for name, v in zip(_LEAVES, (base, crank, coupler, platform, joint_limits)):
+            optional = {name: None if v is None else _check_optional(name, v) for name, v in optional.items()}
+        for name, v in zip(_LEAVES, (base, crank, coupler, platform) + tuple(optional.values())):
             object.__setattr__(self, name, v)
 
     # -- pytree protocol: leaves in _LEAVES order; unflatten skips validation.
@@ -126,7 +186,7 @@ class Manipulator:
 
     # -- constructors
     @classmethod
-    def symmetric(cls, base_side=1.0, crank=1.0, coupler=1.0, platform_radius=0.3, joint_limits=None):
+    def symmetric(cls, base_side=1.0, crank=1.0, coupler=1.0, platform_radius=0.3, joint_limits=None, **optional):
         """The paper's layout: equilateral base of side ``base_side`` and an equilateral
         platform of circumradius ``platform_radius`` with S at its centroid.
 
@@ -134,14 +194,19 @@ class Manipulator:
         phi = (pi, -pi/3, pi/3), so alpha is the direction from vertex a to S. ``crank`` and
         ``coupler`` are scalars or (3,). Every argument may be a traced scalar (inside
         ``jax.grad``, ``jit`` or ``vmap``), so gradients flow from a parametrisation; concrete
-        values are validated (positive, finite), traced ones only by shape.
+        values are validated (positive, finite), traced ones only by shape. Other keywords are
+        the optional fields of :class:`Manipulator` (``joint_offsets=...``, ``link_width=...``).
 
         >>> g = jax.grad(lambda c: Manipulator.symmetric(crank=c).crank.sum())(1.0)
         >>> float(g)
         3.0
         """
         args = (base_side, crank, coupler, platform_radius)
-        if any(_is_traced(v) for v in args + (joint_limits,)):
+        unknown = set(optional) - set(OPTIONAL)
+        if unknown:
+            raise TypeError(f"Manipulator.symmetric: unknown options {sorted(unknown)}; the optional fields "
+                            f"are {list(OPTIONAL)}")
+        if any(_is_traced(v) for v in args + (joint_limits,) + tuple(optional.values())):
             for name, v in (("base_side", base_side), ("platform_radius", platform_radius)):
                 if jnp.ndim(v) != 0:
                     raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
@@ -160,7 +225,7 @@ class Manipulator:
             unit = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(3) / 2]], dt)
             phi = np.array([np.pi, -np.pi / 3, np.pi / 3])
             circle = jnp.asarray(np.stack([np.cos(phi), np.sin(phi)], axis=-1), dt)
-            return cls(s * unit, lengths[0], lengths[1], l3 * circle, joint_limits)
+            return cls(s * unit, lengths[0], lengths[1], l3 * circle, joint_limits, **optional)
         s, l3 = float(base_side), float(platform_radius)
         if not (np.isfinite(s) and s > 0):
             raise ValueError(f"Manipulator.symmetric: base_side must be positive, got {base_side}")
@@ -169,7 +234,7 @@ class Manipulator:
         base = np.array([[0.0, 0.0], [s, 0.0], [s / 2, s * np.sqrt(3) / 2]])
         phi = np.array([np.pi, -np.pi / 3, np.pi / 3])
         platform = l3 * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-        return cls(base, crank, coupler, platform, joint_limits)
+        return cls(base, crank, coupler, platform, joint_limits, **optional)
 
     @classmethod
     def paper(cls):
@@ -182,8 +247,9 @@ class Manipulator:
         robots = list(robots)
         if not robots:
             raise ValueError("Manipulator.stack: need at least one robot")
-        if len({r.joint_limits is None for r in robots}) != 1:
-            raise ValueError("Manipulator.stack: either all robots have joint_limits or none")
+        for name in OPTIONAL:
+            if len({getattr(r, name) is None for r in robots}) != 1:
+                raise ValueError(f"Manipulator.stack: either all robots have {name} or none")
         return jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(v) for v in leaves]), *robots)
 
     # -- derived quantities
@@ -202,12 +268,70 @@ class Manipulator:
         """Platform vertices a_i = S + R(alpha) p_i for broadcast x, y, alpha -> (*batch, 3, 2)."""
         return platform_vertices(self, x, y, alpha)
 
+    def replace(self, **changes) -> "Manipulator":
+        """A copy with some fields changed (validated like the constructor); ``None`` removes
+        an optional field. Works on traced values (shapes checked only)."""
+        unknown = set(changes) - set(_LEAVES)
+        if unknown:
+            raise TypeError(f"Manipulator.replace: unknown fields {sorted(unknown)}; fields are {list(_LEAVES)}")
+        fields = {n: getattr(self, n) for n in _LEAVES}
+        fields.update(changes)
+        return Manipulator(**fields)
+
     def to_dict(self) -> dict:
-        """Plain-number description (for files); inverse of ``Manipulator(**d)``."""
-        d = {n: np.asarray(getattr(self, n)).tolist() for n in _LEAVES[:4]}
-        if self.joint_limits is not None:
-            d["joint_limits"] = np.asarray(self.joint_limits).tolist()
+        """Plain-number description (for files): the geometry and every optional field that is
+        set; inverse of ``Manipulator(**d)`` and of :meth:`from_dict`."""
+        d = {n: np.asarray(getattr(self, n)).tolist() for n in _GEOMETRY}
+        for n in OPTIONAL:
+            if getattr(self, n) is not None:
+                d[n] = np.asarray(getattr(self, n)).tolist()
         return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Manipulator":
+        """A robot from a plain mapping: the keys of :meth:`to_dict`, or one ``symmetric`` table
+        holding :meth:`symmetric`'s arguments (optional fields may sit inside it or beside it).
+        Unknown or missing keys raise a ValueError naming them."""
+        from ._robot_file import robot_from_dict
+
+        return robot_from_dict(d)
+
+    @classmethod
+    def from_toml(cls, path) -> "Manipulator":
+        """Read a robot file (TOML, see the README's "Robot files"); ValueError naming the file
+        and the problem (missing, malformed, unknown or missing keys, non-numbers, bad values)."""
+        from ._robot_file import read_toml
+
+        return read_toml(path)
+
+    def to_toml(self, path=None, comments=()) -> str:
+        """The robot as TOML text that :meth:`from_toml` reads back exactly (every float written
+        to round-trip, optional fields included). With ``path``, also written there atomically."""
+        from ._robot_file import write_toml
+
+        return write_toml(self, path, comments)
+
+    def __repr__(self) -> str:
+        from ._display import robot_repr
+
+        return robot_repr(self)
+
+
+def crank_angles(robot: Manipulator, q):
+    """The cranks' absolute angles from joint readings q (*batch, 3): q + joint_offsets."""
+    if robot.joint_offsets is None:
+        return q
+    return q + jnp.asarray(robot.joint_offsets, jnp.result_type(q))
+
+
+def joint_readings(robot: Manipulator, q):
+    """Joint readings from the cranks' absolute angles q (*batch, 3): q - joint_offsets, wrapped
+    to (-pi, pi] (where q is in (-pi, pi]; NaN stays NaN)."""
+    if robot.joint_offsets is None:
+        return q
+    r = q - jnp.asarray(robot.joint_offsets, jnp.result_type(q))
+    r = jnp.remainder(r + jnp.pi, 2 * jnp.pi) - jnp.pi
+    return jnp.where(r <= -jnp.pi, jnp.pi, r)
 
 
 def elbows(robot: Manipulator, q):

@@ -154,65 +154,14 @@ def load_robot(args):
         raise UsageError(str(err)) from None
 
 
-def _check_numbers(table, path, where=""):
-    """Every value of a robot file is a number or a list of them (TOML would also give text,
-    booleans and dates, which the array constructors would coerce)."""
-    for key, value in table.items():
-        name = f"{where}{key}"
-        if isinstance(value, dict):
-            _check_numbers(value, path, f"{name}.")
-            continue
-        stack = [value]
-        while stack:
-            v = stack.pop()
-            if isinstance(v, list):
-                stack.extend(v)
-            elif isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise UsageError(f"{path}: {name} must hold numbers, got {v!r}")
-
-
 def robot_from_toml(path):
-    """A Manipulator from a TOML file: either a [symmetric] table or base/crank/coupler/platform."""
+    """A Manipulator from a robot file (see :meth:`jaxik.Manipulator.from_toml`); UsageError if bad."""
     import jaxik
 
     try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        try:
-            import tomli as tomllib
-        except ModuleNotFoundError:
-            raise UsageError("reading TOML needs Python >= 3.11 or the tomli package") from None
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise UsageError(f"robot file not found: {path}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise UsageError(f"malformed TOML in {path}: {err}") from None
-    except OSError as err:
-        raise UsageError(f"cannot read {path}: {err.strerror}") from None
-    _check_numbers(doc, path)
-    if "symmetric" in doc:
-        extra = set(doc) - {"symmetric"}
-        table = doc["symmetric"]
-        known = {"base_side", "crank", "coupler", "platform_radius", "joint_limits"}
-        if extra or not isinstance(table, dict) or set(table) - known:
-            raise UsageError(f"{path}: [symmetric] takes only {sorted(known)}; unknown: "
-                             f"{sorted(extra | (set(table) - known if isinstance(table, dict) else set()))}")
-        try:
-            return jaxik.Manipulator.symmetric(**table)
-        except (TypeError, ValueError) as err:
-            raise UsageError(f"{path}: {err}") from None
-    known = {"base", "crank", "coupler", "platform", "joint_limits"}
-    if set(doc) - known or not {"base", "crank", "coupler", "platform"} <= set(doc):
-        unknown, missing = sorted(set(doc) - known), sorted({"base", "crank", "coupler", "platform"} - set(doc))
-        raise UsageError(f"{path}: expected keys base, crank, coupler, platform (and joint_limits) "
-                         f"or a [symmetric] table; got {sorted(doc)}"
-                         + (f"; unknown: {unknown}" if unknown else "") + (f"; missing: {missing}" if missing else ""))
-    try:
-        return jaxik.Manipulator(**doc)
-    except (TypeError, ValueError) as err:
-        raise UsageError(f"{path}: {err}") from None
+        return jaxik.Manipulator.from_toml(path)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
 
 
 def _setup_jax(args):
@@ -463,13 +412,7 @@ def read_measurements(path):
 
 def robot_to_toml(robot, comments=()) -> str:
     """The TOML text :func:`robot_from_toml` reads back (floats written to round-trip exactly)."""
-    import numpy as np
-
-    fmt = lambda v: "[" + ", ".join(fmt(w) for w in v) + "]" if np.ndim(v) else repr(float(v))
-    lines = [f"# {c}" for c in comments]
-    for name, value in robot.to_dict().items():
-        lines.append(f"{name} = {fmt(np.asarray(value))}")
-    return "\n".join(lines) + "\n"
+    return robot.to_toml(comments=comments)
 
 
 #: A calibration corrects a design, it does not redraw it: a link length, base side or platform

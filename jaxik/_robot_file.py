@@ -1,0 +1,121 @@
+"""Robot files: a :class:`Manipulator` from and to TOML (and plain mappings), exactly."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_path
+from ._manipulator import OPTIONAL, Manipulator
+
+_GEOMETRY = ("base", "crank", "coupler", "platform")
+_SYMMETRIC = ("base_side", "crank", "coupler", "platform_radius")
+
+
+def _check_numbers(table, where: str, prefix: str = "") -> None:
+    """Every value is a number or a (nested) list of them: TOML would also give text, booleans
+    and dates, which the array constructors would coerce."""
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            _check_numbers(value, where, f"{name}.")
+            continue
+        stack = [value]
+        while stack:
+            v = stack.pop()
+            if isinstance(v, (list, tuple)):
+                stack.extend(v)
+            elif isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{where}{name} must hold numbers, got {v!r}")
+
+
+def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
+    """See :meth:`Manipulator.from_dict`; ``where`` prefixes the messages (a file name)."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}a robot description is a mapping, got {type(doc).__name__}")
+    _check_numbers(doc, where)
+    try:
+        if "symmetric" in doc:
+            table = doc["symmetric"]
+            if not isinstance(table, dict):
+                raise ValueError(f"{where}[symmetric] must be a table")
+            beside = {k: v for k, v in doc.items() if k != "symmetric"}
+            known = set(_SYMMETRIC) | set(OPTIONAL)
+            unknown = sorted((set(table) - known) | (set(beside) - set(OPTIONAL)))
+            twice = sorted(set(table) & set(beside))
+            if unknown or twice:
+                raise ValueError(f"{where}[symmetric] takes {list(_SYMMETRIC)} and the optional fields "
+                                 f"{list(OPTIONAL)}" + (f"; unknown: {unknown}" if unknown else "")
+                                 + (f"; given twice: {twice}" if twice else ""))
+            return Manipulator.symmetric(**table, **beside)
+        known = set(_GEOMETRY) | set(OPTIONAL)
+        unknown, missing = sorted(set(doc) - known), sorted(set(_GEOMETRY) - set(doc))
+        if unknown or missing:
+            raise ValueError(f"{where}expected keys {list(_GEOMETRY)} (and optionally {list(OPTIONAL)}) or a "
+                             f"[symmetric] table; got {sorted(doc)}" + (f"; unknown: {unknown}" if unknown else "")
+                             + (f"; missing: {missing}" if missing else ""))
+        return Manipulator(**doc)
+    except TypeError as err:
+        raise ValueError(f"{where}{err}") from None
+    except ValueError as err:
+        msg = str(err)
+        raise ValueError(msg if msg.startswith(where) else f"{where}{msg}") from None
+
+
+def _tomllib():
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ModuleNotFoundError:
+            raise ValueError("reading TOML needs Python >= 3.11 or the tomli package") from None
+    return tomllib
+
+
+def read_toml(path) -> Manipulator:
+    """See :meth:`Manipulator.from_toml`."""
+    tomllib = _tomllib()
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValueError(f"robot file not found: {path}") from None
+    except IsADirectoryError:
+        raise ValueError(f"robot file {path} is a folder") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"malformed TOML in {path}: {err}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a UTF-8 TOML file") from None
+    except OSError as err:
+        raise ValueError(f"cannot read {path}: {err.strerror}") from None
+    return robot_from_dict(doc, f"{path}: ")
+
+
+def _number(v: float) -> str:
+    v = float(v)
+    if not math.isfinite(v):  # a valid robot has none; say so rather than write bad TOML
+        raise ValueError(f"to_toml: non-finite value {v}")
+    return repr(v)  # repr of a float round-trips exactly
+
+
+def _value(v) -> str:
+    arr = np.asarray(v, np.float64)
+    if arr.ndim == 0:
+        return _number(arr)
+    return "[" + ", ".join(_value(w) for w in arr) + "]"
+
+
+def write_toml(robot: Manipulator, path=None, comments=()) -> str:
+    """See :meth:`Manipulator.to_toml`."""
+    if np.ndim(robot.crank) != 1:
+        raise ValueError("to_toml: a stacked robot (a batch of designs) is not one robot file")
+    lines = [f"# {line}" for c in comments for line in str(c).splitlines()]
+    lines += [f"{name} = {_value(value)}" for name, value in robot.to_dict().items()]
+    text = "\n".join(lines) + "\n"
+    if path is not None:
+        with atomic_path(Path(path)) as tmp:
+            tmp.write_text(text)
+    return text
