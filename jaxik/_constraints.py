@@ -42,3 +42,24 @@ def describe_failures(failed) -> str:
         if names:
             parts.append(f"leg {i + 1}: {', '.join(names)}")
     return "; ".join(parts)
+
+
+def has_configuration_constraints(robot) -> bool:
+    """True where the robot models a constraint that needs the whole configuration (the passive
+    joints' limits or link interference), beyond reach and the actuated joints' limits."""
+    return any(getattr(robot, n) is not None for n in ("elbow_limits", "platform_joint_limits", "link_width"))
+
+
+def configuration_failures(robot, q, x, y, alpha):
+    """Failure bits (*batch, 3) uint8 of a closed configuration, except REACH: crank angles q
+    (*batch, 3) (absolute, see ``crank_angles``) with the pose x, y, alpha (*batch,), for every
+    constraint the robot models (joint limits; the passive joints' limits and interference where
+    the robot has them). Pure jnp; works under jit, vmap and grad."""
+    import jax.numpy as jnp
+
+    from ._legs import within_limits
+
+    bits = jnp.where(within_limits(robot, q), 0, int(Failure.JOINT_LIMIT)).astype(jnp.uint8)
+    if has_configuration_constraints(robot):
+        raise NotImplementedError("passive joint limits and link interference are not modelled yet")
+    return bits
