@@ -4,6 +4,7 @@ parametrisation theta -> Manipulator, for any differentiable measure of a design
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Callable, NamedTuple, Union
 
 import jax
@@ -212,9 +213,11 @@ class DesignResult(NamedTuple):
     """Result of :func:`optimize` (P parameters, ``starts`` initial designs).
 
     theta:   (P,) best parameters found over all starts and steps.
-    value:   () the objective there (in the caller's sense: the maximum when maximising).
+    value:   () the objective there (in the caller's sense: the maximum when maximising);
+             NaN, with a RuntimeWarning, when the objective was finite at no design evaluated.
     robot:   the Manipulator ``family(theta)``.
-    thetas:  (starts, P) best parameters of each start; values: (starts,) their objective.
+    thetas:  (starts, P) best parameters of each start; values: (starts,) their objective
+             (NaN for a start that never found a finite one).
     history: (steps,) best objective over all starts before each step's update
              (history[k] uses k + 1 gradient evaluations per start).
     evaluations: value-and-gradient evaluations made, starts * (steps + 1).
@@ -337,6 +340,11 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
     lo_j, hi_j = jnp.asarray(lo, dt), jnp.asarray(hi, dt)
     thetas, values, history = _run(objective, fam, bool(maximize), int(steps), lo_j, hi_j, u0,
                                    jnp.asarray(learning_rate, dt))
-    k = jnp.argmax(values) if maximize else jnp.argmin(values)
+    found = jnp.isfinite(values)
+    if not bool(jnp.any(found)):
+        warnings.warn("optimize: the objective was not finite at any design evaluated (every start); "
+                      "the result's value is NaN", RuntimeWarning, stacklevel=2)
+    values, history = (jnp.where(jnp.isfinite(v), v, jnp.nan) for v in (values, history))
+    k = jnp.nanargmax(jnp.where(found, values, -jnp.inf)) if maximize else jnp.nanargmin(jnp.where(found, values, jnp.inf))
     theta = thetas[k]
     return DesignResult(theta, values[k], fam(theta), thetas, values, history, int(starts) * (int(steps) + 1))

@@ -210,3 +210,13 @@ def test_conditioning_index_and_task_feasibility():
         jaxik.design.conditioning_index(robot, 0.0, (1.0, 0.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="poses"):
         feas(robot, jnp.zeros((3, 2)))
+
+
+def test_optimize_with_a_nowhere_finite_objective_says_so():
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = jaxik.design.optimize(lambda r: jnp.sum(r.crank) * jnp.nan, starts=2, steps=3)
+    assert any("not finite at any design" in str(w.message) for w in caught)
+    assert np.isnan(float(res.value)) and np.all(np.isnan(np.asarray(res.values)))
