@@ -61,6 +61,15 @@ _EXPORTS = {
     "sweep_memory": ("_workspace", "sweep_memory"),
     "Failure": ("_constraints", "Failure"),
     "failure_names": ("_constraints", "failure_names"),
+    "ActuatorMaps": ("_statics", "ActuatorMaps"),
+    "ActuatorUsage": ("_statics", "ActuatorUsage"),
+    "Ellipses": ("_statics", "Ellipses"),
+    "PoseTorques": ("_statics", "PoseTorques"),
+    "actuator_maps": ("_statics", "actuator_maps"),
+    "actuator_usage": ("_statics", "actuator_usage"),
+    "ellipses": ("_statics", "ellipses"),
+    "joint_torques": ("_statics", "joint_torques"),
+    "pose_torques": ("_statics", "pose_torques"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -132,3 +141,12 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from .design import DesignResult as DesignResult
     from ._constraints import Failure as Failure
     from ._constraints import failure_names as failure_names
+    from ._statics import ActuatorMaps as ActuatorMaps
+    from ._statics import ActuatorUsage as ActuatorUsage
+    from ._statics import Ellipses as Ellipses
+    from ._statics import PoseTorques as PoseTorques
+    from ._statics import actuator_maps as actuator_maps
+    from ._statics import actuator_usage as actuator_usage
+    from ._statics import ellipses as ellipses
+    from ._statics import joint_torques as joint_torques
+    from ._statics import pose_torques as pose_torques

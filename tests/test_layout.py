@@ -7,10 +7,10 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "jaxik"
 BASE = {"_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_matrix3", "_legs", "_closure", "_jacobians", "_criteria",
         "_orientation_search", "_io", "_display"}
-FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_area", "design", "plot", "cli", "_entry"}
+FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_statics", "_area", "design", "plot", "cli", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
 ALLOWED = {("_workspace", "_ik", "ik"), ("plot", "_ik", None), ("plot", "_position", None), ("plot", "_workspace", None),
-           ("plot", "_jacobians", None), ("plot", "_area", None), ("design", "_area", None),
+           ("plot", "_jacobians", None), ("plot", "_area", None), ("plot", "_statics", None), ("design", "_area", None),
            ("_entry", "cli", None)}
 
 
