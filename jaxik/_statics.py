@@ -165,13 +165,14 @@ def _ellipses(r, b, speed, torque):
 
 def _maps(r, b, l2, speed, torque):
     """force = 1 / max_i |n_i| with n_i = b_i (adj_0i, adj_1i) / (det tau_max_i), written as
-    |det| / max_i (|b_i| |(adj_0i, adj_1i)| / tau_max_i) (0, not NaN, at det A = 0); speed =
+    |det| / max_i (|b_i| |(adj_0i, adj_1i)| / tau_max_i) (0, not NaN, at det A = 0 unless every
+    n_i vanishes too, as for a platform shrunk to a point: NaN); speed =
     min_i speed_i |b_i| / |(A_i0, A_i1)| with |(A_i0, A_i1)| = |a_i - A_i| = l2_i."""
     adj, det = adjugate_det_rows(r)
     den = [jnp.abs(b[i]) * safe_sqrt(adj[0][i] ** 2 + adj[1][i] ** 2) / torque[i] for i in range(3)]
     den = jnp.maximum(jnp.maximum(den[0], den[1]), den[2])
     force = jnp.abs(det) / jnp.where(den > 0, den, 1.0)
-    force = jnp.where(den > 0, force, jnp.inf)
+    force = jnp.where(den > 0, force, jnp.nan)           # 0 / 0: A^-T undefined in every force direction
     speed = functools.reduce(jnp.minimum, [speed[i] * jnp.abs(b[i]) / l2[i] for i in range(3)])
     return force, speed
 
@@ -195,7 +196,7 @@ def _mode_rows(robot, x, y, alpha, plus):
     if every:
         legs = LegTerms(*(v[..., None, :] for v in legs))
     row = leg_row(legs, plus)                            # (*b, [8,] 3)
-    ok = legs.reach
+    ok = jnp.broadcast_to(legs.reach, row.b.shape)
     if robot.joint_limits is not None or has_configuration_constraints(robot):
         q = jnp.where(plus, *branch_angles(legs.dx, legs.dy, legs.K, legs.h))
         ok = ok & within_limits(robot, q)

@@ -673,3 +673,71 @@ def write_all(robot, folder, resolution=121, progress=False):
     for name, build in items:
         written.append(save(build(), folder / name))
     return written
+
+
+# ---------------------------------------------------------------------------------------------
+# Statics and actuator limits (jaxik.ellipses, jaxik.actuator_maps)
+
+def _statics_units(robot, limits):
+    """(velocity unit, force unit) of the ellipses and maps: per unit joint speed and torque
+    without limits, physical units with them."""
+    speed = "length/s" if limits and robot.speed_limits is not None else "length per rad"
+    force = "torque/length" if limits and robot.torque_limits is not None else "1/length"
+    return speed, force
+
+
+def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
+    """The mechanism at ``pose`` (x, y, alpha; default :func:`inner_pose`) in one working mode,
+    with the translational velocity and force ellipses at S (:func:`jaxik.ellipses`; velocity
+    with alpha held, force with zero moment). Each ellipse is drawn at a scale that makes it
+    visible next to the mechanism; the legend gives its semi-axes in their units."""
+    from matplotlib.patches import Ellipse
+
+    from . import _statics
+    from ._manipulator import crank_angles
+
+    x, y, alpha = inner_pose(robot) if pose is None else (float(v) for v in pose)
+    sol = _ik.ik(robot, x, y, alpha, mode)
+    if not bool(sol.valid):
+        raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is not reachable in mode {mode}")
+    el = _statics.ellipses(robot, x, y, alpha, mode, limits=limits)
+    fig = draw(robot, np.asarray(crank_angles(robot, sol.q)), x, y, alpha, ax=ax,
+               title=title or f"mode {mode}: ellipses at S = ({x:.3g}, {y:.3g}), α = {_alpha_label(alpha)}")
+    ax = fig.axes[0] if ax is None else ax
+    size = 0.35 * float(np.max(np.asarray(robot.crank) + np.asarray(robot.coupler)))
+    units = _statics_units(robot, limits)
+    for (axes, angle, name, colour), unit in zip(((el.velocity_axes, el.velocity_angle, "velocity", "tab:purple"),
+                                                 (el.force_axes, el.force_angle, "force", "tab:red")), units):
+        a, b = (float(v) for v in np.asarray(axes))
+        if not (np.isfinite(a) and np.isfinite(b) and a > 0):
+            continue  # singular: the ellipse degenerates
+        k = size / a
+        ax.add_patch(Ellipse((x, y), 2 * a * k, 2 * b * k, angle=np.degrees(float(angle)), fill=False, color=colour,
+                             lw=2, label=f"{name}: {a:.3g} x {b:.3g} ({unit})"))
+    ax.legend(loc="best", fontsize=7)
+    ax.autoscale_view()
+    return fig
+
+
+def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
+    """Maps over (xS, yS) at one orientation and mode (:func:`jaxik.actuator_maps`): the largest
+    force at S the actuators exert or resist in every direction (torque_limits; per unit
+    torque without them) and the largest isotropic speed of S with alpha held (speed_limits;
+    per unit joint speed without them)."""
+    from . import _statics
+
+    xs, ys = _grid(robot, n)
+    maps = _statics.actuator_maps(robot, xs[:, None], ys[None, :], alpha, mode)
+    speed_unit, force_unit = _statics_units(robot, True)
+    panels = [(np.asarray(maps.force), "largest force in every direction", f"force ({force_unit})"),
+              (np.asarray(maps.speed), "largest speed in every direction\n(α held)", f"speed ({speed_unit})")]
+    fig = _figure(10, 4.8, "compressed")
+    for k, (v, name, label) in enumerate(panels):
+        ax = _map_axes(fig, robot, 1, 2, k + 1, f"mode {mode} ({_mode_signs(mode)}): {name}")
+        finite = v[np.isfinite(v)]
+        hi = float(np.percentile(finite, 95)) if finite.size else None
+        m = ax.pcolormesh(xs, ys, np.ma.masked_invalid(v).T, cmap="viridis", vmin=0, vmax=hi, shading="nearest",
+                          zorder=-1)
+        fig.colorbar(m, ax=ax, shrink=0.8, label=label)
+    fig.suptitle(f"Actuator limits at α = {_alpha_label(alpha)}")
+    return fig
