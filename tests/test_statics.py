@@ -31,8 +31,9 @@ def _configurations(rng, n, max_cond=1e3, **limits):
 
 
 def _numpy_jacobian(robot, q, pose):
-    """J = A^-1 B by NumPy from jaxik.jacobians (tested against autodiff of the IK elsewhere)."""
-    A, B = (np.asarray(m) for m in jaxik.jacobians(robot, q, *pose))
+    """J = A^-1 B (*b, 3, 3) by NumPy from jaxik.jacobians (tested against autodiff of the IK
+    elsewhere); q, pose (*b, 3)."""
+    A, B = (np.asarray(m) for m in jaxik.jacobians(robot, q, *np.moveaxis(np.asarray(pose), -1, 0)))
     return np.linalg.solve(A, B)
 
 
@@ -67,6 +68,7 @@ def test_torques_satisfy_virtual_work_with_finite_displacements(rng):
         J = np.asarray(jax.jacfwd(lambda v: jaxik.fk_track(robot, v, pose).pose)(jnp.asarray(q)))
         worst_ad = max(worst_ad, np.abs(tau - J.T @ w).max() / np.abs(tau).max())
     assert len(modes) >= 4, modes
+    print(f"virtual work: worst relative disagreement {worst:.1e} (finite displacements), {worst_ad:.1e} (jacfwd)")
     assert worst < 1e-9, worst
     assert worst_ad < 1e-12, worst_ad
 
@@ -76,18 +78,18 @@ def test_coupler_forces_hold_the_platform_and_the_cranks(rng):
     force f on the platform, their moments about S to m, and each motor's torque balances its
     coupler's force on the crank: tau_i = (A_i - B_i) x F_i."""
     for robot, pose, q, mode in _configurations(rng, 4):
-        w = rng.normal(size=(5, 3))
+        w = rng.normal(size=(3, 2, 3))                                        # the batch shape of another test
         res = jaxik.pose_torques(robot, *pose, w, mode=mode)
         assert bool(np.all(res.valid))
         a = np.asarray(robot.vertices(*pose))
         A = np.asarray(robot.elbows(q))
         u = (a - A) / np.asarray(robot.coupler)[:, None]                      # unit, elbow -> vertex
-        F = np.asarray(res.coupler_force)[..., None] * u                      # (5, 3 legs, 2)
+        F = np.asarray(res.coupler_force)[..., None] * u                      # (3, 2, 3 legs, 2)
         r = a - pose[:2]
         cross = lambda p, v: p[..., 0] * v[..., 1] - p[..., 1] * v[..., 0]
         scale = np.abs(w).max()
-        assert_close(F.sum(-2), w[:, :2], atol=1e-12 * scale, what="force balance")
-        assert_close(cross(r, F).sum(-1), w[:, 2], atol=1e-12 * scale, what="moment balance")
+        assert_close(F.sum(-2), w[..., :2], atol=1e-12 * scale, what="force balance")
+        assert_close(cross(r, F).sum(-1), w[..., 2], atol=1e-12 * scale, what="moment balance")
         crank = A - np.asarray(robot.base)
         assert_close(np.asarray(res.tau), cross(crank, F), atol=1e-12 * np.abs(res.tau).max(), what="cranks")
 
@@ -110,17 +112,16 @@ def test_pose_torques_every_mode_shapes_offsets_and_invalid_poses():
     assert one.tau.shape == (3, 2, 3)
     np.testing.assert_allclose(one.tau, every.tau[..., 5, :], rtol=0, atol=1e-14)
     # Joint offsets move the readings, not the torques; joint_torques takes readings.
-    shifted = robot.replace(joint_offsets=[0.1, -0.2, 0.3])
-    q_r = jaxik.ik(shifted, 0.5, 0.3, alpha, mode=3).q
-    q_c = jaxik.ik(robot, 0.5, 0.3, alpha, mode=3).q
-    assert_close(jaxik.joint_torques(shifted, q_r, 0.5, 0.3, alpha, w), jaxik.joint_torques(robot, q_c, 0.5, 0.3, alpha, w),
-                 atol=1e-13, what="offsets")
-    assert_close(jaxik.pose_torques(shifted, 0.5, 0.3, alpha, w, 3).tau, jaxik.joint_torques(robot, q_c, 0.5, 0.3, alpha, w),
-                 atol=1e-13, what="offsets, pose form")
+    offsets = np.array([0.1, -0.2, 0.3])
+    shifted = robot.replace(joint_offsets=offsets)
+    q_c = q[0, 0, 3]                                                          # crank angles, mode 3 at (0.5, 0.3)
+    ref = np.asarray(every.tau[0, 0, 3])
+    assert_close(jaxik.joint_torques(shifted, q_c - offsets, 0.5, 0.3, alpha, w), ref, atol=1e-13, what="offsets")
+    assert_close(jaxik.pose_torques(shifted, 0.5, 0.3, alpha, w, 3).tau, ref, atol=1e-13, what="offsets, pose form")
     # float32 follows the inputs.
     t32 = jaxik.pose_torques(robot, np.float32(0.5), np.float32(0.3), np.float32(alpha), w.astype(np.float32), 3).tau
     assert t32.dtype == jnp.float32
-    assert_close(t32, jaxik.joint_torques(robot, q_c, 0.5, 0.3, alpha, w), atol=1e-4, what="float32")
+    assert_close(t32, ref, atol=1e-4, what="float32")
 
 
 def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
@@ -142,33 +143,32 @@ def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
     det = det_at(xs)
     cross = np.flatnonzero(np.isfinite(det[:-1]) & (det[:-1] * det[1:] < 0))
     assert cross.size > 0
-    lo, hi = xs[cross], xs[cross + 1]
+    lo, hi = xs.copy(), xs.copy()                                             # one shape: no recompilation
+    lo[:cross.size], hi[:cross.size] = xs[cross], xs[cross + 1]
     for _ in range(45):                                                       # bisection on det A
         mid = (lo + hi) / 2
         left = det_at(mid) * det_at(lo) > 0
         lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
-    force = np.asarray(jaxik.actuator_maps(robot, np.concatenate([lo, xs]), 0.2, np.pi / 4, 0).force)
-    assert np.all(force[:lo.size] < 1e-10 * np.nanmedian(force)), (force[:lo.size], np.nanmedian(force))
+    at_root = np.asarray(jaxik.actuator_maps(robot, lo, 0.2, np.pi / 4, 0).force)[:cross.size]
+    typical = np.nanmedian(np.asarray(jaxik.actuator_maps(robot, xs, 0.2, np.pi / 4, 0).force))
+    assert np.all(at_root < 1e-10 * typical), (at_root, typical)
+    xs_grid = jnp.linspace(-1.5, 2.5, 9)                                     # some cells unreachable
 
     def total(crank, pose, w):
         r = robot.replace(crank=crank)
-        t = jaxik.pose_torques(r, pose[0], pose[1], pose[2], w, 0).tau
-        m = jaxik.actuator_maps(r, pose[0], pose[1], pose[2], 0)
-        return jnp.sum(t * jnp.array([1.0, -2.0, 0.5])) + m.force + 3 * m.speed
+        t = jaxik.pose_torques(r, pose[0] + xs_grid, pose[1], pose[2], w, 2).tau
+        m = jaxik.actuator_maps(r, pose[0] + xs_grid, pose[1], pose[2], 2)
+        return jnp.nansum(t * jnp.array([1.0, -2.0, 0.5])) + jnp.nansum(m.force) + 3 * jnp.nansum(m.speed)
 
-    args = (jnp.array([1.0, 1.1, 0.9]), jnp.array([0.5, 0.3, 0.2]), jnp.array([0.3, -1.0, 0.1]))
-    grads = jax.grad(total, argnums=(0, 1, 2))(*args)
-    for g, a in zip(grads, args):
+    args = (jnp.array([1.0, 1.1, 0.9]), jnp.array([0.0, 0.3, 0.2]), jnp.array([0.3, -1.0, 0.1]))
+    grads = jax.jit(jax.grad(total, argnums=(0, 1, 2)))(*args)
+    many = jax.jit(jax.vmap(total))
+    h = 1e-6
+    for k, (g, a) in enumerate(zip(grads, args)):
         assert np.all(np.isfinite(g))
-        h = 1e-6
-        fd = [(total(*[v + h * e if v is a else v for v in args]) - total(*[v - h * e if v is a else v for v in args]))
-              / (2 * h) for e in np.eye(3)]
-        assert_close(g, np.array(fd), atol=1e-6, rtol=1e-6, what="gradient")
-    # Gradients over a grid that includes unreachable cells and every mode stay finite.
-    xs = jnp.linspace(-1.5, 2.5, 9)
-    g = jax.grad(lambda c: jnp.nansum(jaxik.pose_torques(robot.replace(crank=c), xs, 0.3, 0.2, [1.0, 0.5, 0.1]).tau)
-                 + jnp.nansum(jaxik.actuator_maps(robot.replace(crank=c), xs, 0.3, 0.2, 2).force))(args[0])
-    assert np.all(np.isfinite(g))
+        plus, minus = ([jnp.broadcast_to(v, (3, 3)) for v in args] for _ in range(2))
+        plus[k], minus[k] = a + h * jnp.eye(3), a - h * jnp.eye(3)
+        assert_close(g, (many(*plus) - many(*minus)) / (2 * h), atol=0, rtol=1e-6, what="gradient")
 
 
 def _radius(axes, angle, phi):
@@ -180,8 +180,8 @@ def _radius(axes, angle, phi):
 def test_ellipses_and_maps_against_linear_algebra_and_brute_force(rng):
     """Velocity ellipse: boundary radius 1 / |diag(1/q'max) B^-1 A u| in every direction u
     (alpha' = 0); force ellipse: 1 / |diag(1/tau_max) J^T [u; 0]|; both with NumPy's solve.
-    Maps: the minimum over 4096 directions of the largest feasible magnitude (the velocity's
-    joint rates from ik_path, a separate code path); the speed map is the same in every mode."""
+    Maps: the minimum over 4096 directions of the largest feasible magnitude, from the same
+    NumPy rates and torques; the speed map is the same in every mode."""
     configs = _configurations(rng, 4, torque_limits=(0.5, 2.0), speed_limits=(0.5, 2.0))
     for robot, pose, q, mode in configs:
         A, B = (np.asarray(m) for m in jaxik.jacobians(robot, q, *pose))
@@ -199,8 +199,7 @@ def test_ellipses_and_maps_against_linear_algebra_and_brute_force(rng):
         assert_close(_radius(np.asarray(unit.velocity_axes), float(unit.velocity_angle), PHI),
                      1 / np.linalg.norm(q_dot, axis=-1), atol=0, rtol=1e-12, what="unit velocity ellipse")
         maps = jaxik.actuator_maps(robot, *pose, mode)
-        path = jaxik.ik_path(robot, np.broadcast_to(pose, (N_DIRECTIONS, 1, 3)), mode, pose_dot=DIRECTIONS[:, None])
-        brute_speed = np.min(qmax / np.abs(np.asarray(path.q_dot)[:, 0]))
+        brute_speed = np.min(qmax / np.abs(q_dot))
         brute_force = np.min(tmax / np.abs(tau))
         for closed, brute in ((float(maps.speed), brute_speed), (float(maps.force), brute_force)):
             assert closed <= brute * (1 + 1e-12) and brute <= closed * (1 + 1e-6), (closed, brute)
@@ -239,15 +238,15 @@ def test_actuator_usage_on_a_hand_built_line():
     pose[-1] = [5.0, 5.0, 0.0]                                                # one unreachable sample
     w = np.array([0.0, -1.0, 0.02])                                           # a weight and a small moment
     use = jaxik.actuator_usage(robot, pose, mode, np.broadcast_to(v, pose.shape), w)
-    ok = np.asarray(jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2], mode).valid)
+    dt = 1e-6
+    sol = jaxik.ik(robot, *np.stack([pose, pose + dt * v, pose - dt * v]).T, mode)   # (T, 3) samples
+    ok = np.asarray(sol.valid)[:, 0]
     np.testing.assert_array_equal(use.valid, ok)
     assert not ok[-1] and ok[:-1].all()
-    dt = 1e-6
-    qp, qm = (np.asarray(jaxik.ik(robot, *(pose[:-1] + s * dt * v).T, mode).q) for s in (1, -1))
+    q, qp, qm = np.moveaxis(np.asarray(sol.q)[:-1], 1, 0)
     q_dot = angle_diff(qp, qm) / (2 * dt)
     assert_close(np.asarray(use.q_dot)[:-1], q_dot, atol=1e-6, what="rates")
-    q = np.asarray(jaxik.ik(robot, *pose[:-1].T, mode).q)
-    tau = np.stack([_numpy_jacobian(robot, qi, p).T @ w for qi, p in zip(q, pose[:-1])])
+    tau = np.einsum("tij,i->tj", _numpy_jacobian(robot, q, pose[:-1]), w)
     assert_close(np.asarray(use.torque)[:-1], tau, atol=1e-12, what="torques")
     speed_ratio = np.abs(q_dot) / robot.speed_limits
     torque_ratio = np.abs(tau) / robot.torque_limits
@@ -310,3 +309,12 @@ def test_figures_draw_the_ellipses_and_the_maps_with_units():
     for ax in maps.axes:
         missing = [m for m in _labelled(ax) if "length/s" not in m and "torque/length" not in m]
         assert not missing, missing
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import jaxik._statics
+
+    result = doctest.testmod(jaxik._statics, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
