@@ -158,7 +158,11 @@ def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
         r = robot.replace(crank=crank)
         t = jaxik.pose_torques(r, pose[0] + xs_grid, pose[1], pose[2], w, 2).tau
         m = jaxik.actuator_maps(r, pose[0] + xs_grid, pose[1], pose[2], 2)
-        return jnp.nansum(t * jnp.array([1.0, -2.0, 0.5])) + jnp.nansum(m.force) + 3 * jnp.nansum(m.speed)
+        e = jaxik.ellipses(r, 0.5 + pose[0], pose[1], pose[2], 2)
+        q = jaxik.ik(r, 0.5 + pose[0], pose[1], pose[2], 2).q
+        j = jaxik.joint_torques(r, q, 0.5 + pose[0], pose[1], pose[2], w)
+        return (jnp.nansum(t * jnp.array([1.0, -2.0, 0.5])) + jnp.nansum(m.force) + 3 * jnp.nansum(m.speed)
+                + jnp.sum(e.velocity_axes) + jnp.sum(e.force_axes) + e.velocity_angle + e.force_angle + j @ j)
 
     args = (jnp.array([1.0, 1.1, 0.9]), jnp.array([0.0, 0.3, 0.2]), jnp.array([0.3, -1.0, 0.1]))
     grads = jax.jit(jax.grad(total, argnums=(0, 1, 2)))(*args)
