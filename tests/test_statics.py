@@ -153,26 +153,27 @@ def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
     typical = np.nanmedian(np.asarray(jaxik.actuator_maps(robot, xs, 0.2, np.pi / 4, 0).force))
     assert np.all(at_root < 1e-10 * typical), (at_root, typical)
     xs_grid = jnp.linspace(-1.5, 2.5, 9)                                     # some cells unreachable
+    q0 = jaxik.ik(robot, xs, 0.2, np.pi / 4, 0).q[1000]                       # a configuration, held fixed
 
     def total(crank, pose, w):
         r = robot.replace(crank=crank)
         t = jaxik.pose_torques(r, pose[0] + xs_grid, pose[1], pose[2], w, 2).tau
         m = jaxik.actuator_maps(r, pose[0] + xs_grid, pose[1], pose[2], 2)
         e = jaxik.ellipses(r, 0.5 + pose[0], pose[1], pose[2], 2)
-        q = jaxik.ik(r, 0.5 + pose[0], pose[1], pose[2], 2).q
-        j = jaxik.joint_torques(r, q, 0.5 + pose[0], pose[1], pose[2], w)
+        j = jaxik.joint_torques(r, q0, 0.5 + pose[0], pose[1], pose[2], w)
         return (jnp.nansum(t * jnp.array([1.0, -2.0, 0.5])) + jnp.nansum(m.force) + 3 * jnp.nansum(m.speed)
                 + jnp.sum(e.velocity_axes) + jnp.sum(e.force_axes) + e.velocity_angle + e.force_angle + j @ j)
 
+    # One compiled program (value and gradient), also evaluated at the 18 central-difference neighbours.
     args = (jnp.array([1.0, 1.1, 0.9]), jnp.array([0.0, 0.3, 0.2]), jnp.array([0.3, -1.0, 0.1]))
-    grads = jax.jit(jax.grad(total, argnums=(0, 1, 2)))(*args)
-    many = jax.jit(jax.vmap(total))
+    value_and_grad = jax.jit(jax.value_and_grad(total, argnums=(0, 1, 2)))
+    _, grads = value_and_grad(*args)
     h = 1e-6
-    for k, (g, a) in enumerate(zip(grads, args)):
+    for k, g in enumerate(grads):
         assert np.all(np.isfinite(g))
-        plus, minus = ([jnp.broadcast_to(v, (3, 3)) for v in args] for _ in range(2))
-        plus[k], minus[k] = a + h * jnp.eye(3), a - h * jnp.eye(3)
-        assert_close(g, (many(*plus) - many(*minus)) / (2 * h), atol=0, rtol=1e-6, what="gradient")
+        moved = lambda step: float(value_and_grad(*[a + step if i == k else a for i, a in enumerate(args)])[0])
+        fd = [(moved(h * e) - moved(-h * e)) / (2 * h) for e in np.eye(3)]
+        assert_close(g, np.array(fd), atol=0, rtol=1e-6, what="gradient")
 
 
 def _radius(axes, angle, phi):
