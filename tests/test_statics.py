@@ -227,9 +227,14 @@ def test_actuator_maps_over_a_grid_match_the_pointwise_values_and_ik_validity():
     i, j = np.argwhere(valid)[len(np.argwhere(valid)) // 2]
     point = jaxik.actuator_maps(robot, xs[i], ys[j], np.pi / 6, 4)
     assert_close([grid.force[i, j], grid.speed[i, j]], [point.force, point.speed], atol=0, rtol=1e-14, what="grid")
-    # Without limits every actuator counts 1: the force scales by 1 / tau_max where one leg binds.
+    # Without limits every actuator counts 1 (speed per unit joint speed).
     bare = jaxik.actuator_maps(jaxik.Manipulator.paper(), xs[i], ys[j], np.pi / 6, 4)
     assert float(bare.speed) * 1.5 == pytest.approx(float(point.speed), rel=1e-14)
+    # vmap over designs: torque limits doubled double the force map.
+    designs = jaxik.Manipulator.stack([robot, robot.replace(torque_limits=2 * robot.torque_limits)])
+    both = jax.vmap(lambda r: jaxik.actuator_maps(r, xs[:, None], ys[None, :], np.pi / 6, 4).force)(designs)
+    np.testing.assert_allclose(both[0], grid.force, rtol=1e-14)
+    np.testing.assert_allclose(both[1], 2 * grid.force, rtol=1e-14)
 
 
 def test_actuator_usage_on_a_hand_built_line():
