@@ -42,7 +42,7 @@ class PoseTorques(NamedTuple):
     tau:   (*batch, 8, 3) / (*batch, 3) motor torques that produce the wrench (force x length);
            NaN where invalid, inf or NaN at a parallel singularity (det A = 0).
     coupler_force: like tau: axial force in each coupler (force unit), positive in compression.
-    valid: (*batch, 8) / (*batch,) the pose is reachable in that mode (as :func:`jaxik.ik`).
+    valid: (*batch, 8) / (*batch,) as :func:`jaxik.ik`: reachable in that mode, every modelled constraint met.
     """
 
     tau: Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]
