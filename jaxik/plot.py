@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from . import _ik, _position
 from ._io import atomic_path, check_writable_dir
 from ._jacobians import positioning_error
-from ._manipulator import elbows, platform_vertices
+from ._manipulator import crank_angles, elbows, platform_vertices
 from ._orientation_search import chain_orientations
 from ._workspace import default_box, grid_axis, singularity_loci, sweep
 
@@ -291,7 +291,7 @@ def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     v = np.asarray(sol.valid)
     # Forward along leg 1 (B1 -> A1 -> a1 -> S) from q1, the passive angle and alpha.
     q, el = np.asarray(sol.q), np.asarray(sol.elbow)
-    A1 = np.asarray(elbows(robot, q))[:, 0]
+    A1 = np.asarray(_elbows_at(robot, q))[:, 0]
     l2 = float(robot.coupler[0])
     a1 = A1 + l2 * np.stack([np.cos(q[:, 0] + el[:, 0]), np.sin(q[:, 0] + el[:, 0])], -1)
     p1 = np.asarray(robot.platform)[0]
@@ -363,14 +363,19 @@ def _draw_base(ax, robot):
     ax.plot(*b.T, "ks", ms=4)
 
 
+def _elbows_at(robot, q):
+    """Elbow points (*, 3, 2) from joint readings q (*, 3) (the robot's joint offsets added)."""
+    return elbows(robot, crank_angles(robot, jnp.asarray(q)))
+
+
 def draw(robot, q, x, y, alpha, ax=None, title=None):
-    """Draw the mechanism (base, cranks, couplers, platform) in configuration q at pose (x, y, alpha)."""
+    """Draw the mechanism (base, cranks, couplers, platform) with joint readings q at pose (x, y, alpha)."""
     if ax is None:
         fig = _figure(5, 5)
         ax = fig.add_subplot(1, 1, 1)
     q = np.asarray(q, float)
     b = np.asarray(robot.base)
-    A = np.asarray(elbows(robot, q))
+    A = np.asarray(_elbows_at(robot, q))
     a = np.asarray(platform_vertices(robot, x, y, alpha))
     ax.fill(*b.T, color="0.9", zorder=0)
     for i in range(3):
@@ -392,7 +397,7 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
         x, y, alpha = inner_pose(robot)
     sol = _ik.ik(robot, x, y, alpha)
     fig = _figure(16, 8.5)
-    pts = np.concatenate([np.asarray(robot.base), np.asarray(elbows(robot, sol.q)).reshape(-1, 2)])
+    pts = np.concatenate([np.asarray(robot.base), np.asarray(_elbows_at(robot, sol.q)).reshape(-1, 2)])
     lo, hi = np.nanmin(pts, 0), np.nanmax(pts, 0)
     pad = 0.08 * (hi - lo).max()
     for m in range(8):
@@ -436,7 +441,7 @@ def explore(robot, x, y, alpha, mode=0, n=61):
     if valid[mode]:
         for m in np.flatnonzero(valid):
             if m != mode:
-                A = np.asarray(elbows(robot, q[m]))
+                A = np.asarray(_elbows_at(robot, q[m]))
                 for i in range(3):
                     ax.plot(*np.stack([robot.base[i], A[i]]).T, color="0.8", lw=1)
         cond = float(np.asarray(singularity(robot, q[mode], x, y, alpha).cond))
@@ -496,7 +501,7 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
     T = len(Q)
     t = np.arange(T)
     b = np.asarray(robot.base)
-    A = np.asarray(elbows(robot, np.where(ok[:, None], Q, 0.0)))                      # (T, 3, 2)
+    A = np.asarray(_elbows_at(robot, np.where(ok[:, None], Q, 0.0)))                      # (T, 3, 2)
     V = np.asarray(platform_vertices(robot, *np.where(ok[:, None], P, 0.0).T))           # (T, 3, 2)
     pts = np.concatenate([b, A[ok].reshape(-1, 2), V[ok].reshape(-1, 2)])
     lo, hi = pts.min(0), pts.max(0)
@@ -694,14 +699,13 @@ def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
     from matplotlib.patches import Ellipse
 
     from . import _statics
-    from ._manipulator import crank_angles
 
     x, y, alpha = inner_pose(robot) if pose is None else (float(v) for v in pose)
     sol = _ik.ik(robot, x, y, alpha, mode)
     if not bool(sol.valid):
         raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is not reachable in mode {mode}")
     el = _statics.ellipses(robot, x, y, alpha, mode, limits=limits)
-    fig = draw(robot, np.asarray(crank_angles(robot, sol.q)), x, y, alpha, ax=ax,
+    fig = draw(robot, np.asarray(sol.q), x, y, alpha, ax=ax,
                title=title or f"mode {mode}: ellipses at S = ({x:.3g}, {y:.3g}), α = {_alpha_label(alpha)}")
     ax = fig.axes[0] if ax is None else ax
     size = 0.35 * float(np.max(np.asarray(robot.crank) + np.asarray(robot.coupler)))
