@@ -14,7 +14,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._closure import loop_residuals
 from ._manipulator import OPTIONAL, Manipulator
-from ._numerics import calibration_xtol, float_dtype, wrap_angle
+from ._numerics import JOINT_LIMIT_MAX, calibration_xtol, float_dtype, wrap_angle
 from ._validation import as_real, check_robot
 from ._display import result_repr
 
@@ -28,7 +28,9 @@ PARAMETERS = {"base": 6, "crank": 3, "coupler": 3, "platform": 6, "offsets": 3}
 class Calibration(NamedTuple):
     """Result of :func:`calibrate`.
 
-    robot:      the calibrated :class:`jaxik.Manipulator` (groups not estimated are kept).
+    robot:      the calibrated :class:`jaxik.Manipulator` (groups not estimated are kept),
+                carrying ``offsets`` as its ``joint_offsets``: ``fk(cal.robot, q)`` and
+                ``ik(cal.robot, ...)`` reproduce the measurements with no offset to add.
     offsets:    (3,) joint zero offsets: the crank angles are q_measured + offsets.
     residuals:  (N, 3) loop-closure residuals |a_i - A_i| - l2_i at the estimate, length.
     rms:        RMS of the residuals.
@@ -121,7 +123,8 @@ def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"], pose: Float[ArrayL
     q: (N, 3) measured actuated angles (encoder readings); pose: (N, 3) the platform pose
     (x, y, alpha) measured at each, in the base frame. ``params``: the groups to estimate,
     any of :data:`PARAMETERS` (base points, crank and coupler lengths, platform points, joint
-    offsets); the others stay at ``robot``'s values (and ``offsets``, default zero). Starting
+    offsets); the others stay at ``robot``'s values (and ``offsets``, default the robot's
+    ``joint_offsets``, or zero; the start of the fit where estimated). Starting
     from ``robot`` (the nominal design), Levenberg-Marquardt minimises the sum of squared
     loop-closure residuals |S + R(alpha) p_i - B_i - l1_i u(q_i + offset_i)| - l2_i ("implicit"
     calibration: no direct kinematics needed, any working mode). The Jacobian is exact
@@ -165,6 +168,13 @@ def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"], pose: Float[ArrayL
     rank, sv, std = _identifiability(np.asarray(J, np.float64), np.asarray(r, np.float64), data, robot, offsets)
     out = data.dtype
     new, o, r = new.astype(out), o.astype(out), r.astype(out)
+    if "offsets" in groups or robot.joint_offsets is not None or bool(jnp.any(o != 0)):
+        # The fit used q + o as crank angles (loop_residuals adds no joint_offsets): the robot
+        # carries o, so that it alone reproduces the measurements.
+        fitted = np.asarray(o, np.float64)
+        if np.any(np.abs(fitted) > JOINT_LIMIT_MAX):  # the same zero, a few turns nearer
+            fitted = np.asarray(wrap_angle(fitted))
+        new = new.replace(joint_offsets=fitted).astype(out)
     alpha = None if alpha is None else alpha.astype(out)
     return Calibration(new, o, r, jnp.sqrt(jnp.mean(r * r)), std, rank, jnp.asarray(sv), int(it), bool(done), alpha)
 
@@ -209,7 +219,9 @@ def _check_data(robot, q, pose, params, offsets, max_iters, xtol) -> _Data:
                          f"{pose.shape}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pose))):
         raise ValueError("calibrate: q and pose must be finite (drop the failed measurements)")
-    offsets = np.zeros(3) if offsets is None else np.asarray(offsets, float)
+    if offsets is None:
+        offsets = np.zeros(3) if robot.joint_offsets is None else np.asarray(robot.joint_offsets, float)
+    offsets = np.asarray(offsets, float)
     if offsets.shape != (3,) or not np.all(np.isfinite(offsets)):
         raise ValueError(f"calibrate: offsets must be 3 finite numbers, got {offsets!r}")
     positions_only = pose.shape[1] == 2

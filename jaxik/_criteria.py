@@ -9,6 +9,7 @@ import jax.numpy as jnp
 
 from ._jacobians import (characteristic_length, condition_from_rows, jacobian_parts, positioning_error_from_rows,
                          rms_every_mode)
+from ._manipulator import joint_readings
 from ._matrix3 import cross, diag_of, rows_of
 from ._numerics import wrap_angle
 
@@ -72,9 +73,11 @@ _rms, _worst, _cond, _rms_safe, _type2 = (_on_configuration(FROM_ROWS[k])
 
 
 def _limits(robot, q, x, y, alpha, ref):
-    """-(smallest distance of a joint to its nearest limit), radians."""
+    """-(smallest distance of a joint reading to its nearest limit), radians (q: crank angles)."""
     lim = jnp.asarray(robot.joint_limits, q.dtype)
     lo, hi = lim[:, 0], lim[:, 1]
+    if robot.joint_offsets is not None:  # the limits are on the readings q - offsets
+        q = q - jnp.asarray(robot.joint_offsets, q.dtype)
     centre, half = (lo + hi) / 2, (hi - lo) / 2
     return -jnp.min(half - jnp.abs(wrap_angle(q - centre)), -1)
 
@@ -101,8 +104,8 @@ CRITERIA = {"rms": _rms, "rms_safe": _rms_safe, "worst": _worst, "cond": _cond, 
 @functools.lru_cache(maxsize=128)
 def _user_criterion(criterion):
     """Vectorise a per-pose user criterion; cached so repeated calls do not recompile."""
-    def user(robot, q, x, y, alpha, ref):
-        f = lambda q, x, y, a: criterion(robot, q, x, y, a)
+    def user(robot, q, x, y, alpha, ref):  # q: crank angles; the user sees joint readings
+        f = lambda q, x, y, a: criterion(robot, joint_readings(robot, q), x, y, a)
         return jnp.vectorize(f, signature="(3),(),(),()->()")(q, x, y, alpha)
 
     return user

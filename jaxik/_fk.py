@@ -48,7 +48,8 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from ._closure import (closure_legs, closure_lengths, closure_rows, closure_sq, default_closure_tol, elbow_lists,
                        max_closure, newton, robot_size)
 from ._display import result_repr
-from ._manipulator import OPTIONAL, Manipulator
+from ._constraints import configuration_failures
+from ._manipulator import OPTIONAL, Manipulator, crank_angles
 from ._matrix3 import adjugate_det_rows, solve3
 from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
                         UNIT_CIRCLE_BAND, WIDE_RATIO, eps, same_root_tol, sincos_cephes, wrap_angle)
@@ -76,8 +77,11 @@ class FKSolution(NamedTuple):
     """Result of :func:`fk`.
 
     pose:        (*batch, 6, 3) every real assembly mode (x, y, alpha), by increasing alpha,
-                 NaN-padded.
-    valid:       (*batch, 6) bool.
+                 NaN-padded. A mode that violates a constraint keeps its pose (finite, with
+                 ``valid`` False): ``failed`` says which constraint.
+    valid:       (*batch, 6) bool: the assembly mode exists and meets every constraint the
+                 robot models (joint limits, ...), as ``ik``'s ``valid``. The modes that exist
+                 are ``jnp.isfinite(pose).all(-1)``.
     uncertain:   (*batch, 6) bool, valid poses at a near-double root of the eliminant
                  (a type-II singular pose: |det A| with rows scaled by l2_i and the
                  orientation column by the platform's RMS radius below
@@ -89,12 +93,16 @@ class FKSolution(NamedTuple):
     self_motion: (*batch,) bool, the platform can move with q locked (a continuum of
                  poses); each branch is then reported by one valid, uncertain pose
                  (whose derivative with respect to q does not exist: not finite).
+    failed:      (*batch, 6, 3) uint8 :class:`~jaxik.Failure` bits per assembly mode and leg
+                 (``_constraints.configuration_failures``; 0 where a leg meets every
+                 constraint, and in the NaN padding, which is no assembly mode).
     """
 
     pose: jax.Array
     valid: jax.Array
     uncertain: jax.Array
     self_motion: jax.Array
+    failed: jax.Array = None
 
     __repr__ = result_repr
 
@@ -431,14 +439,29 @@ def _fk(robot, q, block=BLOCK):
         pose, status = pose.reshape(-1, N_SOLUTIONS, 3)[:n], status.reshape(-1, N_SOLUTIONS + 1)[:n]
     pose = pose.reshape(shape + (N_SOLUTIONS, 3))
     status = status.reshape(shape + (N_SOLUTIONS + 1,)) > 0.5
-    return FKSolution(pose, jnp.all(jnp.isfinite(pose), -1), status[..., :N_SOLUTIONS], status[..., N_SOLUTIONS])
+    exists = jnp.all(jnp.isfinite(pose), -1)
+    failed = _failures_at(robot, q[..., None, :], pose, exists)
+    valid = exists & ~jnp.any(failed > 0, -1)
+    return FKSolution(pose, valid, status[..., :N_SOLUTIONS], status[..., N_SOLUTIONS], failed)
+
+
+def _failures_at(robot, q, pose, closed):
+    """Failure bits (*b, 3) of crank angles q (broadcast against pose (*b, 3)) at the closed
+    configurations (``closed`` (*b,)), 0 elsewhere (evaluated at a finite stand-in there)."""
+    stand_in = [jnp.where(closed, pose[..., k], 0.0) for k in range(3)]
+    q = jnp.broadcast_to(q, pose.shape)
+    bits = configuration_failures(robot, q, *stand_in)
+    return jnp.where(closed[..., None], bits, jnp.zeros_like(bits))
 
 
 def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
-    """Direct kinematics: every real assembly mode for actuated angles q (*batch, 3).
+    """Direct kinematics: every real assembly mode for joint readings q (*batch, 3) (the crank
+    angles are q + the robot's ``joint_offsets``, if it has them).
 
     Returns :class:`FKSolution` with pose (*batch, 6, 3) as (x, y, alpha) by increasing
-    alpha, NaN-padded, and valid (*batch, 6). Differentiable with respect to q and the
+    alpha, NaN-padded, valid (*batch, 6) (the mode exists and meets every constraint: joint
+    limits, ...; a mode that violates one keeps its pose) and failed (*batch, 6, 3), the
+    :class:`~jaxik.Failure` bits per mode and leg. Differentiable with respect to q and the
     geometry (implicit differentiation: d pose / d q = J = A^-1 B). Works for any 3-RRR.
     Batches are solved in blocks of BLOCK joint vectors; a pose agrees with a single-point
     call to rounding times the conditioning of the pose (the root finder's iteration count
@@ -452,16 +475,19 @@ def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
     True
     """
     robot, q = prepare_joints(robot, q, "fk")
-    return _fk(robot, q)
+    return _fk(robot, crank_angles(robot, q))
 
 
 class TrackResult(NamedTuple):
     """Result of :func:`fk_track`: pose (*batch, 3) (NaN where not converged), converged
-    (*batch,), residual (*batch,): the largest |closure| in length units."""
+    (*batch,), residual (*batch,): the largest |closure| in length units, failed (*batch, 3)
+    uint8 :class:`~jaxik.Failure` bits per leg of the converged configuration (joint limits,
+    ...; 0 where not converged): a converged pose may violate a constraint."""
 
     pose: jax.Array
     converged: jax.Array
     residual: jax.Array
+    failed: jax.Array = None
 
     __repr__ = result_repr
 
@@ -473,14 +499,15 @@ def _fk_track(robot, q, guess, iters, tol):
     res = max_closure(robot, Ax, Ay, x, y, alpha)
     ok = (res <= tol) & jnp.isfinite(x) & jnp.isfinite(y) & jnp.isfinite(alpha)
     pose = jnp.stack([x, y, alpha], -1)                                # alpha wrapped by _newton
-    return TrackResult(jnp.where(ok[..., None], pose, jnp.nan), ok, res)
+    pose = jnp.where(ok[..., None], pose, jnp.nan)
+    return TrackResult(pose, ok, res, _failures_at(robot, q, pose, ok))
 
 
 def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[ArrayLike, "*batch 3"], *,
              iters: int = 8, tol=None) -> TrackResult:
     """Direct kinematics by Newton from a nearby pose (trajectory following, control).
 
-    q (*batch, 3), guess (*batch, 3) as (x, y, alpha). Quadratic convergence near a regular
+    q (*batch, 3) joint readings (offsets added as in :func:`fk`), guess (*batch, 3) as (x, y, alpha). Quadratic convergence near a regular
     solution; where it does not close the loops to ``tol`` (default 1e4 eps x robot size)
     it reports ``converged=False`` and NaN instead of a wrong pose (for example across a
     type-II singularity, where the assembly mode cannot be followed).
@@ -497,5 +524,5 @@ def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[A
         raise ValueError(f"fk_track: iters must be a positive int, got {iters!r}")
     if tol is None:
         tol = default_closure_tol(robot, q.dtype)
-    return _fk_track(robot, jnp.broadcast_to(q, shape), jnp.broadcast_to(guess, shape), int(iters),
+    return _fk_track(robot, jnp.broadcast_to(crank_angles(robot, q), shape), jnp.broadcast_to(guess, shape), int(iters),
                      jnp.asarray(tol, q.dtype))

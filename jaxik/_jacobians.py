@@ -12,11 +12,17 @@ import numpy as np
 
 from jaxtyping import Array, ArrayLike, Float
 
-from ._manipulator import Manipulator, elbows, platform_vertices
+from ._manipulator import Manipulator, crank_angles, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
 from ._validation import prepare_configuration
 from ._display import result_repr
+
+
+def _configuration(robot, q, x, y, alpha, fn):
+    """prepare_configuration, with the joint readings q turned into crank angles."""
+    robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, fn)
+    return robot, crank_angles(robot, q), x, y, alpha
 
 POSITIONING_ERRORS = ("rms", "worst")
 _SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
@@ -99,9 +105,10 @@ def jacobians(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike,
     B_ii = (a_i - A_i)^T E (A_i - B_i), E the +90 degree rotation. The forward Jacobian
     is J = A^-1 B (:func:`forward_jacobian`).
 
-    q: (*batch, 3); x, y, alpha broadcast against batch. Returns A, B: (*batch, 3, 3).
+    q: (*batch, 3) joint readings (the robot's ``joint_offsets`` added, as everywhere); x, y,
+    alpha broadcast against batch. Returns A, B: (*batch, 3, 3).
     """
-    return _jacobians_jit(*prepare_configuration(robot, q, x, y, alpha, "jacobians"))
+    return _jacobians_jit(*_configuration(robot, q, x, y, alpha, "jacobians"))
 
 
 def forward_jacobian_det(robot, q, x, y, alpha):
@@ -118,8 +125,9 @@ def _forward_jacobian(robot, q, x, y, alpha):
 
 def forward_jacobian(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,
                      alpha: ArrayLike) -> Float[Array, "*batch 3 3"]:
-    """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot. Shape (*batch, 3, 3); inf/NaN at det A = 0."""
-    return _forward_jacobian(*prepare_configuration(robot, q, x, y, alpha, "forward_jacobian"))
+    """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot, q joint readings (*batch, 3). Shape
+    (*batch, 3, 3); inf/NaN at det A = 0."""
+    return _forward_jacobian(*_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
 def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
@@ -162,11 +170,12 @@ def positioning_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: Ar
       for independent joint errors of unit standard deviation. Smooth: fit for gradients.
     kind="worst": max over s in {-1, +1}^3 of |J_S s|; the worst case for |dq_i| <= 1.
 
-    q: (*batch, 3); x, y, alpha broadcast. Returns (*batch,); inf at a type-II singularity.
+    q: (*batch, 3) joint readings; x, y, alpha broadcast. Returns (*batch,); inf at a type-II
+    singularity.
     """
     if kind not in POSITIONING_ERRORS:
         raise ValueError(f"positioning_error: kind must be one of {POSITIONING_ERRORS}, got {kind!r}")
-    return _positioning_error(*prepare_configuration(robot, q, x, y, alpha, "positioning_error"), kind)
+    return _positioning_error(*_configuration(robot, q, x, y, alpha, "positioning_error"), kind)
 
 
 def _scaled_inverse_jacobian(mat_a, b_diag, length):
@@ -285,9 +294,10 @@ def singularity(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLik
                 *, length=None) -> Singularity:
     """Type-I and type-II singularity measures and the condition number (see :class:`Singularity`).
 
-    ``length`` scales the orientation row of J (default :func:`characteristic_length`).
+    q: (*batch, 3) joint readings. ``length`` scales the orientation row of J (default
+    :func:`characteristic_length`).
     """
-    robot_c, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "singularity")
+    robot_c, q, x, y, alpha = _configuration(robot, q, x, y, alpha, "singularity")
     length = characteristic_length(robot_c) if length is None else jnp.asarray(length, x.dtype)
     if not isinstance(length, jax.core.Tracer) and not float(length) > 0:
         raise ValueError(f"singularity: length must be positive, got {float(length)}")

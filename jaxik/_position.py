@@ -10,7 +10,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int8
 
 from ._criteria import resolve_criterion
-from ._manipulator import Manipulator
+from ._manipulator import Manipulator, joint_readings
 from ._numerics import HOST_REACH_MARGIN_ULPS, SINCOS_LIMIT, sincos_cephes, sincos_xla
 from ._orientation_search import N_NEWTON, N_SCAN, Points, SearchConfig, solve_block
 from ._validation import check_robot, is_traced, normalize_mode, point_dtype
@@ -24,7 +24,8 @@ METHODS = RULES
 class PositionSolution(NamedTuple):
     """Result of :func:`ik_position`, per point of the broadcast (x, y) batch.
 
-    q:     (*batch, 3) actuated angles, NaN where no configuration was found.
+    q:     (*batch, 3) joint readings (crank angles less ``joint_offsets``), NaN where no
+           configuration was found.
     alpha: (*batch,) the chosen orientation in (-pi, pi].
     mode:  (*batch,) int8 working mode 0..7 (-1 where invalid).
     valid: (*batch,) bool.
@@ -62,7 +63,7 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
         some leg is out of reach for every orientation are found on the host and not solved.
       "crank": the paper's Eqs. (6)-(11): crank 1 points at the target; the chain A-a-S
         fixes alpha (two coupler elbows); legs 2 and 3 follow.
-      "hold": crank 1 held at ``q1`` (scalar or per point); where no configuration exists
+      "hold": joint 1 held at the reading ``q1`` (scalar or per point); where no configuration exists
         with that q1, the crank rule is used and ``rule`` says "crank".
     With ``mode=m`` only working mode m is considered; otherwise the best under ``criterion``.
 
@@ -85,7 +86,7 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
     """
     config, bounds = _check_options(robot, mode, method, q1, criterion, alpha_bounds, n_scan, n_newton, batch_size)
     dt = point_dtype(robot, x, y, "ik_position")
-    points, shape = _broadcast_points(x, y, q1, reference, dt)
+    points, shape = _broadcast_points(robot, x, y, q1, reference, dt)
     n = int(np.prod(shape))
     # Whole blocks, cut on the host unless traced: slicing device arrays queues each slice behind
     # the running block (measured: 30 ms of a 100 ms call at 2048 points).
@@ -105,6 +106,7 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
     if keep is not None and len(keep) < n:
         out = _scatter(out, keep, n)
     q, alpha, m, valid, cost, rule = out
+    q = joint_readings(robot, jnp.asarray(q))
     return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape), valid.reshape(shape),
                             cost.reshape(shape), rule.reshape(shape))
 
@@ -135,9 +137,11 @@ def _check_options(robot, mode, method, q1, criterion, alpha_bounds, n_scan, n_n
     return SearchConfig(method, crit, mode, periodic, int(n_scan), int(n_newton)), (lo, hi)
 
 
-def _broadcast_points(x, y, q1, reference, dt):
+def _broadcast_points(robot, x, y, q1, reference, dt):
     """:class:`Points` of the given dtype and their broadcast shape."""
     points = Points(*(jnp.asarray(v, dt) for v in (x, y, 0.0 if q1 is None else q1, reference)))
+    if q1 is not None and robot.joint_offsets is not None:  # the search holds crank 1's absolute angle
+        points = points._replace(q1=points.q1 + jnp.asarray(robot.joint_offsets, dt)[0])
     try:
         shape = np.broadcast_shapes(*(v.shape for v in points))
     except ValueError:

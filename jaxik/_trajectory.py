@@ -22,7 +22,8 @@ from ._closure import default_closure_tol, elbow_lists, max_closure, newton
 from ._criteria import resolve_criterion
 from ._jacobians import characteristic_length, forward_jacobian_det
 from ._legs import branch_angles, leg_row, leg_terms, select_mode
-from ._manipulator import MODES, Manipulator
+from ._constraints import configuration_failures
+from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._matrix3 import adjugate_det_rows
 from ._numerics import STEP_MISMATCH, sincos_cephes, with_fast_sincos, wrap_angle
 from ._orientation_search import N_NEWTON, N_SCAN, Points, Runs, SearchConfig, configuration_at, position_costs, solve_block
@@ -33,7 +34,8 @@ from ._display import result_repr
 class JointPath(NamedTuple):
     """Result of :func:`ik_path`, per sample of T.
 
-    q:      (*batch, T, 3) actuated angles, continuous along the path; NaN where infeasible.
+    q:      (*batch, T, 3) joint readings (crank angles less the robot's ``joint_offsets``),
+            continuous along the path; NaN where infeasible.
     valid:  (*batch, T) the pose is reachable in the mode (and within any joint limits).
     q_dot:  (*batch, T, 3) joint rates for the given pose rates, or None.
     q_ddot: (*batch, T, 3) joint accelerations for the given pose accelerations, or None.
@@ -58,12 +60,16 @@ class PosePath(NamedTuple):
     residual:  (*batch, T) the largest |closure| in length units.
     type2_crossing: (*batch, T) det A changed sign since the previous converged sample (the
             continuation may have jumped to another assembly mode there).
+    failed:    (*batch, T, 3) uint8 :class:`~jaxik.Failure` bits per leg of each converged
+            sample (joint limits, ...; 0 where not converged): a converged sample may
+            violate a constraint.
     """
 
     pose: jax.Array
     converged: jax.Array
     residual: jax.Array
     type2_crossing: jax.Array
+    failed: jax.Array = None
 
     __repr__ = result_repr
 
@@ -71,7 +77,8 @@ class PosePath(NamedTuple):
 class PositionPath(NamedTuple):
     """Result of :func:`position_path`, per sample of T.
 
-    q:     (*batch, T, 3) actuated angles, continuous along the path; NaN where invalid.
+    q:     (*batch, T, 3) joint readings (crank angles less ``joint_offsets``), continuous
+           along the path; NaN where invalid.
     alpha: (*batch, T) the orientation, continuous along the path; NaN where invalid.
     mode:  (*batch, T) int8 working mode 0..7 (-1 where invalid).
     valid: (*batch, T) bool.
@@ -168,7 +175,8 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
         alpha, x, y, pose_dot, pose_ddot)
     nan = lambda v: None if v is None else jnp.where(valid[..., None], v, jnp.nan)
     order = _last_valid(valid)
-    return JointPath(_unwrap(q, valid, order), valid, nan(q_dot), nan(q_ddot), _crossings(det, valid, order))
+    return JointPath(_unwrap(joint_readings(robot, q), valid, order), valid, nan(q_dot), nan(q_ddot),
+                     _crossings(det, valid, order))
 
 
 def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: Optional[ArrayLike] = None,
@@ -182,7 +190,8 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
     exact for the given derivatives, not finite differences; they are inf or NaN at a leg's
     stretched or folded pose (B_ii = 0). Everything comes from the closed form's leg
     quantities (rows of A and B, A' and B' written out): no trigonometry beyond sin and cos of
-    alpha. Returns a :class:`JointPath`.
+    alpha. q comes as joint readings (the robot's ``joint_offsets`` taken off); the rates do
+    not depend on the offsets. Returns a :class:`JointPath`.
     """
     mode = normalize_mode(mode, "ik_path")
     if mode is None:
@@ -235,7 +244,10 @@ def _fk_path(robot, q, start, iters, tol):
     _, (pose, ok, res, det) = jax.lax.scan(step, init, qt)
     pose = jnp.moveaxis(pose, 0, -2)                                      # (*b, T, 3)
     ok, res, det = (jnp.moveaxis(v, 0, -1) for v in (ok, res, det))       # (*b, T)
-    return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)))
+    stand_in = [jnp.where(ok, pose[..., k], 0.0) for k in range(3)]
+    bits = configuration_failures(robot, jnp.where(ok[..., None], q, 0.0), *stand_in)
+    failed = jnp.where(ok[..., None], bits, jnp.zeros_like(bits))
+    return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)), failed)
 
 
 def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[ArrayLike, "*batch 3"], *,
@@ -243,13 +255,14 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     """Pose path of a joint path by continuation: Newton at each sample from the last accepted
     pose (from ``start`` at the first sample).
 
-    q: (*batch, T, 3) joint samples; start: (*batch, 3) a pose near that of q[..., 0, :] (it
+    q: (*batch, T, 3) joint readings (the robot's ``joint_offsets`` added); start: (*batch, 3) a pose near that of q[..., 0, :] (it
     picks the assembly mode). A sample is accepted where Newton closes every loop to ``tol``
     (default 1e4 eps x robot size) and the step from the last accepted sample agrees with the
     trapezoidal rule on pose' = J q' to within STEP_MISMATCH of its size (a jump to another
     branch does not; nor do samples too coarse for the curvature, as near a parallel
     singularity); otherwise it is NaN with ``converged=False``, and the next sample is compared
-    with the last accepted one. ``type2_crossing`` flags samples where det A changed sign.
+    with the last accepted one. ``type2_crossing`` flags samples where det A changed sign;
+    ``failed`` the constraints (joint limits, ...) a converged sample violates.
     Returns a :class:`PosePath`.
     """
     q = prepare_path(robot, "q", q, "fk_path")
@@ -261,7 +274,8 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
         raise ValueError(f"fk_path: iters must be a positive int, got {iters!r}")
     if tol is None:
         tol = default_closure_tol(robot, q.dtype)
-    return _fk_path(robot.astype(q.dtype), q, start, int(iters), jnp.asarray(tol, q.dtype))
+    robot = robot.astype(q.dtype)
+    return _fk_path(robot, crank_angles(robot, q), start, int(iters), jnp.asarray(tol, q.dtype))
 
 
 #: Tracking the optimal orientation: Newton steps per sample, the largest step (rad), and the
@@ -335,7 +349,8 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
     back = lambda v: jnp.moveaxis(v, 0, 1)                                # (T, B, ...) -> (B, T, ...)
     q, alpha, m, valid, cost, rule, restart = (back(v) for v in out)
     order = _last_valid(valid)
-    return PositionPath(_unwrap(q, valid, order), _unwrap(alpha, valid, order), m, valid, cost, rule, restart)
+    return PositionPath(_unwrap(joint_readings(robot, q), valid, order), _unwrap(alpha, valid, order), m, valid,
+                        cost, rule, restart)
 
 
 PATH_METHODS = ("hold", "optimal")
@@ -348,7 +363,7 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
     method="hold" (default): the paper's trajectory rule: crank 1 keeps the previous sample's
       angle ("one way of fixing a generalized coordinate is to keep its value equal to the
       previous one"); where no configuration exists with it, the crank rule fixes it anew
-      (and that angle is held from then on). ``q1_start``: crank 1's angle before the first
+      (and that angle is held from then on). ``q1_start``: joint 1's reading before the first
       sample, scalar or (*batch,) (None: the crank rule fixes it there). Among the
       configurations with crank 1 at the held angle, ``criterion`` picks one (as
       :func:`jaxik.ik_position` with ``method="hold"``).
@@ -383,6 +398,8 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
         raise ValueError(f"position_path: x and y must have shape (*batch, T) with T >= 1, got {shape}")
     batch = shape[:-1]
     q1 = jnp.asarray(jnp.nan if q1_start is None else q1_start, dt)
+    if robot.joint_offsets is not None:  # the search holds crank 1's absolute angle
+        q1 = q1 + jnp.asarray(robot.joint_offsets, dt)[0]
     try:
         q1 = jnp.broadcast_to(q1, batch)
     except ValueError:
