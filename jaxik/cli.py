@@ -174,8 +174,29 @@ def _setup_jax(args):
         jax.config.update("jax_enable_x64", True)
 
 
-def _fmt(v):
-    return "nan" if v != v else f"{v: .10f}"
+def _fmt(v, f32=False):
+    """A number of a table: float64 to 10 decimals, float32 to float32's shortest repr."""
+    if v != v:
+        return "nan"
+    if f32:
+        import numpy as np
+
+        return str(np.float32(v))
+    return f"{v: .10f}"
+
+
+def _single(args, command):
+    """One input row (1, k) from the positional values."""
+    import numpy as np
+
+    return np.array([[getattr(args, n) for n in INPUT_COLUMNS[command]]], float)
+
+
+def _inputs(args, command):
+    """The chunk iterator of --input, or of the one positional input."""
+    if args.input is not None:
+        return _input_chunks(args.input, INPUT_COLUMNS[command])
+    return iter([_single(args, command)])
 
 
 def cmd_ik(args):
@@ -183,14 +204,21 @@ def cmd_ik(args):
 
     import jaxik
 
+    _batch_args(args, "ik")
     robot = load_robot(args)
-    sol = jaxik.ik(robot, args.x, args.y, args.alpha)
+    if args.input is not None or _output_format(args) != "table" or args.out:
+        return _run_rows(args, "ik", robot, _inputs(args, "ik"))
+    f32 = bool(args.float32)
+    sol = jaxik.ik(robot, args.x, args.y, args.alpha, reasons=True)
     print(f"# ik at x={args.x} y={args.y} alpha={args.alpha} (radians)")
-    print(f"{'mode':>4} {'signs':>6} {'valid':>5} {'q1':>14} {'q2':>14} {'q3':>14}")
+    w = 14
+    print(f"{'mode':>4} {'signs':>6} {'valid':>5} {'q1':>{w}} {'q2':>{w}} {'q3':>{w}}  reason")
+    reasons = _reason_text(np.asarray(sol.failed))
     for m, signs in enumerate(jaxik.MODES):
         s = "".join("+" if v > 0 else "-" for v in signs)
         q = np.asarray(sol.q[m])
-        print(f"{m:>4} {s:>6} {str(bool(sol.valid[m])):>5} " + " ".join(f"{_fmt(v):>14}" for v in q))
+        line = f"{m:>4} {s:>6} {str(bool(sol.valid[m])):>5} " + " ".join(f"{_fmt(v, f32):>{w}}" for v in q)
+        print((line + ("  " + reasons[m] if reasons[m] else "")).rstrip())
     margin = ", ".join(f"{v:.6g}" for v in np.asarray(sol.margin))
     print(f"# reach margins per leg: {margin}")
     return 0
@@ -201,13 +229,32 @@ def cmd_fk(args):
 
     import jaxik
 
+    _batch_args(args, "fk")
     robot = load_robot(args)
+    if args.input is not None or _output_format(args) != "table" or args.out:
+        return _run_rows(args, "fk", robot, _inputs(args, "fk"))
+    f32 = bool(args.float32)
     dk = jaxik.fk(robot, np.array([args.q1, args.q2, args.q3]))
-    print(f"# fk at q=({args.q1}, {args.q2}, {args.q3}): {int(np.sum(dk.valid))} assembly modes")
-    print(f"{'k':>2} {'x':>14} {'y':>14} {'alpha':>14}")
-    for k in np.flatnonzero(np.asarray(dk.valid)):
-        print(f"{k:>2} " + " ".join(f"{_fmt(v):>14}" for v in np.asarray(dk.pose[k])))
+    exists = np.all(np.isfinite(np.asarray(dk.pose)), -1)
+    valid = np.asarray(dk.valid)
+    reasons = _reason_text(np.asarray(dk.failed))
+    print(f"# fk at q=({args.q1}, {args.q2}, {args.q3}) (joint readings, radians): {int(exists.sum())} assembly "
+          f"modes, {int(valid.sum())} valid")
+    w = 14
+    print(f"{'k':>2} {'x':>{w}} {'y':>{w}} {'alpha':>{w}} {'valid':>5}  reason")
+    for k in np.flatnonzero(exists):
+        line = f"{k:>2} " + " ".join(f"{_fmt(v, f32):>{w}}" for v in np.asarray(dk.pose[k])) + f" {str(bool(valid[k])):>5}"
+        print((line + ("  " + reasons[k] if reasons[k] else "")).rstrip())
     return 0
+
+
+def _position_kwargs(args):
+    kw = {"method": args.method, "mode": args.mode, "criterion": args.criterion}
+    if args.method == "hold":
+        kw["q1"] = args.q1
+    if args.reference is not None:
+        kw["reference"] = args.reference
+    return kw
 
 
 def cmd_position(args):
@@ -223,27 +270,34 @@ def cmd_position(args):
         raise UsageError("--criterion reference needs --reference ALPHA")
     if args.criterion != "reference" and args.reference is not None:
         raise UsageError("--reference applies to --criterion reference only")
+    _batch_args(args, "position")
     robot = load_robot(args)
-    kw = {"q1": args.q1} if args.method == "hold" else {}
-    if args.reference is not None:
-        kw["reference"] = args.reference
     try:
-        pos = jaxik.ik_position(robot, args.x, args.y, method=args.method, mode=args.mode,
-                                criterion=args.criterion, **kw)
+        from ._criteria import resolve_criterion
+
+        resolve_criterion(args.criterion, robot)  # before any work
     except ValueError as err:
         raise UsageError(str(err)) from None
+    if args.input is not None or _output_format(args) != "table" or args.out:
+        return _run_rows(args, "position", robot, _inputs(args, "position"))
+    try:
+        pos = jaxik.ik_position(robot, args.x, args.y, **_position_kwargs(args))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    f32 = bool(args.float32)
     if not bool(pos.valid):
         print(f"# position x={args.x} y={args.y} method={args.method}: no configuration: "
-              f"{_position_reason(robot, args)}")
+              f"{_position_reason(robot, args, args.x, args.y)}")
         return 0
     q = np.asarray(pos.q)
     print(f"# position x={args.x} y={args.y} method={args.method} rule={jaxik.RULES[int(pos.rule)]}")
-    print(f"alpha {_fmt(float(pos.alpha))}  mode {int(pos.mode)}  cost({args.criterion}) {float(pos.cost):.10g}")
-    print("q     " + " ".join(_fmt(v) for v in q))
+    print(f"alpha {_fmt(float(pos.alpha), f32)}  mode {int(pos.mode)}  cost({args.criterion}) "
+          f"{float(pos.cost):.{9 if f32 else 10}g}")
+    print("q     " + " ".join(_fmt(v, f32) for v in q))
     return 0
 
 
-def _position_reason(robot, args) -> str:
+def _position_reason(robot, args, x, y) -> str:
     """Why the position-only rule found nothing at (x, y), in words."""
     import numpy as np
 
@@ -253,7 +307,7 @@ def _position_reason(robot, args) -> str:
     b1, l1, l2 = np.asarray(robot.base[0]), float(robot.crank[0]), float(robot.coupler[0])
     l3 = float(np.linalg.norm(np.asarray(robot.platform[0])))
     lo, hi = abs(l2 - l3), l2 + l3
-    s = np.array([args.x, args.y])
+    s = np.array([x, y])
     d1 = float(np.linalg.norm(s - b1))
     crank_ok = lo <= abs(d1 - l1) <= hi
     ranges = [f"[{max(l1 - hi, 0):.4g}, {max(l1 - lo, 0):.4g}]", f"[{l1 + lo:.4g}, {l1 + hi:.4g}]"]
@@ -262,7 +316,9 @@ def _position_reason(robot, args) -> str:
              f"with crank 1 pointed at S, legs 2 and 3 reach at neither chain orientation{mode}")
     if args.method == "crank":
         return crank + "; --method optimal chooses the orientation freely"
-    a = b1 + l1 * np.array([np.cos(args.q1), np.sin(args.q1)])
+    offset = 0.0 if robot.joint_offsets is None else float(np.asarray(robot.joint_offsets)[0])
+    q1 = args.q1 + offset  # the crank's absolute angle
+    a = b1 + l1 * np.array([np.cos(q1), np.sin(q1)])
     sa = float(np.linalg.norm(s - a))
     held = (f"crank 1 held at q1 = {args.q1:.6g} needs |S - A_1| in [{lo:.4g}, {hi:.4g}] (here {sa:.4g})"
             if not lo <= sa <= hi else f"with crank 1 held at q1, legs 2 and 3 do not reach{mode}")
@@ -505,7 +561,7 @@ def cmd_calibrate(args):
     notes = [f"calibrated by jaxik {jaxik.__version__} from {len(q)} measurements in {Path(args.data).name}",
              f"estimated: {', '.join(args.params)}; rank {cal.rank} of {len(cal.singular_values)}; "
              f"rms closure residual {float(cal.rms):.3g}",
-             "joint offsets (crank angle = measured + offset): " + ", ".join(f"{v:.12g}" for v in offsets)]
+             "joint_offsets: crank angle = joint reading + offset (used by every command with --robot)"]
     if problems:
         notes.append(f"IMPLAUSIBLE, written with --force: {'; '.join(problems)}")
     with atomic_path(out) as tmp:
@@ -624,6 +680,376 @@ def cmd_animate(args):
     return 0
 
 
+# -- batch and machine-readable output (ik, fk, position) -----------------------------------
+
+#: Inputs solved together: every chunk (the last one padded) has this shape, so one compiled
+#: kernel serves a whole file, and memory stays bounded whatever the file's length.
+BATCH_CHUNK = 8192
+#: Input columns (CSV header names, .npz array names) of each command.
+INPUT_COLUMNS = {"ik": ("x", "y", "alpha"), "fk": ("q1", "q2", "q3"), "position": ("x", "y")}
+#: Output columns of each command, with their kinds (see README.md, "Batch input and output").
+OUTPUT_COLUMNS = {
+    "ik": (("row", "int"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("mode", "int"), ("signs", "str"),
+           ("valid", "bool"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("reason", "str")),
+    "fk": (("row", "int"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("k", "int"), ("valid", "bool"),
+           ("uncertain", "bool"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("reason", "str")),
+    "position": (("row", "int"), ("x", "float"), ("y", "float"), ("valid", "bool"), ("alpha", "float"),
+                 ("mode", "int"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("cost", "float"),
+                 ("rule", "str"), ("reason", "str")),
+}
+FORMATS = ("table", "csv", "json")
+
+
+def _float_text(f32):
+    """Number -> text: float64 to its shortest round-trip repr (up to 17 digits), float32 to
+    float32's (up to 9), never digits beyond the computation's precision."""
+    import numpy as np
+
+    if f32:
+        return lambda v: str(np.float32(v))
+    return repr
+
+
+def _reason_text(failed):
+    """(n, 3) uint8 Failure bits -> n strings (describe_failures; computed once per distinct code)."""
+    import numpy as np
+
+    from ._constraints import describe_failures
+
+    failed = np.asarray(failed, np.int64).reshape(-1, 3)
+    code = failed[:, 0] | (failed[:, 1] << 8) | (failed[:, 2] << 16)
+    uniq, inv = np.unique(code, return_inverse=True)
+    names = [describe_failures([(c >> s) & 255 for s in (0, 8, 16)]) for c in uniq.tolist()]
+    return [names[i] for i in inv.reshape(-1).tolist()]
+
+
+def _ik_rows(robot, data, start, args):
+    """Output columns (dict name -> list) of ik at the chunk's poses (n, 3)."""
+    import numpy as np
+
+    import jaxik
+
+    n = len(data)
+    sol = jaxik.ik(robot, *(_padded(data[:, k]) for k in range(3)), reasons=True)
+    q = np.asarray(sol.q)[:n].reshape(-1, 3)
+    valid = np.asarray(sol.valid)[:n].reshape(-1)
+    reason = _reason_text(np.asarray(sol.failed)[:n])
+    rep = lambda v: np.repeat(v, 8)
+    signs = ["".join("+" if s > 0 else "-" for s in m) for m in jaxik.MODES]
+    return {"row": rep(np.arange(start, start + n)), "x": rep(data[:, 0]), "y": rep(data[:, 1]),
+            "alpha": rep(data[:, 2]), "mode": np.tile(np.arange(8), n), "signs": signs * n, "valid": valid,
+            "q1": q[:, 0], "q2": q[:, 1], "q3": q[:, 2], "reason": reason}
+
+
+def _fk_rows(robot, data, start, args):
+    """Output columns of fk at the chunk's joint readings (n, 3): a row per assembly mode, or
+    one row (k = -1) saying 'no assembly mode'."""
+    import numpy as np
+
+    import jaxik
+
+    n = len(data)
+    dk = jaxik.fk(robot, _padded(data))
+    pose = np.asarray(dk.pose)[:n]
+    exists = np.all(np.isfinite(pose), -1)
+    keep = exists | ((np.sum(exists, 1) == 0)[:, None] & (np.arange(6) == 0))
+    i, k = np.nonzero(keep)
+    ok = exists[i, k]
+    reason = _reason_text(np.asarray(dk.failed)[:n][i, k])
+    reason = [r if e else "no assembly mode" for r, e in zip(reason, ok.tolist())]
+    p = pose[i, k]
+    return {"row": start + i, "q1": data[i, 0], "q2": data[i, 1], "q3": data[i, 2], "k": np.where(ok, k, -1),
+            "valid": np.asarray(dk.valid)[:n][i, k], "uncertain": np.asarray(dk.uncertain)[:n][i, k],
+            "x": p[:, 0], "y": p[:, 1], "alpha": p[:, 2], "reason": reason}
+
+
+def _position_rows(robot, data, start, args):
+    """Output columns of position-only IK at the chunk's points (n, 2)."""
+    import numpy as np
+
+    import jaxik
+
+    n = len(data)
+    pos = jaxik.ik_position(robot, _padded(data[:, 0]), _padded(data[:, 1]), **_position_kwargs(args))
+    q = np.asarray(pos.q)[:n]
+    valid = np.asarray(pos.valid)[:n]
+    reason = ["" if v else _position_reason(robot, args, x, y) for v, x, y in
+              zip(valid.tolist(), data[:, 0].tolist(), data[:, 1].tolist())]
+    rule = [jaxik.RULES[r] if v else "" for r, v in zip(np.asarray(pos.rule)[:n].tolist(), valid.tolist())]
+    return {"row": np.arange(start, start + n), "x": data[:, 0], "y": data[:, 1], "valid": valid,
+            "alpha": np.asarray(pos.alpha)[:n], "mode": np.asarray(pos.mode)[:n], "q1": q[:, 0], "q2": q[:, 1],
+            "q3": q[:, 2], "cost": np.asarray(pos.cost)[:n], "rule": rule, "reason": reason}
+
+
+_ROWS = {"ik": _ik_rows, "fk": _fk_rows, "position": _position_rows}
+
+
+def _padded(v):
+    """v (n, ...) padded to BATCH_CHUNK rows with its first row (n <= BATCH_CHUNK): one shape."""
+    import numpy as np
+
+    n = len(v)
+    if n == BATCH_CHUNK or n == 0:
+        return v
+    return np.concatenate([v, np.broadcast_to(v[:1], (BATCH_CHUNK - n,) + v.shape[1:])])
+
+
+class _Writer:
+    """Writes the output rows of one command as a table, CSV or JSON to a text stream."""
+
+    def __init__(self, stream, command, fmt, f32, preamble=()):
+        self.stream, self.fmt, self.command = stream, fmt, command
+        self.columns = OUTPUT_COLUMNS[command]
+        self.num = _float_text(f32)
+        self.count = 0
+        if fmt == "csv":
+            stream.write(",".join(c for c, _ in self.columns) + "\n")
+        elif fmt == "json":
+            import json
+
+            stream.write('{"command": %s, "columns": %s, "rows": [' % (
+                json.dumps(command), json.dumps([c for c, _ in self.columns])))
+        else:
+            for line in preamble:
+                stream.write(f"# {line}\n")
+            widths = self._widths()
+            stream.write(" ".join(f"{c:>{w}}" if kind != "str" else c for (c, kind), w in zip(self.columns, widths))
+                         .rstrip() + "\n")
+
+    def _widths(self):
+        return [max(len(c), {"int": 6, "bool": 5, "float": 14, "str": 0}[k] if c not in ("signs", "mode", "k") else 5)
+                for c, k in self.columns]
+
+    def _texts(self, name, kind, values):
+        """The column's cells as text."""
+        import numpy as np
+
+        if kind == "str":
+            return list(values)
+        if kind == "bool":
+            words = ("false", "true") if self.fmt == "json" else ("False", "True")
+            return [words[v] for v in np.asarray(values, bool).tolist()]
+        if kind == "int":
+            return [str(v) for v in np.asarray(values, np.int64).tolist()]
+        num = self.num
+        if self.fmt == "json":
+            return [num(v) if v - v == 0 else "null" for v in np.asarray(values, float).tolist()]
+        if self.fmt == "table" and num is repr:
+            return ["nan" if v != v else f"{v: .10f}" for v in np.asarray(values, float).tolist()]
+        return [num(v) for v in np.asarray(values, float).tolist()]
+
+    def write(self, cols):
+        import json
+
+        cells = [self._texts(c, k, cols[c]) for c, k in self.columns]
+        if not cells[0]:
+            return
+        if self.fmt == "csv":
+            quote = lambda s: '"' + s.replace('"', '""') + '"' if ("," in s or '"' in s) else s
+            for j, (c, k) in enumerate(self.columns):
+                if k == "str":
+                    cells[j] = [quote(s) for s in cells[j]]
+            text = "\n".join(",".join(row) for row in zip(*cells)) + "\n"
+        elif self.fmt == "json":
+            for j, (c, k) in enumerate(self.columns):
+                if k == "str":
+                    cells[j] = [json.dumps(s) for s in cells[j]]
+            keys = [json.dumps(c) + ": " for c, _ in self.columns]
+            lead = "\n" if self.count == 0 else ",\n"
+            text = lead + ",\n".join("{" + ", ".join(k + v for k, v in zip(keys, row)) + "}" for row in zip(*cells))
+        else:
+            widths = self._widths()
+            text = "\n".join(" ".join(f"{v:>{w}}" for v, w in zip(row, widths)).rstrip() for row in zip(*cells)) + "\n"
+        self.count += len(cells[0])
+        self.stream.write(text)
+
+    def close(self):
+        if self.fmt == "json":
+            self.stream.write(("\n" if self.count else "") + "]}\n")
+
+
+_INPUT_CELL = _CELL
+
+
+def _input_chunks(source, columns, chunk=BATCH_CHUNK):
+    """Chunks (k <= chunk, len(columns)) float arrays of the inputs: a CSV (named header
+    columns, any order, other columns ignored; '-' standard input) or an .npz (1-D arrays of
+    those names). The header (or the arrays) are checked before the first chunk is yielded; a
+    bad cell raises UsageError naming its line."""
+    import numpy as np
+
+    if source != "-" and Path(source).suffix == ".npz":
+        arrays = _npz_columns(source, columns)
+        if len(arrays) == 0:
+            raise UsageError(f"{source}: no rows")
+        yield None
+        for k in range(0, len(arrays), chunk):
+            yield arrays[k:k + chunk]
+        return
+    fh = sys.stdin if source == "-" else _open_text(source)
+    name = "standard input" if source == "-" else source
+    try:
+        reader = csv.reader(fh)
+        header, line = None, 0
+        for r in reader:
+            line = reader.line_num
+            if r and "".join(r).strip() and not r[0].lstrip().startswith("#"):
+                header = [h.strip().lower().lstrip("\ufeff") for h in r]
+                break
+        if header is None:
+            raise UsageError(f"{name}: empty (expected a header naming {', '.join(columns)})")
+        missing = [c for c in columns if c not in header]
+        if missing:
+            raise UsageError(f"{name}: the header must name {', '.join(columns)}; missing {', '.join(missing)} "
+                             f"(got {', '.join(header)})")
+        twice = [c for c in columns if header.count(c) > 1]
+        if twice:
+            raise UsageError(f"{name}: the header names {', '.join(twice)} more than once")
+        idx = [header.index(c) for c in columns]
+        width, match = len(header), _INPUT_CELL.fullmatch
+        buf, rows_seen = [], 0
+        yield None                                   # the header is good: the caller may start work
+        for r in reader:
+            if not r or not "".join(r).strip() or r[0].lstrip().startswith("#"):
+                continue
+            if len(r) < width:
+                raise UsageError(f"{name}, line {reader.line_num}: {len(r)} cells for a header of {width}")
+            try:
+                cells = [r[i].strip() for i in idx]
+                if not all(match(c) for c in cells):
+                    raise ValueError
+                values = [float(c) for c in cells]
+            except ValueError:
+                bad = next(c for i, c in zip(idx, columns) if not match(r[i].strip()))
+                raise UsageError(f"{name}, line {reader.line_num}, column {bad}: bad number "
+                                 f"{r[idx[columns.index(bad)]]!r} (plain decimals only)") from None
+            buf.append(values)
+            if len(buf) == chunk:
+                yield np.array(buf, float)
+                rows_seen += len(buf)
+                buf = []
+        if buf:
+            yield np.array(buf, float)
+        elif rows_seen == 0:
+            raise UsageError(f"{name}: a header but no rows")
+    except UnicodeDecodeError:
+        raise UsageError(f"{name}: not a UTF-8 text file (CSV)") from None
+    finally:
+        if fh is not sys.stdin:
+            fh.close()
+
+
+def _open_text(path):
+    p = Path(path)
+    if not p.exists():
+        raise UsageError(f"input file not found: {path}")
+    if not p.is_file():
+        raise UsageError(f"input file {path} is not a regular file")
+    try:
+        return open(p, newline="", encoding="utf-8-sig")
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror}") from None
+
+
+def _npz_columns(path, columns):
+    """(N, len(columns)) from an .npz holding 1-D real arrays of those names, of one length."""
+    import numpy as np
+
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"input file not found or not a file: {path}")
+    try:
+        with np.load(p) as data:
+            missing = [c for c in columns if c not in data.files]
+            if missing:
+                raise UsageError(f"{path}: expected arrays {', '.join(columns)}; missing {', '.join(missing)} "
+                                 f"(got {', '.join(sorted(data.files))})")
+            arrays = [data[c] for c in columns]
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise UsageError(f"{path}: not a readable .npz: {err}") from None
+    for c, a in zip(columns, arrays):
+        if a.dtype.kind not in "iuf" or a.ndim != 1:
+            raise UsageError(f"{path}: array {c} must be 1-D real numbers, got {a.dtype} of shape {a.shape}")
+    if len({len(a) for a in arrays}) != 1:
+        raise UsageError(f"{path}: arrays {', '.join(columns)} differ in length: {[len(a) for a in arrays]}")
+    out = np.stack([np.asarray(a, float) for a in arrays], -1)
+    if not np.all(np.isfinite(out)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(out), -1))[0])
+        raise UsageError(f"{path}: non-finite value at index {row}")
+    return out
+
+
+def _output_format(args):
+    fmt = args.format
+    if fmt is None:  # from --out's suffix, else a table
+        suffix = Path(args.out).suffix.lower() if args.out else ""
+        fmt = {".csv": "csv", ".json": "json"}.get(suffix, "table")
+    return fmt
+
+
+def _run_rows(args, command, robot, inputs, preamble=()):
+    """Stream ``inputs`` (an iterator of chunks, see :func:`_input_chunks`) through the command
+    and write every row, to --out (atomically: nothing there unless every row is written) or
+    standard output."""
+    import contextlib
+
+    import numpy as np
+
+    from ._io import atomic_path
+
+    fmt = _output_format(args)
+    f32 = bool(args.float32)
+    dtype = np.float32 if f32 else np.float64
+    rows = _ROWS[command]
+    first = next(inputs)                            # header checked (None) or the single chunk
+    chunks = inputs if first is None else iter([first])
+    with contextlib.ExitStack() as stack:
+        if args.out:
+            tmp = stack.enter_context(atomic_path(Path(args.out)))
+            stream = stack.enter_context(open(tmp, "w", newline=""))
+        else:
+            stream = sys.stdout
+        writer = _Writer(stream, command, fmt, f32, preamble)
+        start = 0
+        for data in chunks:
+            data = np.asarray(data, dtype)
+            writer.write(rows(robot, data, start, args))
+            start += len(data)
+        writer.close()
+    if args.out:
+        print(f"{command}: {start} inputs; wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _batch_args(args, command):
+    """Positional values or --input, not both; --out and --format checked (before any work)."""
+    names = INPUT_COLUMNS[command]
+    given = [getattr(args, n) for n in names]
+    if args.input is not None and any(v is not None for v in given):
+        raise UsageError(f"give either {' '.join(names)} or --input, not both")
+    if args.input is None and any(v is None for v in given):
+        raise UsageError(f"the arguments {' '.join(names)} are required (or --input FILE)")
+    if args.out is not None:
+        suffix = Path(args.out).suffix.lower()
+        if suffix not in (".csv", ".json", ".txt"):
+            raise UsageError(f"--out must end in .csv, .json or .txt (a table), got {args.out}")
+        if args.format is not None and suffix != ".txt" and suffix != f".{args.format}":
+            raise UsageError(f"--format {args.format} does not match --out {args.out}")
+        _output_file(args.out, Path(args.out).suffix)
+
+
+def _add_batch_args(p, columns):
+    g = p.add_argument_group("batch input and output (README.md, section 'Batch input and output')")
+    g.add_argument("--input", metavar="FILE", help=f"solve every row of FILE: a CSV whose header names {columns} "
+                   "(other columns ignored), '-' for standard input, or an .npz with 1-D arrays of those names; "
+                   "read, solved and written in chunks (default: none, the positional values)")
+    g.add_argument("--format", choices=FORMATS, default=None,
+                   help="output: a text table, CSV, or JSON (NaN as null); one row per input and mode with its "
+                   "validity and the reason when invalid (default: from --out's suffix, else table)")
+    g.add_argument("--out", metavar="FILE", help="write to FILE (.csv, .json, or .txt for a table; atomically: "
+                   "nothing there unless complete) instead of standard output (default: standard output)")
+
+
 def build_parser():
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
                 "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
@@ -634,28 +1060,32 @@ def build_parser():
     point = "platform point S, length units of the robot; a number, pi allowed"
     angle = "radians; a number, pi allowed: -3*pi/4"
 
-    s = sub.add_parser("ik", help="inverse kinematics of a pose, all 8 working modes")
-    s.add_argument("x", type=_finite, help=f"x of the {point}")
-    s.add_argument("y", type=_finite, help=f"y of the {point}")
-    s.add_argument("alpha", type=_finite, help=f"platform orientation, {angle}")
+    s = sub.add_parser("ik", help="inverse kinematics of a pose (or a file of poses), all 8 working modes")
+    s.add_argument("x", type=_finite, nargs="?", help=f"x of the {point} (or --input)")
+    s.add_argument("y", type=_finite, nargs="?", help=f"y of the {point}")
+    s.add_argument("alpha", type=_finite, nargs="?", help=f"platform orientation, {angle}")
+    _add_batch_args(s, "x, y, alpha (length, length, radians)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_ik)
 
     s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
     for i in (1, 2, 3):
-        s.add_argument(f"q{i}", type=_finite, help=f"crank angle of leg {i}, {angle}")
+        s.add_argument(f"q{i}", type=_finite, nargs="?", help=f"joint reading of leg {i} (the crank angle less "
+                       f"the robot's joint_offsets), {angle}" + (" (or --input)" if i == 1 else ""))
+    _add_batch_args(s, "q1, q2, q3 (radians)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_fk)
 
     s = sub.add_parser("position", help="position-only IK: the orientation is chosen")
-    s.add_argument("x", type=_finite, help=f"x of the {point}")
-    s.add_argument("y", type=_finite, help=f"y of the {point}")
+    s.add_argument("x", type=_finite, nargs="?", help=f"x of the {point} (or --input)")
+    s.add_argument("y", type=_finite, nargs="?", help=f"y of the {point}")
+    _add_batch_args(s, "x, y (length)")
     s.add_argument("--method", default="optimal", choices=["optimal", "crank", "hold"],
                    help="optimal: the orientation minimising --criterion; crank: the paper's rule, crank 1 "
                    "aimed at S; hold: crank 1 held at --q1 (default: %(default)s)")
     s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
                    help="working mode 0..7 (default: the best under --criterion)")
-    s.add_argument("--q1", type=_finite, help=f"held crank angle for --method hold only, {angle} (no default)")
+    s.add_argument("--q1", type=_finite, help=f"held joint 1 reading for --method hold only, {angle} (no default)")
     s.add_argument("--criterion", default="rms", help="what --method optimal minimises: rms, rms_safe, worst, "
                    "cond, type2, limits, reference (see jaxik.CRITERIA; default: %(default)s)")
     s.add_argument("--reference", type=_finite, metavar="ALPHA",
