@@ -55,8 +55,9 @@ def _legs(robot, elbow, sincos, alpha, x, y):
 
 
 def _failures(reach, in_limits):
-    """Failure bits (uint8) per mode and leg from the per-leg constraint masks."""
-    bits = jnp.where(reach, 0, int(Failure.REACH)) | jnp.where(in_limits, 0, int(Failure.JOINT_LIMIT))
+    """Failure bits (uint8) per mode and leg from the per-leg constraint masks (a leg out of
+    reach has no angle to check against its limits: REACH only)."""
+    bits = jnp.where(reach, 0, int(Failure.REACH)) | jnp.where(in_limits | ~reach, 0, int(Failure.JOINT_LIMIT))
     return bits.astype(jnp.uint8)
 
 

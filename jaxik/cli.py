@@ -730,7 +730,7 @@ def _ik_rows(robot, data, start, args):
     import jaxik
 
     n = len(data)
-    sol = jaxik.ik(robot, *(_padded(data[:, k]) for k in range(3)), reasons=True)
+    sol = jaxik.ik(robot, *(_padded(data[:, k], start) for k in range(3)), reasons=True)
     q = np.asarray(sol.q)[:n].reshape(-1, 3)
     valid = np.asarray(sol.valid)[:n].reshape(-1)
     reason = _reason_text(np.asarray(sol.failed)[:n])
@@ -749,7 +749,7 @@ def _fk_rows(robot, data, start, args):
     import jaxik
 
     n = len(data)
-    dk = jaxik.fk(robot, _padded(data))
+    dk = jaxik.fk(robot, _padded(data, start))
     pose = np.asarray(dk.pose)[:n]
     exists = np.all(np.isfinite(pose), -1)
     keep = exists | ((np.sum(exists, 1) == 0)[:, None] & (np.arange(6) == 0))
@@ -770,7 +770,8 @@ def _position_rows(robot, data, start, args):
     import jaxik
 
     n = len(data)
-    pos = jaxik.ik_position(robot, _padded(data[:, 0]), _padded(data[:, 1]), **_position_kwargs(args))
+    # (ik_position pads to its own blocks: one compiled kernel for every chunk)
+    pos = jaxik.ik_position(robot, data[:, 0], data[:, 1], **_position_kwargs(args))
     q = np.asarray(pos.q)[:n]
     valid = np.asarray(pos.valid)[:n]
     reason = ["" if v else _position_reason(robot, args, x, y) for v, x, y in
@@ -784,12 +785,14 @@ def _position_rows(robot, data, start, args):
 _ROWS = {"ik": _ik_rows, "fk": _fk_rows, "position": _position_rows}
 
 
-def _padded(v):
-    """v (n, ...) padded to BATCH_CHUNK rows with its first row (n <= BATCH_CHUNK): one shape."""
+def _padded(v, start):
+    """v (n, ...) of a chunk after the first (start > 0) padded to BATCH_CHUNK rows with its first
+    row: every chunk of a file then has one shape (one compilation). A first chunk is the
+    whole input when shorter, and is solved as it is."""
     import numpy as np
 
     n = len(v)
-    if n == BATCH_CHUNK or n == 0:
+    if start == 0 or n == BATCH_CHUNK:
         return v
     return np.concatenate([v, np.broadcast_to(v[:1], (BATCH_CHUNK - n,) + v.shape[1:])])
 

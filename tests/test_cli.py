@@ -143,8 +143,8 @@ def test_calibrate_writes_a_robot_file_that_loads_back(tmp_path, capsys):
     got = robot_from_toml(out)
     for g in ("base", "crank", "coupler", "platform"):
         np.testing.assert_allclose(np.asarray(getattr(got, g)), np.asarray(getattr(true, g)), atol=1e-10, rtol=0)
-    line = [ln for ln in out.read_text().splitlines() if ln.startswith("# joint offsets")][0]
-    np.testing.assert_allclose([float(v) for v in line.split(":")[1].split(",")], offsets, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(got.joint_offsets), offsets, atol=1e-10)    # a field, not a comment
+    assert any(ln.startswith("joint_offsets = ") for ln in out.read_text().splitlines())
     # An .npz and one group, from the calibrated robot file as the nominal one.
     npz = tmp_path / "meas.npz"
     np.savez(npz, q=q, pose=P)
