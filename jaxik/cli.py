@@ -1053,7 +1053,10 @@ def _add_batch_args(p, columns):
                    "nothing there unless complete) instead of standard output (default: standard output)")
 
 
-def build_parser():
+def build_parser(batch=False):
+    """The parser; ``batch`` (--input given) makes the positional inputs of ik, fk and position
+    optional. (Always optional, argparse would take ``ik 0.5 0.3 --float32 -pi`` as two
+    positionals and refuse the third: optional positionals are matched before the option.)"""
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
                 "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
                 "1 result refused (calibrate), 2 bad input (one line on stderr, nothing written), "
@@ -1061,27 +1064,28 @@ def build_parser():
     p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
     point = "platform point S, length units of the robot; a number, pi allowed"
+    opt = "?" if batch else None
     angle = "radians; a number, pi allowed: -3*pi/4"
 
     s = sub.add_parser("ik", help="inverse kinematics of a pose (or a file of poses), all 8 working modes")
-    s.add_argument("x", type=_finite, nargs="?", help=f"x of the {point} (or --input)")
-    s.add_argument("y", type=_finite, nargs="?", help=f"y of the {point}")
-    s.add_argument("alpha", type=_finite, nargs="?", help=f"platform orientation, {angle}")
+    s.add_argument("x", type=_finite, nargs=opt, help=f"x of the {point} (or --input)")
+    s.add_argument("y", type=_finite, nargs=opt, help=f"y of the {point}")
+    s.add_argument("alpha", type=_finite, nargs=opt, help=f"platform orientation, {angle}")
     _add_batch_args(s, "x, y, alpha (length, length, radians)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_ik)
 
     s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
     for i in (1, 2, 3):
-        s.add_argument(f"q{i}", type=_finite, nargs="?", help=f"joint reading of leg {i} (the crank angle less "
+        s.add_argument(f"q{i}", type=_finite, nargs=opt, help=f"joint reading of leg {i} (the crank angle less "
                        f"the robot's joint_offsets), {angle}" + (" (or --input)" if i == 1 else ""))
     _add_batch_args(s, "q1, q2, q3 (radians)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_fk)
 
     s = sub.add_parser("position", help="position-only IK: the orientation is chosen")
-    s.add_argument("x", type=_finite, nargs="?", help=f"x of the {point} (or --input)")
-    s.add_argument("y", type=_finite, nargs="?", help=f"y of the {point}")
+    s.add_argument("x", type=_finite, nargs=opt, help=f"x of the {point} (or --input)")
+    s.add_argument("y", type=_finite, nargs=opt, help=f"y of the {point}")
     _add_batch_args(s, "x, y (length)")
     s.add_argument("--method", default="optimal", choices=["optimal", "crank", "hold"],
                    help="optimal: the orientation minimising --criterion; crank: the paper's rule, crank 1 "
@@ -1232,7 +1236,9 @@ def main(argv=None, *, standalone=None) -> int:
         _install_signal_handlers()
     try:
         try:
-            args = build_parser().parse_args(argv)
+            words = sys.argv[1:] if argv is None else list(argv)
+            batch = any(w == "--input" or w.startswith("--input=") for w in words)
+            args = build_parser(batch).parse_args(words)
             _setup_jax(args)
             code = args.func(args)
         finally:  # inside the try: a closed pipe shows here, not in the interpreter's last flush
