@@ -139,6 +139,13 @@ def test_batch_fk_from_stdin_float32_csv(tmp_path):
     # row 1: every assembly mode exists (finite pose) but violates leg 3's limit
     assert by[1] and all(r[5] == "False" and r[10] == "leg 3: joint limit" and r[7] != "nan" for r in by[1])
     assert len(by[2]) == 1 and by[2][0][4] == "-1" and by[2][0][10] == "no assembly mode"
+    # the single-pose table too: float32's digits, float32's accuracy
+    out = cli("ik", "0.5", "0.3", "0.1", "--float32", cwd=tmp_path)
+    cells = [ln.split()[3:6] for ln in out.stdout.splitlines()[2:10]]
+    want = np.asarray(jaxik.ik(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1).q)
+    for row, w in zip(cells, want):
+        assert all(len(c.replace("-", "").replace(".", "").lstrip("0")) <= 9 for c in row), row
+        np.testing.assert_allclose([float(c) for c in row], w, atol=1e-5)
     # float64 prints full precision: the same joint readings come back exactly
     out = cli("fk", *(repr(float(v)) for v in q), "--robot", "r.toml", "--format", "csv", cwd=tmp_path)
     rows = [ln.split(",") for ln in out.stdout.splitlines()[1:]]
@@ -256,3 +263,49 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
     # and through the console script
     out = cli("ik", "--input", "header.csv", cwd=tmp_path)
     assert out.returncode == 2 and out.stderr.startswith("jaxik: error: header.csv: a header but no rows"), out.stderr
+
+
+def test_readme_batch_examples_are_real(tmp_path, monkeypatch, capsys):
+    """The README's batch commands run as shown (in process), with the robot file it shows."""
+    import io
+    import shlex
+
+    text = (REPO / "README.md").read_text()
+    section = text.split("### Batch input and output", 1)[1].split("\n### ", 1)[0]
+    robot = [b for b in text.split("```toml\n")[1:] if "joint_offsets" in b][0].split("```", 1)[0]
+    (tmp_path / "robot.toml").write_text(robot)
+    monkeypatch.chdir(tmp_path)
+    block = section.split("```console\n", 1)[1].split("```", 1)[0].splitlines()
+    steps, k = [], 0
+    while k < len(block):
+        cmd, k = block[k][2:], k + 1
+        shown = []
+        while k < len(block) and not block[k].startswith("$ "):
+            shown, k = shown + [block[k]], k + 1
+        steps.append((cmd, shown))
+    ran = 0
+    for cmd, shown in steps:
+        if cmd.startswith("cat poses.csv"):
+            (tmp_path / "poses.csv").write_text("\n".join(shown) + "\n")
+            continue
+        if cmd.startswith("head -c"):
+            got = (tmp_path / "res.json").read_text()
+            for line in shown:
+                assert got.startswith(line.split("...")[0]), (line, got[:300])
+                got = got.split("\n", 1)[1]
+            continue
+        stdin = None
+        if cmd.startswith("printf"):
+            head, cmd = cmd.split(" | ", 1)
+            stdin = shlex.split(head)[1].replace("\\n", "\n")
+        monkeypatch.setattr(sys, "stdin", io.StringIO(stdin or ""))
+        words = shlex.split(cmd)
+        assert words[0] == "jaxik"
+        code, out, err = main_in_process(words[1:], capsys)
+        assert code == 0, (cmd, err)
+        got = (out or err).splitlines()
+        want = [s for s in shown if s != "..."]
+        assert got[:len(want)] == want, (cmd, got[:len(want)], want)
+        ran += 1
+    assert ran == 3
+    strict_json((tmp_path / "res.json").read_text())

@@ -84,6 +84,9 @@ def test_fk_flags_joint_limits_and_keeps_the_pose():
     # ik agrees: the same pose is invalid by leg 3's joint limit.
     sol = jaxik.ik(bot, *pose, reasons=True)
     assert not np.any(np.asarray(sol.valid))
+    # A leg out of reach has no angle: REACH only, not also JOINT_LIMIT.
+    far = jaxik.ik(bot, 50.0, 50.0, 0.0, reasons=True)
+    assert np.all(np.asarray(far.failed) == int(jaxik.Failure.REACH))
     # Inside the limits everything is valid again.
     ok = jaxik.fk(robot.replace(joint_offsets=OFFSETS, joint_limits=np.stack([r - 0.1, r + 0.1], -1)), jnp.asarray(r))
     assert np.array_equal(np.asarray(ok.valid), exists) and not np.any(np.asarray(ok.failed))
