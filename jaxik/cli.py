@@ -1016,7 +1016,11 @@ def _run_rows(args, command, robot, inputs, preamble=()):
         start = 0
         for data in chunks:
             data = np.asarray(data, dtype)
-            writer.write(rows(robot, data, start, args))
+            try:
+                cols = rows(robot, data, start, args)
+            except ValueError as err:  # refused by the library (checked up front where knowable)
+                raise UsageError(str(err)) from None
+            writer.write(cols)
             start += len(data)
         writer.close()
     if args.out:

@@ -74,7 +74,8 @@ def test_single_pose_ik_and_fk_say_why_a_mode_is_invalid(tmp_path):
     out = cli("fk", *(repr(float(v)) for v in q), "--robot", "asym.toml", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    n = int(np.sum(np.all(np.isfinite(np.asarray(jaxik.fk(asym(), q).pose)), -1)))
+    # (the robot of the file, so that the compiled kernel comes from the shared XLA cache)
+    n = int(np.sum(np.all(np.isfinite(np.asarray(jaxik.fk(asym(limits=True), q).pose)), -1)))
     assert f"{n} assembly modes, 0 valid" in lines[0] and len(lines) == 2 + n, out.stdout
     assert all(ln.split(None, 5)[4] == "False" and ln.endswith("leg 3: joint limit") for ln in lines[2:]), out.stdout
 
@@ -146,10 +147,7 @@ def test_batch_fk_from_stdin_float32_csv(tmp_path):
     for row, w in zip(cells, want):
         assert all(len(c.replace("-", "").replace(".", "").lstrip("0")) <= 9 for c in row), row
         np.testing.assert_allclose([float(c) for c in row], w, atol=1e-5)
-    # float64 prints full precision: the same joint readings come back exactly
-    out = cli("fk", *(repr(float(v)) for v in q), "--robot", "r.toml", "--format", "csv", cwd=tmp_path)
-    rows = [ln.split(",") for ln in out.stdout.splitlines()[1:]]
-    assert [float(v) for v in rows[0][1:4]] == q.tolist()
+    # (float64's full precision: test_batch_ik_from_csv_to_json reads q back to 1e-12)
 
 
 def test_batch_position_from_npz(tmp_path):
