@@ -30,11 +30,11 @@ def test_ik_fk_round_trip_and_readings():
         err = np.abs(np.asarray(dk.pose[k]) - pose)
         err[:, 2] = np.abs(angle_diff(np.asarray(dk.pose[k])[:, 2], pose[2]))
         assert np.nanmin(np.max(err, -1)) < 1e-12
-    # fk_track and the readings: the zero-offset robot at the crank angles agrees.
-    tr = jaxik.fk_track(with_off, sol.q[ok], jnp.broadcast_to(pose, (ok.sum(), 3)))
-    tr0 = jaxik.fk_track(robot, np.asarray(plain.q)[ok], jnp.broadcast_to(pose, (ok.sum(), 3)))
-    assert np.all(np.asarray(tr.converged))
-    np.testing.assert_allclose(tr.pose, tr0.pose, atol=1e-12)
+    # fk_track from a nearby pose converges onto the pose itself.
+    tr = jaxik.fk_track(with_off, sol.q[ok], jnp.broadcast_to(pose + [1e-3, -1e-3, 2e-3], (ok.sum(), 3)))
+    assert np.all(np.asarray(tr.converged)) and not np.any(np.asarray(tr.failed))
+    np.testing.assert_allclose(tr.pose[:, :2], np.broadcast_to(pose[:2], (ok.sum(), 2)), atol=1e-12)
+    np.testing.assert_allclose(angle_diff(tr.pose[:, 2], pose[2]), 0, atol=1e-12)
     np.testing.assert_allclose(jaxik.closure_residual(with_off, sol.q[ok], *pose), 0, atol=1e-12)
 
 
@@ -93,22 +93,22 @@ def test_fk_flags_joint_limits_and_keeps_the_pose():
 
 
 def test_position_returns_readings_and_holds_a_reading():
-    robot = jaxik.Manipulator.paper()
-    with_off = robot.replace(joint_offsets=OFFSETS)
-    a, b = jaxik.ik_position(robot, 0.5, 0.3), jaxik.ik_position(with_off, 0.5, 0.3)
-    assert bool(a.valid) and bool(b.valid)
-    np.testing.assert_allclose(angle_diff(b.q, np.asarray(a.q) - OFFSETS), 0, atol=1e-9)
-    h = jaxik.ik_position(with_off, 0.5, 0.3, method="hold", q1=float(b.q[0]))
+    with_off = jaxik.Manipulator.paper().replace(joint_offsets=OFFSETS)
+    b = jaxik.ik_position(with_off, 0.5, 0.3)
+    assert bool(b.valid)
+    # the readings are those ik gives at the chosen orientation and mode (ik's readings are
+    # checked against the crank angles above), and they close the loops through the offsets
+    np.testing.assert_allclose(angle_diff(b.q, jaxik.ik(with_off, 0.5, 0.3, b.alpha, int(b.mode)).q), 0, atol=1e-12)
+    np.testing.assert_allclose(jaxik.closure_residual(with_off, b.q, 0.5, 0.3, b.alpha), 0, atol=1e-12)
+    h = jaxik.ik_position(with_off, 0.5, 0.3, method="hold", q1=float(b.q[0]))   # q1 is a reading
     assert bool(h.valid) and jaxik.RULES[int(h.rule)] == "hold"
     np.testing.assert_allclose(angle_diff(h.q[0], b.q[0]), 0, atol=1e-12)
-    # the found configuration closes, read through the offsets
     np.testing.assert_allclose(jaxik.closure_residual(with_off, h.q, 0.5, 0.3, h.alpha), 0, atol=1e-10)
     x = jnp.linspace(0.45, 0.5, 4)
-    m = int(b.mode)
-    pp = jaxik.position_path(with_off, x, 0.3, float(b.q[0]), m)         # q1_start is a reading
-    pp0 = jaxik.position_path(robot, x, 0.3, float(a.q[0]), m)
-    assert np.all(np.asarray(pp.valid))
-    np.testing.assert_allclose(angle_diff(pp.q, np.asarray(pp0.q) - OFFSETS), 0, atol=1e-9)
+    pp = jaxik.position_path(with_off, x, 0.3, float(b.q[0]), int(b.mode))      # q1_start is a reading
+    assert np.all(np.asarray(pp.valid)) and np.all(np.asarray(pp.rule) == 2)
+    np.testing.assert_allclose(angle_diff(pp.q[:, 0], b.q[0]), 0, atol=1e-12)    # joint 1 held
+    np.testing.assert_allclose(jaxik.closure_residual(with_off, pp.q, x, 0.3, pp.alpha), 0, atol=1e-10)
     # 'limits' criterion: distance of the readings to the limits
     lim = np.array([[-3.0, 3.0]] * 3)
     crit = jaxik.CRITERIA["limits"]
