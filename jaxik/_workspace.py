@@ -23,7 +23,7 @@ from ._io import atomic_path
 from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
-from ._manipulator import MODES, Manipulator, joint_readings
+from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._matrix3 import adjugate_det
 from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, is_traced, normalize_mode
@@ -615,7 +615,7 @@ def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None
     sol = ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
              jnp.asarray(alpha), mode)
     q = jnp.where(sol.valid[..., None], sol.q, 0.0)
-    mat_a, b_diag = jacobian_parts(robot.astype(q.dtype), q, xs[:, None], ys[None, :], alpha)
+    mat_a, b_diag = jacobian_parts(robot.astype(q.dtype), crank_angles(robot, q), xs[:, None], ys[None, :], alpha)
     det = adjugate_det(mat_a)[1]
     keep = lambda v: np.where(np.asarray(sol.valid), np.asarray(v), np.nan)
     return SingularityLoci(xs, ys, keep(det), keep(jnp.min(jnp.abs(b_diag), -1)), keep(jnp.min(sol.margin, -1)))

@@ -134,3 +134,15 @@ def test_calibrated_robot_carries_its_offsets():
     kept = jaxik.calibrate(truth, sol.q, poses, params=("crank",))
     np.testing.assert_allclose(kept.robot.joint_offsets, truth.joint_offsets, atol=0)
     assert float(kept.rms) < 1e-10
+
+
+def test_singularity_loci_independent_of_offsets():
+    """The loci are geometry: a robot with joint offsets has the same ones (ik's readings are
+    turned back into crank angles before the Jacobians)."""
+    plain = jaxik.Manipulator.paper()
+    shifted = plain.replace(joint_offsets=[0.3, -0.2, 0.1])
+    a, b = (jaxik.singularity_loci(r, 0.3, 0, x=(0, 1, 12), y=(0, 1, 12)) for r in (plain, shifted))
+    for u, v in zip(a, b):
+        u, v = np.asarray(u), np.asarray(v)
+        if u.dtype.kind == "f":
+            np.testing.assert_allclose(u, v, atol=1e-12, rtol=1e-12)
