@@ -59,7 +59,23 @@ def configuration_failures(robot, q, x, y, alpha):
 
     from ._legs import within_limits
 
+    q = jnp.asarray(q)
     bits = jnp.where(within_limits(robot, q), 0, int(Failure.JOINT_LIMIT)).astype(jnp.uint8)
     if has_configuration_constraints(robot):
-        raise NotImplementedError("passive joint limits and link interference are not modelled yet")
+        from ._interference import constraint_failures
+
+        bits = bits | constraint_failures(robot, q, x, y, alpha)
     return bits
+
+
+def configuration_ok(robot, q, x, y, alpha):
+    """(*batch,) bool: the configurations meet the passive joints' limits and avoid interference
+    (see :func:`configuration_failures`; not the joint limits, nor reach). All True for a
+    robot without those constraints. Pure jnp."""
+    import jax.numpy as jnp
+
+    if not has_configuration_constraints(robot):
+        return jnp.ones(jnp.shape(q)[:-1], bool)
+    from ._interference import constraint_failures
+
+    return ~jnp.any(constraint_failures(robot, q, x, y, alpha) != 0, axis=-1)

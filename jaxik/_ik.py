@@ -11,7 +11,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import loop_residuals
-from ._constraints import Failure
+from ._constraints import Failure, has_configuration_constraints
+from ._interference import constraint_failures
 from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._numerics import with_fast_sincos
@@ -27,7 +28,7 @@ class IKSolution(NamedTuple):
     q:      (*batch, 8, 3) / (*batch, 3) actuated joint readings q_i in (-pi, pi], NaN where
             invalid (the crank angles less the robot's ``joint_offsets``, if it has them).
     valid:  (*batch, 8) / (*batch,) the pose is reachable in that mode and meets every
-            constraint the robot models (joint limits, ...).
+            constraint the robot models (joint limits, passive joints' limits, interference).
     elbow:  like q, or None unless ``ik(..., elbow=True)``: passive elbow angle q_i1 in
             (-pi, pi], the coupler's angle relative to the crank (the paper's q_11); its sign
             is the mode sign sigma_i.
@@ -35,7 +36,8 @@ class IKSolution(NamedTuple):
             length units; negative where leg i cannot reach (mode independent).
     failed: like q (uint8), or None unless ``ik(..., reasons=True)``: per mode and leg, the
             :class:`~jaxik.Failure` bits of the constraints that leg violates (0: none);
-            ``valid`` is ``failed.any(-1) == False``.
+            ``valid`` is ``failed.any(-1) == False``. The passive joints' limits and
+            interference are reported only where every leg reaches.
     """
 
     q: Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]
@@ -69,8 +71,14 @@ def _ik(robot, x, y, alpha, mode, elbow=False, reasons=False):
     q = jnp.where(plus, q_p, q_m)
     in_limits = within_limits(robot, q)
     valid = jnp.all(reach & in_limits, axis=-1)
-    keep = lambda v: jnp.where(valid[..., None], v, jnp.asarray(jnp.nan, x.dtype))
     failed = _failures(reach, in_limits) if reasons else None
+    if has_configuration_constraints(robot):  # only robots with these fields pay
+        pose = (x, y, alpha) if mode is not None else (x[..., None], y[..., None], alpha[..., None])
+        # Only a configuration that closes (every leg reaches) has passive angles and links.
+        bits = jnp.where(jnp.all(reach, -1, keepdims=True), constraint_failures(robot, q, *pose), jnp.uint8(0))
+        valid = valid & ~jnp.any(bits != 0, axis=-1)
+        failed = None if failed is None else failed | bits
+    keep = lambda v: jnp.where(valid[..., None], v, jnp.asarray(jnp.nan, x.dtype))
     return IKSolution(keep(joint_readings(robot, q)), valid, None if size is None else keep(signed_elbow(size, plus)),
                       margin, failed)
 

@@ -146,6 +146,12 @@ def within_limits(robot: Manipulator, q):
     if robot.joint_offsets is not None:
         lo = lo + jnp.asarray(robot.joint_offsets, q.dtype)
         hi = hi + jnp.asarray(robot.joint_offsets, q.dtype)
+    return angle_in_interval(q, lo, hi)
+
+
+def angle_in_interval(q, lo, hi):
+    """q lies in [lo, hi] modulo 2 pi: (q - lo) mod 2 pi <= hi - lo (see :func:`within_limits`);
+    NaN is outside."""
     two_pi = 2 * jnp.pi
     width = hi - lo
     # remainder is in [0, 2 pi] (2 pi itself only by rounding just below a lower limit);

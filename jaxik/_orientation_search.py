@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._constraints import configuration_ok, has_configuration_constraints
 from ._criteria import Criterion
 from ._jacobians import characteristic_length
 from ._legs import LegTerms, branch_angles, branch_rows, leg_row, leg_terms, solve_signed, within_limits
@@ -203,7 +204,7 @@ def position_costs(robot: Manipulator, crit: Criterion, mode_mask, lo, hi, perio
     length = characteristic_length(robot)
     # Criteria of A and B alone are evaluated from the leg quantities: no crank angles (and
     # their atan2, cos, sin) unless joint limits need them.
-    need_q = crit.from_rows is None or robot.joint_limits is not None
+    need_q = crit.from_rows is None or robot.joint_limits is not None or has_configuration_constraints(robot)
 
     def legs_at(x, y, alpha):  # a LegTerms per leg
         s, c = sincos(alpha)
@@ -214,7 +215,7 @@ def position_costs(robot: Manipulator, crit: Criterion, mode_mask, lo, hi, perio
         if need_q:
             q = jnp.stack([jnp.where(pl, *branch_angles(leg.dx, leg.dy, leg.K, leg.h))
                            for leg, pl in zip(legs, plus)], -1)
-            valid = valid & jnp.all(within_limits(robot, q), -1)
+            valid = valid & jnp.all(within_limits(robot, q), -1) & configuration_ok(robot, q, x, y, alpha)
         if crit.from_rows is None:
             return _cost(robot, crit, q, x, y, alpha, valid, ref)
         rows = [leg_row(leg, pl) for leg, pl in zip(legs, plus)]

@@ -19,6 +19,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int8
 
 from ._closure import default_closure_tol, elbow_lists, max_closure, newton
+from ._constraints import configuration_ok
 from ._criteria import resolve_criterion
 from ._jacobians import characteristic_length, forward_jacobian_det
 from ._legs import branch_angles, leg_row, leg_terms, select_mode
@@ -143,6 +144,7 @@ def _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order):
     dx, dy, rpx, rpy = legs.dx, legs.dy, legs.rpx, legs.rpy
     plus = MODES[mode] > 0
     q, valid = select_mode(robot, *branch_angles(dx, dy, legs.K, legs.h), legs.reach, plus)
+    valid = valid & configuration_ok(robot, q, x, y, alpha)
     ux, uy, rot, b = leg_row(legs, plus)
     det = adjugate_det_rows([[v[..., i] for v in (ux, uy, rot)] for i in range(3)])[1]
     q_dot = q_ddot = None

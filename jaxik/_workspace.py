@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ._constraints import configuration_ok, has_configuration_constraints
 from ._ik import ik
 from ._io import atomic_path
 from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
@@ -350,7 +351,7 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
     # recomputing them for every mode. Without joint limits the ranges need only the order of
     # the angles: a pseudo-angle per pose, and atan2 only for each cell's extremes.
     (dx, dy, r2, K, h, reach, _, _), _ = leg_geometry(robot, x, y, alpha, sincos)
-    if robot.joint_limits is None and robot.joint_offsets is None:
+    if robot.joint_limits is None and robot.joint_offsets is None and not has_configuration_constraints(robot):
         branches = tuple(pseudo_angle(*v) for v in branch_vectors(dx, dy, K, h))
     else:
         branches = branch_angles(dx, dy, K, h)
@@ -380,7 +381,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     expand = lambda v: v[..., None, :]
     weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
     inf = jnp.asarray(jnp.inf, dt)
-    if robot.joint_limits is None and robot.joint_offsets is None:
+    if robot.joint_limits is None and robot.joint_offsets is None and not has_configuration_constraints(robot):
         # Every mode is valid where all legs reach: reduce the two branches (c, na, 3), not
         # each mode (c, na, nm, 3), then pick per mode.
         valid_any = jnp.all(reach, -1)                                 # (c, na)
@@ -392,6 +393,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
         q, valid = select_mode(robot, expand(q_p), expand(q_m), expand(reach), plus)  # (c, na, nm, 3), (c, na, nm)
+        valid = valid & configuration_ok(robot, q, X[..., None], Y[..., None], AL[..., None])
         q = joint_readings(robot, q)
         vq = valid[..., None]
         q_min = jnp.min(jnp.where(vq, q, inf), axis=1)

@@ -5,7 +5,7 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "jaxik"
-BASE = {"_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_matrix3", "_legs", "_closure", "_jacobians", "_criteria",
+BASE = {"_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_interference", "_matrix3", "_legs", "_closure", "_jacobians", "_criteria",
         "_orientation_search", "_io", "_display"}
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_area", "design", "plot", "cli", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.

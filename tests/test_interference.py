@@ -1,0 +1,250 @@
+"""Issue 23: passive-joint limits and link interference in every validity mask, checked against
+independent references (dense sampling with scipy's cdist, matplotlib's polygon test,
+parametric segment intersection, angles of configurations built from known joint angles)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from matplotlib.path import Path
+from scipy.spatial.distance import cdist
+
+import jaxik
+import jaxik._ik as ik_module
+import jaxik._interference as I
+from jaxik import Failure
+from jaxik._constraints import configuration_failures
+from helpers import angle_diff, constructed_configuration, mode_index, random_geometry
+
+TWO_PI = 2 * np.pi
+N_SAMPLES = 400  # points per link in the brute-force distances
+
+
+def member(q, lim):
+    """Some q + 2 pi k lies in [lo, hi] (k the least with q + 2 pi k >= lo)."""
+    lo, hi = lim[..., 0], lim[..., 1]
+    return q + TWO_PI * np.ceil((lo - q) / TWO_PI) <= hi
+
+
+def points_np(robot, q, pose):
+    """B, A, a (3, 2) of one configuration, in numpy."""
+    B, l1, p = (np.asarray(v, float) for v in (robot.base, robot.crank, robot.platform))
+    x, y, al = pose
+    R = np.array([[np.cos(al), -np.sin(al)], [np.sin(al), np.cos(al)]])
+    A = B + l1[:, None] * np.stack([np.cos(q), np.sin(q)], -1)
+    return B, A, np.array([x, y]) + p @ R.T
+
+
+def sample(p, q, n=N_SAMPLES):
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return p + t * (q - p), np.linalg.norm(q - p) / (n - 1)
+
+
+def seg_to_region(seg, h, tri):
+    """Sampled distance from segment samples to the filled triangle, and its sampling error bound."""
+    path = Path(np.vstack([tri, tri[:1]]))
+    if path.contains_points(seg).any():
+        return 0.0, h
+    edges = [sample(tri[k], tri[(k + 1) % 3]) for k in range(3)]
+    return min(cdist(seg, e).min() for e, _ in edges), h / 2 + max(he for _, he in edges) / 2
+
+
+def intersect_param(p0, p1, q0, q1):
+    """Whether two segments meet, by solving p0 + s (p1 - p0) = q0 + t (q1 - q0) (independent of
+    the orientation tests of the code); parallel ones by projection."""
+    M = np.column_stack([p1 - p0, q0 - q1])
+    if abs(np.linalg.det(M)) < 1e-14:
+        return False  # parallel: a measure-zero event in random draws
+    s, t = np.linalg.solve(M, q0 - p0)
+    return bool(0 <= s <= 1 and 0 <= t <= 1)
+
+
+def brute_interference(robot, q, pose, width):
+    """Per leg: True (hit), False (clear) or None (within the sampling error of touching)."""
+    B, A, a = points_np(robot, q, pose)
+    l2 = np.asarray(robot.coupler, float)
+    links = [[(B[i], A[i]), (A[i], a[i])] for i in range(3)]
+    verdict = [[] for _ in range(3)]  # (distance, radius sum, error) per pair touching each leg
+
+    def judge(d, rsum, err):
+        return True if d <= rsum else (False if d > rsum + err + 1e-12 else None)
+
+    zero = np.all(width == 0)
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        for k in range(2):
+            for m in range(2):
+                if zero:
+                    v = intersect_param(*links[i][k], *links[j][m])
+                else:
+                    (s1, h1), (s2, h2) = sample(*links[i][k]), sample(*links[j][m])
+                    v = judge(cdist(s1, s2).min(), 0.5 * (width[i, k] + width[j, m]), (h1 + h2) / 2)
+                verdict[i].append(v)
+                verdict[j].append(v)
+    path = Path(np.vstack([a, a[:1]]))
+    for i in range(3):
+        jj, kk = (i + 1) % 3, (i + 2) % 3
+        if zero:
+            crank = path.contains_points([A[i], B[i]]).any() or any(
+                intersect_param(B[i], A[i], a[e], a[(e + 1) % 3]) for e in range(3))
+            verdict[i].append(bool(crank))
+        else:
+            seg, h = sample(B[i], A[i])
+            verdict[i].append(judge(*seg_to_region(seg, h, a)[:1], 0.5 * width[i, 0], seg_to_region(seg, h, a)[1]))
+        # the coupler enters the triangle at its own vertex
+        u = (A[i] - a[i]) / np.linalg.norm(A[i] - a[i])
+        into = bool(path.contains_point(a[i] + 1e-7 * u))
+        w = width[i, 1]
+        if zero:
+            beyond = bool(path.contains_point(A[i])) or intersect_param(A[i], a[i], a[jj], a[kk])
+        elif l2[i] > w:
+            seg, h = sample(A[i], a[i] + w * u)
+            d, err = seg_to_region(seg, h, a)
+            beyond = judge(d, 0.5 * w, err)
+        else:
+            beyond = False
+        verdict[i].append(True if into else beyond)
+    out = []
+    for v in verdict:
+        out.append(True if any(x is True for x in v) else (None if any(x is None for x in v) else False))
+    return out
+
+
+def random_configurations(rng, n_robots, n_poses, **fields):
+    """Valid (robot, q (abs), pose, mode) of random robots; fields given as functions of rng."""
+    found = []
+    for _ in range(n_robots):
+        robot = random_geometry(rng)
+        x, y, al = rng.uniform(-1, 1, n_poses), rng.uniform(-1, 1, n_poses), rng.uniform(-np.pi, np.pi, n_poses)
+        sol = jaxik.ik(robot, x, y, al)
+        robot = robot.replace(**{k: f(rng) for k, f in fields.items()})
+        for n, m in zip(*np.nonzero(np.asarray(sol.valid))):
+            found.append((robot, np.asarray(sol.q[n, m]), np.array([x[n], y[n], al[n]]), m))
+    return found
+
+
+def batch_bits(configs):
+    """configuration_failures of many configurations of one robot structure, in one jit per robot."""
+    out = []
+    for robot, q, pose, _ in configs:
+        out.append(configuration_failures(robot, jnp.asarray(q)[None], *(jnp.asarray(v)[None] for v in pose))[0])
+    return np.asarray(jnp.stack(out))
+
+
+# -- 1. link interference against brute force ----------------------------------------------------
+
+@pytest.mark.parametrize("zero_width", [False, True])
+def test_interference_matches_brute_force(rng, zero_width):
+    """INTERFERENCE bits per leg agree with dense sampling (widths > 0) or with an exact
+    parametric intersection test (width 0) on random non-symmetric robots and configurations."""
+    width = (lambda r: np.zeros((3, 2))) if zero_width else (lambda r: r.uniform(0.0, 0.2, (3, 2)))
+    configs = random_configurations(rng, 8, 12, link_width=width)[:150]
+    assert len(configs) >= 100
+    bits = _bits_grouped(configs)
+    hits = clear = unclear = 0
+    for (robot, q, pose, _), b in zip(configs, bits):
+        expect = brute_interference(robot, q, pose, np.asarray(robot.link_width))
+        for i in range(3):
+            got = bool(b[i] & int(Failure.INTERFERENCE))
+            assert int(b[i]) & ~int(Failure.INTERFERENCE) == 0
+            if expect[i] is None:
+                unclear += 1
+                continue
+            assert got == expect[i], (robot, q, pose, i, expect)
+            hits += got
+            clear += not got
+    print("interference cases", hits, clear, unclear)
+    assert hits >= 40 and clear >= 40 and unclear <= 0.05 * (hits + clear), (hits, clear, unclear)
+
+
+def _bits_grouped(configs):
+    """configuration_failures for a list of configurations: one vmapped call over the stacked
+    robots (one compilation)."""
+    robots = jaxik.Manipulator.stack([c[0] for c in configs])
+    q = jnp.asarray(np.stack([c[1] for c in configs]))
+    pose = np.stack([c[2] for c in configs])
+    f = jax.jit(jax.vmap(lambda r, q, x, y, a: configuration_failures(r, q, x, y, a)))
+    return np.asarray(f(robots, q, *(jnp.asarray(pose[:, k]) for k in range(3))))
+
+
+def test_segment_distance_exact_cases():
+    """Closed-form distances on hand-made crossing, parallel, collinear, touching and
+    zero-length segments (values worked out by hand), finite gradients everywhere."""
+    P = lambda *v: (jnp.asarray(v[0], float), jnp.asarray(v[1], float))
+    cases = [  # p0, p1, q0, q1, distance
+        ((0, 0), (2, 0), (1, -1), (1, 1), 0.0),          # crossing
+        ((0, 0), (2, 0), (0, 1), (2, 1), 1.0),           # parallel, overlapping in x
+        ((0, 0), (2, 0), (3, 1), (5, 1), np.sqrt(2)),    # parallel, apart
+        ((0, 0), (2, 0), (3, 0), (5, 0), 1.0),           # collinear, apart
+        ((0, 0), (2, 0), (1, 0), (5, 0), 0.0),           # collinear, overlapping
+        ((0, 0), (2, 0), (2, 0), (3, 4), 0.0),           # touching at an end
+        ((0, 0), (0, 0), (3, 4), (3, 4), 5.0),           # two points
+        ((1, 1), (1, 1), (0, 0), (2, 0), 1.0),           # point and segment
+        ((0, 0), (2, 0), (1, 0.5), (3, 2), 0.5),         # T-shaped near miss
+    ]
+    arr = np.array([[*c[0], *c[1], *c[2], *c[3]] for c in cases], float)
+    dist = lambda v: I.segment_distance(P(v[..., 0], v[..., 1]), P(v[..., 2], v[..., 3]),
+                                        P(v[..., 4], v[..., 5]), P(v[..., 6], v[..., 7]))
+    np.testing.assert_allclose(np.asarray(jax.jit(dist)(jnp.asarray(arr))), [c[4] for c in cases], atol=1e-15)
+    g = jax.grad(lambda v: jnp.sum(dist(v)))(jnp.asarray(arr))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+# -- 2. passive joint angles and their limits ----------------------------------------------------
+
+def test_passive_angles_of_constructed_configurations(rng):
+    """Configurations built from known elbow angles phi: the elbow angle is phi, the platform
+    joint angle alpha + angle(-p_i) - (q_i + phi_i) (wrapped), and ik(elbow=True) agrees."""
+    elbows, platforms, expect_e, expect_p = [], [], [], []
+    for _ in range(20):
+        robot, pose, q, sigma = constructed_configuration(rng)
+        rel = _constructed_phi(robot, pose, q)
+        e, p = I.passive_angles(robot, jnp.asarray(q), *pose)
+        elbows.append(np.asarray(e)), platforms.append(np.asarray(p))
+        expect_e.append(rel)
+        pv = np.asarray(robot.platform)
+        expect_p.append(angle_diff(pose[2] + np.arctan2(-pv[:, 1], -pv[:, 0]), q + rel))
+        sol = jaxik.ik(robot, *pose, mode=mode_index(sigma), elbow=True)
+        np.testing.assert_allclose(angle_diff(np.asarray(sol.elbow), rel), 0, atol=1e-12)
+    np.testing.assert_allclose(angle_diff(np.array(elbows), np.array(expect_e)), 0, atol=1e-12)
+    np.testing.assert_allclose(angle_diff(np.array(platforms), np.array(expect_p)), 0, atol=1e-12)
+
+
+def _constructed_phi(robot, pose, q):
+    """The relative elbow angle of a configuration in numpy: the coupler's absolute direction
+    (atan2 of a - A) less the crank angle, wrapped."""
+    B, A, a = points_np(robot, q, pose)
+    u = a - A
+    return angle_diff(np.arctan2(u[:, 1], u[:, 0]), q)
+
+
+def test_platform_joint_angle_where_a_vertex_is_the_working_point():
+    """p_i = 0: the reference direction is the platform's x axis, R(alpha) e_x."""
+    robot = jaxik.Manipulator(base=[[0, 0], [2, 0], [1, 2]], crank=1.0, coupler=1.0,
+                              platform=[[0, 0], [0.3, 0], [0.1, 0.3]])
+    q = jnp.array([0.3, 2.0, -1.5])
+    sol_e, sol_p = I.passive_angles(robot, q, 0.8, 0.6, 0.4)
+    A = np.array([np.cos(0.3), np.sin(0.3)])
+    u = np.array([0.8, 0.6]) - A
+    assert np.isfinite(float(sol_p[0]))
+    np.testing.assert_allclose(float(angle_diff(float(sol_p[0]), 0.4 - np.arctan2(u[1], u[0]))), 0, atol=1e-14)
+
+
+def test_passive_limits_bits(rng):
+    """ELBOW_LIMIT / PLATFORM_JOINT_LIMIT set exactly where the angle is outside its interval
+    modulo 2 pi (intervals shifted by whole turns), on random configurations."""
+    lims = lambda r: (lambda lo: np.stack([lo, lo + r.uniform(1.0, 5.0, 3)], -1) + TWO_PI * r.integers(-2, 3, (3, 1)))(
+        r.uniform(-np.pi, np.pi, 3))
+    configs = random_configurations(rng, 4, 15, elbow_limits=lims, platform_joint_limits=lims)[:120]
+    bits = _bits_grouped(configs)
+    seen = set()
+    for (robot, q, pose, _), b in zip(configs, bits):
+        B, A, a = points_np(robot, q, pose)
+        rel = _constructed_phi(robot, pose, q)
+        pv = np.asarray(robot.platform)
+        plat = angle_diff(pose[2] + np.arctan2(-pv[:, 1], -pv[:, 0]), q + rel)
+        e_out = ~member(rel, np.asarray(robot.elbow_limits))
+        p_out = ~member(plat, np.asarray(robot.platform_joint_limits))
+        np.testing.assert_array_equal((b & int(Failure.ELBOW_LIMIT)) != 0, e_out)
+        np.testing.assert_array_equal((b & int(Failure.PLATFORM_JOINT_LIMIT)) != 0, p_out)
+        seen.update(zip(e_out.tolist(), p_out.tolist()))
+    assert seen == {(False, False), (False, True), (True, False), (True, True)}
