@@ -9,12 +9,11 @@ a_1 a_2 a_3. Two bodies interfere where they touch (distance <= the sum of their
 - links of different legs (crank-crank, crank-coupler, coupler-coupler); this also covers a
   link hitting another leg's base point B_j or elbow, which lie on that leg's links;
 - a crank and the platform;
-- a coupler and the platform, beyond its joint: the coupler leaves a_i into the triangle's
-  interior, or its part farther than its width w_i from a_i (the capsule of the segment
-  A_i -> a_i - w_i u / |u|, u = a_i - A_i; none where l2_i <= w_i) touches the triangle. So a
-  coupler of width w > 0 may turn to within 30 degrees of a platform edge (outside) before it
-  touches: there sin(angle) w = w / 2. A width of 0 checks the coupler's segment against the
-  triangle's opposite edge and interior only (its contact with the edges at a_i is the joint).
+- a coupler and the platform away from their joint at a_i: the coupler leaves a_i into the
+  triangle's interior angle (its centreline crosses the platform), its elbow A_i lies inside
+  the triangle, or its capsule touches the opposite edge a_j a_k. Near a_i a coupler of width
+  w > 0 overlaps the edges at its own vertex by construction (that is the joint: the links lie
+  in layers there); keep a clearance there with ``platform_joint_limits``.
 
 A crank and the coupler of its own leg are jointed (never checked). Every distance is exact
 in closed form: two segments in the plane are at distance 0 where they cross, otherwise the
@@ -24,6 +23,8 @@ included). Pure jnp on component arrays (fuses over grids); the bits do not carr
 """
 
 from __future__ import annotations
+
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -36,56 +37,80 @@ def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
-def point_segment_distance(p, a, b):
-    """Distance from point p to the segment a -> b, each an (x, y) pair of broadcast arrays;
-    a zero-length segment is its point."""
-    ex, ey = b[0] - a[0], b[1] - a[1]
-    wx, wy = p[0] - a[0], p[1] - a[1]
-    n2 = ex * ex + ey * ey
-    t = jnp.clip((wx * ex + wy * ey) / jnp.where(n2 > 0, n2, 1.0), 0.0, 1.0)
-    dx, dy = wx - t * ex, wy - t * ey
-    return safe_sqrt(dx * dx + dy * dy)
-
-
 def _opposite(u, v):
     """u and v are nonzero with opposite signs."""
     return ((u > 0) & (v < 0)) | ((u < 0) & (v > 0))
 
 
-def segments_cross(p0, p1, q0, q1):
-    """The segments p0 -> p1 and q0 -> q1 cross at a point interior to both (strictly: touching
-    and collinear overlaps are left to the endpoint distances, which are 0 there)."""
-    ux, uy, vx, vy = p1[0] - p0[0], p1[1] - p0[1], q1[0] - q0[0], q1[1] - q0[1]
-    o1 = _cross(ux, uy, q0[0] - p0[0], q0[1] - p0[1])
-    o2 = _cross(ux, uy, q1[0] - p0[0], q1[1] - p0[1])
-    o3 = _cross(vx, vy, p0[0] - q0[0], p0[1] - q0[1])
-    o4 = _cross(vx, vy, p1[0] - q0[0], p1[1] - q0[1])
-    return _opposite(o1, o2) & _opposite(o3, o4)
+class _Plane:
+    """Named points (x, y) of broadcast arrays, with the products of segment tests memoised:
+    each pair of bodies shares its points' orientations and point-to-segment distances."""
+
+    def __init__(self, points):
+        self.points = points
+        self._orient, self._d2 = {}, {}
+
+    def orient(self, seg, p):
+        """cross(b - a, p - a) for the segment seg = (a, b) (names)."""
+        key = (seg, p)
+        if key not in self._orient:
+            (ax, ay), (bx, by), (px, py) = (self.points[n] for n in (*seg, p))
+            self._orient[key] = _cross(bx - ax, by - ay, px - ax, py - ay)
+        return self._orient[key]
+
+    def point_segment2(self, p, seg):
+        """Squared distance from point p to the segment seg (a zero-length one is its point)."""
+        key = (p, seg)
+        if key not in self._d2:
+            (ax, ay), (bx, by), (px, py) = (self.points[n] for n in (*seg, p))
+            ex, ey, wx, wy = bx - ax, by - ay, px - ax, py - ay
+            n2 = ex * ex + ey * ey
+            t = jnp.clip((wx * ex + wy * ey) / jnp.where(n2 > 0, n2, 1.0), 0.0, 1.0)
+            dx, dy = wx - t * ex, wy - t * ey
+            self._d2[key] = dx * dx + dy * dy
+        return self._d2[key]
+
+    def cross(self, s, t):
+        """The segments cross at a point interior to both (touching and collinear overlaps are
+        left to the endpoint distances, which are 0 there)."""
+        return (_opposite(self.orient(s, t[0]), self.orient(s, t[1]))
+                & _opposite(self.orient(t, s[0]), self.orient(t, s[1])))
+
+    def segment2(self, s, t):
+        """Squared distance between the segments s and t: 0 where they cross, else the least
+        endpoint-to-segment distance (exact in the plane: parallel and degenerate ones too)."""
+        d = jnp.minimum(jnp.minimum(self.point_segment2(s[0], t), self.point_segment2(s[1], t)),
+                        jnp.minimum(self.point_segment2(t[0], s), self.point_segment2(t[1], s)))
+        return jnp.where(self.cross(s, t), jnp.zeros_like(d), d)
+
+    def inside(self, p, tri):
+        """p strictly inside the triangle of names tri (either orientation; none if degenerate)."""
+        c = [self.orient(e, p) for e in _edges(tri)]
+        return ((c[0] > 0) & (c[1] > 0) & (c[2] > 0)) | ((c[0] < 0) & (c[1] < 0) & (c[2] < 0))
+
+    def segment_triangle2(self, s, tri):
+        """Squared distance from the segment s to the filled triangle tri: 0 where an endpoint is
+        inside, else the least distance to its edges."""
+        d = functools.reduce(jnp.minimum, [self.segment2(s, e) for e in _edges(tri)])
+        return jnp.where(self.inside(s[0], tri) | self.inside(s[1], tri), jnp.zeros_like(d), d)
+
+
+def _edges(tri):
+    return ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0]))
 
 
 def segment_distance(p0, p1, q0, q1):
     """Exact distance between the segments p0 -> p1 and q0 -> q1 (points as (x, y) pairs of
     broadcast arrays): 0 where they cross, else the least of the four endpoint-to-segment
-    distances."""
-    d = jnp.minimum(jnp.minimum(point_segment_distance(p0, q0, q1), point_segment_distance(p1, q0, q1)),
-                    jnp.minimum(point_segment_distance(q0, p0, p1), point_segment_distance(q1, p0, p1)))
-    return jnp.where(segments_cross(p0, p1, q0, q1), jnp.zeros_like(d), d)
-
-
-def inside_triangle(p, t0, t1, t2):
-    """p lies strictly inside the triangle t0 t1 t2 (either orientation; a degenerate one has
-    no interior)."""
-    c = [_cross(b[0] - a[0], b[1] - a[1], p[0] - a[0], p[1] - a[1]) for a, b in ((t0, t1), (t1, t2), (t2, t0))]
-    return ((c[0] > 0) & (c[1] > 0) & (c[2] > 0)) | ((c[0] < 0) & (c[1] < 0) & (c[2] < 0))
+    distances. Finite gradients everywhere."""
+    plane = _Plane(dict(p0=p0, p1=p1, q0=q0, q1=q1))
+    return safe_sqrt(plane.segment2(("p0", "p1"), ("q0", "q1")))
 
 
 def segment_triangle_distance(p0, p1, tri):
-    """Distance from the segment p0 -> p1 to the filled triangle ``tri`` (three points): 0 where
-    an endpoint is inside, else the least distance to its edges."""
-    d = jnp.minimum(jnp.minimum(segment_distance(p0, p1, tri[0], tri[1]), segment_distance(p0, p1, tri[1], tri[2])),
-                    segment_distance(p0, p1, tri[2], tri[0]))
-    inside = inside_triangle(p0, *tri) | inside_triangle(p1, *tri)
-    return jnp.where(inside, jnp.zeros_like(d), d)
+    """Distance from the segment p0 -> p1 to the filled triangle ``tri`` (three points)."""
+    plane = _Plane(dict(p0=p0, p1=p1, t0=tri[0], t1=tri[1], t2=tri[2]))
+    return safe_sqrt(plane.segment_triangle2(("p0", "p1"), ("t0", "t1", "t2")))
 
 
 def _angle(ux, uy, vx, vy):
@@ -149,42 +174,32 @@ def in_interval(angle, lim):
 def interference(robot, pts):
     """Per leg (a list of 3 bool arrays): a link of the leg touches a body it is not jointed to
     (see the module docstring)."""
-    dt = pts.ex[0].dtype
-    w = jax.lax.stop_gradient(jnp.asarray(robot.link_width, dt))
-    l2 = jax.lax.stop_gradient(jnp.asarray(robot.coupler, dt))
-    links = [[(pts.B[i], pts.A[i]), (pts.A[i], pts.a[i])] for i in range(3)]  # leg i: crank, coupler
+    w = jax.lax.stop_gradient(jnp.asarray(robot.link_width, pts.ex[0].dtype))
+    names = {f"{n}{i}": getattr(pts, n)[i] for n in ("B", "A", "a") for i in range(3)}
+    plane = _Plane(names)
+    links = [[(f"B{i}", f"A{i}"), (f"A{i}", f"a{i}")] for i in range(3)]  # leg i: crank, coupler
+    tri = ("a0", "a1", "a2")
     hit = [jnp.zeros(pts.ex[0].shape, bool) for _ in range(3)]
     for i, j in ((0, 1), (0, 2), (1, 2)):
         for k in range(2):
             for m in range(2):
-                d = segment_distance(*links[i][k], *links[j][m])
-                h = d <= 0.5 * (w[i, k] + w[j, m])
+                h = plane.segment2(links[i][k], links[j][m]) <= (0.5 * (w[i, k] + w[j, m])) ** 2
                 hit[i], hit[j] = hit[i] | h, hit[j] | h
-    tri = pts.a
     for i in range(3):
-        hit[i] = hit[i] | (segment_triangle_distance(*links[i][0], tri) <= 0.5 * w[i, 0])
-        hit[i] = hit[i] | _coupler_hits_platform(pts, i, w[i, 1], l2[i])
+        crank = plane.segment_triangle2(links[i][0], tri) <= (0.5 * w[i, 0]) ** 2
+        hit[i] = hit[i] | crank | _coupler_hits_platform(plane, i, w[i, 1])
     return hit
 
 
-def _coupler_hits_platform(pts, i, width, l2):
-    """Coupler i against the platform beyond its joint at a_i (see the module docstring)."""
-    j, k = (i + 1) % 3, (i + 2) % 3
-    (ax, ay), a_i, a_j, a_k = pts.A[i], pts.a[i], pts.a[j], pts.a[k]
-    e1x, e1y, e2x, e2y = a_j[0] - a_i[0], a_j[1] - a_i[1], a_k[0] - a_i[0], a_k[1] - a_i[1]
-    vx, vy = ax - a_i[0], ay - a_i[1]                      # towards the elbow
-    o, c1, c2 = _cross(e1x, e1y, e2x, e2y), _cross(e1x, e1y, vx, vy), _cross(vx, vy, e2x, e2y)
+def _coupler_hits_platform(plane, i, width):
+    """Coupler i against the platform away from its joint at a_i (see the module docstring):
+    it leaves a_i into the interior angle, its elbow is inside, or it touches the opposite edge."""
+    a_i, a_j, a_k, A = (f"a{i}", f"a{(i + 1) % 3}", f"a{(i + 2) % 3}", f"A{i}")
+    o = plane.orient((a_i, a_j), a_k)
+    c1, c2 = plane.orient((a_i, a_j), A), -plane.orient((a_i, a_k), A)
     into = ((o > 0) & (c1 > 0) & (c2 > 0)) | ((o < 0) & (c1 < 0) & (c2 < 0))
-    n = safe_sqrt(vx * vx + vy * vy)
-    t = width / jnp.where(n > 0, n, 1.0)
-    end = (a_i[0] + t * vx, a_i[1] + t * vy)               # a_i moved by the width towards A_i
-    seg = ((ax, ay), end)
-    d = segment_distance(*seg, a_j, a_k)
-    d_inc = jnp.minimum(segment_distance(*seg, a_i, a_j), segment_distance(*seg, a_k, a_i))
-    d = jnp.where(width > 0, jnp.minimum(d, d_inc), d)
-    inside = inside_triangle(seg[0], a_i, a_j, a_k) | inside_triangle(end, a_i, a_j, a_k)
-    beyond = (l2 > width) & (inside | (d <= 0.5 * width))
-    return into | beyond
+    far = plane.segment2((A, a_i), (a_j, a_k)) <= (0.5 * width) ** 2
+    return into | far | plane.inside(A, (a_i, a_j, a_k))
 
 
 def constraint_failures(robot, q, x, y, alpha):

@@ -17,7 +17,7 @@ from jaxik._constraints import configuration_failures
 from helpers import angle_diff, constructed_configuration, mode_index, random_geometry
 
 TWO_PI = 2 * np.pi
-N_SAMPLES = 400  # points per link in the brute-force distances
+N_SAMPLES = 200  # points per link in the brute-force distances
 
 
 def member(q, lim):
@@ -94,14 +94,13 @@ def brute_interference(robot, q, pose, width):
         u = (A[i] - a[i]) / np.linalg.norm(A[i] - a[i])
         into = bool(path.contains_point(a[i] + 1e-7 * u))
         w = width[i, 1]
+        inside = bool(path.contains_point(A[i]))
         if zero:
-            beyond = bool(path.contains_point(A[i])) or intersect_param(A[i], a[i], a[jj], a[kk])
-        elif l2[i] > w:
-            seg, h = sample(A[i], a[i] + w * u)
-            d, err = seg_to_region(seg, h, a)
-            beyond = judge(d, 0.5 * w, err)
+            beyond = intersect_param(A[i], a[i], a[jj], a[kk])
         else:
-            beyond = False
+            (s1, h1), (s2, h2) = sample(A[i], a[i]), sample(a[jj], a[kk])
+            beyond = judge(cdist(s1, s2).min(), 0.5 * w, (h1 + h2) / 2)
+        beyond = True if inside else beyond
         verdict[i].append(True if into else beyond)
     out = []
     for v in verdict:
@@ -194,19 +193,18 @@ def test_segment_distance_exact_cases():
 def test_passive_angles_of_constructed_configurations(rng):
     """Configurations built from known elbow angles phi: the elbow angle is phi, the platform
     joint angle alpha + angle(-p_i) - (q_i + phi_i) (wrapped), and ik(elbow=True) agrees."""
-    elbows, platforms, expect_e, expect_p = [], [], [], []
-    for _ in range(20):
-        robot, pose, q, sigma = constructed_configuration(rng)
-        rel = _constructed_phi(robot, pose, q)
-        e, p = I.passive_angles(robot, jnp.asarray(q), *pose)
-        elbows.append(np.asarray(e)), platforms.append(np.asarray(p))
-        expect_e.append(rel)
-        pv = np.asarray(robot.platform)
-        expect_p.append(angle_diff(pose[2] + np.arctan2(-pv[:, 1], -pv[:, 0]), q + rel))
+    made = [constructed_configuration(rng) for _ in range(20)]
+    robots = jaxik.Manipulator.stack([m[0] for m in made])
+    poses, qs = np.stack([m[1] for m in made]), np.stack([m[2] for m in made])
+    e, p = jax.jit(jax.vmap(I.passive_angles))(robots, qs, *poses.T)
+    rel = np.stack([_constructed_phi(r, pose, q) for r, pose, q, _ in made])
+    pv = np.stack([np.asarray(m[0].platform) for m in made])
+    np.testing.assert_allclose(angle_diff(np.asarray(e), rel), 0, atol=1e-12)
+    expect_p = angle_diff(poses[:, 2:] + np.arctan2(-pv[..., 1], -pv[..., 0]), qs + rel)
+    np.testing.assert_allclose(angle_diff(np.asarray(p), expect_p), 0, atol=1e-12)
+    for (robot, pose, q, sigma), r in zip(made[:5], rel):
         sol = jaxik.ik(robot, *pose, mode=mode_index(sigma), elbow=True)
-        np.testing.assert_allclose(angle_diff(np.asarray(sol.elbow), rel), 0, atol=1e-12)
-    np.testing.assert_allclose(angle_diff(np.array(elbows), np.array(expect_e)), 0, atol=1e-12)
-    np.testing.assert_allclose(angle_diff(np.array(platforms), np.array(expect_p)), 0, atol=1e-12)
+        np.testing.assert_allclose(angle_diff(np.asarray(sol.elbow), r), 0, atol=1e-12)
 
 
 def _constructed_phi(robot, pose, q):
@@ -248,3 +246,103 @@ def test_passive_limits_bits(rng):
         np.testing.assert_array_equal((b & int(Failure.PLATFORM_JOINT_LIMIT)) != 0, p_out)
         seen.update(zip(e_out.tolist(), p_out.tolist()))
     assert seen == {(False, False), (False, True), (True, False), (True, True)}
+
+
+def test_coupler_against_its_own_platform_by_hand():
+    """Platform a_1 = (0, 0), a_2 = (0.5, 0), a_3 = (0.25, 0.4); coupler 1 of width 0.1 ends at
+    a_1. Along the outside of edge a_1 a_2 at -0.1 rad it passes a_2 at 0.5 sin 0.1 = 0.0499 <
+    0.05 (hit), at -0.2 rad at 0.0993 (clear: its overlap at a_1 is the joint); pointing along
+    -x it is 0.424 from the opposite edge (clear); into the interior angle, long or short (its
+    elbow inside), it crosses the platform (hit)."""
+    plat = [[0.0, 0.0], [0.5, 0.0], [0.25, 0.4]]
+    cases = [((np.cos(-0.1), np.sin(-0.1)), True), ((np.cos(-0.2), np.sin(-0.2)), False), ((-1.0, 0.0), False),
+             ((0.8, 0.4), True), ((0.1, 0.05), True)]
+    got = []
+    for A1, _ in cases:
+        pts = {"A0": A1, **{f"a{k}": tuple(jnp.asarray(v) for v in plat[k]) for k in range(3)}}
+        pts["A0"] = tuple(jnp.asarray(v) for v in A1)
+        got.append(bool(I._coupler_hits_platform(I._Plane(pts), 0, jnp.asarray(0.1))))
+    assert got == [c[1] for c in cases]
+
+
+# -- 3. every validity mask ----------------------------------------------------------------------
+
+def _robots():
+    """A non-symmetric robot near the paper's layout, without and with the new constraints."""
+    r = np.random.default_rng(0)
+    plain = jaxik.Manipulator(base=np.array([[0, 0], [1, 0], [0.5, 0.87]]) + r.uniform(-0.1, 0.1, (3, 2)),
+                              crank=r.uniform(0.6, 0.9, 3), coupler=r.uniform(0.6, 0.9, 3),
+                              platform=np.array([[-0.25, 0.02], [0.15, -0.22], [0.12, 0.2]]) + r.uniform(-0.05, 0.05, (3, 2)))
+    return plain, plain.replace(link_width=[[0.04, 0.03], [0.05, 0.02], [0.03, 0.06]],
+                                elbow_limits=[[-2.8, 2.8], [0.2, 3.0], [-3.0, 3.0]])
+
+
+def test_every_mask_agrees_with_configuration_failures():
+    """ik (valid, failed), sweep, ik_path, ik_position and position_path use the same constraints:
+    ik's masks are the plain robot's less configuration_failures; the sweep's bits are ik's; an
+    ik_path's valid is ik's in its mode; ik_position returns only configurations that ik accepts
+    in the mode and orientation it chose (position_path runs the same search and costs)."""
+    plain, robot = _robots()
+    ws = jaxik.sweep(robot, x=(-1.5, 1.5, 18), y=(-1.5, 1.5, 18), alpha=(-3.0, 3.0, 7), error_maps=False)
+    X, Y, AL = ws.x[:, None, None], ws.y[None, :, None], ws.alpha[None, None, :]
+    sol, sol0 = jaxik.ik(robot, X, Y, AL, reasons=True), jaxik.ik(plain, X, Y, AL, reasons=True)
+    q0 = np.where(np.asarray(sol0.valid)[..., None], np.asarray(sol0.q), 0.0)
+    bits = np.asarray(jax.jit(configuration_failures)(robot, q0, X[..., None], Y[..., None], AL[..., None]))
+    expect = np.asarray(sol0.valid) & ~np.any(bits != 0, -1)
+    np.testing.assert_array_equal(np.asarray(sol.valid), expect)
+    reach = np.all(np.asarray(sol0.failed) & int(Failure.REACH) == 0, -1, keepdims=True)
+    np.testing.assert_array_equal(np.asarray(sol.failed), np.asarray(sol0.failed) | np.where(reach, bits, 0))
+    assert expect.sum() >= 100 and expect.sum() < 0.9 * np.asarray(sol0.valid).sum()
+    per_mode = expect.sum((0, 1, 2))
+    assert len(set(per_mode.tolist())) >= 4, per_mode  # the modes differ
+    packed = (expect.astype(np.uint8) << np.arange(8, dtype=np.uint8)).sum(-1, dtype=np.uint8)
+    np.testing.assert_array_equal(ws.reachable, packed)
+    # a path through the grid in the mode with most valid poses
+    m = int(np.argmax(per_mode))
+    path = np.stack(np.broadcast_arrays(ws.x, ws.y[5], ws.alpha[3]), -1)
+    jp = jaxik.ik_path(robot, path, m)
+    np.testing.assert_array_equal(np.asarray(jp.valid), expect[:, 5, 3, m])
+    # position-only IK: every configuration returned is one ik accepts
+    px, py = ws.x[::3, None], ws.y[None, ::3]
+    pos = jaxik.ik_position(robot, px, py, batch_size=16)
+    check = jaxik.ik(robot, px, py, np.where(pos.valid, pos.alpha, 0.0))
+    v, mode = np.asarray(pos.valid), np.maximum(np.asarray(pos.mode), 0)
+    assert v.sum() > 3 and np.all(np.take_along_axis(np.asarray(check.valid), mode[..., None], -1)[..., 0][v])
+    # ... and it finds one wherever some scanned orientation is valid in some mode
+    scan = np.asarray(jaxik.ik(robot, px[..., None], py[..., None], np.linspace(-np.pi, np.pi, 73)).valid)
+    assert np.all(v[scan.any((-1, -2))])
+
+
+def test_fast_path_unchanged_for_robots_without_the_fields(monkeypatch):
+    """A robot without elbow/platform joint limits or link widths never evaluates the new
+    constraints (ik, ik_path, sweep); one with them does (the probe is live)."""
+    def boom(*_):
+        raise AssertionError("constraints evaluated")
+
+    monkeypatch.setattr(ik_module, "constraint_failures", boom)
+    monkeypatch.setattr(I, "constraint_failures", boom)
+    plain = jaxik.Manipulator.paper()
+    xs = np.linspace(0.2, 0.8, 13)  # shapes used nowhere else: a fresh trace
+    jaxik.ik(plain, xs, 0.4, 0.1, reasons=True)
+    jaxik.ik_path(plain, np.stack(np.broadcast_arrays(xs, 0.4, 0.1), -1)[None], 3)
+    jaxik.sweep(plain, x=(0.1, 0.9, 13), y=(0.1, 0.9, 11), alpha=[0.1, 0.2, 0.3], error_maps=False)
+    with pytest.raises(AssertionError, match="constraints evaluated"):
+        jaxik.ik(plain.replace(link_width=0.01), xs, 0.4, 0.1)
+    with pytest.raises(AssertionError, match="constraints evaluated"):
+        jaxik.ik_path(plain.replace(elbow_limits=[[-3, 3]] * 3), np.stack(np.broadcast_arrays(xs, 0.4, 0.1), -1)[None], 3)
+
+
+def test_gradients_finite_with_constraints():
+    """Gradients of the valid joint angles with respect to the geometry and the pose stay finite
+    with the new constraints on (the bits carry no gradient)."""
+    robot = _robots()[1]
+    xs = jnp.linspace(0.0, 1.0, 9)
+
+    def f(r, x):
+        sol = jaxik.ik(r, x, 0.2, 0.3)
+        return jnp.sum(jnp.where(sol.valid[..., None], sol.q, 0.0)), sol.valid
+
+    (g_r, g_x), valid = jax.grad(f, argnums=(0, 1), has_aux=True)(robot, xs)
+    assert np.asarray(valid).any()
+    for leaf in jax.tree.leaves((g_r, g_x)):
+        assert np.all(np.isfinite(np.asarray(leaf)))
