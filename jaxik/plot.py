@@ -673,3 +673,43 @@ def write_all(robot, folder, resolution=121, progress=False):
     for name, build in items:
         written.append(save(build(), folder / name))
     return written
+
+
+# -- Working modes with link interference and passive-joint limits (issue 23) ----------------------
+
+def _without_configuration_constraints(robot):
+    return robot.replace(elbow_limits=None, platform_joint_limits=None, link_width=None)
+
+
+def mode_workspaces(robot, alpha=np.pi / 6, n=121, n_alpha=24, ws=None):
+    """The workspace of each of the 8 working modes, one panel each: dark, the constant-orientation
+    workspace at ``alpha``; light, the maximal one (some swept alpha); the black line, the
+    constant-orientation workspace of reach (and joint limits) alone, the same for every mode.
+
+    With link interference or passive-joint limits in the robot (``link_width``,
+    ``elbow_limits``, ``platform_joint_limits``) the modes differ. ``ws``: a sweep of the robot
+    over all 8 modes to reuse (its alpha nearest to ``alpha`` is drawn); otherwise one is run on
+    an n x n grid over :func:`default_box` with n_alpha orientations plus ``alpha``.
+    """
+    if ws is None:
+        xlo, xhi, ylo, yhi = default_box(robot)
+        al = np.sort(np.append(np.linspace(-np.pi, np.pi, n_alpha, endpoint=False), alpha))
+        ws = sweep(robot, x=(xlo, xhi, n), y=(ylo, yhi, n), alpha=al, error_maps=False)
+    if sorted(int(m) for m in ws.modes) != list(range(8)):
+        raise ValueError(f"mode_workspaces: the sweep must hold all 8 modes, got {list(ws.modes)}")
+    k = int(np.argmin(np.abs(np.asarray(ws.alpha) - alpha)))
+    ref = sweep(_without_configuration_constraints(robot), x=np.asarray(ws.x), y=np.asarray(ws.y),
+                alpha=[float(ws.alpha[k])], error_maps=False).constant_orientation(0)
+    fig = _figure(16, 8.8, "compressed")
+    for m in range(8):
+        fixed, some = ws.constant_orientation(k, m), ws.maximal(m)
+        ax = _map_axes(fig, robot, 2, 4, m + 1, f"mode {m} ({_mode_signs(m)})\nα = {_alpha_label(float(ws.alpha[k]))}: "
+                       f"{ws.area(fixed):.3g}; some α: {ws.area(some):.3g} (length²)")
+        ax.pcolormesh(ws.x, ws.y, (fixed.astype(float) + some).T, cmap="Blues", vmin=0, vmax=2.4,
+                      shading="nearest", zorder=-1)
+        if ref.any() and not ref.all():
+            ax.contour(ws.x, ws.y, ref.T.astype(float), levels=[0.5], colors="k", linewidths=0.8)
+    fig.suptitle(f"Workspaces per working mode with the robot's constraints (dark: α = "
+                 f"{_alpha_label(float(ws.alpha[k]))}, light: some α; black line: reach alone at that α, "
+                 f"area {ws.area(ref):.3g})")
+    return fig

@@ -96,6 +96,19 @@ def sources():
                "           x=(-1.0, 2.0, 0.05), y=(-1.0, 2.0, 0.05), alpha=(-np.pi, np.pi, 0.05), mode=(0, 7))\n"
                "```"),
             code("plot.explore(robot, 0.5, 0.3, 0.2, mode=1)", figure=True),
+            md("## Working modes of a built robot: links that collide\n"
+               "Without further constraints every working mode reaches the same poses. Give the links a "
+               "width (`link_width`, a capsule's diameter) and links of different legs, or a link and the "
+               "platform, may touch; passive-joint limits (`elbow_limits`, `platform_joint_limits`) "
+               "restrict the modes further. `ik(..., reasons=True)` says which constraint each leg "
+               "violates, and the workspaces now differ per mode (dark: at alpha = pi/6; light: some "
+               "alpha; black line: reach alone)."),
+            code("built = robot.replace(link_width=0.05)\n"
+                 "sol = jaxik.ik(built, 0.5, 0.35, np.pi / 6, reasons=True)\n"
+                 "for m in range(8):\n"
+                 "    why = {i + 1: jaxik.failure_names(b) for i, b in enumerate(np.asarray(sol.failed[m])) if b}\n"
+                 "    print(m, jaxik.MODES[m], bool(sol.valid[m]), why)\n"
+                 "plot.mode_workspaces(built, np.pi / 6, n=41, n_alpha=8)", figure=True),
         ],
         "03_redundancy_and_optimisation.ipynb": [
             md("# Position-only IK: the paper's rules and the optimal orientation\n"
