@@ -79,3 +79,18 @@ def configuration_ok(robot, q, x, y, alpha):
     from ._interference import constraint_failures
 
     return ~jnp.any(constraint_failures(robot, q, x, y, alpha) != 0, axis=-1)
+
+
+def modes_ok(robot, q_plus, q_minus, x, y, alpha, plus):
+    """(*batch, nm) bool: the configurations of the working modes whose elbow signs are ``plus``
+    (a concrete (nm, 3) bool array, True for sigma = +1) meet the passive joints' limits and
+    avoid interference, from the crank angles of both branches q_plus, q_minus (*batch, 3)
+    (absolute) at poses x, y, alpha (broadcast). The tests are shared between the modes; all
+    True for a robot without those constraints. Pure jnp."""
+    import jax.numpy as jnp
+
+    if not has_configuration_constraints(robot):
+        return jnp.ones(jnp.shape(q_plus)[:-1] + (len(plus),), bool)
+    from ._interference import mode_failures
+
+    return ~jnp.any(mode_failures(robot, q_plus, q_minus, x, y, alpha, plus) != 0, axis=-1)

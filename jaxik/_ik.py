@@ -12,7 +12,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import loop_residuals
 from ._constraints import Failure, has_configuration_constraints
-from ._interference import constraint_failures
+from ._interference import mode_failures
 from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._numerics import with_fast_sincos
@@ -66,16 +66,19 @@ def _failures(reach, in_limits):
 def _ik(robot, x, y, alpha, mode, elbow=False, reasons=False):
     q_p, q_m, reach, margin, size = with_fast_sincos(functools.partial(_legs, robot, elbow), alpha, x, y)
     plus = MODES > 0 if mode is None else MODES[mode] > 0
+    bits = None
+    if has_configuration_constraints(robot):  # only robots with these fields pay
+        bits = mode_failures(robot, q_p, q_m, x, y, alpha, plus)  # (*batch, 8 or 1, 3)
+        # Only a configuration that closes (every leg reaches) has passive angles and links.
+        bits = jnp.where(jnp.all(reach, -1)[..., None, None], bits, jnp.uint8(0))
+        bits = bits if mode is None else bits[..., 0, :]
     if mode is None:  # a mode axis before the legs
         q_p, q_m, reach, size = (None if v is None else v[..., None, :] for v in (q_p, q_m, reach, size))
     q = jnp.where(plus, q_p, q_m)
     in_limits = within_limits(robot, q)
     valid = jnp.all(reach & in_limits, axis=-1)
     failed = _failures(reach, in_limits) if reasons else None
-    if has_configuration_constraints(robot):  # only robots with these fields pay
-        pose = (x, y, alpha) if mode is not None else (x[..., None], y[..., None], alpha[..., None])
-        # Only a configuration that closes (every leg reaches) has passive angles and links.
-        bits = jnp.where(jnp.all(reach, -1, keepdims=True), constraint_failures(robot, q, *pose), jnp.uint8(0))
+    if bits is not None:
         valid = valid & ~jnp.any(bits != 0, axis=-1)
         failed = None if failed is None else failed | bits
     keep = lambda v: jnp.where(valid[..., None], v, jnp.asarray(jnp.nan, x.dtype))

@@ -28,6 +28,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._constraints import Failure
 from ._numerics import safe_sqrt
@@ -148,8 +149,8 @@ def passive_angles(robot, q, x, y, alpha):
     return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3))))
 
 
-def _passive(pts, i):
-    (bx, by), (ax, ay), (vx, vy) = pts.B[i], pts.A[i], pts.a[i]
+def _passive(pts, i, A=None):
+    (bx, by), (ax, ay), (vx, vy) = pts.B[i], pts.A[i] if A is None else A, pts.a[i]
     cx, cy, ux, uy = ax - bx, ay - by, vx - ax, vy - ay
     zero = (pts.p[i, 0] == 0) & (pts.p[i, 1] == 0)
     rx, ry = pts.rp[i]
@@ -171,35 +172,81 @@ def in_interval(angle, lim):
     return angle_in_interval(angle, lim[0], lim[1])
 
 
-def interference(robot, pts):
-    """Per leg (a list of 3 bool arrays): a link of the leg touches a body it is not jointed to
-    (see the module docstring)."""
-    w = jax.lax.stop_gradient(jnp.asarray(robot.link_width, pts.ex[0].dtype))
-    names = {f"{n}{i}": getattr(pts, n)[i] for n in ("B", "A", "a") for i in range(3)}
-    plane = _Plane(names)
-    links = [[(f"B{i}", f"A{i}"), (f"A{i}", f"a{i}")] for i in range(3)]  # leg i: crank, coupler
-    tri = ("a0", "a1", "a2")
-    hit = [jnp.zeros(pts.ex[0].shape, bool) for _ in range(3)]
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        for k in range(2):
-            for m in range(2):
-                h = plane.segment2(links[i][k], links[j][m]) <= (0.5 * (w[i, k] + w[j, m])) ** 2
-                hit[i], hit[j] = hit[i] | h, hit[j] | h
-    for i in range(3):
-        crank = plane.segment_triangle2(links[i][0], tri) <= (0.5 * w[i, 0]) ** 2
-        hit[i] = hit[i] | crank | _coupler_hits_platform(plane, i, w[i, 1])
+def _names(pts, branches):
+    """The named points of a _Plane: B{i}, a{i}, and the elbows A{i}{b} of each branch b."""
+    names = {f"{n}{i}": getattr(pts, n)[i] for n in ("B", "a") for i in range(3)}
+    names.update({f"A{i}{b}": A[i] for b, A in branches.items() for i in range(3)})
+    return names
+
+
+def _pair_hits(plane, w, i, j, bi, bj):
+    """Some link of leg i (elbow branch bi) touches some link of leg j (branch bj)."""
+    links = lambda n, b: ((f"B{n}", f"A{n}{b}"), (f"A{n}{b}", f"a{n}"))
+    hit = None
+    for k, s in enumerate(links(i, bi)):
+        for m, t in enumerate(links(j, bj)):
+            h = plane.segment2(s, t) <= (0.5 * (w[i, k] + w[j, m])) ** 2
+            hit = h if hit is None else hit | h
     return hit
 
 
-def _coupler_hits_platform(plane, i, width):
-    """Coupler i against the platform away from its joint at a_i (see the module docstring):
+def _platform_hits(plane, w, i, b):
+    """Crank i (elbow branch b) touches the platform, or coupler i does away from its joint:
     it leaves a_i into the interior angle, its elbow is inside, or it touches the opposite edge."""
-    a_i, a_j, a_k, A = (f"a{i}", f"a{(i + 1) % 3}", f"a{(i + 2) % 3}", f"A{i}")
+    a_i, a_j, a_k, A = f"a{i}", f"a{(i + 1) % 3}", f"a{(i + 2) % 3}", f"A{i}{b}"
+    crank = plane.segment_triangle2((f"B{i}", A), ("a0", "a1", "a2")) <= (0.5 * w[i, 0]) ** 2
     o = plane.orient((a_i, a_j), a_k)
     c1, c2 = plane.orient((a_i, a_j), A), -plane.orient((a_i, a_k), A)
     into = ((o > 0) & (c1 > 0) & (c2 > 0)) | ((o < 0) & (c1 < 0) & (c2 < 0))
-    far = plane.segment2((A, a_i), (a_j, a_k)) <= (0.5 * width) ** 2
-    return into | far | plane.inside(A, (a_i, a_j, a_k))
+    far = plane.segment2((A, a_i), (a_j, a_k)) <= (0.5 * w[i, 1]) ** 2
+    return crank | into | far | plane.inside(A, (a_i, a_j, a_k))
+
+
+def _leg_limit_bits(robot, pts, i, A):
+    """ELBOW_LIMIT | PLATFORM_JOINT_LIMIT bits of leg i with elbow point A, or None."""
+    if robot.elbow_limits is None and robot.platform_joint_limits is None:
+        return None
+    angles = _passive(pts, i, A)
+    bits = None
+    for name, k, f in (("elbow_limits", 0, Failure.ELBOW_LIMIT), ("platform_joint_limits", 1, Failure.PLATFORM_JOINT_LIMIT)):
+        lim = getattr(robot, name)
+        if lim is not None:
+            lim = jax.lax.stop_gradient(jnp.asarray(lim, pts.ex[0].dtype))[i]
+            b = jnp.where(in_interval(angles[k], lim), jnp.uint8(0), jnp.uint8(int(f)))
+            bits = b if bits is None else bits | b
+    return bits
+
+
+def _failures(robot, pts, branches, signs):
+    """Bits (*batch, len(signs), 3) uint8 of the elbow choices ``signs`` (rows of branch keys
+    per leg) from the elbows of each branch (``branches``: key -> list of 3 points): each leg's
+    limits and each pair of legs are evaluated once per branch (pair), then combined per row."""
+    shape = pts.ex[0].shape
+    keys = list(branches)
+    limits = {(i, b): _leg_limit_bits(robot, pts, i, branches[b][i]) for i in range(3) for b in keys}
+    hits = {}
+    if robot.link_width is not None:
+        w = jax.lax.stop_gradient(jnp.asarray(robot.link_width, pts.ex[0].dtype))
+        plane = _Plane(_names(pts, branches))
+        used = {(i, row[i]) for row in signs for i in range(3)}
+        hits = {(i, b): _platform_hits(plane, w, i, b) for i, b in sorted(used)}
+        pairs = {(i, j, row[i], row[j]) for row in signs for i, j in ((0, 1), (0, 2), (1, 2))}
+        hits.update({p: _pair_hits(plane, w, *p) for p in sorted(pairs)})
+    rows = []
+    for row in signs:
+        legs = []
+        for i in range(3):
+            bits = limits[(i, row[i])]
+            bits = jnp.zeros(shape, jnp.uint8) if bits is None else jnp.broadcast_to(bits, shape)
+            if hits:
+                hit = hits[(i, row[i])]
+                for j in range(3):
+                    if j != i:
+                        hit = hit | hits[(min(i, j), max(i, j), row[min(i, j)], row[max(i, j)])]
+                bits = bits | jnp.where(hit, jnp.uint8(int(Failure.INTERFERENCE)), jnp.uint8(0))
+            legs.append(bits)
+        rows.append(jnp.stack(legs, -1))
+    return jnp.stack(rows, -2)
 
 
 def constraint_failures(robot, q, x, y, alpha):
@@ -208,17 +255,18 @@ def constraint_failures(robot, q, x, y, alpha):
     fields the robot has (0 where it has none)."""
     q, x, y, alpha = _prepared(q, x, y, alpha)
     pts = Points(robot, q, x, y, alpha)
-    bits = [jnp.zeros(x.shape, jnp.uint8) for _ in range(3)]
-    flag = lambda ok, f: jnp.where(ok, jnp.uint8(0), jnp.uint8(int(f)))
-    if robot.elbow_limits is not None or robot.platform_joint_limits is not None:
-        angles = [_passive(pts, i) for i in range(3)]
-        for name, k, f in (("elbow_limits", 0, Failure.ELBOW_LIMIT),
-                           ("platform_joint_limits", 1, Failure.PLATFORM_JOINT_LIMIT)):
-            lim = getattr(robot, name)
-            if lim is not None:
-                lim = jax.lax.stop_gradient(jnp.asarray(lim, q.dtype))
-                bits = [b | flag(in_interval(angles[i][k], lim[i]), f) for i, b in enumerate(bits)]
-    if robot.link_width is not None:
-        hit = interference(robot, pts)
-        bits = [b | flag(~h, Failure.INTERFERENCE) for b, h in zip(bits, hit)]
-    return jnp.stack(bits, -1)
+    return _failures(robot, pts, {"": pts.A}, [("", "", "")])[..., 0, :]
+
+
+def mode_failures(robot, q_plus, q_minus, x, y, alpha, plus):
+    """The bits of :func:`constraint_failures` (*batch, nm, 3) of the working modes whose elbow
+    signs are ``plus`` (a concrete (nm, 3) bool array: True for sigma = +1), from the crank
+    angles of both branches q_plus, q_minus (*batch, 3) (absolute) at poses x, y, alpha: each
+    leg's links are placed once per branch and each pair of legs tested once per pair of
+    branches, shared by the modes (for 8 modes about half the tests of one call per mode)."""
+    q_plus, x, y, alpha = _prepared(q_plus, x, y, alpha)
+    q_minus = jnp.broadcast_to(jax.lax.stop_gradient(jnp.asarray(q_minus, q_plus.dtype)), q_plus.shape)
+    pts = Points(robot, q_plus, x, y, alpha)
+    A_minus = Points(robot, q_minus, x, y, alpha).A
+    signs = [tuple("p" if v else "m" for v in row) for row in np.asarray(plus, bool).reshape(-1, 3)]
+    return _failures(robot, pts, {"p": pts.A, "m": A_minus}, signs)

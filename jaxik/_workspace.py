@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._constraints import configuration_ok, has_configuration_constraints
+from ._constraints import has_configuration_constraints, modes_ok
 from ._ik import ik
 from ._io import atomic_path
 from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
@@ -393,7 +393,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
         q, valid = select_mode(robot, expand(q_p), expand(q_m), expand(reach), plus)  # (c, na, nm, 3), (c, na, nm)
-        valid = valid & configuration_ok(robot, q, X[..., None], Y[..., None], AL[..., None])
+        valid = valid & modes_ok(robot, q_p, q_m, X, Y, AL, plus)
         q = joint_readings(robot, q)
         vq = valid[..., None]
         q_min = jnp.min(jnp.where(vq, q, inf), axis=1)

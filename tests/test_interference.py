@@ -259,9 +259,11 @@ def test_coupler_against_its_own_platform_by_hand():
              ((0.8, 0.4), True), ((0.1, 0.05), True)]
     got = []
     for A1, _ in cases:
-        pts = {"A0": A1, **{f"a{k}": tuple(jnp.asarray(v) for v in plat[k]) for k in range(3)}}
+        pts = {f"a{k}": tuple(jnp.asarray(v) for v in plat[k]) for k in range(3)}
         pts["A0"] = tuple(jnp.asarray(v) for v in A1)
-        got.append(bool(I._coupler_hits_platform(I._Plane(pts), 0, jnp.asarray(0.1))))
+        pts["B0"] = tuple(jnp.asarray(6.0 * v) for v in A1)  # the crank (width 0) continues the coupler outwards
+        w = jnp.asarray([[0.0, 0.1]] * 3)
+        got.append(bool(I._platform_hits(I._Plane(pts), w, 0, "")))
     assert got == [c[1] for c in cases]
 
 
@@ -319,8 +321,9 @@ def test_fast_path_unchanged_for_robots_without_the_fields(monkeypatch):
     def boom(*_):
         raise AssertionError("constraints evaluated")
 
-    monkeypatch.setattr(ik_module, "constraint_failures", boom)
-    monkeypatch.setattr(I, "constraint_failures", boom)
+    monkeypatch.setattr(ik_module, "mode_failures", boom)
+    for name in ("constraint_failures", "mode_failures"):
+        monkeypatch.setattr(I, name, boom)
     plain = jaxik.Manipulator.paper()
     xs = np.linspace(0.2, 0.8, 13)  # shapes used nowhere else: a fresh trace
     jaxik.ik(plain, xs, 0.4, 0.1, reasons=True)
