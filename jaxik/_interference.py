@@ -261,12 +261,54 @@ def constraint_failures(robot, q, x, y, alpha):
 def mode_failures(robot, q_plus, q_minus, x, y, alpha, plus):
     """The bits of :func:`constraint_failures` (*batch, nm, 3) of the working modes whose elbow
     signs are ``plus`` (a concrete (nm, 3) bool array: True for sigma = +1), from the crank
-    angles of both branches q_plus, q_minus (*batch, 3) (absolute) at poses x, y, alpha: each
-    leg's links are placed once per branch and each pair of legs tested once per pair of
-    branches, shared by the modes (for 8 modes about half the tests of one call per mode)."""
+    angles of both branches q_plus, q_minus (*batch, 3) (absolute) at poses x, y, alpha. Each
+    leg is evaluated on an axis of its 2 branches and each pair of legs on a (2, 2) axis of
+    branch pairs, then the modes pick their entries: for 8 modes about half the tests of one
+    call per mode, in a graph the size of one configuration's."""
     q_plus, x, y, alpha = _prepared(q_plus, x, y, alpha)
     q_minus = jnp.broadcast_to(jax.lax.stop_gradient(jnp.asarray(q_minus, q_plus.dtype)), q_plus.shape)
     pts = Points(robot, q_plus, x, y, alpha)
-    A_minus = Points(robot, q_minus, x, y, alpha).A
-    signs = [tuple("p" if v else "m" for v in row) for row in np.asarray(plus, bool).reshape(-1, 3)]
-    return _failures(robot, pts, {"p": pts.A, "m": A_minus}, signs)
+    dt = q_plus.dtype
+    base, l1 = jnp.asarray(robot.base, dt), jnp.asarray(robot.crank, dt)
+    qb = jnp.stack([q_plus, q_minus], -1)                                      # (*b, 3, 2)
+    A = [(base[i, 0] + l1[i] * jnp.cos(qb[..., i, :]), base[i, 1] + l1[i] * jnp.sin(qb[..., i, :])) for i in range(3)]
+    one = _Expanded(pts, 1)                                                    # poses (*b, 1) against branches (*b, 2)
+    limits = [_leg_limit_bits(robot, one, i, A[i]) for i in range(3)]
+    plat, pairs = None, {}
+    if robot.link_width is not None:
+        w = jax.lax.stop_gradient(jnp.asarray(robot.link_width, dt))
+        names = {f"B{i}": pts.B[i] for i in range(3)}
+        plat_plane = _Plane({**names, **{f"a{i}": one.a[i] for i in range(3)}, **{f"A{i}": A[i] for i in range(3)}})
+        plat = [_platform_hits(plat_plane, w, i, "") for i in range(3)]      # (*b, 2)
+        two = _Expanded(pts, 2)
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            plane = _Plane({**names, **{f"a{k}": two.a[k] for k in range(3)},
+                            f"A{i}": tuple(v[..., :, None] for v in A[i]), f"A{j}": tuple(v[..., None, :] for v in A[j])})
+            pairs[(i, j)] = _pair_hits(plane, w, i, j, "", "")                 # (*b, 2, 2): branch of i, of j
+    rows = []
+    for row in np.asarray(plus, bool).reshape(-1, 3):
+        s = [0 if v else 1 for v in row]
+        legs = []
+        for i in range(3):
+            bits = jnp.zeros(x.shape, jnp.uint8) if limits[i] is None else limits[i][..., s[i]]
+            if plat is not None:
+                hit = plat[i][..., s[i]]
+                for j in range(3):
+                    if j != i:
+                        lo, hi = min(i, j), max(i, j)
+                        hit = hit | pairs[(lo, hi)][..., s[lo], s[hi]]
+                bits = bits | jnp.where(hit, jnp.uint8(int(Failure.INTERFERENCE)), jnp.uint8(0))
+            legs.append(bits)
+        rows.append(jnp.stack(legs, -1))
+    return jnp.stack(rows, -2)
+
+
+class _Expanded:
+    """The pose-dependent points of ``pts`` with ``extra`` trailing axes of 1 (to broadcast
+    against branch axes)."""
+
+    def __init__(self, pts, extra):
+        e = lambda v: v.reshape(v.shape + (1,) * extra)
+        pair = lambda v: (e(v[0]), e(v[1]))
+        self.B, self.p = pts.B, pts.p
+        self.a, self.rp, self.ex = [pair(v) for v in pts.a], [pair(v) for v in pts.rp], pair(pts.ex)

@@ -279,13 +279,19 @@ def _robots():
                                 elbow_limits=[[-2.8, 2.8], [0.2, 3.0], [-3.0, 3.0]])
 
 
-def test_every_mask_agrees_with_configuration_failures():
+@pytest.fixture(scope="module")
+def constrained():
+    """(plain robot, constrained robot, a sweep of the constrained one over all 8 modes)."""
+    plain, robot = _robots()
+    return plain, robot, jaxik.sweep(robot, x=(-1.5, 1.5, 18), y=(-1.5, 1.5, 18), alpha=(-3.0, 3.0, 7), error_maps=False)
+
+
+def test_every_mask_agrees_with_configuration_failures(constrained):
     """ik (valid, failed), sweep, ik_path, ik_position and position_path use the same constraints:
     ik's masks are the plain robot's less configuration_failures; the sweep's bits are ik's; an
     ik_path's valid is ik's in its mode; ik_position returns only configurations that ik accepts
     in the mode and orientation it chose (position_path runs the same search and costs)."""
-    plain, robot = _robots()
-    ws = jaxik.sweep(robot, x=(-1.5, 1.5, 18), y=(-1.5, 1.5, 18), alpha=(-3.0, 3.0, 7), error_maps=False)
+    plain, robot, ws = constrained
     X, Y, AL = ws.x[:, None, None], ws.y[None, :, None], ws.alpha[None, None, :]
     sol, sol0 = jaxik.ik(robot, X, Y, AL, reasons=True), jaxik.ik(plain, X, Y, AL, reasons=True)
     q0 = np.where(np.asarray(sol0.valid)[..., None], np.asarray(sol0.q), 0.0)
@@ -349,3 +355,25 @@ def test_gradients_finite_with_constraints():
     assert np.asarray(valid).any()
     for leaf in jax.tree.leaves((g_r, g_x)):
         assert np.all(np.isfinite(np.asarray(leaf)))
+
+
+def test_mode_workspaces_figure(constrained):
+    """plot.mode_workspaces: 8 panels whose titles carry each mode's areas (which differ), no
+    overlapping or clipped text, every axis labelled with a unit."""
+    from jaxik import plot
+    from test_figures_layout import _labelled, layout_problems
+
+    _, robot, ws = constrained
+    fig = plot.mode_workspaces(robot, alpha=float(ws.alpha[3]), ws=ws)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == 8
+    titles = [ax.get_title() for ax in axes]
+    k = 3
+    for m, t in enumerate(titles):
+        assert f"{ws.area(ws.constant_orientation(k, m)):.3g}" in t and f"{ws.area(ws.maximal(m)):.3g}" in t, t
+    assert len({t.split(")", 1)[1] for t in titles}) > 2  # the areas differ between modes
+    assert layout_problems(fig) == []
+    assert not [m for ax in axes for m in _labelled(ax)]
+    with pytest.raises(ValueError, match="all 8 modes"):
+        plot.mode_workspaces(robot, ws=jaxik.sweep(robot, x=(-1.0, 1.0, 4), y=(-1.0, 1.0, 4), alpha=[0.0], modes=[0, 1],
+                                                   error_maps=False))
