@@ -61,6 +61,7 @@ _EXPORTS = {
     "sweep_memory": ("_workspace", "sweep_memory"),
     "Failure": ("_constraints", "Failure"),
     "failure_names": ("_constraints", "failure_names"),
+    "passive_joint_angles": ("_interference", "passive_joint_angles"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -132,3 +133,4 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from .design import DesignResult as DesignResult
     from ._constraints import Failure as Failure
     from ._constraints import failure_names as failure_names
+    from ._interference import passive_joint_angles as passive_joint_angles

@@ -54,7 +54,10 @@ def configuration_failures(robot, q, x, y, alpha):
     """Failure bits (*batch, 3) uint8 of a closed configuration, except REACH: crank angles q
     (*batch, 3) (absolute, see ``crank_angles``) with the pose x, y, alpha (*batch,), for every
     constraint the robot models (joint limits; the passive joints' limits and interference where
-    the robot has them). Pure jnp; works under jit, vmap and grad."""
+    the robot has them, see jaxik._interference). q and the pose broadcast: fk's assembly modes
+    are ``configuration_failures(robot, crank_angles(robot, q)[..., None, :], *pose.T-like
+    (*batch, 6) arrays)`` -> (*batch, 6, 3). NaN poses give meaningless bits: mask them with
+    ``valid``. Pure jnp; works under jit and vmap; carries no gradient."""
     import jax.numpy as jnp
 
     from ._legs import within_limits

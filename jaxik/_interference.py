@@ -138,6 +138,33 @@ class Points:
         self.p = p
 
 
+def passive_joint_angles(robot, q, x, y, alpha):
+    """The passive joints' angles (elbow, platform), each (*batch, 3) in (-pi, pi], of joint
+    readings q (*batch, 3) (the robot's ``joint_offsets`` added) at poses x, y, alpha broadcast
+    against the batch (CONVENTIONS.md, "Passive joints and interference"): the elbow angle from
+    the crank to the coupler, the platform joint angle from the coupler to S - a_i. Meaningful
+    for configurations that close; differentiable (finite away from zero-length vectors).
+
+    >>> import jaxik
+    >>> robot = jaxik.Manipulator.paper()
+    >>> sol = jaxik.ik(robot, 0.5, 0.3, 0.1, mode=0, elbow=True)
+    >>> e, p = jaxik.passive_joint_angles(robot, sol.q, 0.5, 0.3, 0.1)
+    >>> bool(jnp.allclose(e, sol.elbow))
+    True
+    """
+    from ._manipulator import crank_angles
+    from ._validation import prepare_configuration
+
+    robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "passive_joint_angles")
+    return _passive_jit(robot, crank_angles(robot, q), x, y, alpha)
+
+
+@jax.jit
+def _passive_jit(robot, q, x, y, alpha):
+    pts = Points(robot, q, x, y, alpha)
+    return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3))))
+
+
 def passive_angles(robot, q, x, y, alpha):
     """(elbow, platform) passive joint angles (*batch, 3) each, in (-pi, pi], of crank angles
     q (*batch, 3) (absolute) at poses x, y, alpha (*batch,): the elbow angle q_i1 from the

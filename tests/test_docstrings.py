@@ -4,9 +4,10 @@ import pytest
 
 import jaxik._fk
 import jaxik._ik
+import jaxik._interference
 import jaxik._manipulator
 
-MODULES = [jaxik._manipulator, jaxik._ik, jaxik._fk]
+MODULES = [jaxik._manipulator, jaxik._ik, jaxik._fk, jaxik._interference]
 
 
 @pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)

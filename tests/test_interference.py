@@ -377,3 +377,20 @@ def test_mode_workspaces_figure(constrained):
     with pytest.raises(ValueError, match="all 8 modes"):
         plot.mode_workspaces(robot, ws=jaxik.sweep(robot, x=(-1.0, 1.0, 4), y=(-1.0, 1.0, 4), alpha=[0.0], modes=[0, 1],
                                                    error_maps=False))
+
+
+def test_public_passive_joint_angles_take_joint_readings_and_differentiate(rng):
+    """jaxik.passive_joint_angles: joint readings (offsets added), broadcast poses, the angles of
+    the base function, finite gradients; bad shapes raise before work."""
+    robot, pose, q, sigma = constructed_configuration(rng)
+    offsets = np.array([0.1, -0.2, 0.3])
+    shifted = robot.replace(joint_offsets=offsets)
+    e, p = jaxik.passive_joint_angles(shifted, (q - offsets)[None], *(np.full(1, v) for v in pose))
+    e0, p0 = I.passive_angles(robot, jnp.asarray(q), *pose)
+    np.testing.assert_allclose(angle_diff(np.asarray(e[0]), np.asarray(e0)), 0, atol=1e-12)
+    np.testing.assert_allclose(angle_diff(np.asarray(p[0]), np.asarray(p0)), 0, atol=1e-12)
+    g = jax.grad(lambda r, a: jnp.sum(jnp.stack(jaxik.passive_joint_angles(r, jnp.asarray(q), pose[0], pose[1], a))),
+                 argnums=(0, 1))(robot, pose[2])
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree.leaves(g))
+    with pytest.raises(ValueError, match="passive_joint_angles"):
+        jaxik.passive_joint_angles(robot, np.zeros(2), 0.0, 0.0, 0.0)
