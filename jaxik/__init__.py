@@ -70,6 +70,7 @@ _EXPORTS = {
     "ellipses": ("_statics", "ellipses"),
     "joint_torques": ("_statics", "joint_torques"),
     "pose_torques": ("_statics", "pose_torques"),
+    "passive_joint_angles": ("_interference", "passive_joint_angles"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -150,3 +151,4 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._statics import ellipses as ellipses
     from ._statics import joint_torques as joint_torques
     from ._statics import pose_torques as pose_torques
+    from ._interference import passive_joint_angles as passive_joint_angles
