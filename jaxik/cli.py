@@ -1251,9 +1251,6 @@ def main(argv=None, *, standalone=None) -> int:
     except UsageError as err:
         print(f"jaxik: error: {err}", file=sys.stderr)
         return 2
-    except NotImplementedError as err:  # a constraint of the robot file not modelled yet
-        print(f"jaxik: error: {err}", file=sys.stderr)
-        return 2
     except BrokenPipeError:
         if standalone:
             _stdout_to_devnull()
