@@ -744,6 +744,9 @@ def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
                           zorder=-1)
         fig.colorbar(m, ax=ax, shrink=0.8, label=label)
     fig.suptitle(f"Actuator limits at α = {_alpha_label(alpha)}")
+    return fig
+
+
 # -- Working modes with link interference and passive-joint limits (issue 23) ----------------------
 
 def _without_configuration_constraints(robot):
