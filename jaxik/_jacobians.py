@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxtyping import Array, ArrayLike, Float
 
-from ._manipulator import Manipulator, elbows, platform_vertices
+from ._manipulator import MODES, Manipulator, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
 from ._validation import prepare_configuration
@@ -60,6 +60,27 @@ def rms_every_mode(rows, b):
         num = sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3))
         out.append(jnp.sqrt(num) / jnp.abs(det))
     return jnp.stack(out, -1)
+
+
+def rms_terms_every_mode(rows, b):
+    """(num, det) of all 8 working modes, lists of 8 arrays (...) in :data:`jaxik.MODES`
+    order: |J_S|_F = sqrt(num) / |det| with the shared terms of :func:`rms_every_mode`."""
+    pairs = {}
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for sj in (0, 1):
+            for sk in (0, 1):
+                pairs[i, sj, sk] = cross(rows[j][sj], rows[k][sk])
+    col2 = {key: c[0] * c[0] + c[1] * c[1] for key, c in pairs.items()}
+    b2 = [[v * v for v in leg] for leg in b]
+    num, dets = [], []
+    for m in itertools.product((0, 1), repeat=3):
+        c0 = pairs[0, m[1], m[2]]
+        r0 = rows[0][m[0]]
+        det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
+        num.append(sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3)))
+        dets.append(det)
+    return num, dets
 
 
 def characteristic_length(robot: Manipulator):
@@ -266,11 +287,64 @@ def condition_from_rows(r, b, length):
     return _condition_from_gram([_gram_terms(r[i], b[i], length) for i in range(3)])
 
 
+def condition_of_mode(rows, b, length, mode):
+    """:func:`condition_closed_form` of working mode ``mode`` (0..7) from
+    :func:`jaxik._legs.branch_rows` (each leg's branch from the mode's signs)."""
+    br = [int(v < 0) for v in MODES[mode]]
+    return condition_from_rows([rows[i][br[i]] for i in range(3)], [b[i][br[i]] for i in range(3)], length)
+
+
 def condition_every_mode(rows, b, length):
     """:func:`condition_closed_form` of all 8 modes (..., 8) in :data:`jaxik.MODES` order, from
     :func:`jaxik._legs.branch_rows`: the modes share the 6 legs' divisions and Gram terms."""
     terms = [[_gram_terms(rows[i][s], b[i][s], length) for s in (0, 1)] for i in range(3)]
     return jnp.stack([_condition_from_gram([terms[i][m[i]] for i in range(3)])
+                      for m in itertools.product((0, 1), repeat=3)], -1)
+
+
+def _sym_square(g):
+    """G^2 of a symmetric 3x3 G given as (g00, g11, g22, g01, g02, g12), in that form."""
+    g00, g11, g22, g01, g02, g12 = g
+    return (g00 * g00 + g01 * g01 + g02 * g02, g01 * g01 + g11 * g11 + g12 * g12, g02 * g02 + g12 * g12 + g22 * g22,
+            g00 * g01 + g01 * g11 + g02 * g12, g00 * g02 + g01 * g12 + g02 * g22, g01 * g02 + g11 * g12 + g12 * g22)
+
+
+def _sym_frobenius2(g):
+    """|G|_F^2 = tr(G^2) of a symmetric G in the form of :func:`_sym_square`."""
+    return g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + 2 * (g[3] * g[3] + g[4] * g[4] + g[5] * g[5])
+
+
+def _condition_bound_from_gram(terms, power):
+    """Q with Q / 9 <= cond^power <= Q (power 4 or 8), from the per-leg terms of one mode.
+
+    With e1 >= e2 >= e3 > 0 the eigenvalues of G = M^T M, cond^2 = e1 / e3 and, for k >= 1,
+    tr(G^k) / 3 <= e1^k <= tr(G^k) (a sum of k-th powers, the largest among three); likewise
+    1 / e3 is the largest eigenvalue of G^-1 = adj(G) / det(G). So, for k = power / 2,
+    Q = tr(G^k) tr(adj(G)^k) / det(G)^k is within a factor 9 above cond^(2k). G is first
+    scaled by 3 / tr(G) (Q does not change) to keep the powers in range. No square root, no
+    trigonometry: a cheap filter for the least condition number of many configurations.
+    inf (or NaN) where the configuration is singular.
+    """
+    g = [terms[0][0][k] + terms[1][0][k] + terms[2][0][k] for k in range(6)]
+    serial = terms[0][1] | terms[1][1] | terms[2][1]
+    tr = g[0] + g[1] + g[2]
+    s = 3 / jnp.where(tr > 0, tr, 1.0)
+    g00, g11, g22, g01, g02, g12 = (v * s for v in g)
+    adj = (g11 * g22 - g12 * g12, g00 * g22 - g02 * g02, g00 * g11 - g01 * g01,
+           g02 * g12 - g01 * g22, g01 * g12 - g02 * g11, g01 * g02 - g00 * g12)
+    det = g00 * adj[0] + g01 * adj[3] + g02 * adj[4]
+    gg = (g00, g11, g22, g01, g02, g12)
+    if power == 8:
+        gg, adj, det = _sym_square(gg), _sym_square(adj), det * det
+    q = _sym_frobenius2(gg) * _sym_frobenius2(adj) / (det * det)
+    return jnp.where(serial | (det <= 0), jnp.inf, q)
+
+
+def condition_bound_every_mode(rows, b, length, power=8):
+    """Q (..., 8) of all 8 modes, Q / 9 <= cond^power <= Q (see :func:`_condition_bound_from_gram`),
+    from :func:`jaxik._legs.branch_rows` like :func:`condition_every_mode`."""
+    terms = [[_gram_terms(rows[i][s], b[i][s], length) for s in (0, 1)] for i in range(3)]
+    return jnp.stack([_condition_bound_from_gram([terms[i][m[i]] for i in range(3)], power)
                       for m in itertools.product((0, 1), repeat=3)], -1)
 
 

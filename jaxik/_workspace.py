@@ -20,12 +20,14 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._ik import ik
 from ._io import atomic_path
-from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
+from ._jacobians import (characteristic_length, condition_bound_every_mode, condition_from_rows,
+                         condition_of_mode, jacobian_parts,
+                         rms_terms_every_mode)
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
 from ._manipulator import MODES, Manipulator, joint_readings
 from ._matrix3 import adjugate_det
-from ._numerics import GRID_STEP_RTOL, with_fast_sincos
+from ._numerics import COND_BOUND_RTOL, GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, is_traced, normalize_mode
 from ._display import describe, result_repr
 
@@ -150,11 +152,10 @@ def _available_memory() -> Optional[int]:
 
 
 def sweep_memory(nx: int, ny: int, na: int, nm: int, dtype=np.float64) -> int:
-    """Bytes the host maps of a sweep take (see :class:`Workspace`), plus the (2, nx ny) cell
-    coordinates and their construction (32 bytes a cell); the compiled calls' buffers (at
-    most GROUP_POSES poses) are extra."""
+    """Bytes the host maps of a sweep take (see :class:`Workspace`); the compiled calls'
+    buffers (at most GROUP_POSES poses) and JAX's own memory are extra."""
     isz = np.dtype(dtype).itemsize
-    per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1 + 32
+    per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1
     return int(nx) * int(ny) * per_cell
 
 
@@ -235,11 +236,20 @@ class Workspace:
     def n_poses(self) -> int:
         return self.reachable.size
 
-    def _bits(self, mode):
-        if mode is None:
-            return self.reachable != 0
-        idx = self._mode_index(mode)
-        return (self.reachable >> np.uint8(idx)) & 1 == 1
+    def _row_blocks(self):
+        """Slices of x rows of about 2^24 poses: reductions over (nx, ny, na) in blocks keep
+        their temporaries small (a 10^8-pose sweep's bit masks would take 100 MB each)."""
+        nx = self.reachable.shape[0]
+        step = max(1, (1 << 24) // max(1, int(np.prod(self.reachable.shape[1:]))))
+        return [slice(i, min(i + step, nx)) for i in range(0, nx, step)]
+
+    def _reduce_bits(self, mode, reduce):
+        """``reduce(bits, axis=2)`` of :meth:`_bits`, (nx, ny), block by block."""
+        mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
+        out = np.empty(self.reachable.shape[:2], bool)
+        for rows in self._row_blocks():
+            out[rows] = reduce(self.reachable[rows] & mask, axis=2)
+        return out
 
     def _mode_index(self, mode):
         hits = np.flatnonzero(self.modes == mode)
@@ -249,15 +259,16 @@ class Workspace:
 
     def constant_orientation(self, k: int, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable at alpha[k] in ``mode`` (None: in some swept mode)."""
-        return self._bits(mode)[:, :, k]
+        mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
+        return (self.reachable[:, :, k] & mask) != 0
 
     def maximal(self, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable for some swept alpha."""
-        return self._bits(mode).any(axis=2)
+        return self._reduce_bits(mode, np.any)
 
     def dexterous(self, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable for every swept alpha (mode None: switching modes allowed)."""
-        return self._bits(mode).all(axis=2)
+        return self._reduce_bits(mode, np.all)
 
     def area(self, mask: np.ndarray) -> float:
         """Area of a (nx, ny) mask in the user's units squared (cell count x cell area; NaN
@@ -278,8 +289,13 @@ class Workspace:
 
     def summary(self) -> dict:
         reach = self.reachable
-        per_mode = {int(m): float(((reach >> np.uint8(k)) & 1).mean()) for k, m in enumerate(self.modes)}
-        return {"poses": int(reach.size), "reachable_any": float((reach != 0).mean()),
+        counts = np.zeros(len(self.modes), np.int64)
+        for rows in self._row_blocks():  # in blocks: no temporary the size of the bitmask
+            blk = reach[rows]
+            counts += [np.count_nonzero(blk & np.uint8(1 << k)) for k in range(len(self.modes))]
+        n = max(1, reach.size)
+        per_mode = {int(m): float(counts[k] / n) for k, m in enumerate(self.modes)}
+        return {"poses": int(reach.size), "reachable_any": float(np.count_nonzero(reach) / n),
                 "reachable_per_mode": per_mode, "seconds": self.seconds,
                 "maximal_area": self.area(self.maximal()), "dexterous_area": self.area(self.dexterous()),
                 "touches_edge": self.touches_edge}
@@ -357,19 +373,19 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
     return branches + (reach,) + ((dx, dy, r2, K, h) if error_maps else ())
 
 
-@functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
-def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps):
+@functools.partial(jax.jit, static_argnames=("modes", "error_maps", "cond_batch"))
+def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps, cond_batch=None):
     """Maps for the first n of G chunks of cells, cells_xy (G, 2, c), one after another in one
     call: each output gets a leading (G,) axis (rows from n on are zeros). One call per chunk
     cost host time on the cores that compute; a traced n keeps one compiled shape per sweep."""
-    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps)
+    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps, cond_batch)
     shapes = jax.eval_shape(chunk, cells_xy[0])
     init = tuple(jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for v in shapes)
     body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k])))
     return jax.lax.fori_loop(0, n, body, init)
 
 
-def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
+def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch=None):
     """Maps for a chunk of cells (x, y) = cells_xy[:, k], k < c, over all alphas (na,)."""
     dt = cells_xy.dtype
     X, Y, AL = cells_xy[0][:, None], cells_xy[1][:, None], alphas[None, :]
@@ -391,6 +407,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         q_min, q_max = (jnp.where(plus, e[0][:, None, :], e[1][:, None, :]) for e in (lo, hi))
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
+        valid_any = None
         q, valid = select_mode(robot, expand(q_p), expand(q_m), expand(reach), plus)  # (c, na, nm, 3), (c, na, nm)
         q = joint_readings(robot, q)
         vq = valid[..., None]
@@ -408,17 +425,83 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
-    err = jnp.where(valid, rms_every_mode(rows, b)[..., sel], inf)     # (c, na, nm)
-    cond = jnp.where(valid, condition_every_mode(rows, b, length)[..., sel], inf)
-    flat = err.reshape(shape2 + (-1,))
-    k = jnp.argmin(flat, axis=-1)
-    best = jnp.take_along_axis(flat, k[..., None], -1)[..., 0]
+    # Least squared error over the modes first, pose by pose (the first mode of a tie, as a
+    # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
+    num, det = rms_terms_every_mode(rows, b)                          # 8 of (c, na) each
+    e2, jbest = None, None
+    for j, m in enumerate(modes):
+        ok = valid_any if valid_any is not None else valid[..., j]
+        v = jnp.where(ok, jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)
+        if e2 is None:
+            e2, jbest = v, jnp.zeros(v.shape, jnp.int8)
+        else:
+            better = v < e2
+            e2, jbest = jnp.where(better, v, e2), jnp.where(better, jnp.int8(j), jbest)
+    k = jnp.argmin(e2, axis=1)                                         # (c,)
+    best = jnp.take_along_axis(e2, k[:, None], 1)[:, 0]
     found = jnp.isfinite(best)
-    nm = len(modes)
-    best_alpha = jnp.where(found, alphas[k // nm], jnp.nan)
-    best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[k % nm], -1).astype(jnp.int8)
-    best_cond = jnp.min(cond.reshape(shape2 + (-1,)), axis=-1)
+    best_alpha = jnp.where(found, alphas[k], jnp.nan)
+    jb = jnp.take_along_axis(jbest, k[:, None], 1)[:, 0]
+    best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[jb], -1).astype(jnp.int8)
+    if cond_batch is None:
+        cond = None
+        for j, m in enumerate(modes):  # the least over the modes pose by pose, then over alpha
+            ok = valid_any if valid_any is not None else valid[..., j]
+            v = jnp.where(ok, condition_of_mode(rows, b, length, m), inf)
+            cond = v if cond is None else jnp.minimum(cond, v)
+        best_cond = jnp.min(cond, axis=1)
+    else:
+        best_cond = _least_condition(rows, b, length, valid, sel, cond_batch)
     return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
+
+
+#: Share of a chunk's (cell, alpha, mode) configurations whose condition number one pass of
+#: :func:`_least_condition` computes; more candidates take more passes.
+COND_BATCH_SHARE = 1 / 8
+
+
+def _least_condition(rows, b, length, valid, sel, batch=None):
+    """(c,) least condition number over the valid (c, na, nm) configurations of each cell.
+
+    The exact closed form (:func:`condition_from_rows`) runs only where the cheap bound Q of
+    :func:`condition_bound_every_mode` (Q / 9 <= cond^8 <= Q) allows a configuration to be
+    the cell's least: Q / 9 <= min Q over the cell. Those candidates (about 5-7% of the
+    configurations on the paper robot) are gathered ``batch`` at a time (default: a share
+    COND_BATCH_SHARE of the chunk), in as many passes as they need, and reduced by cell.
+    The result is the minimum over every valid configuration, as if all were computed.
+    """
+    c, na, nm = valid.shape
+    inf = jnp.asarray(jnp.inf, rows[0][0][0].dtype)
+    bound = jnp.where(valid, condition_bound_every_mode(rows, b, length)[..., sel], inf)   # (c, na, nm)
+    least = jnp.min(bound.reshape(c, -1), axis=-1)                                         # (c,)
+    # NaN bounds stay candidates; (1 - COND_BOUND_RTOL): the bound's own rounding.
+    cand = valid & ~(bound * ((1 - COND_BOUND_RTOL) / 9) > least[:, None, None])
+    flat = cand.reshape(-1)
+    total = jnp.sum(flat, dtype=jnp.int32)
+    pos = jnp.cumsum(flat, dtype=jnp.int32) - 1                                            # rank of each candidate
+    n = flat.size
+    batch = int(batch or max(1, -(-n * COND_BATCH_SHARE // 1)))
+    # Rows of A and B_ii, (c na, 3 legs, 2 branches, 4), and each mode's branch per leg.
+    table = jnp.stack([jnp.stack([jnp.stack(list(rows[i][s_]) + [b[i][s_]], -1) for s_ in (0, 1)], -2)
+                       for i in range(3)], -3).reshape(c * na, 3, 2, 4)
+    minus = jnp.asarray(MODES[np.asarray(sel)] < 0)                                         # (nm, 3)
+
+    def one_pass(state):
+        k, best = state
+        lo = k * batch
+        slot = jnp.where(flat & (pos >= lo) & (pos < lo + batch), pos - lo, batch)
+        idx = jnp.zeros(batch, jnp.int32).at[slot].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+        used = jnp.arange(batch) < total - lo
+        t = jnp.take(table, idx // nm, axis=0)                                             # (batch, 3, 2, 4)
+        br = jnp.take(minus, idx % nm, axis=0)                                              # (batch, 3)
+        r = jnp.where(br[..., None], t[:, :, 1], t[:, :, 0])                                # (batch, 3, 4)
+        cond = condition_from_rows([[r[:, i, j] for j in range(3)] for i in range(3)],
+                                   [r[:, i, 3] for i in range(3)], length)
+        cond = jnp.where(used, cond, inf)
+        return k + 1, best.at[idx // (na * nm)].min(cond)
+
+    _, best = jax.lax.while_loop(lambda st: st[0] * batch < total, one_pass, (jnp.int32(0), jnp.full(c, inf)))
+    return best
 
 
 #: Poses per compiled call of a sweep (whole chunks; see ``sweep``).
@@ -459,7 +542,7 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
 
     Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
-    nx ny (na + 32 nm + 57) with float64; a grid whose maps exceed the available memory is
+    nx ny (na + 32 nm + 25) with float64; a grid whose maps exceed the available memory is
     refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
@@ -525,7 +608,6 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
     put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
     robot_d = jax.device_put(robot.astype(dtype), replicated)
     al_d, len_d = put(alphas, replicated), put(grid.length, replicated)
-    cell_xy = np.stack([v.ravel() for v in np.meshgrid(xs, ys, indexing="ij")])  # (2, nx ny)
 
     n_cells = nx * ny
     n_chunks = -(-n_cells // cells)
@@ -552,7 +634,7 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
     for k0, g in calls:
         # The last chunk repeats the last cell to fill it; the chunks past g are not computed.
         idx = np.minimum(np.arange(k0, k0 + cells * group), n_cells - 1)
-        xy = cell_xy[:, idx].reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
+        xy = np.stack([xs[idx // ny], ys[idx % ny]]).reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
         res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, error_maps)
         if pending is not None:
             collect(*pending)  # the previous call, while this one computes
