@@ -188,6 +188,9 @@ class Workspace:
                  (NaN / -1 where unreachable). best_cond: (nx, ny) least condition number of
                  J (orientation row scaled by ``length``). The error maps are NaN when the sweep
                  ran with ``error_maps=False``.
+    part:        None for a whole grid; (index, count, row0, nx) for one process's strip of a
+                 sweep split over ``count`` processes: x rows row0.. of the nx of the whole grid
+                 (see :meth:`merge`).
     """
 
     robot: Manipulator
@@ -205,16 +208,17 @@ class Workspace:
     best_cond: np.ndarray
     length: float = 1.0
     seconds: float = 0.0
+    part: Optional[tuple] = None
 
     _ARRAYS = ("x", "y", "alpha", "modes", "reachable", "alpha_share", "q_min", "q_max",
                "best_error", "best_alpha", "best_mode", "best_cond")
 
     def tree_flatten(self):
-        return (self.robot,) + tuple(getattr(self, n) for n in self._ARRAYS), (self.length, self.seconds)
+        return (self.robot,) + tuple(getattr(self, n) for n in self._ARRAYS), (self.length, self.seconds, self.part)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
-        return cls(children[0], *children[1:], length=aux[0], seconds=aux[1])
+        return cls(children[0], *children[1:], length=aux[0], seconds=aux[1], part=aux[2])
 
     @property
     def cell_area(self) -> float:
@@ -304,6 +308,8 @@ class Workspace:
         """Write an .npz (atomically) with the maps, the grid and the robot geometry."""
         meta = {"robot": self.robot.to_dict(), "length": self.length, "seconds": self.seconds,
                 "format": "jaxik.Workspace/1"}
+        if self.part is not None:
+            meta["part"] = [int(v) for v in self.part]
         arrays = {n: np.asarray(getattr(self, n)) for n in self._ARRAYS}
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
@@ -333,12 +339,62 @@ class Workspace:
                 arrays = {n: f[n] for n in cls._ARRAYS}
             robot = Manipulator(**meta["robot"])
             length, seconds = float(meta["length"]), float(meta["seconds"])
+            part = meta.get("part")
+            if part is not None:
+                part = tuple(int(v) for v in part)
+                if len(part) != 4:
+                    raise ValueError(f"part must be (index, count, row0, nx), got {part}")
         except _NotWorkspace:
             raise
         except (KeyError, TypeError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise bad(f"{type(err).__name__}: {err}") from None
         _check_shapes(arrays, bad)
-        return cls(robot, **arrays, length=length, seconds=seconds)
+        return cls(robot, **arrays, length=length, seconds=seconds, part=part)
+
+    @classmethod
+    def merge(cls, parts: Sequence["Workspace"]) -> "Workspace":
+        """The whole sweep from the strips of a sweep split over processes (any order): every
+        strip of one split, of one robot, y, alpha, modes, length and dtypes. The maps are
+        the strips' rows one after another, so they equal a one-process sweep's exactly;
+        ``seconds`` is the slowest strip's. ValueError for a missing, repeated or foreign strip."""
+        parts = list(parts)
+        if not parts:
+            raise ValueError("Workspace.merge: no parts given")
+        if any(p.part is None for p in parts):
+            raise ValueError("Workspace.merge: a workspace that is not a part of a split sweep "
+                             "(written by one process of 'jaxik sweep --distributed' or sweep(part=...))")
+        parts.sort(key=lambda p: p.part[0])
+        count, nx = parts[0].part[1], parts[0].part[3]
+        got = [p.part[0] for p in parts]
+        if any(p.part[1] != count or p.part[3] != nx for p in parts):
+            raise ValueError(f"Workspace.merge: parts of different splits: {[p.part for p in parts]}")
+        if got != list(range(count)):
+            missing = sorted(set(range(count)) - set(got))
+            repeated = sorted({k for k in got if got.count(k) > 1})
+            raise ValueError(f"Workspace.merge: a sweep split in {count} parts needs each once; "
+                             f"missing {missing}, repeated {repeated}")
+        first = parts[0]
+        for p in parts[1:]:
+            for name in ("y", "alpha", "modes"):
+                a, b = np.asarray(getattr(p, name)), np.asarray(getattr(first, name))
+                if a.shape != b.shape or not np.array_equal(a, b):
+                    raise ValueError(f"Workspace.merge: part {p.part[0]} has another {name} axis than part 0")
+            if p.robot.to_dict() != first.robot.to_dict() or p.length != first.length:
+                raise ValueError(f"Workspace.merge: part {p.part[0]} has another robot or length than part 0")
+            for name in cls._ARRAYS:
+                if getattr(p, name).dtype != getattr(first, name).dtype:
+                    raise ValueError(f"Workspace.merge: part {p.part[0]} has {name} of another dtype")
+        rows = 0
+        for p in parts:
+            if p.part[2] != rows:
+                raise ValueError(f"Workspace.merge: part {p.part[0]} starts at x row {p.part[2]}, expected {rows}")
+            rows += len(p.x)
+        if rows != nx:
+            raise ValueError(f"Workspace.merge: the parts hold {rows} x rows, the split sweep {nx}")
+        joined = {n: (np.asarray(getattr(first, n)) if n in ("y", "alpha", "modes")
+                      else np.concatenate([np.asarray(getattr(p, n)) for p in parts]))
+                  for n in cls._ARRAYS}
+        return cls(first.robot, **joined, length=first.length, seconds=max(p.seconds for p in parts))
 
 
 class _NotWorkspace(ValueError):
@@ -514,7 +570,7 @@ DEFAULT_CELLS = 200
 
 def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
           modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
-          devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
+          devices=None, progress: bool = False, length=None, dtype=None, part=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 
     Args:
@@ -533,30 +589,54 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
         loop. Memory is the maps plus one call's outputs.
-      devices: devices to shard each chunk's cells over (default: all of ``jax.devices()``). On a
+      devices: devices to shard each chunk's cells over (default: ``jax.local_devices()``, this
+        process's devices, which is all of them in one process). On a
         CPU one device already spreads its fused loops over the cores; 2 forced host devices
         (``jax_num_cpu_devices``) on 2 cores made 10^8-pose sweeps 8-22% faster (measured), and
         the maps are identical.
       progress: show a tqdm progress bar.
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
+      part: (index, count) to sweep only strip ``index`` of ``count`` strips of x rows (rows
+        index nx // count .. (index + 1) nx // count); :meth:`Workspace.merge` joins the strips
+        into the whole sweep. Default: one strip per process under ``jax.distributed``
+        (``(jax.process_index(), jax.process_count())``), else the whole grid. Each process
+        then computes its strip on its own devices, without communication.
 
     Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
     nx ny (na + 32 nm + 25) with float64; a grid whose maps exceed the available memory is
     refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
-    grid = _sweep_grid(robot, x, y, alpha, modes, dtype, length)
+    grid, strip = _sweep_grid(robot, x, y, alpha, modes, dtype, length, part)
     if chunk_poses is None:
         chunk_poses = 1 << 14 if error_maps else 1 << 16
     if int(chunk_poses) < 1:
         raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
-    devices = list(jax.devices() if devices is None else devices)
+    devices = list(jax.local_devices() if devices is None else devices)
     t0 = time.perf_counter()
     out = _run_sweep(robot, grid, int(chunk_poses), devices, error_maps, progress)
     seconds = time.perf_counter() - t0
     return Workspace(robot, grid.xs, grid.ys, grid.alphas, np.asarray(grid.modes, np.int8), **out,
-                     length=grid.length, seconds=seconds)
+                     length=grid.length, seconds=seconds, part=None if strip is None else strip[:4])
+
+
+def _strip(part, nx: int):
+    """(index, count, row0, nx, rows) of a sweep's strip, or None for the whole grid."""
+    if part is None:
+        if jax.process_count() == 1:
+            return None
+        part = (jax.process_index(), jax.process_count())
+    try:
+        index, count = (operator.index(v) for v in part)
+    except (TypeError, ValueError):
+        raise ValueError(f"sweep: part must be (index, count), two ints, got {part!r}") from None
+    if not (count >= 1 and 0 <= index < count):
+        raise ValueError(f"sweep: part (index, count) needs 0 <= index < count, got {part!r}")
+    if count > nx:
+        raise ValueError(f"sweep: {count} parts need at least as many x rows, got {nx}")
+    row0, row1 = index * nx // count, (index + 1) * nx // count
+    return index, count, row0, nx, row1 - row0
 
 
 class _Grid(NamedTuple):
@@ -570,8 +650,9 @@ class _Grid(NamedTuple):
     length: float
 
 
-def _sweep_grid(robot, x, y, alpha, modes, dtype, length) -> _Grid:
-    """Check the sweep's inputs (before any allocation) and build its axes."""
+def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None):
+    """Check the sweep's inputs (before any allocation) and build its axes: (grid, strip), the
+    grid's x axis only the strip's rows (see :func:`_strip`)."""
     check_robot(robot, "sweep")
     _refuse_traced("sweep", robot, x, y, alpha, length)
     _check_single_robot("sweep", robot)
@@ -584,14 +665,18 @@ def _sweep_grid(robot, x, y, alpha, modes, dtype, length) -> _Grid:
         raise ValueError(f"sweep: modes must be distinct ints in 0..7, got {modes}")
     dtype = jnp.dtype(dtype or jnp.result_type(float))
     nx, ny, na = (_axis_size(p) for p in specs)
-    _check_memory("sweep", sweep_memory(nx, ny, na, len(modes), dtype),
-                  f"the maps of a {nx} x {ny} x {na} grid in {len(modes)} modes")
+    strip = _strip(part, nx)
+    rows = nx if strip is None else strip[4]
+    _check_memory("sweep", sweep_memory(rows, ny, na, len(modes), dtype),
+                  f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes")
     xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
+    if strip is not None:
+        xs = xs[strip[2]:strip[2] + strip[4]]
     alphas = _axis_values("alpha", specs[2], False)
     length = float(characteristic_length(robot) if length is None else length)
     if not length > 0:
         raise ValueError(f"sweep: length must be positive, got {length}")
-    return _Grid(xs, ys, alphas, modes, dtype, length)
+    return _Grid(xs, ys, alphas, modes, dtype, length), strip
 
 
 def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, progress: bool) -> dict:

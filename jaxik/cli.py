@@ -288,8 +288,11 @@ def cmd_sweep(args):
     import jaxik
     from ._workspace import default_box
 
+    part = _start_distributed(args)  # before anything touches JAX's devices
     robot = load_robot(args)
     out = _output_file(args.out, ".npz")
+    if part is not None:
+        out = _part_path(out, *part)
     box = default_box(robot)  # the robot's whole reach, where --x / --y are not given
     x = args.x if args.x is not None else box[:2]
     y = args.y if args.y is not None else box[2:]
@@ -297,7 +300,7 @@ def cmd_sweep(args):
         ws = jaxik.sweep(robot, x=(x[0], x[1], args.nx), y=(y[0], y[1], args.ny),
                          alpha=(args.alpha[0], args.alpha[1], args.nalpha), modes=args.modes,
                          error_maps=not args.no_error_maps, progress=not args.quiet,
-                         dtype="float32" if args.float32 else "float64")
+                         dtype="float32" if args.float32 else "float64", part=part)
     except ValueError as err:
         raise UsageError(str(err)) from None
     ws.save(out)
@@ -309,9 +312,62 @@ def cmd_sweep(args):
         areas = f"maximal area {s['maximal_area']:.4g}, dexterous area {s['dexterous_area']:.4g}"
     print(f"sweep: {s['poses']} poses in {s['seconds']:.2f} s ({s['poses'] / max(s['seconds'], 1e-9):.3g} poses/s); "
           f"reachable any mode {s['reachable_any']:.3f}; per mode {per_mode}; {areas}; wrote {out}")
-    if s["touches_edge"]:
+    if part is not None and part[0] == 0:
+        print(f"sweep: part {part[0]} of {part[1]} (x rows {ws.part[2]}..{ws.part[2] + len(ws.x) - 1} of {ws.part[3]}); "
+              f"join the parts with: jaxik merge {_part_path(args.out, '*', part[1])} --out {args.out}")
+    if part is None and s["touches_edge"]:
         print(f"jaxik: warning: reachable cells touch the edge of the grid (x {x[0]:.4g}..{x[1]:.4g}, y {y[0]:.4g}.."
               f"{y[1]:.4g}): the maps and areas may be cut off; widen --x / --y", file=sys.stderr)
+    return 0
+
+
+def _start_distributed(args):
+    """Start jax.distributed for ``sweep --distributed`` / ``--coordinator``; return this
+    process's (index, count), or None for a one-process sweep."""
+    manual = (args.coordinator, args.num_processes, args.process_id)
+    if not args.distributed and all(v is None for v in manual):
+        return None
+    if any(v is not None for v in manual) and any(v is None for v in manual):
+        raise UsageError("--coordinator, --num-processes and --process-id go together (or use --distributed "
+                         "alone, which finds them from SLURM and similar launchers)")
+    if args.process_id is not None and not 0 <= args.process_id < args.num_processes:
+        raise UsageError(f"--process-id must be in 0..{args.num_processes - 1}, got {args.process_id}")
+    import jax
+
+    kw = {} if args.coordinator is None else dict(coordinator_address=args.coordinator,
+                                                  num_processes=args.num_processes, process_id=args.process_id)
+    try:
+        jax.distributed.initialize(**kw)
+    except (ValueError, RuntimeError) as err:
+        raise UsageError(f"jax.distributed.initialize: {err}") from None
+    return jax.process_index(), jax.process_count()
+
+
+def _part_path(out, index, count):
+    """The file process ``index`` of ``count`` writes for ``--out out``: NAME.partKofN.npz."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.part{index}of{count}{out.suffix or '.npz'}")
+
+
+def cmd_merge(args):
+    from ._workspace import Workspace
+
+    out = _output_file(args.out, ".npz")
+    parts = []
+    for path in args.parts:
+        if not Path(path).is_file():
+            raise UsageError(f"part not found or not a file: {path}")
+        try:
+            parts.append(Workspace.load(path))
+        except ValueError as err:
+            raise UsageError(str(err)) from None
+    try:
+        ws = Workspace.merge(parts)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    ws.save(out)
+    nx, ny, na = ws.reachable.shape
+    print(f"merge: {len(parts)} parts, {nx} x {ny} x {na} poses, slowest part {ws.seconds:.2f} s; wrote {out}")
     return 0
 
 
@@ -679,8 +735,20 @@ def build_parser():
                    help="skip the positioning-error and condition maps (default: computed)")
     s.add_argument("--out", default="sweep.npz", help="output .npz, written atomically (default: %(default)s)")
     s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    g = s.add_argument_group("several processes (jax.distributed; each writes OUT's stem.partKofN.npz, joined by "
+                             "'jaxik merge')")
+    g.add_argument("--distributed", action="store_true", help="start jax.distributed with what the launcher "
+                   "(SLURM, Open MPI, ...) provides (default: one process)")
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="manual launch: process 0's address (no default)")
+    g.add_argument("--num-processes", type=_positive_int, metavar="N", help="manual launch: process count")
+    g.add_argument("--process-id", type=int, metavar="K", help="manual launch: this process, 0..N-1")
     _add_robot_args(s)
     s.set_defaults(func=cmd_sweep)
+
+    s = sub.add_parser("merge", help="join the parts of a sweep run over several processes into one .npz")
+    s.add_argument("parts", nargs="+", help="the files the processes wrote (NAME.partKofN.npz, any order)")
+    s.add_argument("--out", required=True, help="output .npz, written atomically (no default)")
+    s.set_defaults(func=cmd_merge)
 
     s = sub.add_parser("calibrate", help="estimate the geometry and joint offsets from measured (q, pose) pairs")
     s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y (and alpha if measured), or .npz with "
