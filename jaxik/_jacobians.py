@@ -348,6 +348,50 @@ def condition_bound_every_mode(rows, b, length, power=8):
                       for m in itertools.product((0, 1), repeat=3)], -1)
 
 
+def condition_bounds_every_mode(rows, b, length):
+    """(lo, hi) of all 8 working modes, lists of 8 arrays (...) in :data:`jaxik.MODES` order,
+    with lo <= cond^2 <= hi for the condition number of :func:`condition_closed_form`.
+
+    With M = (D J)^-1 (rows m_i = (A_i0, A_i1, A_i2 / length) / B_ii) and s1 >= s2 >= s3 its
+    singular values, cond = s1 / s3; s1^2 is at least the largest squared row or column norm
+    of M and at most |M|_F^2, and so is 1 / s3^2 for M^-1 = adj(M) / det M, whose column i is
+    (m_j x m_k) / det M. Those cross products are the rows' of A scaled, so everything comes
+    from the same shared cross products as :func:`rms_every_mode`: no square root, no
+    trigonometry, one division per leg branch and per mode. inf (or NaN) where singular.
+    """
+    inv_l2 = 1 / (length * length)
+    sq = [[[v * v for v in rows[i][s]] for s in (0, 1)] for i in range(3)]              # A_ik^2
+    ib2 = [[1 / (v * v) for v in leg] for leg in b]                                       # 1 / B_ii^2
+    msq = [[[sq[i][s][0] * ib2[i][s], sq[i][s][1] * ib2[i][s], sq[i][s][2] * ib2[i][s] * inv_l2]
+            for s in (0, 1)] for i in range(3)]                                           # m_ik^2
+    pairs, csq = {}, {}
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for sj in (0, 1):
+            for sk in (0, 1):
+                c = pairs[i, sj, sk] = cross(rows[j][sj], rows[k][sk])
+                csq[i, sj, sk] = (c[0] * c[0], c[1] * c[1], c[2] * c[2] * (length * length))
+    b2 = [[v * v for v in leg] for leg in b]
+    # Materialised once: fused into each mode's loop, XLA would recompute them for every mode.
+    msq, csq, b2, pairs = jax.lax.optimization_barrier((msq, csq, b2, pairs))
+    lo, hi = [], []
+    for m in itertools.product((0, 1), repeat=3):
+        r0, c0 = rows[0][m[0]], pairs[0, m[1], m[2]]
+        det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
+        idet2 = 1 / (det * det)
+        rn = [msq[i][m[i]][0] + msq[i][m[i]][1] + msq[i][m[i]][2] for i in range(3)]      # rows of M
+        cn = [msq[0][m[0]][k] + msq[1][m[1]][k] + msq[2][m[2]][k] for k in range(3)]      # columns of M
+        # Column i of M^-1 squared, component by component: B_ii^2 (c_0^2, c_1^2, L^2 c_2^2) / det A^2.
+        ci = [[b2[i][m[i]] * v for v in csq[i, m[(i + 1) % 3], m[(i + 2) % 3]]] for i in range(3)]
+        cni = [(ci[i][0] + ci[i][1] + ci[i][2]) * idet2 for i in range(3)]               # columns of M^-1
+        rni = [(ci[0][k] + ci[1][k] + ci[2][k]) * idet2 for k in range(3)]               # rows of M^-1
+        big = functools.reduce(jnp.maximum, rn + cn)
+        small = functools.reduce(jnp.maximum, cni + rni)
+        lo.append(big * small)
+        hi.append((rn[0] + rn[1] + rn[2]) * (cni[0] + cni[1] + cni[2]))
+    return lo, hi
+
+
 @jax.jit
 def _singularity(robot, q, x, y, alpha, length):
     mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)

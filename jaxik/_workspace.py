@@ -20,7 +20,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._ik import ik
 from ._io import atomic_path
-from ._jacobians import (characteristic_length, condition_bound_every_mode, condition_from_rows,
+from ._jacobians import (characteristic_length, condition_bounds_every_mode, condition_from_rows,
                          condition_of_mode, jacobian_parts,
                          rms_terms_every_mode)
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
@@ -173,6 +173,10 @@ def _bytes(n: int) -> str:
     return f"{n / 1e3:.3g} kB"
 
 
+#: Poses per block of the host-side reductions of a :class:`Workspace`'s bitmask.
+BLOCK_POSES = 1 << 24
+
+
 @jax.tree_util.register_pytree_node_class
 @dataclasses.dataclass(frozen=True, eq=False)
 class Workspace:
@@ -241,10 +245,10 @@ class Workspace:
         return self.reachable.size
 
     def _row_blocks(self):
-        """Slices of x rows of about 2^24 poses: reductions over (nx, ny, na) in blocks keep
+        """Slices of x rows of about BLOCK_POSES poses: reductions over (nx, ny, na) in blocks keep
         their temporaries small (a 10^8-pose sweep's bit masks would take 100 MB each)."""
         nx = self.reachable.shape[0]
-        step = max(1, (1 << 24) // max(1, int(np.prod(self.reachable.shape[1:]))))
+        step = max(1, BLOCK_POSES // max(1, int(np.prod(self.reachable.shape[1:]))))
         return [slice(i, min(i + step, nx)) for i in range(0, nx, step)]
 
     def _reduce_bits(self, mode, reduce):
@@ -441,6 +445,17 @@ def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps, cond_b
     return jax.lax.fori_loop(0, n, body, init)
 
 
+def _materialise(tree, token):
+    """``tree`` unchanged, behind a conditional that XLA cannot fold (on ``token == token``,
+    true for the finite tokens the sweep passes; the other branch gives zeros): a fusion
+    boundary. XLA otherwise fuses an elementwise producer into each of its consumers,
+    recomputing it (the Jacobian rows for every mode, the bounds for each use of the
+    candidates), and into reductions; jax.lax.optimization_barrier does not survive XLA's
+    CPU pipeline, nor a conditional whose branches are the same."""
+    t = jnp.ravel(token)[0]
+    return jax.lax.cond(t == t, lambda v: v, lambda v: jax.tree.map(jnp.zeros_like, v), tree)
+
+
 def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch=None):
     """Maps for a chunk of cells (x, y) = cells_xy[:, k], k < c, over all alphas (na,)."""
     dt = cells_xy.dtype
@@ -484,79 +499,95 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch
     # Least squared error over the modes first, pose by pose (the first mode of a tie, as a
     # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
     num, det = rms_terms_every_mode(rows, b)                          # 8 of (c, na) each
+    ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
     e2, jbest = None, None
     for j, m in enumerate(modes):
-        ok = valid_any if valid_any is not None else valid[..., j]
-        v = jnp.where(ok, jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)
+        v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)
         if e2 is None:
             e2, jbest = v, jnp.zeros(v.shape, jnp.int8)
         else:
             better = v < e2
             e2, jbest = jnp.where(better, v, e2), jnp.where(better, jnp.int8(j), jbest)
+    e2, jbest = _materialise((e2, jbest), alphas)
     k = jnp.argmin(e2, axis=1)                                         # (c,)
     best = jnp.take_along_axis(e2, k[:, None], 1)[:, 0]
     found = jnp.isfinite(best)
     best_alpha = jnp.where(found, alphas[k], jnp.nan)
     jb = jnp.take_along_axis(jbest, k[:, None], 1)[:, 0]
     best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[jb], -1).astype(jnp.int8)
-    if cond_batch is None:
-        cond = None
-        for j, m in enumerate(modes):  # the least over the modes pose by pose, then over alpha
-            ok = valid_any if valid_any is not None else valid[..., j]
-            v = jnp.where(ok, condition_of_mode(rows, b, length, m), inf)
-            cond = v if cond is None else jnp.minimum(cond, v)
+    if cond_batch == 0:  # every configuration's closed form (the reference for tests and benchmarks)
+        cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
+                                              for j, m in enumerate(modes)])
         best_cond = jnp.min(cond, axis=1)
     else:
-        best_cond = _least_condition(rows, b, length, valid, sel, cond_batch)
+        best_cond = _least_condition(rows, b, length, ok, modes, cond_batch)
     return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
 
 
 #: Share of a chunk's (cell, alpha, mode) configurations whose condition number one pass of
 #: :func:`_least_condition` computes; more candidates take more passes.
-COND_BATCH_SHARE = 1 / 8
+COND_BATCH_SHARE = 1 / 10
 
 
-def _least_condition(rows, b, length, valid, sel, batch=None):
-    """(c,) least condition number over the valid (c, na, nm) configurations of each cell.
+def _least_condition(rows, b, length, ok, modes, batch=None):
+    """(c,) least condition number over the valid configurations of each cell: ``ok`` holds
+    the (c, na) validity of each of ``modes``, rows and b are :func:`branch_rows`' (c, na).
 
-    The exact closed form (:func:`condition_from_rows`) runs only where the cheap bound Q of
-    :func:`condition_bound_every_mode` (Q / 9 <= cond^8 <= Q) allows a configuration to be
-    the cell's least: Q / 9 <= min Q over the cell. Those candidates (about 5-7% of the
-    configurations on the paper robot) are gathered ``batch`` at a time (default: a share
-    COND_BATCH_SHARE of the chunk), in as many passes as they need, and reduced by cell.
-    The result is the minimum over every valid configuration, as if all were computed.
+    The exact closed form (:func:`condition_from_rows`) runs only where it can matter. The
+    bounds of :func:`condition_bounds_every_mode` (lo <= cond^2 <= hi, nearly free) pick in
+    each cell the configuration of least hi; its exact cond t bounds the cell's least from
+    above, and only configurations with lo <= t^2 can go below it (about 3% of them on the
+    paper robot). Those are gathered ``batch`` at a time (default: a share COND_BATCH_SHARE
+    of the chunk), in as many passes as they need, and reduced by cell: the result is the
+    minimum over every valid configuration, as if all were computed.
     """
-    c, na, nm = valid.shape
-    inf = jnp.asarray(jnp.inf, rows[0][0][0].dtype)
-    bound = jnp.where(valid, condition_bound_every_mode(rows, b, length)[..., sel], inf)   # (c, na, nm)
-    least = jnp.min(bound.reshape(c, -1), axis=-1)                                         # (c,)
-    # NaN bounds stay candidates; (1 - COND_BOUND_RTOL): the bound's own rounding.
-    cand = valid & ~(bound * ((1 - COND_BOUND_RTOL) / 9) > least[:, None, None])
-    flat = cand.reshape(-1)
+    c, na = ok[0].shape
+    nm = len(modes)
+    dt = rows[0][0][0].dtype
+    inf = jnp.asarray(jnp.inf, dt)
+    lo_all, hi_all = condition_bounds_every_mode(rows, b, length)
+    lo = [jnp.where(ok[j], lo_all[m], inf) for j, m in enumerate(modes)]
+    hi = [jnp.where(ok[j], hi_all[m], inf) for j, m in enumerate(modes)]
+    lo, hi = _materialise((lo, hi), length)
+    # The configuration of least hi in each cell (modes first, pose by pose, then alpha).
+    least, jm = hi[0], jnp.zeros((c, na), jnp.int32)
+    for j in range(1, nm):
+        better = hi[j] < least
+        least, jm = jnp.where(better, hi[j], least), jnp.where(better, j, jm)
+    ka = jnp.argmin(least, axis=1)                                                     # (c,)
+    pick = lambda v: jnp.take_along_axis(v, ka[:, None], 1)[:, 0]
+    minus = jnp.asarray(MODES[np.asarray(modes)] < 0)                                  # (nm, 3)
+    br = jnp.take(minus, pick(jm), axis=0)                                              # (c, 3)
+    sel = lambda i, v: jnp.where(br[:, i], pick(v[i][1]), pick(v[i][0]))
+    t = condition_from_rows([[sel(i, [[rows[q][s_][k] for s_ in (0, 1)] for q in range(3)]) for k in range(3)]
+                             for i in range(3)], [sel(i, b) for i in range(3)], length)
+    t = jnp.where(jnp.isfinite(pick(least)), t, inf)                                   # (c,)
+    # Candidates: lo within t^2 (NaN bounds stay candidates; COND_BOUND_RTOL for rounding).
+    cap = (t * t * (1 + COND_BOUND_RTOL))[:, None]
+    cand = jnp.stack([ok[j] & ~(lo[j] > cap) for j in range(nm)], -1)                  # (c, na, nm)
+    flat = _materialise(cand.reshape(-1), length)
     total = jnp.sum(flat, dtype=jnp.int32)
-    pos = jnp.cumsum(flat, dtype=jnp.int32) - 1                                            # rank of each candidate
+    pos = jnp.cumsum(flat, dtype=jnp.int32) - 1                                         # rank of each candidate
     n = flat.size
     batch = int(batch or max(1, -(-n * COND_BATCH_SHARE // 1)))
     # Rows of A and B_ii, (c na, 3 legs, 2 branches, 4), and each mode's branch per leg.
     table = jnp.stack([jnp.stack([jnp.stack(list(rows[i][s_]) + [b[i][s_]], -1) for s_ in (0, 1)], -2)
                        for i in range(3)], -3).reshape(c * na, 3, 2, 4)
-    minus = jnp.asarray(MODES[np.asarray(sel)] < 0)                                         # (nm, 3)
 
     def one_pass(state):
         k, best = state
-        lo = k * batch
-        slot = jnp.where(flat & (pos >= lo) & (pos < lo + batch), pos - lo, batch)
+        start = k * batch
+        slot = jnp.where(flat & (pos >= start) & (pos < start + batch), pos - start, batch)
         idx = jnp.zeros(batch, jnp.int32).at[slot].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
-        used = jnp.arange(batch) < total - lo
-        t = jnp.take(table, idx // nm, axis=0)                                             # (batch, 3, 2, 4)
-        br = jnp.take(minus, idx % nm, axis=0)                                              # (batch, 3)
-        r = jnp.where(br[..., None], t[:, :, 1], t[:, :, 0])                                # (batch, 3, 4)
+        used = jnp.arange(batch) < total - start
+        tab = jnp.take(table, idx // nm, axis=0)                                        # (batch, 3, 2, 4)
+        neg = jnp.take(minus, idx % nm, axis=0)                                         # (batch, 3)
+        r = jnp.where(neg[..., None], tab[:, :, 1], tab[:, :, 0])                       # (batch, 3, 4)
         cond = condition_from_rows([[r[:, i, j] for j in range(3)] for i in range(3)],
                                    [r[:, i, 3] for i in range(3)], length)
-        cond = jnp.where(used, cond, inf)
-        return k + 1, best.at[idx // (na * nm)].min(cond)
+        return k + 1, best.at[idx // (na * nm)].min(jnp.where(used, cond, inf))
 
-    _, best = jax.lax.while_loop(lambda st: st[0] * batch < total, one_pass, (jnp.int32(0), jnp.full(c, inf)))
+    _, best = jax.lax.while_loop(lambda st: st[0] * batch < total, one_pass, (jnp.int32(0), t))
     return best
 
 
