@@ -1,9 +1,13 @@
 """Sweep throughput and peak memory: jaxik.sweep against a NumPy sweep reducing chunk by chunk.
 
-python benchmarks/sweep.py [--big]      (--big: the 10^8-pose sweep, 1000 x 1000 x 100)
+python benchmarks/sweep.py [--big] [--ratio-only]
+    --big: the 10^8-pose sweep, 1000 x 1000 x 100; --ratio-only: only the error maps' cost,
+    sweeps with and without them alternating in this process (wall and CPU seconds).
+Peak memory of the command line: benchmarks/sweep_memory.py.
 """
 
 import argparse
+import statistics
 import time
 import warnings
 
@@ -83,12 +87,36 @@ print(json.dumps(dict(poses=ws.n_poses, seconds=ws.seconds, compile=compile_s, r
 """
 
 
+def error_map_ratio(robot, n=150, na=100, repeat=5):
+    """Seconds of sweeps with and without the error maps, alternating (median of ``repeat``);
+    wall and process CPU time, which a machine shared with other work disturbs less."""
+    kw = dict(x=(-1.5, 2.5, n), y=(-1.5, 2.5, n), alpha=(-np.pi, np.pi, na))
+    runs = {False: [], True: []}
+    for err in (False, True):
+        jaxik.sweep(robot, error_maps=err, **kw)  # compile
+    for _ in range(repeat):
+        for err in (False, True):
+            c0, t0 = time.process_time(), time.perf_counter()
+            jaxik.sweep(robot, error_maps=err, **kw)
+            runs[err].append((time.perf_counter() - t0, time.process_time() - c0))
+    med = {err: [statistics.median(r[i] for r in v) for i in (0, 1)] for err, v in runs.items()}
+    rows = [(f"{n} x {n} x {na}", err, f"{med[err][0]:.3f}", f"{n * n * na / med[err][0] / 1e6:.2f}",
+             f"{med[err][1]:.3f}") for err in (False, True)]
+    print(f"# error maps' cost, alternating {repeat} times: {med[True][0] / med[False][0]:.1f}x wall, "
+          f"{med[True][1] / med[False][1]:.1f}x CPU")
+    print(table(rows, ["grid", "error maps", "wall s", "Mposes/s", "CPU s"]))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--big", action="store_true", help="run the 10^8-pose sweep (minutes)")
+    ap.add_argument("--ratio-only", action="store_true", help="only the error maps' cost")
     args = ap.parse_args()
     robot = jaxik.Manipulator.paper()
     print(f"# machine: {machine()}")
+    error_map_ratio(robot)
+    if args.ratio_only:
+        return
     rows, numpy_rate = [], {}
     xs = jaxik.grid_axis(-1.5, 2.5, 40)
     ys = jaxik.grid_axis(-1.5, 2.5, 100)

@@ -32,10 +32,6 @@ JOINT_LIMIT_MAX = 1e6
 # this fraction of the mean step (plus rounding of the coordinates).
 GRID_STEP_RTOL = 1e-6
 
-# The sweep computes a configuration's condition number only where a cheap bound leaves it a
-# chance to be its cell's least; the bound is relaxed by this share for its own rounding.
-COND_BOUND_RTOL = 1e-3
-
 # Direct kinematics (jaxik._fk). Where |det M| / |M|_F^2 of the two subtracted closure rows
 # is below LINE_SINE the translation starts from the line-circle intersections, not Cramer's
 # rule; two intersections whose other-row residuals differ by at most AMBIGUOUS_ROW x the

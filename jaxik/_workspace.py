@@ -20,14 +20,12 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._ik import ik
 from ._io import atomic_path
-from ._jacobians import (characteristic_length, condition_bounds_every_mode, condition_from_rows,
-                         condition_of_mode, jacobian_parts,
-                         rms_terms_every_mode)
+from ._jacobians import characteristic_length, condition_of_mode, jacobian_parts, rms_terms_every_mode
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
 from ._manipulator import MODES, Manipulator, joint_readings
 from ._matrix3 import adjugate_det
-from ._numerics import COND_BOUND_RTOL, GRID_STEP_RTOL, with_fast_sincos
+from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, is_traced, normalize_mode
 from ._display import describe, result_repr
 
@@ -433,30 +431,19 @@ def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
     return branches + (reach,) + ((dx, dy, r2, K, h) if error_maps else ())
 
 
-@functools.partial(jax.jit, static_argnames=("modes", "error_maps", "cond_batch"))
-def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps, cond_batch=None):
+@functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
+def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps):
     """Maps for the first n of G chunks of cells, cells_xy (G, 2, c), one after another in one
     call: each output gets a leading (G,) axis (rows from n on are zeros). One call per chunk
     cost host time on the cores that compute; a traced n keeps one compiled shape per sweep."""
-    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps, cond_batch)
+    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps)
     shapes = jax.eval_shape(chunk, cells_xy[0])
     init = tuple(jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for v in shapes)
     body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k])))
     return jax.lax.fori_loop(0, n, body, init)
 
 
-def _materialise(tree, token):
-    """``tree`` unchanged, behind a conditional that XLA cannot fold (on ``token == token``,
-    true for the finite tokens the sweep passes; the other branch gives zeros): a fusion
-    boundary. XLA otherwise fuses an elementwise producer into each of its consumers,
-    recomputing it (the Jacobian rows for every mode, the bounds for each use of the
-    candidates), and into reductions; jax.lax.optimization_barrier does not survive XLA's
-    CPU pipeline, nor a conditional whose branches are the same."""
-    t = jnp.ravel(token)[0]
-    return jax.lax.cond(t == t, lambda v: v, lambda v: jax.tree.map(jnp.zeros_like, v), tree)
-
-
-def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch=None):
+def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     """Maps for a chunk of cells (x, y) = cells_xy[:, k], k < c, over all alphas (na,)."""
     dt = cells_xy.dtype
     X, Y, AL = cells_xy[0][:, None], cells_xy[1][:, None], alphas[None, :]
@@ -488,7 +475,6 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch
     share = jnp.mean(valid, axis=1, dtype=dt)
     never = ~jnp.any(valid, axis=1)[..., None]
     q_min, q_max = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
-    shape2 = bits.shape[:1]
     if not error_maps:
         return bits, share, q_min, q_max  # the sweep fills the error maps with NaN / -1
     dx, dy, r2, K, h = legs[3:]
@@ -496,99 +482,29 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps, cond_batch
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
-    # Least squared error over the modes first, pose by pose (the first mode of a tie, as a
+    # The least error over the modes first, pose by pose (the first mode of a tie, as a
     # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
     num, det = rms_terms_every_mode(rows, b)                          # 8 of (c, na) each
     ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
-    e2, jbest = None, None
+    err, jbest = None, None
     for j, m in enumerate(modes):
         v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)
-        if e2 is None:
-            e2, jbest = v, jnp.zeros(v.shape, jnp.int8)
+        if err is None:
+            err, jbest = v, jnp.zeros(v.shape, jnp.int8)
         else:
-            better = v < e2
-            e2, jbest = jnp.where(better, v, e2), jnp.where(better, jnp.int8(j), jbest)
-    e2, jbest = _materialise((e2, jbest), alphas)
-    k = jnp.argmin(e2, axis=1)                                         # (c,)
-    best = jnp.take_along_axis(e2, k[:, None], 1)[:, 0]
+            better = v < err
+            err, jbest = jnp.where(better, v, err), jnp.where(better, jnp.int8(j), jbest)
+    k = jnp.argmin(err, axis=1)                                         # (c,)
+    best = jnp.take_along_axis(err, k[:, None], 1)[:, 0]
     found = jnp.isfinite(best)
     best_alpha = jnp.where(found, alphas[k], jnp.nan)
     jb = jnp.take_along_axis(jbest, k[:, None], 1)[:, 0]
     best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[jb], -1).astype(jnp.int8)
-    if cond_batch == 0:  # every configuration's closed form (the reference for tests and benchmarks)
-        cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
-                                              for j, m in enumerate(modes)])
-        best_cond = jnp.min(cond, axis=1)
-    else:
-        best_cond = _least_condition(rows, b, length, ok, modes, cond_batch)
+    # The least condition number likewise: over the modes pose by pose, then over alpha.
+    cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
+                                          for j, m in enumerate(modes)])
+    best_cond = jnp.min(cond, axis=1)
     return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
-
-
-#: Share of a chunk's (cell, alpha, mode) configurations whose condition number one pass of
-#: :func:`_least_condition` computes; more candidates take more passes.
-COND_BATCH_SHARE = 1 / 10
-
-
-def _least_condition(rows, b, length, ok, modes, batch=None):
-    """(c,) least condition number over the valid configurations of each cell: ``ok`` holds
-    the (c, na) validity of each of ``modes``, rows and b are :func:`branch_rows`' (c, na).
-
-    The exact closed form (:func:`condition_from_rows`) runs only where it can matter. The
-    bounds of :func:`condition_bounds_every_mode` (lo <= cond^2 <= hi, nearly free) pick in
-    each cell the configuration of least hi; its exact cond t bounds the cell's least from
-    above, and only configurations with lo <= t^2 can go below it (about 3% of them on the
-    paper robot). Those are gathered ``batch`` at a time (default: a share COND_BATCH_SHARE
-    of the chunk), in as many passes as they need, and reduced by cell: the result is the
-    minimum over every valid configuration, as if all were computed.
-    """
-    c, na = ok[0].shape
-    nm = len(modes)
-    dt = rows[0][0][0].dtype
-    inf = jnp.asarray(jnp.inf, dt)
-    lo_all, hi_all = condition_bounds_every_mode(rows, b, length)
-    lo = [jnp.where(ok[j], lo_all[m], inf) for j, m in enumerate(modes)]
-    hi = [jnp.where(ok[j], hi_all[m], inf) for j, m in enumerate(modes)]
-    lo, hi = _materialise((lo, hi), length)
-    # The configuration of least hi in each cell (modes first, pose by pose, then alpha).
-    least, jm = hi[0], jnp.zeros((c, na), jnp.int32)
-    for j in range(1, nm):
-        better = hi[j] < least
-        least, jm = jnp.where(better, hi[j], least), jnp.where(better, j, jm)
-    ka = jnp.argmin(least, axis=1)                                                     # (c,)
-    pick = lambda v: jnp.take_along_axis(v, ka[:, None], 1)[:, 0]
-    minus = jnp.asarray(MODES[np.asarray(modes)] < 0)                                  # (nm, 3)
-    br = jnp.take(minus, pick(jm), axis=0)                                              # (c, 3)
-    sel = lambda i, v: jnp.where(br[:, i], pick(v[i][1]), pick(v[i][0]))
-    t = condition_from_rows([[sel(i, [[rows[q][s_][k] for s_ in (0, 1)] for q in range(3)]) for k in range(3)]
-                             for i in range(3)], [sel(i, b) for i in range(3)], length)
-    t = jnp.where(jnp.isfinite(pick(least)), t, inf)                                   # (c,)
-    # Candidates: lo within t^2 (NaN bounds stay candidates; COND_BOUND_RTOL for rounding).
-    cap = (t * t * (1 + COND_BOUND_RTOL))[:, None]
-    cand = jnp.stack([ok[j] & ~(lo[j] > cap) for j in range(nm)], -1)                  # (c, na, nm)
-    flat = _materialise(cand.reshape(-1), length)
-    total = jnp.sum(flat, dtype=jnp.int32)
-    pos = jnp.cumsum(flat, dtype=jnp.int32) - 1                                         # rank of each candidate
-    n = flat.size
-    batch = int(batch or max(1, -(-n * COND_BATCH_SHARE // 1)))
-    # Rows of A and B_ii, (c na, 3 legs, 2 branches, 4), and each mode's branch per leg.
-    table = jnp.stack([jnp.stack([jnp.stack(list(rows[i][s_]) + [b[i][s_]], -1) for s_ in (0, 1)], -2)
-                       for i in range(3)], -3).reshape(c * na, 3, 2, 4)
-
-    def one_pass(state):
-        k, best = state
-        start = k * batch
-        slot = jnp.where(flat & (pos >= start) & (pos < start + batch), pos - start, batch)
-        idx = jnp.zeros(batch, jnp.int32).at[slot].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
-        used = jnp.arange(batch) < total - start
-        tab = jnp.take(table, idx // nm, axis=0)                                        # (batch, 3, 2, 4)
-        neg = jnp.take(minus, idx % nm, axis=0)                                         # (batch, 3)
-        r = jnp.where(neg[..., None], tab[:, :, 1], tab[:, :, 0])                       # (batch, 3, 4)
-        cond = condition_from_rows([[r[:, i, j] for j in range(3)] for i in range(3)],
-                                   [r[:, i, 3] for i in range(3)], length)
-        return k + 1, best.at[idx // (na * nm)].min(jnp.where(used, cond, inf))
-
-    _, best = jax.lax.while_loop(lambda st: st[0] * batch < total, one_pass, (jnp.int32(0), t))
-    return best
 
 
 #: Poses per compiled call of a sweep (whole chunks; see ``sweep``).
@@ -752,12 +668,28 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
         idx = np.minimum(np.arange(k0, k0 + cells * group), n_cells - 1)
         xy = np.stack([xs[idx // ny], ys[idx % ny]]).reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
         res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, error_maps)
+        if pending is None:
+            _release_freed_memory()  # the compiler's, before the maps fill up
         if pending is not None:
             collect(*pending)  # the previous call, while this one computes
         pending = (k0, g, res)
     if pending is not None:
         collect(*pending)
     return {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
+
+
+def _release_freed_memory() -> None:
+    """Hand the C heap's freed memory back to the OS (glibc's malloc_trim; nothing elsewhere).
+
+    Compiling the error maps' kernel peaks at about 200-370 MB of heap that glibc then keeps;
+    without this, that stayed resident under the maps of a large sweep (measured: the
+    10^8-pose command line's peak 941 MiB, see benchmarks/sweep_memory.py)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError, TypeError):
+        pass
 
 
 class SingularityLoci(NamedTuple):

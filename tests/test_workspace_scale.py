@@ -1,5 +1,5 @@
-"""Issue 22, the sweep at scale: the pruned least condition number against every
-configuration's closed form and the SVD, the bitmask reductions in blocks."""
+"""Issue 22, the sweep at scale: the error maps reduced over modes first against the former
+reduction and the SVD, the bitmask reductions in blocks."""
 
 import numpy as np
 import pytest
@@ -11,69 +11,42 @@ import jaxik._workspace as W
 KW = dict(x=(-1, 2, 13), y=(-1, 2, 11), alpha=(-3, 3, 7), chunk_poses=300)
 
 
-def _sweep_with(monkeypatch, robot, cond_batch):
-    run = W._reduce_chunks
-    monkeypatch.setattr(W, "_reduce_chunks", lambda *a: run(*a, cond_batch=cond_batch))
-    try:
-        return jaxik.sweep(robot, **KW)
-    finally:
-        monkeypatch.setattr(W, "_reduce_chunks", run)
-
-
-def test_pruned_condition_equals_every_configuration(monkeypatch):
-    """The default (candidates by bounds, one pass) and three candidates per pass (many
-    passes) give the same maps; their least condition number equals the minimum of the
-    closed form over every configuration (what the sweep computed before) to rounding, and
-    the SVD's of jaxik.singularity to its accuracy."""
+def _old_reduction(robot, ws):
+    """The error maps as the sweep reduced them before issue 22: every mode's error and
+    condition number stacked (c, na, nm), then a flat argmin / min over (alpha, mode)."""
     import jax.numpy as jnp
 
-    from jaxik._jacobians import condition_every_mode
+    from jaxik._jacobians import condition_every_mode, rms_every_mode
     from jaxik._legs import branch_rows, leg_geometry
 
-    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
-    pruned = jaxik.sweep(robot, **KW)
-    passes = _sweep_with(monkeypatch, robot, 3)
-    for name in jaxik.Workspace._ARRAYS:
-        assert np.array_equal(getattr(pruned, name), getattr(passes, name), equal_nan=True), name
-    X, Y, A = np.meshgrid(pruned.x, pruned.y, pruned.alpha, indexing="ij")
+    X, Y, A = np.meshgrid(ws.x, ws.y, ws.alpha, indexing="ij")
     legs, _ = leg_geometry(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(A))
-    every = np.asarray(condition_every_mode(*branch_rows(legs), pruned.length))       # (13, 11, 7, 8)
-    sol = jaxik.ik(robot, X, Y, A)
-    valid = np.asarray(sol.valid)
-    least = np.where(valid, every, np.inf).reshape(13, 11, -1).min(-1)
-    found = np.isfinite(least)
-    assert found.any() and not found.all()
-    np.testing.assert_allclose(pruned.best_cond, least, rtol=1e-12)
-    qq = np.where(valid[..., None], np.asarray(sol.q), 0.0)
-    cond = np.where(valid, jaxik.singularity(robot, qq, X[..., None], Y[..., None], A[..., None]).cond, np.inf)
-    np.testing.assert_allclose(pruned.best_cond, cond.reshape(13, 11, -1).min(-1), rtol=1e-6)
-
-
-def test_condition_bounds_hold_and_are_tight_somewhere(rng):
-    """lo <= cond^2 <= hi against the SVD on random configurations of a random robot, every
-    mode; both bounds are reached to 1% on some configurations (not vacuous)."""
-    import jax.numpy as jnp
-
-    from jaxik._jacobians import characteristic_length, condition_bounds_every_mode
-    from jaxik._legs import LegTerms, branch_rows, leg_geometry
-
-    robot = jaxik.Manipulator(base=rng.uniform(-1, 1, (3, 2)) * [1, 0.8] + [[0, 0], [1.2, 0], [0.5, 1.1]],
-                              crank=rng.uniform(0.7, 1.1, 3), coupler=rng.uniform(0.8, 1.2, 3),
-                              platform=rng.uniform(-0.3, 0.3, (3, 2)))
-    n = 4000
-    x, y, al = rng.uniform(-0.5, 1.5, n), rng.uniform(-0.5, 1.5, n), rng.uniform(-np.pi, np.pi, n)
-    length = float(characteristic_length(robot))
-    legs, _ = leg_geometry(robot, jnp.asarray(x), jnp.asarray(y), jnp.asarray(al))
     rows, b = branch_rows(legs)
-    lo, hi = (np.stack(v, -1) for v in condition_bounds_every_mode(rows, b, length))
-    sol = jaxik.ik(robot, x, y, al)
-    ok = np.array(sol.valid)
-    qq = np.where(ok[..., None], np.asarray(sol.q), 0.0)
-    c2 = np.asarray(jaxik.singularity(robot, qq, x[:, None], y[:, None], al[:, None], length=length).cond) ** 2
-    ok &= c2 < 1e8
-    assert ok.mean() > 0.2
-    assert np.all(lo[ok] <= c2[ok] * (1 + 1e-9)) and np.all(c2[ok] <= hi[ok] * (1 + 1e-9))
-    assert np.max(lo[ok] / c2[ok]) > 0.99 and np.min(hi[ok] / c2[ok]) < 1.01
+    valid = np.asarray(jaxik.ik(robot, X, Y, A).valid)
+    err = np.where(valid, rms_every_mode(rows, b), np.inf).reshape(X.shape[:2] + (-1,))
+    cond = np.where(valid, condition_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
+    k = np.argmin(err, -1)
+    best = np.take_along_axis(err, k[..., None], -1)[..., 0]
+    found = np.isfinite(best)
+    return (best, np.where(found, ws.alpha[k // 8], np.nan), np.where(found, k % 8, -1), cond.min(-1),
+            (X, Y, A, valid))
+
+
+def test_error_maps_equal_the_former_reduction():
+    """Reduced over the modes pose by pose, then over alpha (no (c, na, nm) stacks): the same
+    maps as the former flat reduction, and the condition number as the SVD's."""
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
+    ws = jaxik.sweep(robot, **KW)
+    best, alpha, mode, cond, (X, Y, A, valid) = _old_reduction(robot, ws)
+    assert np.isfinite(best).any() and not np.isfinite(best).all()
+    np.testing.assert_allclose(ws.best_error, best, rtol=1e-15)
+    np.testing.assert_array_equal(ws.best_alpha, alpha)
+    np.testing.assert_array_equal(ws.best_mode, mode)
+    np.testing.assert_allclose(ws.best_cond, cond, rtol=1e-15)
+    sol = jaxik.ik(robot, X, Y, A)
+    qq = np.where(valid[..., None], np.asarray(sol.q), 0.0)
+    svd = np.where(valid, jaxik.singularity(robot, qq, X[..., None], Y[..., None], A[..., None]).cond, np.inf)
+    np.testing.assert_allclose(ws.best_cond, svd.reshape(13, 11, -1).min(-1), rtol=1e-6)
 
 
 def test_bitmask_reductions_in_blocks(monkeypatch):
