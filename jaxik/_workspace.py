@@ -250,7 +250,8 @@ class Workspace:
         return [slice(i, min(i + step, nx)) for i in range(0, nx, step)]
 
     def _reduce_bits(self, mode, reduce):
-        """``reduce(bits, axis=2)`` of :meth:`_bits`, (nx, ny), block by block."""
+        """``reduce(bits, axis=2)``, (nx, ny), of the (nx, ny, na) bits of ``mode`` (None: any
+        swept mode), block by block."""
         mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
         out = np.empty(self.reachable.shape[:2], bool)
         for rows in self._row_blocks():
@@ -530,8 +531,9 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
       alpha: a tuple (lo, hi, n), lo <= hi, for ``np.linspace(lo, hi, n)`` (ends included), or
         explicit points as a list or array.
       modes: working modes to sweep (default all 8, at most 8).
-      error_maps: also compute the positioning-error and condition maps (about 8-11x the time
-        on a 2-core CPU, measured at 10^8 poses: 2.1-3.1 against 20-26 Mposes/s).
+      error_maps: also compute the positioning-error and condition maps (7.3-7.9x the time on
+        a 2-core CPU, alternating in one process at 2.25e6 poses; 2.1-3.1 against 20-26
+        Mposes/s at 10^8 poses).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
