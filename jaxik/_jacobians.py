@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxtyping import Array, ArrayLike, Float
 
-from ._manipulator import Manipulator, crank_angles, elbows, platform_vertices
+from ._manipulator import MODES, Manipulator, crank_angles, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
 from ._validation import prepare_configuration
@@ -66,6 +66,27 @@ def rms_every_mode(rows, b):
         num = sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3))
         out.append(jnp.sqrt(num) / jnp.abs(det))
     return jnp.stack(out, -1)
+
+
+def rms_terms_every_mode(rows, b):
+    """(num, det) of all 8 working modes, lists of 8 arrays (...) in :data:`jaxik.MODES`
+    order: |J_S|_F = sqrt(num) / |det| with the shared terms of :func:`rms_every_mode`."""
+    pairs = {}
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        for sj in (0, 1):
+            for sk in (0, 1):
+                pairs[i, sj, sk] = cross(rows[j][sj], rows[k][sk])
+    col2 = {key: c[0] * c[0] + c[1] * c[1] for key, c in pairs.items()}
+    b2 = [[v * v for v in leg] for leg in b]
+    num, dets = [], []
+    for m in itertools.product((0, 1), repeat=3):
+        c0 = pairs[0, m[1], m[2]]
+        r0 = rows[0][m[0]]
+        det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
+        num.append(sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3)))
+        dets.append(det)
+    return num, dets
 
 
 def characteristic_length(robot: Manipulator):
@@ -273,6 +294,13 @@ def condition_from_rows(r, b, length):
     # Entry by entry rather than through _scaled_inverse_jacobian: that tensor form made the
     # sweep's error maps about 20% slower (XLA fuses the components better).
     return _condition_from_gram([_gram_terms(r[i], b[i], length) for i in range(3)])
+
+
+def condition_of_mode(rows, b, length, mode):
+    """:func:`condition_closed_form` of working mode ``mode`` (0..7) from
+    :func:`jaxik._legs.branch_rows` (each leg's branch from the mode's signs)."""
+    br = [int(v < 0) for v in MODES[mode]]
+    return condition_from_rows([rows[i][br[i]] for i in range(3)], [b[i][br[i]] for i in range(3)], length)
 
 
 def condition_every_mode(rows, b, length):

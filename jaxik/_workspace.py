@@ -21,7 +21,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from ._constraints import has_configuration_constraints, modes_ok
 from ._ik import ik
 from ._io import atomic_path
-from ._jacobians import characteristic_length, condition_every_mode, jacobian_parts, rms_every_mode
+from ._jacobians import characteristic_length, condition_of_mode, jacobian_parts, rms_terms_every_mode
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
@@ -151,11 +151,10 @@ def _available_memory() -> Optional[int]:
 
 
 def sweep_memory(nx: int, ny: int, na: int, nm: int, dtype=np.float64) -> int:
-    """Bytes the host maps of a sweep take (see :class:`Workspace`), plus the (2, nx ny) cell
-    coordinates and their construction (32 bytes a cell); the compiled calls' buffers (at
-    most GROUP_POSES poses) are extra."""
+    """Bytes the host maps of a sweep take (see :class:`Workspace`); the compiled calls'
+    buffers (at most GROUP_POSES poses) and JAX's own memory are extra."""
     isz = np.dtype(dtype).itemsize
-    per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1 + 32
+    per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1
     return int(nx) * int(ny) * per_cell
 
 
@@ -173,6 +172,10 @@ def _bytes(n: int) -> str:
     return f"{n / 1e3:.3g} kB"
 
 
+#: Poses per block of the host-side reductions of a :class:`Workspace`'s bitmask.
+BLOCK_POSES = 1 << 24
+
+
 @jax.tree_util.register_pytree_node_class
 @dataclasses.dataclass(frozen=True, eq=False)
 class Workspace:
@@ -188,6 +191,9 @@ class Workspace:
                  (NaN / -1 where unreachable). best_cond: (nx, ny) least condition number of
                  J (orientation row scaled by ``length``). The error maps are NaN when the sweep
                  ran with ``error_maps=False``.
+    part:        None for a whole grid; (index, count, row0, nx) for one process's strip of a
+                 sweep split over ``count`` processes: x rows row0.. of the nx of the whole grid
+                 (see :meth:`merge`).
     """
 
     robot: Manipulator
@@ -205,16 +211,17 @@ class Workspace:
     best_cond: np.ndarray
     length: float = 1.0
     seconds: float = 0.0
+    part: Optional[tuple] = None
 
     _ARRAYS = ("x", "y", "alpha", "modes", "reachable", "alpha_share", "q_min", "q_max",
                "best_error", "best_alpha", "best_mode", "best_cond")
 
     def tree_flatten(self):
-        return (self.robot,) + tuple(getattr(self, n) for n in self._ARRAYS), (self.length, self.seconds)
+        return (self.robot,) + tuple(getattr(self, n) for n in self._ARRAYS), (self.length, self.seconds, self.part)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
-        return cls(children[0], *children[1:], length=aux[0], seconds=aux[1])
+        return cls(children[0], *children[1:], length=aux[0], seconds=aux[1], part=aux[2])
 
     @property
     def cell_area(self) -> float:
@@ -236,11 +243,21 @@ class Workspace:
     def n_poses(self) -> int:
         return self.reachable.size
 
-    def _bits(self, mode):
-        if mode is None:
-            return self.reachable != 0
-        idx = self._mode_index(mode)
-        return (self.reachable >> np.uint8(idx)) & 1 == 1
+    def _row_blocks(self):
+        """Slices of x rows of about BLOCK_POSES poses: reductions over (nx, ny, na) in blocks keep
+        their temporaries small (a 10^8-pose sweep's bit masks would take 100 MB each)."""
+        nx = self.reachable.shape[0]
+        step = max(1, BLOCK_POSES // max(1, int(np.prod(self.reachable.shape[1:]))))
+        return [slice(i, min(i + step, nx)) for i in range(0, nx, step)]
+
+    def _reduce_bits(self, mode, reduce):
+        """``reduce(bits, axis=2)``, (nx, ny), of the (nx, ny, na) bits of ``mode`` (None: any
+        swept mode), block by block."""
+        mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
+        out = np.empty(self.reachable.shape[:2], bool)
+        for rows in self._row_blocks():
+            out[rows] = reduce(self.reachable[rows] & mask, axis=2)
+        return out
 
     def _mode_index(self, mode):
         hits = np.flatnonzero(self.modes == mode)
@@ -250,15 +267,16 @@ class Workspace:
 
     def constant_orientation(self, k: int, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable at alpha[k] in ``mode`` (None: in some swept mode)."""
-        return self._bits(mode)[:, :, k]
+        mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
+        return (self.reachable[:, :, k] & mask) != 0
 
     def maximal(self, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable for some swept alpha."""
-        return self._bits(mode).any(axis=2)
+        return self._reduce_bits(mode, np.any)
 
     def dexterous(self, mode: Optional[int] = None) -> np.ndarray:
         """(nx, ny) bool: reachable for every swept alpha (mode None: switching modes allowed)."""
-        return self._bits(mode).all(axis=2)
+        return self._reduce_bits(mode, np.all)
 
     def area(self, mask: np.ndarray) -> float:
         """Area of a (nx, ny) mask in the user's units squared (cell count x cell area; NaN
@@ -279,8 +297,13 @@ class Workspace:
 
     def summary(self) -> dict:
         reach = self.reachable
-        per_mode = {int(m): float(((reach >> np.uint8(k)) & 1).mean()) for k, m in enumerate(self.modes)}
-        return {"poses": int(reach.size), "reachable_any": float((reach != 0).mean()),
+        counts = np.zeros(len(self.modes), np.int64)
+        for rows in self._row_blocks():  # in blocks: no temporary the size of the bitmask
+            blk = reach[rows]
+            counts += [np.count_nonzero(blk & np.uint8(1 << k)) for k in range(len(self.modes))]
+        n = max(1, reach.size)
+        per_mode = {int(m): float(counts[k] / n) for k, m in enumerate(self.modes)}
+        return {"poses": int(reach.size), "reachable_any": float(np.count_nonzero(reach) / n),
                 "reachable_per_mode": per_mode, "seconds": self.seconds,
                 "maximal_area": self.area(self.maximal()), "dexterous_area": self.area(self.dexterous()),
                 "touches_edge": self.touches_edge}
@@ -289,6 +312,8 @@ class Workspace:
         """Write an .npz (atomically) with the maps, the grid and the robot geometry."""
         meta = {"robot": self.robot.to_dict(), "length": self.length, "seconds": self.seconds,
                 "format": "jaxik.Workspace/1"}
+        if self.part is not None:
+            meta["part"] = [int(v) for v in self.part]
         arrays = {n: np.asarray(getattr(self, n)) for n in self._ARRAYS}
         with atomic_path(path, suffix=".npz") as tmp:
             with open(tmp, "wb") as fh:
@@ -318,12 +343,62 @@ class Workspace:
                 arrays = {n: f[n] for n in cls._ARRAYS}
             robot = Manipulator(**meta["robot"])
             length, seconds = float(meta["length"]), float(meta["seconds"])
+            part = meta.get("part")
+            if part is not None:
+                part = tuple(int(v) for v in part)
+                if len(part) != 4:
+                    raise ValueError(f"part must be (index, count, row0, nx), got {part}")
         except _NotWorkspace:
             raise
         except (KeyError, TypeError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise bad(f"{type(err).__name__}: {err}") from None
         _check_shapes(arrays, bad)
-        return cls(robot, **arrays, length=length, seconds=seconds)
+        return cls(robot, **arrays, length=length, seconds=seconds, part=part)
+
+    @classmethod
+    def merge(cls, parts: Sequence["Workspace"]) -> "Workspace":
+        """The whole sweep from the strips of a sweep split over processes (any order): every
+        strip of one split, of one robot, y, alpha, modes, length and dtypes. The maps are
+        the strips' rows one after another, so they equal a one-process sweep's exactly;
+        ``seconds`` is the slowest strip's. ValueError for a missing, repeated or foreign strip."""
+        parts = list(parts)
+        if not parts:
+            raise ValueError("Workspace.merge: no parts given")
+        if any(p.part is None for p in parts):
+            raise ValueError("Workspace.merge: a workspace that is not a part of a split sweep "
+                             "(written by one process of 'jaxik sweep --distributed' or sweep(part=...))")
+        parts.sort(key=lambda p: p.part[0])
+        count, nx = parts[0].part[1], parts[0].part[3]
+        got = [p.part[0] for p in parts]
+        if any(p.part[1] != count or p.part[3] != nx for p in parts):
+            raise ValueError(f"Workspace.merge: parts of different splits: {[p.part for p in parts]}")
+        if got != list(range(count)):
+            missing = sorted(set(range(count)) - set(got))
+            repeated = sorted({k for k in got if got.count(k) > 1})
+            raise ValueError(f"Workspace.merge: a sweep split in {count} parts needs each once; "
+                             f"missing {missing}, repeated {repeated}")
+        first = parts[0]
+        for p in parts[1:]:
+            for name in ("y", "alpha", "modes"):
+                a, b = np.asarray(getattr(p, name)), np.asarray(getattr(first, name))
+                if a.shape != b.shape or not np.array_equal(a, b):
+                    raise ValueError(f"Workspace.merge: part {p.part[0]} has another {name} axis than part 0")
+            if p.robot.to_dict() != first.robot.to_dict() or p.length != first.length:
+                raise ValueError(f"Workspace.merge: part {p.part[0]} has another robot or length than part 0")
+            for name in cls._ARRAYS:
+                if getattr(p, name).dtype != getattr(first, name).dtype:
+                    raise ValueError(f"Workspace.merge: part {p.part[0]} has {name} of another dtype")
+        rows = 0
+        for p in parts:
+            if p.part[2] != rows:
+                raise ValueError(f"Workspace.merge: part {p.part[0]} starts at x row {p.part[2]}, expected {rows}")
+            rows += len(p.x)
+        if rows != nx:
+            raise ValueError(f"Workspace.merge: the parts hold {rows} x rows, the split sweep {nx}")
+        joined = {n: (np.asarray(getattr(first, n)) if n in ("y", "alpha", "modes")
+                      else np.concatenate([np.asarray(getattr(p, n)) for p in parts]))
+                  for n in cls._ARRAYS}
+        return cls(first.robot, **joined, length=first.length, seconds=max(p.seconds for p in parts))
 
 
 class _NotWorkspace(ValueError):
@@ -392,6 +467,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         q_min, q_max = (jnp.where(plus, e[0][:, None, :], e[1][:, None, :]) for e in (lo, hi))
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
+        valid_any = None
         q, valid = select_mode(robot, expand(q_p), expand(q_m), expand(reach), plus)  # (c, na, nm, 3), (c, na, nm)
         valid = valid & modes_ok(robot, q_p, q_m, X, Y, AL, plus)
         q = joint_readings(robot, q)
@@ -402,7 +478,6 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     share = jnp.mean(valid, axis=1, dtype=dt)
     never = ~jnp.any(valid, axis=1)[..., None]
     q_min, q_max = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
-    shape2 = bits.shape[:1]
     if not error_maps:
         return bits, share, q_min, q_max  # the sweep fills the error maps with NaN / -1
     dx, dy, r2, K, h = legs[3:]
@@ -410,16 +485,28 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
-    err = jnp.where(valid, rms_every_mode(rows, b)[..., sel], inf)     # (c, na, nm)
-    cond = jnp.where(valid, condition_every_mode(rows, b, length)[..., sel], inf)
-    flat = err.reshape(shape2 + (-1,))
-    k = jnp.argmin(flat, axis=-1)
-    best = jnp.take_along_axis(flat, k[..., None], -1)[..., 0]
+    # The least error over the modes first, pose by pose (the first mode of a tie, as a
+    # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
+    num, det = rms_terms_every_mode(rows, b)                          # 8 of (c, na) each
+    ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
+    err, jbest = None, None
+    for j, m in enumerate(modes):
+        v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)
+        if err is None:
+            err, jbest = v, jnp.zeros(v.shape, jnp.int8)
+        else:
+            better = v < err
+            err, jbest = jnp.where(better, v, err), jnp.where(better, jnp.int8(j), jbest)
+    k = jnp.argmin(err, axis=1)                                         # (c,)
+    best = jnp.take_along_axis(err, k[:, None], 1)[:, 0]
     found = jnp.isfinite(best)
-    nm = len(modes)
-    best_alpha = jnp.where(found, alphas[k // nm], jnp.nan)
-    best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[k % nm], -1).astype(jnp.int8)
-    best_cond = jnp.min(cond.reshape(shape2 + (-1,)), axis=-1)
+    best_alpha = jnp.where(found, alphas[k], jnp.nan)
+    jb = jnp.take_along_axis(jbest, k[:, None], 1)[:, 0]
+    best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[jb], -1).astype(jnp.int8)
+    # The least condition number likewise: over the modes pose by pose, then over alpha.
+    cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
+                                          for j, m in enumerate(modes)])
+    best_cond = jnp.min(cond, axis=1)
     return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
 
 
@@ -433,7 +520,7 @@ DEFAULT_CELLS = 200
 
 def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
           modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
-          devices=None, progress: bool = False, length=None, dtype=None) -> Workspace:
+          devices=None, progress: bool = False, length=None, dtype=None, part=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 
     Args:
@@ -446,36 +533,61 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
       alpha: a tuple (lo, hi, n), lo <= hi, for ``np.linspace(lo, hi, n)`` (ends included), or
         explicit points as a list or array.
       modes: working modes to sweep (default all 8, at most 8).
-      error_maps: also compute the positioning-error and condition maps (about 8-11x the time
-        on a 2-core CPU, measured at 10^8 poses: 2.1-3.1 against 20-26 Mposes/s).
+      error_maps: also compute the positioning-error and condition maps (7.3-8.0x the time on
+        a 2-core CPU, alternating in one process at 2.25e6 poses; 2.1-3.1 against 20-26
+        Mposes/s at 10^8 poses).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
         loop. Memory is the maps plus one call's outputs.
-      devices: devices to shard each chunk's cells over (default: all of ``jax.devices()``). On a
+      devices: devices to shard each chunk's cells over (default: ``jax.local_devices()``, this
+        process's devices, which is all of them in one process). On a
         CPU one device already spreads its fused loops over the cores; 2 forced host devices
         (``jax_num_cpu_devices``) on 2 cores made 10^8-pose sweeps 8-22% faster (measured), and
         the maps are identical.
       progress: show a tqdm progress bar.
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
+      part: (index, count) to sweep only strip ``index`` of ``count`` strips of x rows (rows
+        index nx // count .. (index + 1) nx // count); :meth:`Workspace.merge` joins the strips
+        into the whole sweep. Default: one strip per process under ``jax.distributed``
+        (``(jax.process_index(), jax.process_count())``), else the whole grid. Each process
+        then computes its strip on its own devices, without communication.
 
     Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
-    nx ny (na + 32 nm + 57) with float64; a grid whose maps exceed the available memory is
+    nx ny (na + 32 nm + 25) with float64; a grid whose maps exceed the available memory is
     refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
-    grid = _sweep_grid(robot, x, y, alpha, modes, dtype, length)
+    grid, strip = _sweep_grid(robot, x, y, alpha, modes, dtype, length, part)
     if chunk_poses is None:
         chunk_poses = 1 << 14 if error_maps else 1 << 16
     if int(chunk_poses) < 1:
         raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
-    devices = list(jax.devices() if devices is None else devices)
+    devices = list(jax.local_devices() if devices is None else devices)
     t0 = time.perf_counter()
     out = _run_sweep(robot, grid, int(chunk_poses), devices, error_maps, progress)
     seconds = time.perf_counter() - t0
     return Workspace(robot, grid.xs, grid.ys, grid.alphas, np.asarray(grid.modes, np.int8), **out,
-                     length=grid.length, seconds=seconds)
+                     length=grid.length, seconds=seconds, part=None if strip is None else strip[:4])
+
+
+def _strip(part, nx: int):
+    """(index, count, row0, nx, rows) of a sweep's strip, or None for the whole grid."""
+    if part is None:
+        if jax.process_count() == 1:
+            return None
+        part = (jax.process_index(), jax.process_count())
+    try:
+        index, count = (operator.index(v) for v in part)
+    except (TypeError, ValueError):
+        raise ValueError(f"sweep: part must be (index, count), two ints, got {part!r}") from None
+    if not (count >= 1 and 0 <= index < count):
+        raise ValueError(f"sweep: part (index, count) needs 0 <= index < count, got {part!r}")
+    if count > nx:
+        raise ValueError(f"sweep: {count} parts need at least as many x rows, got {nx}")
+    row0, row1 = index * nx // count, (index + 1) * nx // count
+    return index, count, row0, nx, row1 - row0
 
 
 class _Grid(NamedTuple):
@@ -489,8 +601,9 @@ class _Grid(NamedTuple):
     length: float
 
 
-def _sweep_grid(robot, x, y, alpha, modes, dtype, length) -> _Grid:
-    """Check the sweep's inputs (before any allocation) and build its axes."""
+def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None):
+    """Check the sweep's inputs (before any allocation) and build its axes: (grid, strip), the
+    grid's x axis only the strip's rows (see :func:`_strip`)."""
     check_robot(robot, "sweep")
     _refuse_traced("sweep", robot, x, y, alpha, length)
     _check_single_robot("sweep", robot)
@@ -503,14 +616,18 @@ def _sweep_grid(robot, x, y, alpha, modes, dtype, length) -> _Grid:
         raise ValueError(f"sweep: modes must be distinct ints in 0..7, got {modes}")
     dtype = jnp.dtype(dtype or jnp.result_type(float))
     nx, ny, na = (_axis_size(p) for p in specs)
-    _check_memory("sweep", sweep_memory(nx, ny, na, len(modes), dtype),
-                  f"the maps of a {nx} x {ny} x {na} grid in {len(modes)} modes")
+    strip = _strip(part, nx)
+    rows = nx if strip is None else strip[4]
+    _check_memory("sweep", sweep_memory(rows, ny, na, len(modes), dtype),
+                  f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes")
     xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
+    if strip is not None:
+        xs = xs[strip[2]:strip[2] + strip[4]]
     alphas = _axis_values("alpha", specs[2], False)
     length = float(characteristic_length(robot) if length is None else length)
     if not length > 0:
         raise ValueError(f"sweep: length must be positive, got {length}")
-    return _Grid(xs, ys, alphas, modes, dtype, length)
+    return _Grid(xs, ys, alphas, modes, dtype, length), strip
 
 
 def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, progress: bool) -> dict:
@@ -527,7 +644,6 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
     put = lambda v, s: jax.device_put(jnp.asarray(v, dtype), s)
     robot_d = jax.device_put(robot.astype(dtype), replicated)
     al_d, len_d = put(alphas, replicated), put(grid.length, replicated)
-    cell_xy = np.stack([v.ravel() for v in np.meshgrid(xs, ys, indexing="ij")])  # (2, nx ny)
 
     n_cells = nx * ny
     n_chunks = -(-n_cells // cells)
@@ -554,14 +670,30 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
     for k0, g in calls:
         # The last chunk repeats the last cell to fill it; the chunks past g are not computed.
         idx = np.minimum(np.arange(k0, k0 + cells * group), n_cells - 1)
-        xy = cell_xy[:, idx].reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
+        xy = np.stack([xs[idx // ny], ys[idx % ny]]).reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
         res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, error_maps)
+        if pending is None:
+            _release_freed_memory()  # the compiler's, before the maps fill up
         if pending is not None:
             collect(*pending)  # the previous call, while this one computes
         pending = (k0, g, res)
     if pending is not None:
         collect(*pending)
     return {k: v.reshape((nx, ny) + v.shape[1:]) for k, v in out.items()}
+
+
+def _release_freed_memory() -> None:
+    """Hand the C heap's freed memory back to the OS (glibc's malloc_trim; nothing elsewhere).
+
+    Compiling the error maps' kernel peaks at about 200-370 MB of heap that glibc then keeps;
+    without this, that stayed resident under the maps of a large sweep (measured: the
+    10^8-pose command line's peak 941 MiB, see benchmarks/sweep_memory.py)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError, TypeError):
+        pass
 
 
 class SingularityLoci(NamedTuple):

@@ -1,0 +1,71 @@
+"""Issue 22, the sweep at scale: the error maps reduced over modes first against the former
+reduction and the SVD, the bitmask reductions in blocks."""
+
+import numpy as np
+import pytest
+
+import jaxik
+import jaxik._workspace as W
+
+# The compiled shape of test_maps_match_pointwise_ik (13 x 11 cells, 7 alphas, 300-pose chunks).
+KW = dict(x=(-1, 2, 13), y=(-1, 2, 11), alpha=(-3, 3, 7), chunk_poses=300)
+
+
+def _old_reduction(robot, ws):
+    """The error maps as the sweep reduced them before issue 22: every mode's error and
+    condition number stacked (c, na, nm), then a flat argmin / min over (alpha, mode)."""
+    import jax.numpy as jnp
+
+    from jaxik._jacobians import condition_every_mode, rms_every_mode
+    from jaxik._legs import branch_rows, leg_geometry
+
+    X, Y, A = np.meshgrid(ws.x, ws.y, ws.alpha, indexing="ij")
+    legs, _ = leg_geometry(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(A))
+    rows, b = branch_rows(legs)
+    valid = np.asarray(jaxik.ik(robot, X, Y, A).valid)
+    err = np.where(valid, rms_every_mode(rows, b), np.inf).reshape(X.shape[:2] + (-1,))
+    cond = np.where(valid, condition_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
+    k = np.argmin(err, -1)
+    best = np.take_along_axis(err, k[..., None], -1)[..., 0]
+    found = np.isfinite(best)
+    return (best, np.where(found, ws.alpha[k // 8], np.nan), np.where(found, k % 8, -1), cond.min(-1),
+            (X, Y, A, valid))
+
+
+def test_error_maps_equal_the_former_reduction():
+    """Reduced over the modes pose by pose, then over alpha (no (c, na, nm) stacks): the same
+    maps as the former flat reduction, and the condition number as the SVD's."""
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
+    ws = jaxik.sweep(robot, **KW)
+    best, alpha, mode, cond, (X, Y, A, valid) = _old_reduction(robot, ws)
+    assert np.isfinite(best).any() and not np.isfinite(best).all()
+    np.testing.assert_allclose(ws.best_error, best, rtol=1e-15)
+    np.testing.assert_array_equal(ws.best_alpha, alpha)
+    np.testing.assert_array_equal(ws.best_mode, mode)
+    np.testing.assert_allclose(ws.best_cond, cond, rtol=1e-15)
+    sol = jaxik.ik(robot, X, Y, A)
+    qq = np.where(valid[..., None], np.asarray(sol.q), 0.0)
+    svd = np.where(valid, jaxik.singularity(robot, qq, X[..., None], Y[..., None], A[..., None]).cond, np.inf)
+    np.testing.assert_allclose(ws.best_cond, svd.reshape(13, 11, -1).min(-1), rtol=1e-6)
+
+
+def test_bitmask_reductions_in_blocks(monkeypatch):
+    """summary, maximal, dexterous and constant_orientation, block by block (3 x rows a block
+    here), equal the whole-array NumPy reductions."""
+    rng = np.random.default_rng(3)
+    ws = jaxik.Workspace(jaxik.Manipulator.paper(), np.arange(7.0), np.arange(5.0), np.linspace(0, 1, 4),
+                         np.array([1, 4, 6], np.int8), rng.integers(0, 8, (7, 5, 4)).astype(np.uint8),
+                         *[np.zeros(s) for s in ((7, 5, 3), (7, 5, 3, 3), (7, 5, 3, 3), (7, 5), (7, 5))],
+                         np.full((7, 5), -1, np.int8), np.zeros((7, 5)))
+    ws.reachable[:, :, 1] |= 1  # some cell dexterous in mode 1
+    monkeypatch.setattr(W, "BLOCK_POSES", 3 * 5 * 4)
+    assert [b.stop for b in ws._row_blocks()] == [3, 6, 7]
+    r = ws.reachable
+    for k, m in enumerate(ws.modes):
+        bit = (r >> k) & 1 == 1
+        assert np.array_equal(ws.maximal(m), bit.any(2)) and np.array_equal(ws.dexterous(m), bit.all(2))
+        assert np.array_equal(ws.constant_orientation(2, m), bit[:, :, 2])
+        assert ws.summary()["reachable_per_mode"][int(m)] == pytest.approx(bit.mean(), abs=1e-15)
+    assert np.array_equal(ws.maximal(), (r != 0).any(2)) and np.array_equal(ws.dexterous(), (r != 0).all(2))
+    assert ws.dexterous(1).any() and not ws.dexterous(1).all()
+    assert ws.summary()["reachable_any"] == pytest.approx((r != 0).mean(), abs=1e-15)
