@@ -48,29 +48,15 @@ def jacobian_parts(robot: Manipulator, q, x, y, alpha):
 
 def rms_every_mode(rows, b):
     """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`jaxik._legs.branch_rows`: the modes share the 12 cross products of row pairs (24 if each mode
-    built its own adjugate) and the 6 squared B_ii."""
-    pairs = {}  # (i, s_j, s_k): column i of adj(A) = r_j x r_k, (i, j, k) cyclic
-    for i in range(3):
-        j, k = (i + 1) % 3, (i + 2) % 3
-        for sj in (0, 1):
-            for sk in (0, 1):
-                pairs[i, sj, sk] = cross(rows[j][sj], rows[k][sk])
-    col2 = {key: c[0] * c[0] + c[1] * c[1] for key, c in pairs.items()}
-    b2 = [[v * v for v in leg] for leg in b]
-    out = []
-    for m in itertools.product((0, 1), repeat=3):  # the order of MODES
-        c0 = pairs[0, m[1], m[2]]
-        r0 = rows[0][m[0]]
-        det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
-        num = sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3))
-        out.append(jnp.sqrt(num) / jnp.abs(det))
-    return jnp.stack(out, -1)
+    :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`)."""
+    num, dets = rms_terms_every_mode(rows, b)
+    return jnp.stack([jnp.sqrt(n) / jnp.abs(d) for n, d in zip(num, dets)], -1)
 
 
 def rms_terms_every_mode(rows, b):
     """(num, det) of all 8 working modes, lists of 8 arrays (...) in :data:`jaxik.MODES`
-    order: |J_S|_F = sqrt(num) / |det| with the shared terms of :func:`rms_every_mode`."""
+    order, |J_S|_F = sqrt(num) / |det|: the modes share the 12 cross products of row pairs (24
+    if each mode built its own adjugate) and the 6 squared B_ii."""
     pairs = {}
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
