@@ -33,16 +33,30 @@ def check_writable_dir(folder) -> Path:
     return folder
 
 
-def output_target(path) -> Path:
+def output_target(path, create: bool = False) -> Path:
     """The file a write to ``path`` replaces: ``path`` itself, or a symlink's final target
     (written through, the link kept). ValueError if that is a folder or its folder cannot
-    be written (created if needed)."""
+    be written. A missing folder is checked through its nearest existing parent and created
+    only with ``create`` (at write time, so a command that fails before it leaves none)."""
     path = Path(path)
     if os.path.islink(path):
         path = Path(os.path.realpath(path))
     if path.is_dir():
         raise ValueError(f"{str(path)!r} is a folder, not a file")
-    check_writable_dir(path.parent if str(path.parent) else ".")
+    folder = path.parent if str(path.parent) else Path(".")
+    if create or folder.exists():
+        check_writable_dir(folder)
+    else:
+        top = folder
+        while not top.parent.exists() and top.parent != top.parent.parent:
+            top = top.parent
+        if not top.parent.is_dir():
+            raise ValueError(f"cannot create output folder {str(folder)!r}: {str(top.parent)!r} is a file")
+        try:  # a probe: access() says yes as root and on file systems like /proc that refuse
+            top.mkdir()
+            top.rmdir()
+        except OSError as err:
+            raise ValueError(f"cannot create output folder {str(folder)!r}: {err.strerror}") from None
     return path
 
 
@@ -54,7 +68,7 @@ def atomic_path(path, suffix=None):
     while the write is in progress, listed for :func:`remove_pending` (a signal handler's
     last resort). A symlink at ``path`` is written through: its target is replaced.
     """
-    path = output_target(path)
+    path = output_target(path, create=True)
     suffix = path.suffix if suffix is None else suffix
     while True:  # the name is registered before the file exists, so no signal can orphan it
         tmp = str(path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}")

@@ -113,7 +113,10 @@ def jacobians(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike,
     is J = A^-1 B (:func:`forward_jacobian`).
 
     q: (*batch, 3) joint readings (the robot's ``joint_offsets`` added, as everywhere); x, y,
-    alpha broadcast against batch. Returns A, B: (*batch, 3, 3).
+    alpha broadcast against batch. Returns A, B: (*batch, 3, 3). q and the pose must close
+    (from :func:`jaxik.ik` or :func:`jaxik.fk`): nothing checks it, and for a configuration
+    that does not close the matrices describe no mechanism (:func:`jaxik.closure_residual`
+    says how far it is).
     """
     return _jacobians_jit(*_configuration(robot, q, x, y, alpha, "jacobians"))
 

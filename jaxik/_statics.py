@@ -244,7 +244,9 @@ def joint_torques(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayL
 
     q: (*batch, 3) joint readings (as :func:`jaxik.ik` returns them); x, y, alpha broadcast;
     wrench: (..., 3) as (f_x, f_y, m), the force at S and the moment about S, broadcast against
-    the batch. Returns tau (*batch, 3), force x length; inf or NaN where det A = 0.
+    the batch. Returns tau (*batch, 3), force x length; inf or NaN where det A = 0. q and the
+    pose must close (from ik or fk; not checked, see :func:`jaxik.jacobians`); use
+    :func:`pose_torques` to start from a pose alone.
 
     >>> import jaxik
     >>> robot = jaxik.Manipulator.paper()

@@ -481,7 +481,7 @@ def _csv_columns(path, required, optional, names):
     cols = [header.index(h) for h in need]
     table = []
     for n, r in rows[1:]:
-        if len(r) < len(header):
+        if len(r) != len(header):
             raise UsageError(f"{path}, line {n}: {len(r)} cells for a header of {len(header)}")
         table.append([_cell(r[c], path, n, h) for c, h in zip(cols, need)])
     return np.array(table, float).reshape(-1, len(need))
@@ -939,8 +939,6 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK):
 
     if source != "-" and Path(source).suffix == ".npz":
         arrays = _npz_columns(source, columns)
-        if len(arrays) == 0:
-            raise UsageError(f"{source}: no rows")
         yield None
         for k in range(0, len(arrays), chunk):
             yield arrays[k:k + chunk]
@@ -971,7 +969,7 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK):
         for r in reader:
             if not r or not "".join(r).strip() or r[0].lstrip().startswith("#"):
                 continue
-            if len(r) < width:
+            if len(r) != width:
                 raise UsageError(f"{name}, line {reader.line_num}: {len(r)} cells for a header of {width}")
             try:
                 cells = [r[i].strip() for i in idx]
@@ -979,6 +977,12 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK):
                     raise ValueError
                 values = [float(c) for c in cells]
             except ValueError:
+                values = None
+            if values is not None and not all(math.isfinite(v) for v in values):
+                bad = next(c for c, v in zip(columns, values) if not math.isfinite(v))
+                raise UsageError(f"{name}, line {reader.line_num}, column {bad}: "
+                                 f"{r[idx[columns.index(bad)]].strip()!r} overflows")
+            if values is None:
                 bad = next(c for i, c in zip(idx, columns) if not match(r[i].strip()))
                 raise UsageError(f"{name}, line {reader.line_num}, column {bad}: bad number "
                                  f"{r[idx[columns.index(bad)]]!r} (plain decimals only)") from None
@@ -989,8 +993,6 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK):
                 buf = []
         if buf:
             yield np.array(buf, float)
-        elif rows_seen == 0:
-            raise UsageError(f"{name}: a header but no rows")
     except UnicodeDecodeError:
         raise UsageError(f"{name}: not a UTF-8 text file (CSV)") from None
     finally:
@@ -1080,7 +1082,7 @@ def _run_rows(args, command, robot, inputs, preamble=()):
             start += len(data)
         writer.close()
     if args.out:
-        print(f"{command}: {start} inputs; wrote {args.out}", file=sys.stderr)
+        print(f"{command}: {start} input{'' if start == 1 else 's'}; wrote {args.out}", file=sys.stderr)
     return 0
 
 
@@ -1099,6 +1101,9 @@ def _batch_args(args, command):
         if args.format is not None and suffix != ".txt" and suffix != f".{args.format}":
             raise UsageError(f"--format {args.format} does not match --out {args.out}")
         _output_file(args.out, Path(args.out).suffix)
+        if args.input not in (None, "-") and Path(args.input).exists() and Path(args.out).exists() \
+                and os.path.samefile(args.input, args.out):
+            raise UsageError(f"--out {args.out} is the --input file: the results would replace the inputs")
 
 
 def _add_batch_args(p, columns):

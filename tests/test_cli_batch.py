@@ -226,7 +226,8 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
     monkeypatch.chdir(tmp_path)
     files = {"empty.csv": "", "header.csv": "x,y,alpha\n", "cols.csv": "x,y\n1,2\n",
              "nan.csv": "x,y,alpha\n0.5,0.3,0.1\n0.5,nan,0.1\n", "text.csv": "x,y,alpha\n0.5,0.3,abc\n",
-             "short.csv": "x,y,alpha\n0.5,0.3\n", "twice.csv": "x,y,alpha,x\n1,2,3,4\n"}
+             "short.csv": "x,y,alpha\n0.5,0.3\n", "twice.csv": "x,y,alpha,x\n1,2,3,4\n",
+             "long.csv": "x,y,alpha\n1,000.5,0.3,0\n", "huge.csv": "x,y,alpha\n0.5,0.3,1e400\n"}
     for name, text in files.items():
         (tmp_path / name).write_text(text)
     (tmp_path / "bin.csv").write_bytes(b"x,y,alpha\n\xff\xfe\x00\n")
@@ -237,7 +238,9 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
     (tmp_path / "late.csv").write_text("x,y,alpha\n" + rows + "\n0.5,0.3,oops\n")
     before = set(os.listdir(tmp_path))
     for args, msg in [(["ik", "--input", "empty.csv"], "empty"),
-                      (["ik", "--input", "header.csv"], "no rows"),
+                      (["ik", "--input", "long.csv"], "4 cells for a header of 3"),
+                      (["ik", "--input", "huge.csv"], "column alpha: '1e400' overflows"),
+                      (["ik", "--input", "cols.csv", "--out", "new/dir/r.csv"], "missing alpha"),
                       (["ik", "--input", "cols.csv"], "missing alpha"),
                       (["ik", "--input", "nan.csv"], "line 3, column y: bad number 'nan'"),
                       (["ik", "--input", "text.csv"], "column alpha: bad number"),
@@ -257,10 +260,12 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
         code, out, err = main_in_process(args, capsys)
         lines = err.strip().splitlines()
         assert code == 2 and len(lines) == 1 and msg in lines[0] and "Traceback" not in err, (args, err)
-    assert set(os.listdir(tmp_path)) == before, "nothing written"
-    # and through the console script
-    out = cli("ik", "--input", "header.csv", cwd=tmp_path)
-    assert out.returncode == 2 and out.stderr.startswith("jaxik: error: header.csv: a header but no rows"), out.stderr
+    assert set(os.listdir(tmp_path)) == before, "nothing written (no folder either)"
+    code, out, err = main_in_process(["ik", "--input", "late.csv", "--out", "late.csv"], capsys)
+    assert code == 2 and "is the --input file" in err
+    # a header without rows is an empty result, through the console script
+    out = cli("ik", "--input", "header.csv", "--format", "json", cwd=tmp_path)
+    assert out.returncode == 0 and json.loads(out.stdout)["rows"] == [], out.stderr
 
 
 def test_readme_batch_examples_are_real(tmp_path, monkeypatch, capsys):
