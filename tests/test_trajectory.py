@@ -279,9 +279,11 @@ def test_infeasible_samples_put_no_nan_into_gradients():
     assert np.all(np.asarray(g_all)[~v] == 0)
 
 
-def rms_safe_public(robot, x, y, alpha, mode):
-    """rms_safe = |J_S|_F (1 + (cond / 10)^2) from the public IK, error and SVD condition number."""
-    q = jaxik.ik(robot, x, y, alpha, mode=mode).q
+def rms_safe_public(robot, x, y, alpha):
+    """rms_safe = |J_S|_F (1 + (cond / 10)^2) of every mode (..., 8) from the public IK, error
+    and SVD condition number (one compilation per shape, all modes at once)."""
+    x, y, alpha = (np.asarray(v, float)[..., None] for v in np.broadcast_arrays(x, y, alpha))
+    q = jaxik.ik(robot, x[..., 0], y[..., 0], alpha[..., 0]).q
     cond = np.asarray(jaxik.singularity(robot, q, x, y, alpha).cond)
     return np.asarray(jaxik.positioning_error(robot, q, x, y, alpha)) * (1 + (cond / 10) ** 2)
 
@@ -303,20 +305,19 @@ def test_tracked_optimal_orientation_is_a_continuous_local_optimum():
     # Where it starts afresh it is the global optimum: at or below a brute-force scan of the
     # criterion (evaluated independently) over 1440 orientations x 8 modes, and near its best.
     grid = np.linspace(-np.pi, np.pi, 1440, endpoint=False)
-    for k in np.flatnonzero(restart):
-        brute = np.nanmin(np.stack([rms_safe_public(robot, x[k], y[k], grid, mode) for mode in range(8)]))
-        assert brute * (1 - 1e-3) <= cost[k] <= brute * (1 + 1e-12)
+    ks = np.flatnonzero(restart)
+    brute = np.nanmin(rms_safe_public(robot, x[ks, None], y[ks, None], grid[None, :]), axis=(1, 2))
+    assert np.all(brute * (1 - 1e-3) <= cost[ks]) and np.all(cost[ks] <= brute * (1 + 1e-12))
     # One mode and a continuous orientation along each stretch.
     for part in (slice(0, 20), slice(23, T)):
         assert len(np.unique(m[part])) == 1
         assert np.abs(np.diff(a[part])).max() < 0.1
     # Each sample is a local minimum of the criterion evaluated independently (SVD condition).
-    for mode in np.unique(m[v]):
-        k = np.flatnonzero(v & (m == mode))
-        here = rms_safe_public(robot, x[k], y[k], a[k], int(mode))
-        assert_close(cost[k], here, 0, rtol=1e-9, what="cost")
-        for d in (-1e-4, 1e-4):
-            assert np.all(here <= rms_safe_public(robot, x[k], y[k], a[k] + d, int(mode)) * (1 + 1e-12)), d
+    k = np.flatnonzero(v)
+    around = rms_safe_public(robot, x[k, None], y[k, None], a[k, None] + np.array([0.0, -1e-4, 1e-4]))
+    around = np.take_along_axis(around, m[k][:, None, None].astype(int), -1)[..., 0]   # (n, 3) in its mode
+    assert_close(cost[k], around[:, 0], 0, rtol=1e-9, what="cost")
+    assert np.all(around[:, :1] <= around[:, 1:] * (1 + 1e-12))
     q = np.asarray(pp.q)[v]
     res = jaxik.closure_residual(robot, q, x[v], y[v], a[v])
     assert np.abs(np.asarray(res)).max() < 1e-12
