@@ -753,7 +753,7 @@ OUTPUT_COLUMNS = {
                  ("mode", "int"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("cost", "float"),
                  ("rule", "str"), ("reason", "str")),
 }
-FORMATS = ("table", "csv", "json")
+FORMATS = ("table", "csv", "json", "npz")
 
 
 def _float_text(f32):
@@ -851,6 +851,32 @@ def _padded(v, start):
     if start == 0 or n == BATCH_CHUNK:
         return v
     return np.concatenate([v, np.broadcast_to(v[:1], (BATCH_CHUNK - n,) + v.shape[1:])])
+
+
+class _NpzWriter:
+    """Collects the output rows and writes them as one .npz (a 1-D array per column, text
+    columns as unicode; no pickles) when closed: unlike the text formats it holds every row in
+    memory until then."""
+
+    def __init__(self, path, command, f32):
+        self.path, self.columns, self.f32 = path, OUTPUT_COLUMNS[command], f32
+        self.parts = {c: [] for c, _ in self.columns}
+        self.count = 0
+
+    def write(self, cols):
+        import numpy as np
+
+        kinds = {"str": np.str_, "bool": np.bool_, "int": np.int64, "float": np.float32 if self.f32 else np.float64}
+        for c, k in self.columns:
+            self.parts[c].append(np.asarray(cols[c], kinds[k]))
+        self.count += len(self.parts[self.columns[0][0]][-1])
+
+    def close(self):
+        import numpy as np
+
+        arrays = {c: (np.concatenate(v) if v else np.zeros(0)) for c, v in self.parts.items()}
+        with open(self.path, "wb") as fh:
+            np.savez(fh, **arrays)
 
 
 class _Writer:
@@ -1044,7 +1070,7 @@ def _output_format(args):
     fmt = args.format
     if fmt is None:  # from --out's suffix, else a table
         suffix = Path(args.out).suffix.lower() if args.out else ""
-        fmt = {".csv": "csv", ".json": "json"}.get(suffix, "table")
+        fmt = {".csv": "csv", ".json": "json", ".npz": "npz"}.get(suffix, "table")
     return fmt
 
 
@@ -1067,10 +1093,11 @@ def _run_rows(args, command, robot, inputs, preamble=()):
     with contextlib.ExitStack() as stack:
         if args.out:
             tmp = stack.enter_context(atomic_path(Path(args.out)))
-            stream = stack.enter_context(open(tmp, "w", newline=""))
+        if fmt == "npz":
+            writer = _NpzWriter(tmp, command, f32)
         else:
-            stream = sys.stdout
-        writer = _Writer(stream, command, fmt, f32, preamble)
+            stream = stack.enter_context(open(tmp, "w", newline="")) if args.out else sys.stdout
+            writer = _Writer(stream, command, fmt, f32, preamble)
         start = 0
         for data in chunks:
             data = np.asarray(data, dtype)
@@ -1094,10 +1121,12 @@ def _batch_args(args, command):
         raise UsageError(f"give either {' '.join(names)} or --input, not both")
     if args.input is None and any(v is None for v in given):
         raise UsageError(f"the arguments {' '.join(names)} are required (or --input FILE)")
+    if args.format == "npz" and (args.out is None or Path(args.out).suffix.lower() != ".npz"):
+        raise UsageError("--format npz needs --out FILE.npz (a binary file, not standard output)")
     if args.out is not None:
         suffix = Path(args.out).suffix.lower()
-        if suffix not in (".csv", ".json", ".txt"):
-            raise UsageError(f"--out must end in .csv, .json or .txt (a table), got {args.out}")
+        if suffix not in (".csv", ".json", ".txt", ".npz"):
+            raise UsageError(f"--out must end in .csv, .json, .npz or .txt (a table), got {args.out}")
         if args.format is not None and suffix != ".txt" and suffix != f".{args.format}":
             raise UsageError(f"--format {args.format} does not match --out {args.out}")
         _output_file(args.out, Path(args.out).suffix)
@@ -1112,9 +1141,10 @@ def _add_batch_args(p, columns):
                    "(other columns ignored), '-' for standard input, or an .npz with 1-D arrays of those names; "
                    "read, solved and written in chunks (default: none, the positional values)")
     g.add_argument("--format", choices=FORMATS, default=None,
-                   help="output: a text table, CSV, or JSON (NaN as null); one row per input and mode with its "
+                   help="output: a text table, CSV, JSON (NaN as null) or .npz (with --out; one array per column, "
+                   "held in memory until written); one row per input and mode with its "
                    "validity and the reason when invalid (default: from --out's suffix, else table)")
-    g.add_argument("--out", metavar="FILE", help="write to FILE (.csv, .json, or .txt for a table; atomically: "
+    g.add_argument("--out", metavar="FILE", help="write to FILE (.csv, .json, .npz, or .txt for a table; atomically: "
                    "nothing there unless complete) instead of standard output (default: standard output)")
 
 

@@ -253,7 +253,7 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
                       (["ik", "0.5", "0.3", "0.1", "--input", "header.csv"], "not both"),
                       (["ik", "0.5", "0.3"], "required"),
                       (["fk", "--input", "empty.csv", "--out", "/proc/no/r.csv"], "output folder"),
-                      (["fk", "0", "0", "0", "--out", "r.npz"], "must end in"),
+                      (["fk", "0", "0", "0", "--out", "r.npy"], "must end in"),
                       (["fk", "0", "0", "0", "--out", "r.json", "--format", "csv"], "does not match"),
                       (["position", "--input", "cols.csv", "--criterion", "limits"], "joint_limits"),
                       (["ik", "--input", "late.csv", "--out", "late_out.csv"], "line 9002")]:
@@ -312,3 +312,27 @@ def test_readme_batch_examples_are_real(tmp_path, monkeypatch, capsys):
         ran += 1
     assert ran == 3
     strict_json((tmp_path / "res.json").read_text())
+
+
+def test_npz_output_holds_every_row(tmp_path, monkeypatch, capsys):
+    """--out FILE.npz: one array per column (text as unicode, no pickles), the rows of the CSV."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "p.csv").write_text("x,y,alpha\n0.5,0.3,0.1\n2.5,0.0,0.0\n")
+    code, out, err = main_in_process(["ik", "--input", "p.csv", "--out", "r.npz"], capsys)
+    assert code == 0, err
+    robot = jaxik.Manipulator.paper()
+    ref = jaxik.ik(robot, np.array([0.5, 2.5]), np.array([0.3, 0.0]), np.array([0.1, 0.0]), reasons=True)
+    with np.load(tmp_path / "r.npz", allow_pickle=False) as z:
+        assert list(z.files) == ["row", "x", "y", "alpha", "mode", "signs", "valid", "q1", "q2", "q3", "reason"]
+        assert z["row"].tolist() == [0] * 8 + [1] * 8 and z["mode"].tolist() == list(range(8)) * 2
+        np.testing.assert_array_equal(z["valid"], np.asarray(ref.valid).reshape(-1))
+        q = np.stack([z["q1"], z["q2"], z["q3"]], -1)
+        np.testing.assert_allclose(q, np.asarray(ref.q).reshape(-1, 3), rtol=0, atol=1e-12)
+        from jaxik._constraints import describe_failures
+
+        assert z["reason"].tolist() == [describe_failures(f) for f in np.asarray(ref.failed).reshape(-1, 3)]
+        assert z["reason"][8].startswith("leg 1: reach") and z["reason"][0] == ""
+    for args, msg in [(["ik", "0.5", "0.3", "0.1", "--format", "npz"], "needs --out"),
+                      (["ik", "0.5", "0.3", "0.1", "--format", "npz", "--out", "r.txt"], "needs --out")]:
+        code, out, err = main_in_process(args, capsys)
+        assert code == 2 and msg in err, err
