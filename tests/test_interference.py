@@ -313,11 +313,14 @@ def test_every_mask_agrees_with_configuration_failures(constrained):
     # position-only IK: every configuration returned is one ik accepts
     px, py = ws.x[::3, None], ws.y[None, ::3]
     pos = jaxik.ik_position(robot, px, py, batch_size=16)
-    check = jaxik.ik(robot, px, py, np.where(pos.valid, pos.alpha, 0.0))
+    # (one ik call, one compilation: the chosen orientation, then a scan of 73)
+    alphas = np.concatenate([np.where(pos.valid, pos.alpha, 0.0)[..., None],
+                             np.broadcast_to(np.linspace(-np.pi, np.pi, 73), px.shape[:1] + py.shape[1:] + (73,))], -1)
+    both = np.asarray(jaxik.ik(robot, px[..., None], py[..., None], alphas).valid)   # (nx, ny, 74, 8)
+    check, scan = both[..., 0, :], both[..., 1:, :]
     v, mode = np.asarray(pos.valid), np.maximum(np.asarray(pos.mode), 0)
-    assert v.sum() > 3 and np.all(np.take_along_axis(np.asarray(check.valid), mode[..., None], -1)[..., 0][v])
+    assert v.sum() > 3 and np.all(np.take_along_axis(check, mode[..., None], -1)[..., 0][v])
     # ... and it finds one wherever some scanned orientation is valid in some mode
-    scan = np.asarray(jaxik.ik(robot, px[..., None], py[..., None], np.linspace(-np.pi, np.pi, 73)).valid)
     assert np.all(v[scan.any((-1, -2))])
 
 

@@ -223,12 +223,12 @@ for k in range(5):
             md("## Designing a robot for its workspace volume\n"
                "The exact (x, y, alpha) workspace volume over alpha in [-pi/4, pi/4] (Green's theorem "
                "on the annulus arcs, integrated over alpha: no grid), maximised by `jaxik.design.optimize` "
-               "over a symmetric layout with the crank + coupler length fixed at 2: 16 starts of projected "
+               "over a symmetric layout with the crank + coupler length fixed at 2: 8 starts of projected "
                "Adam in one jitted, vmapped call. Then the maximal and dexterous workspaces before and after."),
             code("""family = jaxik.design.budget_family(2.0)  # theta: base side, crank share of the budget, platform radius
 volume = lambda r: jaxik.orientation_volume(r, (-np.pi / 4, np.pi / 4))
 res = jaxik.design.optimize(volume, family, (np.array([0.3, 0.05, 0.05]), np.array([3.0, 0.95, 1.0])),
-                            starts=16, steps=200)
+                            starts=8, steps=100)
 print('volume before', float(volume(robot)), 'after', float(res.value))
 print('base side, crank share, platform radius:', np.round(np.asarray(res.theta), 4))"""),
             code("plot.design_maps(robot, res.robot, (-np.pi / 4, np.pi / 4), n=61)", figure=True),
