@@ -1030,8 +1030,8 @@ def _open_text(path):
     p = Path(path)
     if not p.exists():
         raise UsageError(f"input file not found: {path}")
-    if not p.is_file():
-        raise UsageError(f"input file {path} is not a regular file")
+    if p.is_dir():  # a pipe (--input <(cmd)) or a device streams like standard input
+        raise UsageError(f"input file {path} is a folder")
     try:
         return open(p, newline="", encoding="utf-8-sig")
     except OSError as err:

@@ -336,3 +336,19 @@ def test_npz_output_holds_every_row(tmp_path, monkeypatch, capsys):
                       (["ik", "0.5", "0.3", "0.1", "--format", "npz", "--out", "r.txt"], "needs --out")]:
         code, out, err = main_in_process(args, capsys)
         assert code == 2 and msg in err, err
+
+
+def test_input_from_a_pipe_and_a_folder(tmp_path, capsys):
+    """--input <(cmd): a named pipe streams like standard input; a folder is refused."""
+    import threading
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_text("X,Y,Alpha\n0.5,0.3,0.1\n"))
+    writer.start()
+    code, out, err = main_in_process(["ik", "--input", str(fifo), "--format", "csv"], capsys)
+    writer.join()
+    assert code == 0, err
+    assert len(out.splitlines()) == 9 and out.splitlines()[1].startswith("0,0.5,0.3,0.1,0,+++,True,")
+    code, out, err = main_in_process(["ik", "--input", str(tmp_path)], capsys)
+    assert code == 2 and "is a folder" in err
