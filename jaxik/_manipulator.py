@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._numerics import JOINT_LIMIT_MAX
+from ._numerics import JOINT_LIMIT_MAX, wrap_angle
 
 _GEOMETRY = ("base", "crank", "coupler", "platform")
 #: Optional per-leg properties of a built robot (None: not modelled), in pytree order after
@@ -329,9 +329,7 @@ def joint_readings(robot: Manipulator, q):
     to (-pi, pi] (where q is in (-pi, pi]; NaN stays NaN)."""
     if robot.joint_offsets is None:
         return q
-    r = q - jnp.asarray(robot.joint_offsets, jnp.result_type(q))
-    r = jnp.remainder(r + jnp.pi, 2 * jnp.pi) - jnp.pi
-    return jnp.where(r <= -jnp.pi, jnp.pi, r)
+    return wrap_angle(q - jnp.asarray(robot.joint_offsets, jnp.result_type(q)))
 
 
 def elbows(robot: Manipulator, q):
