@@ -449,42 +449,15 @@ def cmd_figures(args):
 _CELL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
-def _cell(text, path, line, name):
-    """A measurement cell: a plain decimal number (no '1_000', 'nan', 'inf', 'pi', hex)."""
-    t = text.strip()
-    if not _CELL.fullmatch(t):
-        raise UsageError(f"{path}, line {line}, column {name}: bad number {text!r} (plain decimals only)")
-    v = float(t)
-    if not math.isfinite(v):
-        raise UsageError(f"{path}, line {line}, column {name}: {text!r} overflows")
-    return v
-
-
-def _csv_columns(path, required, optional, names):
-    """The columns ``required`` and those of ``optional`` the header names (N, k) from a CSV
-    (UTF-8, a byte-order mark allowed; blank and # lines skipped; cells plain decimals)."""
+def _csv_columns(path, required, optional=()):
+    """The columns ``required`` and those of ``optional`` the header names, (N, k), from a whole
+    CSV, read by the batch reader (:func:`_input_chunks`: the same header, cell and line rules)."""
     import numpy as np
 
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        rows = [(n, r) for n, r in enumerate(csv.reader(fh), 1)
-                if r and "".join(r).strip() and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise UsageError(f"{path}: empty file")
-    header = [h.strip().lower() for h in rows[0][1]]
-    need = tuple(required) + tuple(h for h in optional if h in header)
-    missing = [h for h in need if h not in header]
-    if missing:
-        raise UsageError(f"{path}: the header must name {names}; missing {', '.join(missing)}")
-    twice = [h for h in need if header.count(h) > 1]
-    if twice:
-        raise UsageError(f"{path}: the header names {', '.join(twice)} more than once")
-    cols = [header.index(h) for h in need]
-    table = []
-    for n, r in rows[1:]:
-        if len(r) != len(header):
-            raise UsageError(f"{path}, line {n}: {len(r)} cells for a header of {len(header)}")
-        table.append([_cell(r[c], path, n, h) for c, h in zip(cols, need)])
-    return np.array(table, float).reshape(-1, len(need))
+    chunks = _input_chunks(str(path), tuple(required), optional=tuple(optional))
+    next(chunks)                                     # the header
+    parts = list(chunks)
+    return np.concatenate(parts) if parts else np.zeros((0, len(required)))
 
 
 def read_measurements(path):
@@ -510,8 +483,7 @@ def read_measurements(path):
                                  f"{', '.join(str(a.dtype) for a in (q, pose) if a.dtype.kind not in 'iuf')}")
             q, pose = np.asarray(q, float), np.asarray(pose, float)
         else:
-            table = _csv_columns(path, ("q1", "q2", "q3", "x", "y"), ("alpha",),
-                                 "q1, q2, q3, x, y (and alpha if measured)")
+            table = _csv_columns(path, ("q1", "q2", "q3", "x", "y"), ("alpha",))
             q, pose = table[:, :3], table[:, 3:]
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
@@ -718,7 +690,7 @@ def cmd_animate(args):
     if not path.is_file():
         raise UsageError(f"pose file not found or not a file: {path}")
     try:
-        pose = _csv_columns(path, ("x", "y", "alpha"), (), "x, y, alpha")
+        pose = _csv_columns(path, ("x", "y", "alpha"))
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
     except UnicodeDecodeError:
@@ -956,11 +928,12 @@ class _Writer:
 _INPUT_CELL = _CELL
 
 
-def _input_chunks(source, columns, chunk=BATCH_CHUNK):
+def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=()):
     """Chunks (k <= chunk, len(columns)) float arrays of the inputs: a CSV (named header
     columns, any order, other columns ignored; '-' standard input) or an .npz (1-D arrays of
     those names). The header (or the arrays) are checked before the first chunk is yielded; a
-    bad cell raises UsageError naming its line."""
+    bad cell raises UsageError naming its line. A CSV's chunks also hold the columns of
+    ``optional`` its header names, after ``columns``."""
     import numpy as np
 
     if source != "-" and Path(source).suffix == ".npz":
@@ -981,6 +954,7 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK):
                 break
         if header is None:
             raise UsageError(f"{name}: empty (expected a header naming {', '.join(columns)})")
+        columns = tuple(columns) + tuple(c for c in optional if c in header)
         missing = [c for c in columns if c not in header]
         if missing:
             raise UsageError(f"{name}: the header must name {', '.join(columns)}; missing {', '.join(missing)} "
