@@ -22,8 +22,48 @@ def machine() -> str:
         pass
     import scipy
 
-    return (f"{cpu}; {os.cpu_count()} cores; {jax.devices()[0].platform} x{len(jax.devices())}; "
+    dev = jax.devices()[0]
+    kind = "" if dev.platform == "cpu" else f" ({dev.device_kind})"
+    return (f"{cpu}; {os.cpu_count()} cores; {dev.platform}{kind} x{len(jax.devices())}; "
             f"Python {sys.version.split()[0]}, jax {jax.__version__}, numpy {np.__version__}, scipy {scipy.__version__}")
+
+
+def add_device_option(ap):
+    """``--device PLATFORM``: run jaxik on that JAX platform (cpu, gpu, tpu); baselines stay on the CPU."""
+    ap.add_argument("--device", default=None, metavar="PLATFORM",
+                    help="JAX platform to run jaxik on: cpu, gpu (cuda), tpu (default: JAX's default device)")
+
+
+def use_device(platform_name):
+    """Select the JAX platform before any array exists (a no-op for None); fails loudly when the
+    platform is missing, instead of silently timing the CPU."""
+    if platform_name is None:
+        return
+    jax.config.update("jax_platforms", platform_name)
+    try:
+        jax.devices()
+    except RuntimeError as err:
+        raise SystemExit(f"--device {platform_name}: no such JAX platform here ({err})") from None
+
+
+def steady_heap():
+    """Keep freed buffers in the process (glibc only; else a no-op), so that each timed call
+    reuses memory instead of taking fresh pages from the OS.
+
+    Without this, glibc hands buffers over 32 MiB (and trims the heap) back to the OS after each
+    call, and the next call's first touches page-fault: on this project's VM that costs up to
+    10x the write-only floor's compute and varies from run to run (measured in benchmarks/ik.py:
+    0.7-10 ms for the floor's 19 MB). Returns whether it took effect.
+    """
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+        return all(libc.mallopt(k, v) == 1 for k, v in (
+            (M_TRIM_THRESHOLD, 2**30), (M_TOP_PAD, 2**26), (M_MMAP_THRESHOLD, 2**25)))
+    except (OSError, AttributeError):
+        return False
 
 
 def block(out):
@@ -44,6 +84,18 @@ def timeit(fn, repeat=5):
 
 def alternate(fns: dict, repeat=5):
     """Time several functions alternately in the same process (median each), seconds."""
+    return {k: statistics.median(v) for k, v in alternate_rounds(fns, repeat).items()}
+
+
+def ratio_rounds(times: dict, num: str, den: str):
+    """Median, min and max over rounds of times[num][r] / times[den][r] (from :func:`alternate_rounds`):
+    each round's ratio comes from runs seconds apart, so a slow phase of a shared machine cancels."""
+    r = [a / b for a, b in zip(times[num], times[den])]
+    return statistics.median(r), min(r), max(r)
+
+
+def alternate_rounds(fns: dict, repeat=5):
+    """Wall times (seconds) of several functions run alternately, ``repeat`` rounds: {name: [t per round]}."""
     for fn in fns.values():
         block(fn())
     times = {k: [] for k in fns}
@@ -52,7 +104,7 @@ def alternate(fns: dict, repeat=5):
             t0 = time.perf_counter()
             block(fn())
             times[k].append(time.perf_counter() - t0)
-    return {k: statistics.median(v) for k, v in times.items()}
+    return times
 
 
 def table(rows, headers):

@@ -1,12 +1,13 @@
 """IK throughput: jaxik.ik (8 modes) against vectorised NumPy and a scalar-Python loop.
 
-python benchmarks/ik.py [--n 100000] [--scaling [--plot FILE.png]]
+python benchmarks/ik.py [--n 100000] [--rounds 15] [--device gpu] [--scaling [--plot FILE.png]]
 
 --scaling adds poses/s against batch size (10^2 ... 10^7) and against the number of forced
 host devices (1, 2, 4; one subprocess each, the batch sharded over them).
 """
 
 import argparse
+import statistics
 import time
 
 import jax
@@ -16,7 +17,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import alternate, machine, run_child, table  # noqa: E402
+from _common import (add_device_option, alternate, alternate_rounds, machine, ratio_rounds, run_child, table,
+                     use_device)  # noqa: E402
 from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
 _DEVICE_RUN = r"""
@@ -81,7 +83,10 @@ def main():
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--scaling", action="store_true", help="also poses/s against batch size and device count")
     ap.add_argument("--plot", help="with --scaling: write the scaling plot to this PNG")
+    ap.add_argument("--rounds", type=int, default=15, help="alternating timing rounds (median reported)")
+    add_device_option(ap)
     args = ap.parse_args()
+    use_device(args.device)
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(0)
     n = args.n
@@ -101,10 +106,12 @@ def main():
         "jaxik f32": lambda: jaxik.ik(robot, x32, y32, a32).q,
         "numpy f64": lambda: ik_numpy(robot, x, y, a)[0],
     }
-    t = alternate(variants, repeat=9)
+    rounds = alternate_rounds(variants, repeat=args.rounds)
+    t = {k: statistics.median(v) for k, v in rounds.items()}
     # Timed apart: its two (n, 8, 3) outputs make glibc return memory to the OS, and the
     # next call of any variant then page-faults (see the README's Performance section).
-    elbow = alternate({"e": lambda: jaxik.ik(robot, xj, yj, aj, elbow=True), "n": variants["numpy f64"]}, repeat=9)
+    elbow = alternate({"e": lambda: jaxik.ik(robot, xj, yj, aj, elbow=True), "n": variants["numpy f64"]},
+                      repeat=args.rounds)
     t["jaxik f64, elbow=True"] = elbow["e"] * t["numpy f64"] / elbow["n"]  # scaled to the first numpy time
     m = 2000
     t0 = time.perf_counter()
@@ -127,12 +134,17 @@ def main():
     res64 = res64[np.isfinite(res64)].max()
     print(f"# machine: {machine()}")
     print(f"# {n} poses, all 8 modes, (n, 8, 3) output; reachable share {vn[:, 0].mean():.3f}; "
-          f"compile {compile_s:.2f} s (not included); median of 9 alternating runs")
+          f"compile {compile_s:.2f} s (not included); median of {args.rounds} alternating runs")
     rows = [(k, f"{v * 1e3:.2f}", f"{n / v / 1e6:.2f}", f"{t['numpy f64'] / v:.1f}x", f"{t['scalar python'] / v:.0f}x")
             for k, v in t.items()]
     print(table(rows, ["variant", "ms", "Mposes/s", "vs numpy", "vs scalar"]))
     print(f"# max |q_jaxik - q_numpy| = {d.max():.2e} rad; max loop residual f64 {res64:.1e}, f32 {res32:.1e}; "
           f"max |q_f32 - q_f64| = {d32.max():.1e} rad")
+    per_round = [("jaxik f64 / floor", ratio_rounds(rounds, "jaxik f64", "floor: only write (n,8,3) f64")),
+                 ("numpy f64 / jaxik f64", ratio_rounds(rounds, "numpy f64", "jaxik f64")),
+                 ("numpy f64 / jaxik f32", ratio_rounds(rounds, "numpy f64", "jaxik f32"))]
+    print(f"# ratios within each round, median (min-max) of {args.rounds}: " + "; ".join(
+        f"{k} {m:.2f}x ({lo:.2f}-{hi:.2f})" for k, (m, lo, hi) in per_round))
     if args.scaling:
         brows = batch_scaling(robot, rng)
         print("# scaling with batch size, all 8 modes, float64, 1 device")
