@@ -14,7 +14,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
-from ._numerics import sincos_cephes, fast_atan2, safe_sqrt
+from ._numerics import _horner, safe_sqrt
 from ._validation import prepare_configuration
 from ._display import result_repr
 
@@ -203,19 +203,49 @@ def condition_from_jacobian(mat_a, b_diag, length):
     return jnp.where(serial, jnp.inf, sv[..., 0] / sv[..., -1])
 
 
+# cos(acos(h) / 3) = C((2 u - 1)) for u = sqrt((1 + h) / 2) in [0, 1]: Chebyshev fit (mpmath,
+# 60 digits) of cos(2/3 acos((t + 1) / 2)) on t in [-1, 1], degree 19, max error 4.2e-18;
+# highest power first. The function is analytic there (its singularity is at t = -3).
+_THIRD_ANGLE = (
+    4.954138756490871e-12, -1.6078973170545497e-11, 2.7645763560028206e-11, -9.132784713576347e-11,
+    3.562932068912361e-10, -1.1879299350051098e-09, 3.930791342395576e-09, -1.3345280774499876e-08,
+    4.585956696860073e-08, -1.5954532409460784e-07, 5.641513013162363e-07, -2.0358689877852374e-06,
+    7.541078562973618e-06, -2.891993643683692e-05, 0.00011642545294444814, -0.0005041246911253767,
+    0.00246635281508679, -0.015509188436486411, 0.24740906632285306, 0.766044443118978,
+)
+
+
+def _pow2_scale(v):
+    """An exact power of two s with s |v| in [1, 2) for finite nonzero v (1 for v = 0), from
+    the bits of v: scaling by it changes no rounding and keeps cubes in range."""
+    if v.dtype == jnp.float64:
+        e = jnp.clip((jax.lax.bitcast_convert_type(v, jnp.int64) >> 52) & 0x7FF, 1, 2045)
+        return jax.lax.bitcast_convert_type(jnp.where(v == 0, 1023, 2046 - e) << 52, jnp.float64)
+    e = jnp.clip((jax.lax.bitcast_convert_type(v, jnp.int32) >> 23) & 0xFF, 1, 253)
+    return jax.lax.bitcast_convert_type(jnp.where(v == 0, 127, 254 - e) << 23, jnp.float32)
+
+
 def _largest_eigenvalue(g00, g11, g22, g01, g02, g12):
     """Largest eigenvalue of symmetric 3x3 matrices, closed form (Smith 1961): a few ulp,
-    except about sqrt(eps) relative where it is (nearly) a double root."""
+    except about sqrt(eps) relative where it is (nearly) a double root.
+
+    e1 = m + 2 p cos(acos(h) / 3) with h = det(G - m I) / (2 p^3); the cosine comes from a
+    polynomial in u = sqrt((1 + h) / 2), not from atan2 and cos: no trigonometry, and one
+    division whose only use is u, so that XLA fuses the whole of it (with atan2 and cos it cost
+    most of the sweep's error maps: 0.33 of their 0.54 s at 2.25e6 poses, measured).
+    """
     p1 = g01 * g01 + g02 * g02 + g12 * g12
-    m = (g00 + g11 + g22) / 3
+    m = (g00 + g11 + g22) * (1 / 3)
     a00, a11, a22 = g00 - m, g11 - m, g22 - m
-    p = jnp.sqrt((a00 * a00 + a11 * a11 + a22 * a22 + 2 * p1) / 6)
-    inv_p = 1 / jnp.where(p > 0, p, 1.0)
-    b00, b11, b22, b01, b02, b12 = (v * inv_p for v in (a00, a11, a22, g01, g02, g12))
+    p = jnp.sqrt((a00 * a00 + a11 * a11 + a22 * a22 + 2 * p1) * (1 / 6))
+    s = _pow2_scale(p)                   # exact scaling: p s in [1, 2)
+    b00, b11, b22, b01, b02, b12 = (v * s for v in (a00, a11, a22, g01, g02, g12))
     detb = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-    half = jnp.clip(detb / 2, -1.0, 1.0)
-    phi = fast_atan2(safe_sqrt(1 - half * half), half) / 3  # arccos(half) / 3 in [0, pi/3]
-    _, c = sincos_cephes(phi)  # phi is small: no fallback branch needed
+    ps = p * s
+    p3 = ps * ps * ps
+    u = safe_sqrt(jnp.clip((2 * p3 + detb) / (4 * p3), 0.0, 1.0))  # p = 0: NaN, clipped below
+    u = jnp.where(p > 0, u, 1.0)
+    c = _horner(_THIRD_ANGLE, 2 * u - 1)
     return m + 2 * p * c
 
 

@@ -146,6 +146,33 @@ def test_closed_form_condition_against_mpmath(dtype):
     assert worst["separated"] < 1 and worst["small pair"] < 1 and worst["large pair"] < 1, worst
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_largest_eigenvalue_against_eigvalsh_over_scales(dtype):
+    """The trig-free closed-form largest eigenvalue of symmetric 3x3 matrices against LAPACK,
+    on random spectra spanning 1e-6..1e6 scaled by up to 1e+-140 (1e+-12 in float32: the
+    cubes inside would overflow without the exact power-of-two scaling), a double top
+    eigenvalue (sqrt(eps) there, as documented) and zero or scalar matrices."""
+    from jaxik._jacobians import _largest_eigenvalue
+    rng = np.random.default_rng(11)
+    eps, n = np.finfo(dtype).eps, 4000
+    Q = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]
+    ev = np.exp(rng.uniform(-14, 14, (n, 3)))
+    top = rng.random(n) < 0.25                         # a double top eigenvalue
+    ev[top, 1] = ev[top, 0] = np.maximum(ev[top, 0], ev[top, 1])
+    big = 140 if dtype == np.float64 else 12  # squares stay finite; cubes would not (f32: 1e54)
+    scale = 10.0 ** rng.uniform(-big, big, (n, 1))
+    G = np.einsum("nij,nj,nkj->nik", Q, ev * scale, Q).astype(dtype)
+    want = np.linalg.eigvalsh(G.astype(np.float64))[:, -1]
+    got = np.asarray(_largest_eigenvalue(*(jnp.asarray(G[:, i, j]) for i, j in
+                                           ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))), np.float64)
+    rel = np.abs(got / want - 1)
+    assert np.isfinite(got).all()
+    assert rel[~top].max() < 1e3 * eps and rel[top].max() < 30 * np.sqrt(eps), (rel[~top].max(), rel[top].max())
+    z = jnp.zeros(2, dtype)
+    np.testing.assert_array_equal(_largest_eigenvalue(z, z, z, z, z, z), 0.0)
+    np.testing.assert_allclose(_largest_eigenvalue(z + 3, z + 3, z + 3, z, z, z), 3.0, rtol=4 * eps)
+
+
 def test_closed_form_condition_on_robot_configurations():
     """On the configurations the crank rule picks for cond (random robots): the closed form
     against singularity()'s SVD; the trigonometric eigenvalues alone gave up to 5e-8 here."""
