@@ -13,9 +13,9 @@ from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 from ._closure import loop_residuals
 from ._constraints import Failure, has_configuration_constraints
 from ._interference import mode_failures
-from ._legs import branch_angles, elbow_magnitude, leg_terms, signed_elbow, within_limits
+from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
-from ._numerics import safe_sqrt, with_fast_sincos
+from ._numerics import with_fast_sincos
 from ._validation import check_robot, normalize_mode, prepare_configuration, prepare_pose
 from ._display import result_repr
 
@@ -50,26 +50,10 @@ class IKSolution(NamedTuple):
 
 
 def _legs(robot, elbow, sincos, alpha, x, y):
-    """Both branches of every leg: q_plus, q_minus, reach, margin, |elbow| or None, each a
-    tuple of the 3 legs' (*batch,) arrays.
-
-    One (*batch,) array per leg, not a trailing leg axis: XLA's CPU loops vectorise over the
-    batch then (a minor axis of 3 halves the IK's speed, measured in benchmarks/ik.py).
-    """
-    s, c = sincos(alpha)
-    l1, l2 = (jnp.asarray(v, x.dtype) for v in (robot.crank, robot.coupler))
-    out = []
-    for i in range(3):
-        legs = leg_terms(robot, x, y, s, c, leg=i)
-        r = safe_sqrt(legs.r2)
-        margin = jnp.minimum(r - jnp.abs(l1[i] - l2[i]), (l1[i] + l2[i]) - r)
-        size = elbow_magnitude(robot, legs.r2, legs.h, leg=i) if elbow else None
-        out.append(branch_angles(legs.dx, legs.dy, legs.K, legs.h) + (legs.reach, margin, size))
-    return tuple(zip(*out))
-
-
-def _stack(per_leg):
-    return None if per_leg[0] is None else jnp.stack(per_leg, -1)
+    """Both branches of every leg (*batch, 3): q_plus, q_minus, reach, margin, |elbow| or None."""
+    legs, margin = leg_geometry(robot, x, y, alpha, sincos)
+    return branch_angles(legs.dx, legs.dy, legs.K, legs.h) + (
+        legs.reach, margin, elbow_magnitude(robot, legs.r2, legs.h) if elbow else None)
 
 
 def _failures(reach, in_limits):
@@ -81,8 +65,7 @@ def _failures(reach, in_limits):
 
 @functools.partial(jax.jit, static_argnames=("mode", "elbow", "reasons"))
 def _ik(robot, x, y, alpha, mode, elbow=False, reasons=False):
-    q_p, q_m, reach, margin, size = (_stack(v) for v in with_fast_sincos(
-        functools.partial(_legs, robot, elbow), alpha, x, y))  # each (*batch, 3)
+    q_p, q_m, reach, margin, size = with_fast_sincos(functools.partial(_legs, robot, elbow), alpha, x, y)
     plus = MODES > 0 if mode is None else MODES[mode] > 0
     bits = None
     if has_configuration_constraints(robot):  # only robots with these fields pay

@@ -119,10 +119,9 @@ def angle_of_pseudo(p):
     return half_open_atan2(t, jnp.where(jnp.abs(p) > 1, -x, x))
 
 
-def elbow_magnitude(robot: Manipulator, r2, h, leg=slice(None)):
-    """|q_i1| in [0, pi]: the passive elbow angle's size, atan2(h, |d|^2 - l1^2 - l2^2), of
-    leg ``leg`` (an int), or of all three along a trailing axis (the default)."""
-    l1, l2 = jnp.asarray(robot.crank, r2.dtype)[leg], jnp.asarray(robot.coupler, r2.dtype)[leg]
+def elbow_magnitude(robot: Manipulator, r2, h):
+    """|q_i1| in [0, pi] (*batch, 3): the passive elbow angle's size, atan2(h, |d|^2 - l1^2 - l2^2)."""
+    l1, l2 = jnp.asarray(robot.crank, r2.dtype), jnp.asarray(robot.coupler, r2.dtype)
     return safe_atan2(h, r2 - l1 * l1 - l2 * l2)
 
 

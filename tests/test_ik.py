@@ -136,9 +136,7 @@ def test_grid_broadcasting():
     assert grid.q.shape == (7, 5, 2, 8, 3)
     X, Y, AL = np.meshgrid(xs, ys, al, indexing="ij")
     full = jaxik.ik(robot, X, Y, AL)
-    # To rounding: XLA fuses the broadcasts into each leg's arithmetic (1 ulp apart, measured).
-    np.testing.assert_allclose(grid.q, full.q, rtol=0, atol=4e-15)
-    np.testing.assert_array_equal(np.isnan(grid.q), np.isnan(full.q))
+    np.testing.assert_array_equal(grid.q, full.q)
     np.testing.assert_array_equal(grid.valid, full.valid)
     assert 0 < grid.valid.mean() < 1
 
