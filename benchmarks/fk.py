@@ -3,7 +3,7 @@ versions of the same eliminant's sextic: all companion matrices' eigenvalues in 
 numpy.linalg.eigvals call, and numpy.roots point by point. Neither NumPy version polishes the
 roots or checks residuals (jaxik does both, and sorts and de-duplicates the modes).
 
-python benchmarks/fk.py [--n 20000] [--rounds 5] [--against REV]
+python benchmarks/fk.py [--n 20000] [--rounds 5] [--against REV] [--device gpu]
 
 --against REV also times jaxik.fk as of git revision REV (its jaxik/_fk.py loaded as a module
 of this jaxik, in this process), alternating with the current one, and prints the ratio.
@@ -22,7 +22,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import alternate, machine, table  # noqa: E402
+from _common import add_device_option, alternate, machine, table, use_device  # noqa: E402
 
 _SAMPLES = 2 * np.pi * np.arange(8) / 8
 
@@ -124,7 +124,9 @@ def main():
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--against", default=None, help="git revision whose jaxik.fk is timed alongside")
+    add_device_option(ap)
     args = ap.parse_args()
+    use_device(args.device)
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(1)
     n = args.n

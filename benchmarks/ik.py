@@ -1,6 +1,9 @@
 """IK throughput: jaxik.ik (8 modes) against vectorised NumPy and a scalar-Python loop.
 
-python benchmarks/ik.py [--n 100000] [--rounds 15] [--device gpu] [--scaling [--plot FILE.png]]
+python benchmarks/ik.py [--n 100000] [--rounds 15] [--steady-heap] [--device gpu] [--scaling [--plot FILE.png]]
+
+--steady-heap keeps freed memory in the process: the timed calls then measure the kernels, not
+the OS's page faults on fresh output buffers (which dominate the write-only floor on a VM).
 
 --scaling adds poses/s against batch size (10^2 ... 10^7) and against the number of forced
 host devices (1, 2, 4; one subprocess each, the batch sharded over them).
@@ -17,8 +20,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import (add_device_option, alternate, alternate_rounds, machine, ratio_rounds, run_child, table,
-                     use_device)  # noqa: E402
+from _common import (add_device_option, alternate, alternate_rounds, machine, ratio_rounds, run_child, steady_heap,
+                     table, use_device)  # noqa: E402
 from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
 _DEVICE_RUN = r"""
@@ -84,9 +87,13 @@ def main():
     ap.add_argument("--scaling", action="store_true", help="also poses/s against batch size and device count")
     ap.add_argument("--plot", help="with --scaling: write the scaling plot to this PNG")
     ap.add_argument("--rounds", type=int, default=15, help="alternating timing rounds (median reported)")
+    ap.add_argument("--steady-heap", action="store_true",
+                    help="keep freed buffers in the process (glibc), so that no timed call page-faults fresh memory")
     add_device_option(ap)
     args = ap.parse_args()
     use_device(args.device)
+    if args.steady_heap and not steady_heap():
+        raise SystemExit("--steady-heap: glibc's mallopt is not available here")
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(0)
     n = args.n
@@ -134,7 +141,8 @@ def main():
     res64 = res64[np.isfinite(res64)].max()
     print(f"# machine: {machine()}")
     print(f"# {n} poses, all 8 modes, (n, 8, 3) output; reachable share {vn[:, 0].mean():.3f}; "
-          f"compile {compile_s:.2f} s (not included); median of {args.rounds} alternating runs")
+          f"compile {compile_s:.2f} s (not included); median of {args.rounds} alternating runs"
+          + ("; steady heap (no page faults in the timed calls)" if args.steady_heap else ""))
     rows = [(k, f"{v * 1e3:.2f}", f"{n / v / 1e6:.2f}", f"{t['numpy f64'] / v:.1f}x", f"{t['scalar python'] / v:.0f}x")
             for k, v in t.items()]
     print(table(rows, ["variant", "ms", "Mposes/s", "vs numpy", "vs scalar"]))

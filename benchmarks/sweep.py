@@ -1,6 +1,6 @@
 """Sweep throughput and peak memory: jaxik.sweep against a NumPy sweep reducing chunk by chunk.
 
-python benchmarks/sweep.py [--big] [--ratio-only]
+python benchmarks/sweep.py [--big] [--ratio-only] [--device gpu]
     --big: the 10^8-pose sweep, 1000 x 1000 x 100; --ratio-only: only the error maps' cost,
     sweeps with and without them alternating in this process (wall and CPU seconds).
 Peak memory of the command line: benchmarks/sweep_memory.py.
@@ -17,7 +17,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import machine, run_child, table  # noqa: E402
+from _common import add_device_option, machine, run_child, table, use_device  # noqa: E402
 from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
 
 
@@ -111,7 +111,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--big", action="store_true", help="run the 10^8-pose sweep (minutes)")
     ap.add_argument("--ratio-only", action="store_true", help="only the error maps' cost")
+    add_device_option(ap)
     args = ap.parse_args()
+    use_device(args.device)
     robot = jaxik.Manipulator.paper()
     print(f"# machine: {machine()}")
     error_map_ratio(robot)
@@ -134,18 +136,20 @@ def main():
         rows.append((f"{n:.0e} poses, error maps {err}", f"{n / ws.seconds / 1e6:.2f}", f"{n / t_np / 1e6:.3f}",
                      f"{t_np / ws.seconds:.1f}x"))
     print(table(rows, ["sweep", "jaxik Mposes/s", "numpy Mposes/s", "ratio"]))
+    child_env = {"JAX_PLATFORMS": args.device} if args.device else {}
     rows = []
-    for ndev in (1, 2, 4):
+    for ndev in (() if jax.devices()[0].platform != "cpu" else (1, 2, 4)):  # forced host devices: CPU only
         res = run_child(BIG.format(n=200, na=100, err=False),
                         env={"XLA_FLAGS": f"--xla_force_host_platform_device_count={ndev}"})
         rows.append((ndev, res["poses"], f"{res['compile']:.2f}", f"{res['poses'] / res['seconds'] / 1e6:.2f}",
                      f"{res['rss_mb']:.0f}"))
-    print("# forced host devices (one process, 2 physical cores): 200 x 200 x 100, error maps off")
-    print(table(rows, ["devices", "poses", "warm-up s (compile)", "Mposes/s", "peak RSS MiB"]))
+    if rows:
+        print("# forced host devices (one process, 2 physical cores): 200 x 200 x 100, error maps off")
+        print(table(rows, ["devices", "poses", "warm-up s (compile)", "Mposes/s", "peak RSS MiB"]))
     if args.big:
         rows = []
         for err in (False, True):
-            res = run_child(BIG.format(n=1000, na=100, err=err))
+            res = run_child(BIG.format(n=1000, na=100, err=err), env=child_env)
             rate = res["poses"] / res["seconds"]
             rows.append((f"{res['poses']:.0e}", err, f"{res['seconds']:.1f}", f"{rate / 1e6:.2f}",
                          f"{rate / numpy_rate[err]:.1f}x", f"{res['rss_mb']:.0f}"))

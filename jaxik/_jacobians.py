@@ -14,7 +14,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
-from ._numerics import _horner, safe_sqrt
+from ._numerics import horner, safe_sqrt
 from ._validation import prepare_configuration
 from ._display import result_repr
 
@@ -245,7 +245,7 @@ def _largest_eigenvalue(g00, g11, g22, g01, g02, g12):
     p3 = ps * ps * ps
     u = safe_sqrt(jnp.clip((2 * p3 + detb) / (4 * p3), 0.0, 1.0))  # p = 0: NaN, clipped below
     u = jnp.where(p > 0, u, 1.0)
-    c = _horner(_THIRD_ANGLE, 2 * u - 1)
+    c = horner(_THIRD_ANGLE, 2 * u - 1)
     return m + 2 * p * c
 
 

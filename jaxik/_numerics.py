@@ -130,7 +130,7 @@ _ATAN_P32 = (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.333294915
 _MOREBITS = 6.123233995736765886130e-17  # pi/2 - float64(pi/2)
 
 
-def _horner(coef, z):
+def horner(coef, z):
     acc = jnp.full_like(z, coef[0])
     for c in coef[1:]:
         acc = acc * z + c
@@ -153,11 +153,11 @@ def fast_atan2(y, x):
     t = jnp.where(big, (t - 1) / (t + 1), t)
     z = t * t
     if f64:
-        r = t + t * (z * _horner(_ATAN_P64, z) / _horner(_ATAN_Q64, z))
+        r = t + t * (z * horner(_ATAN_P64, z) / horner(_ATAN_Q64, z))
         r = jnp.where(big, r + (jnp.pi / 4 + 0.5 * _MOREBITS), r)
         r = jnp.where(swap, (jnp.pi / 2 + _MOREBITS) - r, r)
     else:
-        r = t + t * z * _horner(_ATAN_P32, z)
+        r = t + t * z * horner(_ATAN_P32, z)
         r = jnp.where(big, r + jnp.pi / 4, r)
         r = jnp.where(swap, jnp.pi / 2 - r, r)
     r = jnp.where(jnp.signbit(x), jnp.pi - r, r)
@@ -197,8 +197,8 @@ def sincos_cephes(x):
     for part in (_PIO2_64 if f64 else _PIO2_32):
         r = r - k * part
     z = r * r
-    s = r + r * z * _horner(_SIN64 if f64 else _SIN32, z)
-    c = 1 - 0.5 * z + z * z * _horner(_COS64 if f64 else _COS32, z)
+    s = r + r * z * horner(_SIN64 if f64 else _SIN32, z)
+    c = 1 - 0.5 * z + z * z * horner(_COS64 if f64 else _COS32, z)
     quadrant = k.astype(jnp.int32) & 3
     swap = (quadrant & 1) == 1
     sin, cos = jnp.where(swap, c, s), jnp.where(swap, s, c)
