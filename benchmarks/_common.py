@@ -1,5 +1,6 @@
 """Shared benchmark helpers: machine description, timing, tables."""
 
+import argparse
 import json
 import os
 import platform
@@ -32,6 +33,17 @@ def add_device_option(ap):
     """``--device PLATFORM``: run jaxik on that JAX platform (cpu, gpu, tpu); baselines stay on the CPU."""
     ap.add_argument("--device", default=None, metavar="PLATFORM",
                     help="JAX platform to run jaxik on: cpu, gpu (cuda), tpu (default: JAX's default device)")
+
+
+def positive_int(text):
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
 
 def use_device(platform_name):

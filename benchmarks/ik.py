@@ -20,7 +20,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import (add_device_option, alternate, alternate_rounds, machine, ratio_rounds, run_child, steady_heap,
+from _common import (add_device_option, alternate, alternate_rounds, machine, positive_int, ratio_rounds, run_child, steady_heap,
                      table, use_device)  # noqa: E402
 from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
@@ -83,10 +83,10 @@ def plot(path, batch_rows, device_rows):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=100_000)
+    ap.add_argument("--n", type=positive_int, default=100_000)
     ap.add_argument("--scaling", action="store_true", help="also poses/s against batch size and device count")
     ap.add_argument("--plot", help="with --scaling: write the scaling plot to this PNG")
-    ap.add_argument("--rounds", type=int, default=15, help="alternating timing rounds (median reported)")
+    ap.add_argument("--rounds", type=positive_int, default=15, help="alternating timing rounds (median reported)")
     ap.add_argument("--steady-heap", action="store_true",
                     help="keep freed buffers in the process (glibc), so that no timed call page-faults fresh memory")
     add_device_option(ap)
@@ -120,7 +120,7 @@ def main():
     elbow = alternate({"e": lambda: jaxik.ik(robot, xj, yj, aj, elbow=True), "n": variants["numpy f64"]},
                       repeat=args.rounds)
     t["jaxik f64, elbow=True"] = elbow["e"] * t["numpy f64"] / elbow["n"]  # scaled to the first numpy time
-    m = 2000
+    m = min(2000, n)
     t0 = time.perf_counter()
     for i in range(m):
         ik_scalar(robot, x[i], y[i], a[i])
