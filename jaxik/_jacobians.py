@@ -14,7 +14,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, platform_vertices
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
-from ._numerics import horner, safe_sqrt
+from ._numerics import horner, pow2_scale, safe_sqrt
 from ._validation import prepare_configuration
 from ._display import result_repr
 
@@ -46,17 +46,35 @@ def jacobian_parts(robot: Manipulator, q, x, y, alpha):
     return mat_a, b_diag
 
 
-def rms_every_mode(rows, b):
+def rms_every_mode(rows, b, length):
     """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`)."""
-    num, dets = rms_terms_every_mode(rows, b)
-    return jnp.stack([jnp.sqrt(n) / jnp.abs(d) for n, d in zip(num, dets)], -1)
+    :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`);
+    ``length``: the robot's size (see :func:`_length_scale`)."""
+    num, dets, scale = rms_terms_every_mode(rows, b, length)
+    return jnp.stack([jnp.sqrt(n) / jnp.abs(d) / scale for n, d in zip(num, dets)], -1)
 
 
-def rms_terms_every_mode(rows, b):
-    """(num, det) of all 8 working modes, lists of 8 arrays (...) in :data:`jaxik.MODES`
-    order, |J_S|_F = sqrt(num) / |det|: the modes share the 12 cross products of row pairs (24
-    if each mode built its own adjugate) and the 6 squared B_ii."""
+def _length_scale(rows, b, length):
+    """Rows and B_ii scaled as if the robot's lengths were multiplied by the power of two s
+    with s length in [1, 2) (A_i0, A_i1 by s; A_i2, B_ii by s^2); then J_S is s times the
+    robot's. Exact, and it keeps the length^10 of the RMS error's squares in range in any unit
+    (float32 overflowed for robots of size 1e4, measured). ``length``: a size of the robot (a
+    scalar; the characteristic length), ``rows`` and ``b`` flat lists of rows (3 entries each)
+    and B_ii. Returns (rows, b, s)."""
+    s = pow2_scale(jnp.asarray(length, b[0].dtype))
+    s2 = s * s
+    return [(r[0] * s, r[1] * s, r[2] * s2) for r in rows], [v * s2 for v in b], s
+
+
+def rms_terms_every_mode(rows, b, length):
+    """(num, det, s) of all 8 working modes, num and det lists of 8 arrays (...) in
+    :data:`jaxik.MODES` order, |J_S|_F = sqrt(num) / |det| / s (s: the exact power-of-two
+    scale of :func:`_length_scale` for the robot's size ``length``): the modes share the 12
+    cross products of row pairs (24 if each mode built its own adjugate) and the 6 squared B_ii."""
+    flat, flat_b, scale = _length_scale([rows[i][k] for i in range(3) for k in (0, 1)],
+                                        [b[i][k] for i in range(3) for k in (0, 1)], length)
+    rows = [flat[2 * i:2 * i + 2] for i in range(3)]
+    b = [flat_b[2 * i:2 * i + 2] for i in range(3)]
     pairs = {}
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
@@ -72,7 +90,7 @@ def rms_terms_every_mode(rows, b):
         det = r0[0] * c0[0] + r0[1] * c0[1] + r0[2] * c0[2]
         num.append(sum(b2[i][m[i]] * col2[i, m[(i + 1) % 3], m[(i + 2) % 3]] for i in range(3)))
         dets.append(det)
-    return num, dets
+    return num, dets, scale
 
 
 def characteristic_length(robot: Manipulator):
@@ -140,18 +158,21 @@ def forward_jacobian(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: Arr
     return _forward_jacobian(*_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
-def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
-    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
-    return positioning_error_from_rows(rows_of(mat_a), diag_of(b_diag), kind)
+def positioning_error_from_jacobian(mat_a, b_diag, length, kind="rms"):
+    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3);
+    ``length``: the robot's size (see :func:`_length_scale`)."""
+    return positioning_error_from_rows(rows_of(mat_a), diag_of(b_diag), length, kind)
 
 
-def positioning_error_from_rows(r, b, kind="rms"):
+def positioning_error_from_rows(r, b, length, kind="rms"):
     """:func:`positioning_error_from_jacobian` from the rows r[i] = (A_i0, A_i1, A_i2) of A
     and b[i] = B_ii, each (*b,).
 
     Column j of adj(A) is the cross product of the other two rows of A (cyclic), so
-    J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops.
+    J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops. In the
+    units of :func:`_length_scale` (exact), so that no unit of length overflows.
     """
+    r, b, scale = _length_scale(list(r), list(b), length)
     cols = [cross(r[1], r[2]), cross(r[2], r[0]), cross(r[0], r[1])]
     det = r[0][0] * cols[0][0] + r[0][1] * cols[0][1] + r[0][2] * cols[0][2]
     jx, jy = [b[j] * cols[j][0] for j in range(3)], [b[j] * cols[j][1] for j in range(3)]  # det * J_S
@@ -164,12 +185,12 @@ def positioning_error_from_rows(r, b, kind="rms"):
             vy = s1 * jy[0] + s2 * jy[1] + s3 * jy[2]
             norms.append(vx * vx + vy * vy)
         num = jnp.sqrt(functools.reduce(jnp.maximum, norms))
-    return num / jnp.abs(det)
+    return num / jnp.abs(det) / scale
 
 
 @functools.partial(jax.jit, static_argnames=("kind",))
 def _positioning_error(robot, q, x, y, alpha, kind):
-    return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), kind)
+    return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), characteristic_length(robot), kind)
 
 
 def positioning_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,
@@ -215,38 +236,39 @@ _THIRD_ANGLE = (
 )
 
 
-def _pow2_scale(v):
-    """An exact power of two s with s |v| in [1, 2) for finite nonzero v (1 for v = 0), from
-    the bits of v: scaling by it changes no rounding and keeps cubes in range."""
-    if v.dtype == jnp.float64:
-        e = jnp.clip((jax.lax.bitcast_convert_type(v, jnp.int64) >> 52) & 0x7FF, 1, 2045)
-        return jax.lax.bitcast_convert_type(jnp.where(v == 0, 1023, 2046 - e) << 52, jnp.float64)
-    e = jnp.clip((jax.lax.bitcast_convert_type(v, jnp.int32) >> 23) & 0xFF, 1, 253)
-    return jax.lax.bitcast_convert_type(jnp.where(v == 0, 127, 254 - e) << 23, jnp.float32)
-
-
 def _largest_eigenvalue(g00, g11, g22, g01, g02, g12):
-    """Largest eigenvalue of symmetric 3x3 matrices, closed form (Smith 1961): a few ulp,
-    except about sqrt(eps) relative where it is (nearly) a double root.
+    """Largest eigenvalue of symmetric positive semi-definite 3x3 matrices, closed form (Smith
+    1961): a few ulp, except about sqrt(eps) relative where it is (nearly) a double root.
+    See :func:`_scaled_largest_eigenvalue`."""
+    e1, s = _scaled_largest_eigenvalue(g00, g11, g22, g01, g02, g12)
+    return e1 / (s * s)
+
+
+def _scaled_largest_eigenvalue(g00, g11, g22, g01, g02, g12):
+    """(s^2 e1, s): the largest eigenvalue of the PSD matrix G scaled by the power of two s^2
+    with s^2 tr G in [1, 4) (exact; squares and cubes then stay in range in any unit).
 
     e1 = m + 2 p cos(acos(h) / 3) with h = det(G - m I) / (2 p^3); the cosine comes from a
     polynomial in u = sqrt((1 + h) / 2), not from atan2 and cos: no trigonometry, and one
     division whose only use is u, so that XLA fuses the whole of it (with atan2 and cos it cost
     most of the sweep's error maps: 0.33 of their 0.54 s at 2.25e6 poses, measured).
     """
+    s = pow2_scale(jnp.sqrt(g00 + g11 + g22))
+    t = s * s                            # PSD: every |g_jk| <= tr G
+    g00, g11, g22, g01, g02, g12 = (v * t for v in (g00, g11, g22, g01, g02, g12))
     p1 = g01 * g01 + g02 * g02 + g12 * g12
     m = (g00 + g11 + g22) * (1 / 3)
     a00, a11, a22 = g00 - m, g11 - m, g22 - m
     p = jnp.sqrt((a00 * a00 + a11 * a11 + a22 * a22 + 2 * p1) * (1 / 6))
-    s = _pow2_scale(p)                   # exact scaling: p s in [1, 2)
-    b00, b11, b22, b01, b02, b12 = (v * s for v in (a00, a11, a22, g01, g02, g12))
+    r = pow2_scale(p)                    # exact scaling: p r in [1, 2)
+    b00, b11, b22, b01, b02, b12 = (v * r for v in (a00, a11, a22, g01, g02, g12))
     detb = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
-    ps = p * s
+    ps = p * r
     p3 = ps * ps * ps
     u = safe_sqrt(jnp.clip((2 * p3 + detb) / (4 * p3), 0.0, 1.0))  # p = 0: NaN, clipped below
     u = jnp.where(p > 0, u, 1.0)
     c = horner(_THIRD_ANGLE, 2 * u - 1)
-    return m + 2 * p * c
+    return m + 2 * p * c, s
 
 
 def _gram_terms(row, b_ii, length):
@@ -266,12 +288,17 @@ def _condition_from_gram(terms):
     e1's eigenvector v: |M w|^2 over unit w in that plane, a 2x2 problem whose discriminant is
     a sum of squares. The formulas for e3 from G's invariants alone lose it (as sqrt(eps))
     where e2 and e3 nearly coincide. Where v is poorly determined (e1 close to e2), the plane's
-    eigenvalue still lies in [e2, e1] (interlacing), so e3 stays accurate.
+    eigenvalue still lies in [e2, e1] (interlacing), so e3 stays accurate. M is scaled by the
+    power of two t with t^2 tr G in [1, 4) (exact; cond does not change), so that
+    the fourth powers of G in v's cross products stay in range in any unit and near type I
+    (float32 was off by 32-61% for robots of size 1e5-1e6 or 1e-5, and NaN near B_ii = 0).
     """
     g = [terms[0][0][k] + terms[1][0][k] + terms[2][0][k] for k in range(6)]
     serial = terms[0][1] | terms[1][1] | terms[2][1]
-    m = [t[2] for t in terms]
-    e1 = _largest_eigenvalue(*g)
+    overflow = g[0] + g[1] + g[2] == jnp.inf   # M's squares beyond the dtype (B_ii ~ 0): cond inf
+    e1, t = _scaled_largest_eigenvalue(*g)
+    g = [v * (t * t) for v in g]
+    m = [tuple(v * t for v in tm[2]) for tm in terms]
     g00, g11, g22, g01, g02, g12 = g
     h = [(g00 - e1, g01, g02), (g01, g11 - e1, g12), (g02, g12, g22 - e1)]   # G - e1 I
     cands = [cross(h[0], h[1]), cross(h[0], h[2]), cross(h[1], h[2])]   # each along v
@@ -296,7 +323,7 @@ def _condition_from_gram(terms):
     e2 = (p22 + p33) / 2 + safe_sqrt(((p22 - p33) / 2) ** 2 + p23 * p23)
     _, det = adjugate_det_rows(m)
     # cond = sqrt(e1 / e3) = e1 sqrt(e2) / |det M|.
-    singular = serial | (det == 0)
+    singular = serial | (det == 0) | overflow
     return jnp.where(singular, jnp.inf, e1 * jnp.sqrt(jnp.maximum(e2, 0.0)) / jnp.abs(jnp.where(singular, 1.0, det)))
 
 

@@ -116,6 +116,24 @@ def _safe_sqrt_jvp(primals, tangents):
     return s, 0.5 * dv * s / jnp.maximum(s * s, floor)  # dv / (2 s); 0 at s = 0
 
 
+def pow2_scale(v):
+    """An exact power of two s with s |v| in [1, 2) for |v| in [2^-1022, 2^1023) (float32:
+    [2^-126, 2^127)), from the bits of v: scaling by it changes no rounding and keeps powers
+    of v in range. s = 1 for v = 0 (and subnormals); NaN and inf give a non-finite s v.
+    Only an AND and a subtraction on the bits: XLA keeps them in vector registers (an
+    arithmetic shift and clip on int64 made the error maps 1.6x slower on AVX2, measured).
+    A constant for differentiation: use it only where the result does not depend on s (a
+    homogeneous formula scaled back exactly)."""
+    v = jax.lax.stop_gradient(v)
+    if v.dtype == jnp.float64:
+        bits = jax.lax.bitcast_convert_type(v, jnp.int64) & 0x7FF0000000000000   # 2^floor(log2 |v|)
+        s = jax.lax.bitcast_convert_type(0x7FE0000000000000 - bits, jnp.float64)
+    else:
+        bits = jax.lax.bitcast_convert_type(v, jnp.int32) & 0x7F800000
+        s = jax.lax.bitcast_convert_type(0x7F000000 - bits, jnp.float32)
+    return jnp.where(bits == 0, jnp.ones_like(s), s)
+
+
 def safe_norm(v, axis=-1):
     """Euclidean norm along ``axis`` with a finite gradient at the origin."""
     return safe_sqrt(jnp.sum(v * v, axis=axis))

@@ -196,3 +196,67 @@ def test_closed_form_condition_on_robot_configurations():
         np.testing.assert_allclose(closed, svd, rtol=1e-12)
         np.testing.assert_allclose(np.asarray(pos.cost)[v], svd, rtol=1e-12)
     assert checked > 500
+
+
+def _random_robot(rng, size=1.0):
+    """A non-symmetric robot of about ``size`` (base triangle, lengths, platform all random)."""
+    base = rng.uniform(-1, 1, (3, 2)) * size + np.array([[0, 0], [1, 0], [0.5, 0.9]]) * size
+    return jaxik.Manipulator(base=base, crank=rng.uniform(0.7, 1.1, 3) * size, coupler=rng.uniform(0.7, 1.1, 3) * size,
+                             platform=rng.uniform(-0.3, 0.3, (3, 2)) * size)
+
+
+def test_float32_jacobian_measures_in_any_unit():
+    """positioning_error (rms, worst), singularity's cond and the closed form in float32
+    equal float64 for the same robot expressed in units from 1e-6 to 1e6 (float32 overflowed
+    for 1e4 and lost 32-61% of cond beyond 1e5, found by an independent review); cond is
+    unitless and the error scales with the unit."""
+    from jaxik._jacobians import characteristic_length, condition_closed_form, jacobian_parts
+    rng = np.random.default_rng(5)
+    robot = _random_robot(rng)
+    x, y, a = rng.uniform(0.2, 0.8, 40), rng.uniform(0.1, 0.6, 40), rng.uniform(-1, 1, 40)
+    sol = jaxik.ik(robot, x, y, a, mode=1)
+    keep = np.asarray(sol.valid)
+    q, x, y, a = np.asarray(sol.q)[keep], x[keep], y[keep], a[keep]
+    assert len(q) >= 10
+    want_e = {k: np.asarray(jaxik.positioning_error(robot, q, x, y, a, kind=k)) for k in ("rms", "worst")}
+    want_c = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
+    f32 = np.float32
+    for unit in (1e-6, 1e-3, 1e4, 1e6):
+        r = jaxik.Manipulator(base=(robot.base * unit).astype(f32), crank=(robot.crank * unit).astype(f32),
+                              coupler=(robot.coupler * unit).astype(f32), platform=(robot.platform * unit).astype(f32))
+        p = [(v * s).astype(f32) for v, s in ((x, unit), (y, unit), (a, 1.0))]
+        q32 = q.astype(f32)
+        for k, want in want_e.items():
+            got = np.asarray(jaxik.positioning_error(r, q32, *p, kind=k), np.float64)
+            np.testing.assert_allclose(got / unit, want, rtol=2e-4, err_msg=f"{k} at unit {unit}")
+        np.testing.assert_allclose(np.asarray(jaxik.singularity(r, q32, *p).cond, np.float64), want_c, rtol=2e-4)
+        closed = condition_closed_form(*jacobian_parts(r, q32, *p), characteristic_length(r))  # no offsets: q is the crank
+        np.testing.assert_allclose(np.asarray(closed, np.float64), want_c, rtol=2e-4, err_msg=f"unit {unit}")
+
+
+def test_float32_closed_form_condition_near_type_one():
+    """Near a serial singularity (B_00 -> 0) the float32 closed form follows the float64 SVD
+    (it gave 7.3e8 for 3.69e4 at B_00 = 1e-5, and NaN below 1e-10) and is never NaN."""
+    from jaxik._jacobians import condition_closed_form, condition_from_jacobian
+    rng = np.random.default_rng(9)
+    A = rng.normal(size=(6, 3, 3))
+    B = np.abs(rng.normal(size=(6, 3))) + 0.5
+    B[:, 0] = [1e-2, 1e-5, 1e-10, 1e-20, 1e-30, 0.0]
+    want = np.asarray(condition_from_jacobian(jnp.asarray(A), jnp.asarray(B), 0.7))
+    got = np.asarray(condition_closed_form(jnp.asarray(A, jnp.float32), jnp.asarray(B, jnp.float32), np.float32(0.7)), np.float64)
+    assert not np.isnan(got).any(), got
+    np.testing.assert_allclose(got[:2], want[:2], rtol=1e-3)
+    assert np.all(got[2:5] > 1e9) and got[5] == np.inf and want[5] == np.inf
+
+
+def test_largest_eigenvalue_beyond_the_squares_range():
+    """Entries whose squares under- or overflow (1e-160, 1e160; 1e-19, 1e19 in float32) gave
+    the diagonal's mean or NaN: the matrix is scaled by a power of two first."""
+    from jaxik._jacobians import _largest_eigenvalue
+    G = np.array([[2, .3, .1], [.3, 1, .2], [.1, .2, .5]])
+    want = np.linalg.eigvalsh(G)[-1]
+    for dtype, scales in ((np.float64, (1e-160, 1e160, 1e-300, 1e300)), (np.float32, (1e-19, 1e19, 1e-35, 1e35))):
+        for s in scales:
+            Gs = (G * s).astype(dtype)
+            got = float(_largest_eigenvalue(*(jnp.asarray(Gs[i, j]) for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))))
+            assert abs(got / (want * s) - 1) < 50 * np.finfo(dtype).eps, (dtype, s, got)

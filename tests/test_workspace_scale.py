@@ -23,7 +23,7 @@ def _old_reduction(robot, ws):
     legs, _ = leg_geometry(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(A))
     rows, b = branch_rows(legs)
     valid = np.asarray(jaxik.ik(robot, X, Y, A).valid)
-    err = np.where(valid, rms_every_mode(rows, b), np.inf).reshape(X.shape[:2] + (-1,))
+    err = np.where(valid, rms_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
     cond = np.where(valid, condition_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
     k = np.argmin(err, -1)
     best = np.take_along_axis(err, k[..., None], -1)[..., 0]
@@ -69,3 +69,23 @@ def test_bitmask_reductions_in_blocks(monkeypatch):
     assert np.array_equal(ws.maximal(), (r != 0).any(2)) and np.array_equal(ws.dexterous(), (r != 0).all(2))
     assert ws.dexterous(1).any() and not ws.dexterous(1).all()
     assert ws.summary()["reachable_any"] == pytest.approx((r != 0).mean(), abs=1e-15)
+
+
+def test_float32_error_maps_in_any_unit():
+    """The float32 sweep's best error and condition number equal float64's for a robot in
+    units of 1e4 and 2e-4 (float32 gave inf or 100% errors there before: the RMS error's
+    squares of length^10 and the condition number's fourth powers of M^T M left the range)."""
+    robot = jaxik.Manipulator(base=[[0.1, -0.05], [1.1, 0.1], [0.4, 0.95]], crank=[0.8, 0.9, 1.0],
+                              coupler=[1.0, 0.85, 0.95], platform=[[-0.25, -0.1], [0.2, -0.15], [0.05, 0.3]])
+    ref = jaxik.sweep(robot, **KW)
+    assert np.isfinite(ref.best_error).sum() > 20
+    for unit in (1e4, 2e-4):
+        r = jaxik.Manipulator(base=robot.base * unit, crank=robot.crank * unit, coupler=robot.coupler * unit,
+                              platform=robot.platform * unit)
+        kw = dict(KW, x=tuple(v * unit if i < 2 else v for i, v in enumerate(KW["x"])),
+                  y=tuple(v * unit if i < 2 else v for i, v in enumerate(KW["y"])))
+        ws = jaxik.sweep(r, dtype=np.float32, **kw)
+        both = np.isfinite(ref.best_error) & np.isfinite(ws.best_error)
+        assert both.sum() >= np.isfinite(ref.best_error).sum() - 2  # cells on the reach edge may flip
+        np.testing.assert_allclose(ws.best_error[both] / unit, ref.best_error[both], rtol=1e-3)
+        np.testing.assert_allclose(ws.best_cond[both], ref.best_cond[both], rtol=1e-3)
