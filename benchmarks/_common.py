@@ -29,10 +29,14 @@ def machine() -> str:
             f"Python {sys.version.split()[0]}, jax {jax.__version__}, numpy {np.__version__}, scipy {scipy.__version__}")
 
 
+PLATFORMS = ("cpu", "gpu", "cuda", "rocm", "tpu")
+
+
 def add_device_option(ap):
-    """``--device PLATFORM``: run jaxik on that JAX platform (cpu, gpu, tpu); baselines stay on the CPU."""
-    ap.add_argument("--device", default=None, metavar="PLATFORM",
-                    help="JAX platform to run jaxik on: cpu, gpu (cuda), tpu (default: JAX's default device)")
+    """``--device PLATFORM``: run jaxik on that JAX platform; baselines stay on the CPU."""
+    ap.add_argument("--device", default=None, metavar="PLATFORM", type=str.lower, choices=PLATFORMS,
+                    help="JAX platform to run jaxik on: cpu, gpu (CUDA or ROCm), cuda, rocm, tpu "
+                         "(default: JAX's default device)")
 
 
 def positive_int(text):
@@ -47,15 +51,21 @@ def positive_int(text):
 
 
 def use_device(platform_name):
-    """Select the JAX platform before any array exists (a no-op for None); fails loudly when the
-    platform is missing, instead of silently timing the CPU."""
+    """Select the JAX platform before any array exists (a no-op for None); a platform that is
+    missing here exits with a message instead of silently timing the CPU."""
     if platform_name is None:
         return
     jax.config.update("jax_platforms", platform_name)
     try:
         jax.devices()
-    except RuntimeError as err:
-        raise SystemExit(f"--device {platform_name}: no such JAX platform here ({err})") from None
+    except (RuntimeError, AssertionError, ValueError) as err:  # jax raises AssertionError for 'cuda'
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise SystemExit(f"--device {platform_name}: this machine has no such JAX platform ({first})") from None
+
+
+def child_env(platform_name):
+    """Environment for a benchmark's subprocesses so that they run on the same platform."""
+    return {"JAX_PLATFORMS": platform_name} if platform_name else {}
 
 
 def steady_heap():

@@ -59,7 +59,8 @@ def batch_scaling(robot, rng):
 
 
 def device_scaling():
-    return [run_child(_DEVICE_RUN, d) for d in (1, 2, 4)]
+    """Forced host devices: a CPU-only experiment (each child on the CPU)."""
+    return [run_child(_DEVICE_RUN, d, env={"JAX_PLATFORMS": "cpu"}) for d in (1, 2, 4)]
 
 
 def plot(path, batch_rows, device_rows):
@@ -119,7 +120,7 @@ def main():
     # next call of any variant then page-faults (see the README's Performance section).
     elbow = alternate({"e": lambda: jaxik.ik(robot, xj, yj, aj, elbow=True), "n": variants["numpy f64"]},
                       repeat=args.rounds)
-    t["jaxik f64, elbow=True"] = elbow["e"] * t["numpy f64"] / elbow["n"]  # scaled to the first numpy time
+    t["jaxik f64, elbow=True (scaled)"] = elbow["e"] * t["numpy f64"] / elbow["n"]  # to the first numpy time
     m = min(2000, n)
     t0 = time.perf_counter()
     for i in range(m):
@@ -146,6 +147,7 @@ def main():
     rows = [(k, f"{v * 1e3:.2f}", f"{n / v / 1e6:.2f}", f"{t['numpy f64'] / v:.1f}x", f"{t['scalar python'] / v:.0f}x")
             for k, v in t.items()]
     print(table(rows, ["variant", "ms", "Mposes/s", "vs numpy", "vs scalar"]))
+    print("# elbow=True is timed apart, alternating with numpy; its time is scaled by the ratio of the two numpy times")
     print(f"# max |q_jaxik - q_numpy| = {d.max():.2e} rad; max loop residual f64 {res64:.1e}, f32 {res32:.1e}; "
           f"max |q_f32 - q_f64| = {d32.max():.1e} rad")
     per_round = [("jaxik f64 / floor", ratio_rounds(rounds, "jaxik f64", "floor: only write (n,8,3) f64")),
@@ -158,7 +160,7 @@ def main():
         print("# scaling with batch size, all 8 modes, float64, 1 device")
         print(table([(f"1e{len(str(nb)) - 1}", f"{c:.2f}", f"{tt * 1e3:.3f}", f"{nb / tt / 1e6:.2f}") for nb, c, tt in brows],
                     ["poses", "compile+first s", "run ms", "Mposes/s"]))
-        drows = device_scaling()
+        drows = device_scaling()  # on the CPU whatever --device says
         print("# scaling with forced host devices (jax_num_cpu_devices), 10^6 poses sharded, float64")
         print(table([(r["devices"], f"{r['compile']:.2f}", f"{r['run'] * 1e3:.1f}", f"{r['n'] / r['run'] / 1e6:.2f}")
                      for r in drows], ["devices", "compile+first s", "run ms", "Mposes/s"]))

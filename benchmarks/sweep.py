@@ -17,7 +17,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import add_device_option, machine, run_child, table, use_device  # noqa: E402
+from _common import add_device_option, child_env, machine, run_child, table, use_device  # noqa: E402
 from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
 
 
@@ -136,11 +136,10 @@ def main():
         rows.append((f"{n:.0e} poses, error maps {err}", f"{n / ws.seconds / 1e6:.2f}", f"{n / t_np / 1e6:.3f}",
                      f"{t_np / ws.seconds:.1f}x"))
     print(table(rows, ["sweep", "jaxik Mposes/s", "numpy Mposes/s", "ratio"]))
-    child_env = {"JAX_PLATFORMS": args.device} if args.device else {}
     rows = []
     for ndev in (() if jax.devices()[0].platform != "cpu" else (1, 2, 4)):  # forced host devices: CPU only
         res = run_child(BIG.format(n=200, na=100, err=False),
-                        env={"XLA_FLAGS": f"--xla_force_host_platform_device_count={ndev}"})
+                        env={"XLA_FLAGS": f"--xla_force_host_platform_device_count={ndev}", "JAX_PLATFORMS": "cpu"})
         rows.append((ndev, res["poses"], f"{res['compile']:.2f}", f"{res['poses'] / res['seconds'] / 1e6:.2f}",
                      f"{res['rss_mb']:.0f}"))
     if rows:
@@ -149,7 +148,7 @@ def main():
     if args.big:
         rows = []
         for err in (False, True):
-            res = run_child(BIG.format(n=1000, na=100, err=err), env=child_env)
+            res = run_child(BIG.format(n=1000, na=100, err=err), env=child_env(args.device))
             rate = res["poses"] / res["seconds"]
             rows.append((f"{res['poses']:.0e}", err, f"{res['seconds']:.1f}", f"{rate / 1e6:.2f}",
                          f"{rate / numpy_rate[err]:.1f}x", f"{res['rss_mb']:.0f}"))

@@ -225,7 +225,8 @@ def condition_from_jacobian(mat_a, b_diag, length):
 
 
 # cos(acos(h) / 3) = C((2 u - 1)) for u = sqrt((1 + h) / 2) in [0, 1]: Chebyshev fit (mpmath,
-# 60 digits) of cos(2/3 acos((t + 1) / 2)) on t in [-1, 1], degree 19, max error 4.2e-18;
+# 60 digits) of cos(2/3 acos((t + 1) / 2)) on t in [-1, 1], degree 19, max error 4.2e-18
+# (3.8e-17 with the coefficients rounded to float64, found in review);
 # highest power first. The function is analytic there (its singularity is at t = -3).
 _THIRD_ANGLE = (
     4.954138756490871e-12, -1.6078973170545497e-11, 2.7645763560028206e-11, -9.132784713576347e-11,
@@ -329,9 +330,11 @@ def _condition_from_gram(terms):
 
 def condition_closed_form(mat_a, b_diag, length):
     """cond(D J) like :func:`jaxik.singularity`, from the eigenvalues of M^T M in closed
-    form, M = (D J)^-1 (fast for sweeps). Relative error within 1e-12 on robot configurations
-    of cond < 1e4 (tested); in general at most about eps cond^2 (the determinant of M), or
-    sqrt(eps) where the two smallest singular values of D J nearly coincide."""
+    form, M = (D J)^-1 (fast for sweeps). Relative error within 1e-12 on random robots'
+    configurations of cond < 1e4 (tested), except about sqrt(eps) where the two smallest
+    singular values of D J nearly coincide, as they do at symmetric robots' symmetric poses
+    (1.1e-9 at the paper robot's centre, alpha = 2, found in review); in general at most about
+    eps cond^2 (the determinant of M). Any unit and float32 work (exact power-of-two scalings)."""
     return condition_from_rows(rows_of(mat_a), diag_of(b_diag), length)
 
 
