@@ -18,11 +18,11 @@ SAFE_COND = 10.0
 
 
 def _rms_r(rows, b, length):
-    return positioning_error_from_rows(rows, b, length, "rms")
+    return positioning_error_from_rows(rows, b, "rms")
 
 
 def _worst_r(rows, b, length):
-    return positioning_error_from_rows(rows, b, length, "worst")
+    return positioning_error_from_rows(rows, b, "worst")
 
 
 def _cond_r(rows, b, length):
@@ -31,7 +31,7 @@ def _cond_r(rows, b, length):
 
 def _rms_safe_r(rows, b, length):
     cond = condition_from_rows(rows, b, length)
-    return positioning_error_from_rows(rows, b, length, "rms") * (1 + (cond / SAFE_COND) ** 2)
+    return positioning_error_from_rows(rows, b, "rms") * (1 + (cond / SAFE_COND) ** 2)
 
 
 def _type2_r(rows, b, length):
@@ -52,7 +52,7 @@ FROM_ROWS = {"rms": _rms_r, "worst": _worst_r, "cond": _cond_r, "rms_safe": _rms
 
 
 def _rms_every_mode(rows, b, length):
-    return rms_every_mode(rows, b, length)
+    return rms_every_mode(rows, b)
 
 
 #: Forms over all 8 modes at once (..., 8), sharing work between modes (see :class:`Criterion`).

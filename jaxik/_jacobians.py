@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxtyping import Array, ArrayLike, Float
 
-from ._manipulator import MODES, Manipulator, crank_angles, elbows, platform_vertices
+from ._manipulator import MODES, Manipulator, crank_angles, elbows
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import horner, pow2_scale, safe_sqrt
 from ._validation import prepare_configuration
@@ -25,7 +25,8 @@ def _configuration(robot, q, x, y, alpha, fn):
     return robot, crank_angles(robot, q), x, y, alpha
 
 POSITIONING_ERRORS = ("rms", "worst")
-_SIGNS = np.array(list(itertools.product((1.0, -1.0), repeat=3))[:4])  # +-s give the same |J_S s|
+# +-s give the same |J_S s|; Python floats, so that they do not promote float32 to float64.
+_SIGNS = tuple(itertools.product((1.0, -1.0), repeat=3))[:4]
 
 
 def _perp(v):
@@ -35,44 +36,48 @@ def _perp(v):
 
 def jacobian_parts(robot: Manipulator, q, x, y, alpha):
     """A (*b, 3, 3) and diag(B) (*b, 3) of configurations of one batch shape (no checks)."""
-    a = platform_vertices(robot, x, y, alpha)           # (*b, 3, 2)
+    x, y, alpha = jnp.broadcast_arrays(*(jnp.asarray(v) for v in (x, y, alpha)))
+    p = jnp.asarray(robot.platform, x.dtype)
+    c, s = jnp.cos(alpha)[..., None], jnp.sin(alpha)[..., None]
+    # R(alpha) p_i itself, not a_i - S: that difference lost the digits of a small platform
+    # (float32 off by 0.14-2.4 at platform / leg = 1e-5, found in review).
+    Rp = jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)   # (*b, 3, 2)
+    a = jnp.stack([x, y], -1)[..., None, :] + Rp        # platform vertices a_i
     A = elbows(robot, q)                                # (*b, 3, 2)
     u = a - A                                           # coupler vectors a_i - A_i
-    S = jnp.stack(jnp.broadcast_arrays(x, y), -1)[..., None, :]
-    Rp = a - S                                          # R(alpha) p_i
     rot = jnp.sum(u * _perp(Rp), -1)                    # u^T E R p
     mat_a = jnp.concatenate([u, rot[..., None]], -1)    # (*b, 3, 3)
     b_diag = jnp.sum(u * _perp(A - jnp.asarray(robot.base, q.dtype)), -1)  # u^T E (A - B)
     return mat_a, b_diag
 
 
-def rms_every_mode(rows, b, length):
+def rms_every_mode(rows, b):
     """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`);
-    ``length``: the robot's size (see :func:`_length_scale`)."""
-    num, dets, scale = rms_terms_every_mode(rows, b, length)
+    :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`)."""
+    num, dets, scale = rms_terms_every_mode(rows, b)
     return jnp.stack([jnp.sqrt(n) / jnp.abs(d) / scale for n, d in zip(num, dets)], -1)
 
 
-def _length_scale(rows, b, length):
+def _length_scale(rows, b):
     """Rows and B_ii scaled as if the robot's lengths were multiplied by the power of two s
-    with s length in [1, 2) (A_i0, A_i1 by s; A_i2, B_ii by s^2); then J_S is s times the
-    robot's. Exact, and it keeps the length^10 of the RMS error's squares in range in any unit
-    (float32 overflowed for robots of size 1e4, measured). ``length``: a size of the robot (a
-    scalar; the characteristic length), ``rows`` and ``b`` flat lists of rows (3 entries each)
-    and B_ii. Returns (rows, b, s)."""
-    s = pow2_scale(jnp.asarray(length, b[0].dtype))
+    with s (|A_00| + |A_01|) in [1, 2), leg 0's coupler vector (of length l2_0 where the loop
+    closes): A_i0, A_i1 by s; A_i2, B_ii by s^2. Then J_S is s times the robot's. Exact, and it
+    keeps the length^10 of the RMS error's squares in range in any unit and for any platform
+    size (float32 overflowed for robots of size 1e4, and for platforms of 3e-5 of the legs
+    when the scale came from the platform; measured). ``rows`` and ``b`` are flat lists of
+    rows (3 entries each, leg 0's first) and B_ii. Returns (rows, b, s)."""
+    s = pow2_scale(jnp.abs(rows[0][0]) + jnp.abs(rows[0][1]))
     s2 = s * s
     return [(r[0] * s, r[1] * s, r[2] * s2) for r in rows], [v * s2 for v in b], s
 
 
-def rms_terms_every_mode(rows, b, length):
+def rms_terms_every_mode(rows, b):
     """(num, det, s) of all 8 working modes, num and det lists of 8 arrays (...) in
     :data:`jaxik.MODES` order, |J_S|_F = sqrt(num) / |det| / s (s: the exact power-of-two
-    scale of :func:`_length_scale` for the robot's size ``length``): the modes share the 12
-    cross products of row pairs (24 if each mode built its own adjugate) and the 6 squared B_ii."""
+    scale of :func:`_length_scale`, shared by the modes): the modes share the 12 cross
+    products of row pairs (24 if each mode built its own adjugate) and the 6 squared B_ii."""
     flat, flat_b, scale = _length_scale([rows[i][k] for i in range(3) for k in (0, 1)],
-                                        [b[i][k] for i in range(3) for k in (0, 1)], length)
+                                        [b[i][k] for i in range(3) for k in (0, 1)])
     rows = [flat[2 * i:2 * i + 2] for i in range(3)]
     b = [flat_b[2 * i:2 * i + 2] for i in range(3)]
     pairs = {}
@@ -158,13 +163,12 @@ def forward_jacobian(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: Arr
     return _forward_jacobian(*_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
-def positioning_error_from_jacobian(mat_a, b_diag, length, kind="rms"):
-    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3);
-    ``length``: the robot's size (see :func:`_length_scale`)."""
-    return positioning_error_from_rows(rows_of(mat_a), diag_of(b_diag), length, kind)
+def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
+    """Positioning error of S per unit joint error, from A (*b, 3, 3) and diag(B) (*b, 3)."""
+    return positioning_error_from_rows(rows_of(mat_a), diag_of(b_diag), kind)
 
 
-def positioning_error_from_rows(r, b, length, kind="rms"):
+def positioning_error_from_rows(r, b, kind="rms"):
     """:func:`positioning_error_from_jacobian` from the rows r[i] = (A_i0, A_i1, A_i2) of A
     and b[i] = B_ii, each (*b,).
 
@@ -172,7 +176,7 @@ def positioning_error_from_rows(r, b, length, kind="rms"):
     J_S[:, j] = b_j (r_k x r_l)[:2] / det A: component arithmetic, no 3x3 tensor ops. In the
     units of :func:`_length_scale` (exact), so that no unit of length overflows.
     """
-    r, b, scale = _length_scale(list(r), list(b), length)
+    r, b, scale = _length_scale(list(r), list(b))
     cols = [cross(r[1], r[2]), cross(r[2], r[0]), cross(r[0], r[1])]
     det = r[0][0] * cols[0][0] + r[0][1] * cols[0][1] + r[0][2] * cols[0][2]
     jx, jy = [b[j] * cols[j][0] for j in range(3)], [b[j] * cols[j][1] for j in range(3)]  # det * J_S
@@ -190,7 +194,7 @@ def positioning_error_from_rows(r, b, length, kind="rms"):
 
 @functools.partial(jax.jit, static_argnames=("kind",))
 def _positioning_error(robot, q, x, y, alpha, kind):
-    return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), characteristic_length(robot), kind)
+    return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), kind)
 
 
 def positioning_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike, y: ArrayLike,

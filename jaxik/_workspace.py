@@ -487,7 +487,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
     # The least error over the modes first, pose by pose (the first mode of a tie, as a
     # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
-    num, det, scale = rms_terms_every_mode(rows, b, characteristic_length(robot))  # 8 of (c, na) each
+    num, det, scale = rms_terms_every_mode(rows, b)                   # 8 of (c, na) each
     ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
     err, jbest = None, None
     for j, m in enumerate(modes):

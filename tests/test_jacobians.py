@@ -236,7 +236,9 @@ def test_float32_jacobian_measures_in_any_unit():
 
 def test_float32_closed_form_condition_near_type_one():
     """Near a serial singularity (B_00 -> 0) the float32 closed form follows the float64 SVD
-    (it gave 7.3e8 for 3.69e4 at B_00 = 1e-5, and NaN below 1e-10) and is never NaN."""
+    (it gave 7.3e8 for 3.69e4 at B_00 = 1e-5, and NaN below 1e-10) and is never NaN. Beyond
+    cond ~ 1/eps its error is of order eps cond^2 (documented; up to 700x at cond 1e10, found
+    in review), so there only its size is asserted."""
     from jaxik._jacobians import condition_closed_form, condition_from_jacobian
     rng = np.random.default_rng(9)
     A = rng.normal(size=(6, 3, 3))
@@ -260,3 +262,33 @@ def test_largest_eigenvalue_beyond_the_squares_range():
             Gs = (G * s).astype(dtype)
             got = float(_largest_eigenvalue(*(jnp.asarray(Gs[i, j]) for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))))
             assert abs(got / (want * s) - 1) < 50 * np.finfo(dtype).eps, (dtype, s, got)
+
+
+def test_float32_jacobian_measures_for_small_and_large_platforms():
+    """float32 positioning error and cond equal float64's for platforms of 1e-5 to 3 of the
+    legs (the scale once came from the platform: inf at 3e-5; and R p as a_i - S lost the
+    platform's digits: off by 0.14-2.4 at 1e-5), and kind="worst" keeps float32 (it promoted
+    to float64, which crashed ik_position's loop)."""
+    rng = np.random.default_rng(8)
+    f32 = np.float32
+    for ratio in (1e-5, 1e-3, 3.0):  # a platform much larger than the legs reaches nothing
+        base = _random_robot(rng)
+        robot = jaxik.Manipulator(base=base.base, crank=base.crank, coupler=base.coupler,
+                                  platform=base.platform / np.sqrt(np.mean(np.sum(base.platform ** 2, -1))) * 0.3 * ratio)
+        x, y, a = rng.uniform(0.2, 0.8, 60), rng.uniform(0.1, 0.6, 60), rng.uniform(-1, 1, 60)
+        sol = jaxik.ik(robot, x, y, a, mode=2)
+        keep = np.asarray(sol.valid)
+        assert keep.sum() >= 5, ratio
+        q, x, y, a = np.asarray(sol.q)[keep], x[keep], y[keep], a[keep]
+        r32 = robot.astype(f32)
+        p32 = [v.astype(f32) for v in (x, y, a)]
+        for kind in ("rms", "worst"):
+            want = np.asarray(jaxik.positioning_error(robot, q, x, y, a, kind=kind))
+            got = jaxik.positioning_error(r32, q.astype(f32), *p32, kind=kind)
+            assert got.dtype == f32
+            np.testing.assert_allclose(np.asarray(got, np.float64), want, rtol=3e-4, err_msg=f"{kind} at {ratio}")
+        want_c = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
+        np.testing.assert_allclose(np.asarray(jaxik.singularity(r32, q.astype(f32), *p32).cond, np.float64), want_c,
+                                   rtol=3e-4 * max(1.0, ratio), err_msg=f"cond at {ratio}")
+    pos = jaxik.ik_position(jaxik.Manipulator.paper(), f32(0.5), f32(0.35), criterion="worst")
+    assert bool(pos.valid) and pos.alpha.dtype == f32

@@ -23,7 +23,7 @@ def _old_reduction(robot, ws):
     legs, _ = leg_geometry(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(A))
     rows, b = branch_rows(legs)
     valid = np.asarray(jaxik.ik(robot, X, Y, A).valid)
-    err = np.where(valid, rms_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
+    err = np.where(valid, rms_every_mode(rows, b), np.inf).reshape(X.shape[:2] + (-1,))
     cond = np.where(valid, condition_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
     k = np.argmin(err, -1)
     best = np.take_along_axis(err, k[..., None], -1)[..., 0]
