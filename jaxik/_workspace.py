@@ -533,7 +533,7 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
       alpha: a tuple (lo, hi, n), lo <= hi, for ``np.linspace(lo, hi, n)`` (ends included), or
         explicit points as a list or array.
       modes: working modes to sweep (default all 8, at most 8).
-      error_maps: also compute the positioning-error and condition maps (6.4-6.5x the time on
+      error_maps: also compute the positioning-error and condition maps (6.4-6.6x the time on
         a 2-core CPU, alternating in one process at 2.25e6 poses).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
