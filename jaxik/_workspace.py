@@ -491,12 +491,13 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
     err, jbest = None, None
     for j, m in enumerate(modes):
-        v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]) / scale, inf)
+        v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)   # the error times scale
         if err is None:
             err, jbest = v, jnp.zeros(v.shape, jnp.int8)
         else:
             better = v < err
             err, jbest = jnp.where(better, v, err), jnp.where(better, jnp.int8(j), jbest)
+    err = err / scale                   # a power of two per pose, shared by the modes: exact
     k = jnp.argmin(err, axis=1)                                         # (c,)
     best = jnp.take_along_axis(err, k[:, None], 1)[:, 0]
     found = jnp.isfinite(best)
