@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxtyping import Array, ArrayLike, Float
 
-from ._manipulator import MODES, Manipulator, crank_angles, elbows
+from ._manipulator import MODES, Manipulator, crank_angles, elbows, rotated_platform
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import horner, pow2_scale, safe_sqrt
 from ._validation import prepare_configuration
@@ -37,11 +37,9 @@ def _perp(v):
 def jacobian_parts(robot: Manipulator, q, x, y, alpha):
     """A (*b, 3, 3) and diag(B) (*b, 3) of configurations of one batch shape (no checks)."""
     x, y, alpha = jnp.broadcast_arrays(*(jnp.asarray(v) for v in (x, y, alpha)))
-    p = jnp.asarray(robot.platform, x.dtype)
-    c, s = jnp.cos(alpha)[..., None], jnp.sin(alpha)[..., None]
     # R(alpha) p_i itself, not a_i - S: that difference lost the digits of a small platform
     # (float32 off by 0.14-2.4 at platform / leg = 1e-5, found in review).
-    Rp = jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)   # (*b, 3, 2)
+    Rp = rotated_platform(robot, alpha)                 # (*b, 3, 2)
     a = jnp.stack([x, y], -1)[..., None, :] + Rp        # platform vertices a_i
     A = elbows(robot, q)                                # (*b, 3, 2)
     u = a - A                                           # coupler vectors a_i - A_i

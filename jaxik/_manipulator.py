@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._numerics import JOINT_LIMIT_MAX, wrap_angle
+from ._numerics import JOINT_LIMIT_MAX, float_dtype, wrap_angle
 
 _GEOMETRY = ("base", "crank", "coupler", "platform")
 #: Optional per-leg properties of a built robot (None: not modelled), in pytree order after
@@ -341,10 +341,16 @@ def elbows(robot: Manipulator, q):
 
 
 def platform_vertices(robot: Manipulator, x, y, alpha):
-    """Platform vertices a_i = S + R(alpha) p_i. Broadcast (x, y, alpha) -> (*batch, 3, 2)."""
-    x, y, alpha = jnp.broadcast_arrays(*(jnp.asarray(v) for v in (x, y, alpha)))
-    p = jnp.asarray(robot.platform, x.dtype)
+    """Platform vertices a_i = S + R(alpha) p_i. Broadcast (x, y, alpha) -> (*batch, 3, 2), in
+    their float dtype (integers become the default float)."""
+    dt = float_dtype(x, y, alpha)
+    x, y, alpha = jnp.broadcast_arrays(*(jnp.asarray(v, dt) for v in (x, y, alpha)))
+    return jnp.stack([x, y], -1)[..., None, :] + rotated_platform(robot, alpha)
+
+
+def rotated_platform(robot: Manipulator, alpha):
+    """R(alpha) p_i, the vertices relative to S: alpha (*batch,) -> (*batch, 3, 2), in alpha's
+    dtype. Computed directly, not as a_i - S, which loses a small platform's digits."""
+    p = jnp.asarray(robot.platform, alpha.dtype)
     c, s = jnp.cos(alpha)[..., None], jnp.sin(alpha)[..., None]
-    ax = x[..., None] + c * p[:, 0] - s * p[:, 1]
-    ay = y[..., None] + s * p[:, 0] + c * p[:, 1]
-    return jnp.stack([ax, ay], axis=-1)
+    return jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)

@@ -83,3 +83,17 @@ def test_elbows_shape():
     A = jaxik.elbows(r, np.zeros((4, 3)))
     assert A.shape == (4, 3, 2)
     np.testing.assert_allclose(A[0], np.asarray(r.base) + [[1, 0]] * 3, atol=1e-15)
+
+
+def test_platform_vertices_of_integer_and_mixed_inputs():
+    """Integer poses are floats (an integer alpha once truncated the platform to zeros), and
+    the vertices sit at |p_i| from S in float32 as in float64."""
+    r = jaxik.Manipulator.paper()
+    want = np.asarray(jaxik.platform_vertices(r, 0.0, 0.0, 0.0))
+    for args in ((0, 0, 0), (0.0, 0.0, 0), (0, 0, 0.0)):
+        np.testing.assert_allclose(jaxik.platform_vertices(r, *args), want, rtol=0, atol=1e-15)
+    assert np.abs(want).max() > 0.1
+    f32 = jaxik.platform_vertices(r, np.float32(0.3), np.float32(0.2), np.float32(0.5))
+    assert f32.dtype == np.float32
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(f32, float) - [0.3, 0.2], axis=-1),
+                               np.linalg.norm(r.platform, axis=-1), rtol=1e-6)
