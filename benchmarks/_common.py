@@ -60,7 +60,17 @@ def use_device(platform_name):
         jax.devices()
     except (RuntimeError, AssertionError, ValueError) as err:  # jax raises AssertionError for 'cuda'
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise SystemExit(f"--device {platform_name}: this machine has no such JAX platform ({first})") from None
+        print(f"--device {platform_name}: this machine has no such JAX platform ({first})", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def run(main):
+    """Run a benchmark's main(): Ctrl-C ends it with one line and status 130, not a traceback."""
+    try:
+        main()
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 def child_env(platform_name):

@@ -22,7 +22,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import add_device_option, alternate, machine, table, use_device  # noqa: E402
+from _common import add_device_option, alternate, machine, run, table, use_device  # noqa: E402
 
 _SAMPLES = 2 * np.pi * np.arange(8) / 8
 
@@ -189,4 +189,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    run(main)

@@ -20,8 +20,9 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import (add_device_option, alternate, alternate_rounds, machine, positive_int, ratio_rounds, run_child, steady_heap,
-                     table, use_device)  # noqa: E402
+from jaxik._io import atomic_path, output_target  # noqa: E402
+from _common import (add_device_option, alternate, alternate_rounds, machine, positive_int, ratio_rounds, run,  # noqa: E402
+                     run_child, steady_heap, table, use_device)
 from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
 _DEVICE_RUN = r"""
@@ -79,7 +80,8 @@ def plot(path, batch_rows, device_rows):
         a.grid(True, alpha=0.3)
         a.set_ylim(bottom=0)
     fig.suptitle(machine()[:90], fontsize=8)
-    fig.savefig(path, dpi=100)
+    with atomic_path(path, suffix=".png") as tmp:  # nothing partial if interrupted
+        fig.savefig(tmp, dpi=100, format="png")
 
 
 def main():
@@ -93,6 +95,11 @@ def main():
     add_device_option(ap)
     args = ap.parse_args()
     use_device(args.device)
+    if args.plot is not None:
+        try:
+            output_target(args.plot)
+        except ValueError as err:
+            ap.error(f"--plot: {err}")
     if args.steady_heap and not steady_heap():
         raise SystemExit("--steady-heap: glibc's mallopt is not available here")
     robot = jaxik.Manipulator.paper()
@@ -170,4 +177,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    run(main)

@@ -17,7 +17,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import add_device_option, child_env, machine, run_child, table, use_device  # noqa: E402
+from _common import add_device_option, child_env, machine, run, run_child, table, use_device  # noqa: E402
 from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
 
 
@@ -157,4 +157,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    run(main)
