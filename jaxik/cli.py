@@ -13,6 +13,7 @@ import re
 import signal
 import sys
 import zipfile
+import zlib
 from pathlib import Path
 
 
@@ -446,26 +447,65 @@ def cmd_figures(args):
     return 0
 
 
+#: The longest line of a CSV input, in characters (newline included): a longer one (a binary
+#: file, /dev/zero) is refused with its line number instead of being read on without bound.
+MAX_LINE_CHARS = 1 << 20
+#: The most rows a command that holds the whole file (calibrate, animate) reads.
+MAX_WHOLE_FILE_ROWS = 10 ** 6
+
 _CELL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
-def _csv_columns(path, required, optional=()):
+def _csv_columns(path, required, optional=(), max_rows=MAX_WHOLE_FILE_ROWS):
     """The columns ``required`` and those of ``optional`` the header names, (N, k), from a whole
-    CSV, read by the batch reader (:func:`_input_chunks`: the same header, cell and line rules)."""
+    CSV, read by the batch reader (:func:`_input_chunks`: the same header, cell and line rules),
+    at most ``max_rows`` rows."""
     import numpy as np
 
-    chunks = _input_chunks(str(path), tuple(required), optional=tuple(optional))
+    chunks = _input_chunks(str(path), tuple(required), optional=tuple(optional), max_rows=max_rows)
     next(chunks)                                     # the header
     parts = list(chunks)
     return np.concatenate(parts) if parts else np.zeros((0, len(required)))
 
 
+#: The most measurements ``jaxik calibrate`` reads: its Jacobian has 3 rows per measurement and a
+#: column per parameter, plus one per measurement where only positions were measured (dense).
+CALIBRATION_MAX_MEASUREMENTS = 100_000
+CALIBRATION_MAX_POSITIONS_ONLY = 4000
+
+
+def _npz_measurements(path):
+    """(q, pose) of a measurement .npz, the headers checked (real numbers, sizes as stored, at
+    most CALIBRATION_MAX_MEASUREMENTS rows) before anything is read."""
+    import numpy as np
+
+    zf, members = _npz_open(path, ("q", "pose"))
+    try:
+        shapes = {n: m[2] for n, m in members.items()}
+        rows = max((s[0] if s else 1) for s in shapes.values())
+        if rows > CALIBRATION_MAX_MEASUREMENTS:
+            raise UsageError(f"{path}: {rows} measurements; at most {CALIBRATION_MAX_MEASUREMENTS} are read")
+        out = []
+        for n in ("q", "pose"):
+            fh, dtype, shape, fortran = members[n]
+            data = fh.read(math.prod(shape) * dtype.itemsize)
+            if len(data) != math.prod(shape) * dtype.itemsize:
+                raise UsageError(f"{path}: array {n} ends early (truncated file)")
+            out.append(np.frombuffer(data, dtype).reshape(shape, order="F" if fortran else "C").astype(float))
+        return out
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as err:
+        raise UsageError(f"{path}: not a readable .npz: {err}") from None
+    finally:
+        for fh, *_ in members.values():
+            fh.close()
+        zf.close()
+
+
 def read_measurements(path):
     """(q (N, 3), pose (N, 3) or (N, 2)) from a CSV with a header naming q1 q2 q3 x y and, if
     measured, alpha (any order, other columns ignored; UTF-8, a byte-order mark allowed) or
-    an .npz holding real arrays q and pose."""
-    import numpy as np
-
+    an .npz holding real arrays q and pose; at most CALIBRATION_MAX_MEASUREMENTS rows, or
+    CALIBRATION_MAX_POSITIONS_ONLY without alpha."""
     path = Path(path)
     if not path.exists():
         raise UsageError(f"measurement file not found: {path}")
@@ -473,17 +513,10 @@ def read_measurements(path):
         raise UsageError(f"measurement file {path} is not a regular file")
     try:
         if path.suffix == ".npz":
-            with np.load(path) as data:
-                if not {"q", "pose"} <= set(data.files):
-                    raise UsageError(f"{path}: expected arrays q and pose, got {sorted(data.files)}")
-                q, pose = data["q"], data["pose"]
-            bad = [n for n, a in (("q", q), ("pose", pose)) if a.dtype.kind not in "iuf"]
-            if bad:
-                raise UsageError(f"{path}: arrays {', '.join(bad)} must hold real numbers, got "
-                                 f"{', '.join(str(a.dtype) for a in (q, pose) if a.dtype.kind not in 'iuf')}")
-            q, pose = np.asarray(q, float), np.asarray(pose, float)
+            q, pose = _npz_measurements(path)
         else:
-            table = _csv_columns(path, ("q1", "q2", "q3", "x", "y"), ("alpha",))
+            table = _csv_columns(path, ("q1", "q2", "q3", "x", "y"), ("alpha",),
+                                 max_rows=CALIBRATION_MAX_MEASUREMENTS)
             q, pose = table[:, :3], table[:, 3:]
     except OSError as err:
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
@@ -491,6 +524,9 @@ def read_measurements(path):
         raise UsageError(f"{path}: not a UTF-8 text file (CSV) nor an .npz") from None
     except (ValueError, zipfile.BadZipFile) as err:
         raise UsageError(f"{path}: {err}") from None
+    if pose.ndim == 2 and pose.shape[1] == 2 and len(pose) > CALIBRATION_MAX_POSITIONS_ONLY:
+        raise UsageError(f"{path}: {len(pose)} measurements of positions only (no alpha); at most "
+                         f"{CALIBRATION_MAX_POSITIONS_ONLY} are fitted (each adds an unknown orientation)")
     return q, pose
 
 
@@ -602,6 +638,48 @@ def cmd_calibrate(args):
     return 0
 
 
+#: jaxik design's --starts and --steps bounds: every start holds about 2 MB of the volume's
+#: work at once (5000 starts asked for 10.8 GB); steps cost time only.
+MAX_DESIGN_STARTS, MAX_DESIGN_STEPS = 256, 100_000
+#: jaxik design's --budget, relative to the --base-side-range: links longer than this many base
+#: sides (or shorter than its inverse) are not a design, and their areas overflow.
+MAX_DESIGN_BUDGET_RATIO = 1e6
+#: Optional robot fields jaxik design carries from --robot to the designed robot (the volume
+#: honours the joint limits and offsets; the actuator limits do not depend on the lengths), and
+#: those it refuses, with why.
+DESIGN_CARRIED = ("joint_limits", "joint_offsets", "torque_limits", "speed_limits")
+DESIGN_REFUSED = {"link_width": "link interference", "elbow_limits": "the elbow angle limits",
+                  "platform_joint_limits": "the platform joint limits"}
+
+
+def _is_symmetric(robot) -> bool:
+    """Whether ``robot`` is ``Manipulator.symmetric`` of its base side, crank, coupler and
+    platform radius (to rounding)."""
+    import numpy as np
+
+    import jaxik
+
+    base, platform = np.asarray(robot.base, float), np.asarray(robot.platform, float)
+    side = float(np.linalg.norm(base[1] - base[0]))
+    radius = float(np.sqrt(np.mean(np.sum(platform ** 2, -1))))
+    crank, coupler = float(np.mean(robot.crank)), float(np.mean(robot.coupler))
+    sym = jaxik.Manipulator.symmetric(base_side=side, crank=crank, coupler=coupler, platform_radius=radius)
+    scale = max(side, crank, coupler, radius)
+    same = all(np.allclose(np.asarray(getattr(robot, n), float), np.asarray(getattr(sym, n), float),
+                           rtol=1e-9, atol=1e-9 * scale) for n in ("base", "crank", "coupler", "platform"))
+    return same
+
+
+def _check_orientation_range(lo, hi, option):
+    """LO < HI and HI - LO <= 2 pi (a longer range is not one turn of the platform: most likely
+    degrees read as radians); UsageError otherwise."""
+    if not lo < hi:
+        raise UsageError(f"{option} needs LO < HI, got {lo:.6g} {hi:.6g}")
+    if hi - lo > 2 * math.pi * (1 + 1e-12):
+        raise UsageError(f"{option} spans {hi - lo:.6g} rad, more than one turn (2 pi): degrees? write 30deg "
+                         "(angles are radians unless suffixed deg)")
+
+
 def cmd_design(args):
     import jax.numpy as jnp
     import numpy as np
@@ -612,37 +690,71 @@ def cmd_design(args):
     robot = load_robot(args)
     out = _output_file(args.out, ".toml")
     lo, hi = args.alpha
-    if not lo < hi:
-        raise UsageError(f"design: --alpha needs LO < HI, got {lo} {hi}")
-    if robot.joint_limits is not None:
-        raise UsageError("design: the volume objective ignores joint limits; use a robot without them")
+    _check_orientation_range(lo, hi, "design: --alpha")
+    for option, value, limit in (("--starts", args.starts, MAX_DESIGN_STARTS), ("--steps", args.steps, MAX_DESIGN_STEPS)):
+        if value > limit:
+            raise UsageError(f"design: {option} must be at most {limit}, got {value}"
+                             + (" (each start holds about 2 MB at once)" if option == "--starts" else ""))
+    for field, what in DESIGN_REFUSED.items():
+        if getattr(robot, field) is not None:
+            raise UsageError(f"design: the robot has {field}, which the volume objective does not model ({what}); "
+                             f"remove it to design, then check the design with 'jaxik sweep'")
+    if not _is_symmetric(robot):
+        raise UsageError("design: the robot is not of the symmetric layout design optimises (equilateral base "
+                         "and platform, S at the centroid, equal legs), and design does not substitute one for "
+                         "it; give a symmetric robot (--robot with [symmetric], or --base-side, --crank, "
+                         "--coupler, --platform-radius)")
+    carried = {n: getattr(robot, n) for n in DESIGN_CARRIED if getattr(robot, n) is not None}
     budget = float(np.mean(np.asarray(robot.crank) + np.asarray(robot.coupler))) if args.budget is None \
         else args.budget
     if not (np.isfinite(budget) and budget > 0):
         raise UsageError(f"design: --budget must be a positive length, got {budget}")
+    (s_lo, s_hi), (r_lo, r_hi) = args.base_side_range, args.platform_radius_range
+    if not (0 < s_lo < s_hi and 0 < r_lo < r_hi):
+        raise UsageError("design: each range needs 0 < LO < HI")
+    if not s_lo / MAX_DESIGN_BUDGET_RATIO <= budget <= s_hi * MAX_DESIGN_BUDGET_RATIO:
+        raise UsageError(f"design: --budget {budget:.6g} is not within {MAX_DESIGN_BUDGET_RATIO:.0e} times the "
+                         f"base side range [{s_lo:.6g}, {s_hi:.6g}]")
+    if r_hi > MAX_DESIGN_BUDGET_RATIO * s_lo or s_hi > MAX_DESIGN_BUDGET_RATIO * r_lo:
+        raise UsageError(f"design: the base side and platform radius ranges differ by more than a factor of "
+                         f"{MAX_DESIGN_BUDGET_RATIO:.0e}")
     side = float(np.linalg.norm(np.asarray(robot.base)[1] - np.asarray(robot.base)[0]))
     radius = float(np.sqrt(np.mean(np.sum(np.asarray(robot.platform) ** 2, -1))))
-    bounds = (np.array([args.base_side_range[0], 0.05, args.platform_radius_range[0]]),
-              np.array([args.base_side_range[1], 0.95, args.platform_radius_range[1]]))
-    if not (np.all(bounds[0] > 0) and np.all(bounds[0] < bounds[1])):
-        raise UsageError("design: each range needs 0 < LO < HI")
-    family = jaxik.design.budget_family(budget)
-    objective = lambda r: jaxik.orientation_volume(r, (lo, hi))
-    start = np.clip([side, float(np.asarray(robot.crank).mean()) / budget, radius], bounds[0], bounds[1])
-    before = float(objective(family(jnp.asarray(start))))
-    res = jaxik.design.optimize(objective, family, bounds, starts=args.starts, steps=args.steps, seed=args.seed,
-                                init=np.vstack([start, np.random.default_rng(args.seed).uniform(
-                                    bounds[0], bounds[1], (args.starts - 1, 3))]))
+    bounds = (np.array([s_lo, 0.05, r_lo]), np.array([s_hi, 0.95, r_hi]))
+    try:
+        base_family = jaxik.design.budget_family(budget)
+        if carried:
+            def family(theta):
+                return base_family(theta).replace(**carried)
+        else:
+            family = base_family  # cached per budget: its compiled code is reused
+        for corner in np.array(np.meshgrid(*zip(*bounds))).reshape(3, -1).T:  # every design is a valid robot
+            family(corner)
+        objective = lambda r: jaxik.orientation_volume(r, (lo, hi))
+        start = np.clip([side, float(np.asarray(robot.crank).mean()) / budget, radius], bounds[0], bounds[1])
+        before = float(objective(family(jnp.asarray(start))))
+        res = jaxik.design.optimize(objective, family, bounds, starts=args.starts, steps=args.steps,
+                                    seed=args.seed, init=np.vstack([start, np.random.default_rng(args.seed).uniform(
+                                        bounds[0], bounds[1], (args.starts - 1, 3))]))
+    except ValueError as err:
+        raise UsageError(f"design: {err}") from None
     theta = np.asarray(res.theta, float)
     print(f"design: maximise the (x, y, alpha) workspace volume over alpha in [{lo:.6g}, {hi:.6g}] rad, "
-          f"symmetric layout, crank + coupler = {budget:.6g}; {args.starts} starts x {args.steps} Adam steps")
+          f"symmetric layout, crank + coupler = {budget:.6g}; {args.starts} starts x {args.steps} Adam steps"
+          + (f"; kept from the robot: {', '.join(carried)}" if carried else ""))
     print(f"  before: volume {before:.6g}  (base side {start[0]:.6g}, crank {start[1] * budget:.6g}, "
           f"coupler {(1 - start[1]) * budget:.6g}, platform radius {start[2]:.6g}; clipped to the ranges)")
     print(f"  after:  volume {float(res.value):.6g}  (base side {theta[0]:.6g}, crank {theta[1] * budget:.6g}, "
           f"coupler {(1 - theta[1]) * budget:.6g}, platform radius {theta[2]:.6g})")
+    if not math.isfinite(float(res.value)):
+        print("jaxik: error: design: the volume is not finite at any design evaluated; nothing written",
+              file=sys.stderr)
+        return 1
     notes = [f"designed by jaxik {jaxik.__version__}: maximal (x, y, alpha) workspace volume over alpha in "
              f"[{lo:.12g}, {hi:.12g}] with crank + coupler = {budget:.12g}",
              f"volume {float(res.value):.12g} (start {before:.12g})"]
+    if carried:
+        notes.append(f"kept from the robot designed from: {', '.join(carried)}")
     with atomic_path(out) as tmp:
         tmp.write_text(robot_to_toml(res.robot, notes))
     print(f"wrote {out}")
@@ -928,27 +1040,45 @@ class _Writer:
 _INPUT_CELL = _CELL
 
 
-def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=()):
+
+def _bounded_lines(fh, name):
+    """The lines of a text stream, each at most MAX_LINE_CHARS characters; UsageError naming
+    the first longer one."""
+    number = 0
+    while True:
+        line = fh.readline(MAX_LINE_CHARS + 1)
+        if not line:
+            return
+        number += 1
+        if len(line) > MAX_LINE_CHARS:
+            raise UsageError(f"{name}, line {number}: longer than {MAX_LINE_CHARS} characters (not a CSV of numbers)")
+        yield line
+
+
+def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=(), max_rows=None):
     """Chunks (k <= chunk, len(columns)) float arrays of the inputs: a CSV (named header
     columns, any order, other columns ignored; '-' standard input) or an .npz (1-D arrays of
-    those names). The header (or the arrays) are checked before the first chunk is yielded; a
-    bad cell raises UsageError naming its line. A CSV's chunks also hold the columns of
-    ``optional`` its header names, after ``columns``."""
+    those names, streamed). The header (or the arrays' headers) are checked before the first
+    chunk is yielded (None); a bad cell raises UsageError naming its line. A CSV's chunks also
+    hold the columns of ``optional`` its header names, after ``columns``.
+
+    The one rule of every CSV input: lines before the header that are empty or start with
+    ``#`` are comments; after the header every line is a data row (a ``#`` in a cell is text,
+    refused in a number column), except empty lines at the end of the file. A row of empty
+    cells, an empty line between rows, a line over MAX_LINE_CHARS characters and more than
+    ``max_rows`` rows are refused."""
     import numpy as np
 
     if source != "-" and Path(source).suffix == ".npz":
-        arrays = _npz_columns(source, columns)
-        yield None
-        for k in range(0, len(arrays), chunk):
-            yield arrays[k:k + chunk]
+        yield from _npz_chunks(source, columns, chunk, max_rows)
         return
     fh = sys.stdin if source == "-" else _open_text(source)
     name = "standard input" if source == "-" else source
+    reader = None
     try:
-        reader = csv.reader(fh)
-        header, line = None, 0
+        reader = csv.reader(_bounded_lines(fh, name))
+        header = None
         for r in reader:
-            line = reader.line_num
             if r and "".join(r).strip() and not r[0].lstrip().startswith("#"):
                 header = [h.strip().lower().lstrip("\ufeff") for h in r]
                 break
@@ -964,11 +1094,18 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=()):
             raise UsageError(f"{name}: the header names {', '.join(twice)} more than once")
         idx = [header.index(c) for c in columns]
         width, match = len(header), _INPUT_CELL.fullmatch
-        buf, rows_seen = [], 0
+        buf, rows_seen, blank = [], 0, None
         yield None                                   # the header is good: the caller may start work
         for r in reader:
-            if not r or not "".join(r).strip() or r[0].lstrip().startswith("#"):
+            if not "".join(r).strip():
+                if len(r) > 1:
+                    raise UsageError(f"{name}, line {reader.line_num}: a row of empty cells (a missing input? "
+                                     "remove the line)")
+                blank = reader.line_num if blank is None else blank  # empty lines may only end the file
                 continue
+            if blank is not None:
+                raise UsageError(f"{name}, line {blank}: an empty line between rows (empty lines may only "
+                                 "end the file)")
             if len(r) != width:
                 raise UsageError(f"{name}, line {reader.line_num}: {len(r)} cells for a header of {width}")
             try:
@@ -985,8 +1122,10 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=()):
             if values is None:
                 bad = next(c for i, c in zip(idx, columns) if not match(r[i].strip()))
                 raise UsageError(f"{name}, line {reader.line_num}, column {bad}: bad number "
-                                 f"{r[idx[columns.index(bad)]]!r} (plain decimals only)") from None
+                                 f"{_shown(r[idx[columns.index(bad)]])} (plain decimals only)") from None
             buf.append(values)
+            if max_rows is not None and rows_seen + len(buf) > max_rows:
+                raise UsageError(f"{name}: more than {max_rows} rows (this command holds them all in memory)")
             if len(buf) == chunk:
                 yield np.array(buf, float)
                 rows_seen += len(buf)
@@ -995,9 +1134,19 @@ def _input_chunks(source, columns, chunk=BATCH_CHUNK, optional=()):
             yield np.array(buf, float)
     except UnicodeDecodeError:
         raise UsageError(f"{name}: not a UTF-8 text file (CSV)") from None
+    except csv.Error as err:
+        line = f", line {reader.line_num}" if reader is not None else ""
+        what = (f"a cell longer than {csv.field_size_limit()} characters" if "field limit" in str(err)
+                else f"not a readable CSV row: {err}")
+        raise UsageError(f"{name}{line}: {what}") from None
     finally:
         if fh is not sys.stdin:
             fh.close()
+
+
+def _shown(cell, limit=40):
+    """A cell for a message: its repr, cut to ``limit`` characters."""
+    return repr(cell) if len(cell) <= limit else repr(cell[:limit]) + f"... ({len(cell)} characters)"
 
 
 def _open_text(path):
@@ -1012,32 +1161,106 @@ def _open_text(path):
         raise UsageError(f"cannot read {path}: {err.strerror}") from None
 
 
-def _npz_columns(path, columns):
-    """(N, len(columns)) from an .npz holding 1-D real arrays of those names, of one length."""
+def _npy_member(zf, path, name):
+    """(open member, dtype, shape, Fortran order) of array ``name`` of an open .npz, its header read and
+    checked against the member's stored size: nothing is allocated for the data."""
     import numpy as np
 
+    infos = {i.filename: i for i in zf.infolist()}
+    info = infos.get(f"{name}.npy", infos.get(name))
+    if info is None:
+        return None
+    fh = zf.open(info)
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise ValueError(f"unsupported .npy format version {version}")
+        if dtype.hasobject or dtype.kind not in "iuf":
+            raise UsageError(f"{path}: array {name} must hold real numbers, got {dtype}")
+        claimed = math.prod(shape) * dtype.itemsize
+        stored = info.file_size - fh.tell()
+        if claimed != stored:
+            raise UsageError(f"{path}: array {name}'s header claims shape {shape} ({claimed} bytes), but the "
+                             f"file holds {stored} bytes of it")
+    except BaseException:
+        fh.close()
+        raise
+    return fh, dtype, shape, fortran
+
+
+def _npz_open(path, names, optional=()):
+    """{name: (member, dtype, shape, Fortran order)} of an .npz's arrays ``names`` (and those of ``optional``
+    it holds), headers checked; the ZipFile to close. UsageError naming what is wrong."""
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"input file not found or not a file: {path}")
     try:
-        with np.load(p) as data:
-            missing = [c for c in columns if c not in data.files]
-            if missing:
-                raise UsageError(f"{path}: expected arrays {', '.join(columns)}; missing {', '.join(missing)} "
-                                 f"(got {', '.join(sorted(data.files))})")
-            arrays = [data[c] for c in columns]
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        zf = zipfile.ZipFile(p)
+    except (OSError, zipfile.BadZipFile) as err:
         raise UsageError(f"{path}: not a readable .npz: {err}") from None
-    for c, a in zip(columns, arrays):
-        if a.dtype.kind not in "iuf" or a.ndim != 1:
-            raise UsageError(f"{path}: array {c} must be 1-D real numbers, got {a.dtype} of shape {a.shape}")
-    if len({len(a) for a in arrays}) != 1:
-        raise UsageError(f"{path}: arrays {', '.join(columns)} differ in length: {[len(a) for a in arrays]}")
-    out = np.stack([np.asarray(a, float) for a in arrays], -1)
-    if not np.all(np.isfinite(out)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(out), -1))[0])
-        raise UsageError(f"{path}: non-finite value at index {row}")
-    return out
+    members = {}
+    try:
+        for n in tuple(names) + tuple(optional):
+            m = _npy_member(zf, path, n)
+            if m is not None:
+                members[n] = m
+        missing = [n for n in names if n not in members]
+        if missing:
+            have = sorted(i.filename.removesuffix(".npy") for i in zf.infolist())
+            raise UsageError(f"{path}: expected arrays {', '.join(names)}; missing {', '.join(missing)} "
+                             f"(got {', '.join(have)})")
+    except BaseException as err:
+        for fh, *_ in members.values():
+            fh.close()
+        zf.close()
+        if isinstance(err, (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error)):
+            raise UsageError(f"{path}: not a readable .npz: {err}") from None
+        raise
+    return zf, members
+
+
+def _npz_chunks(path, columns, chunk, max_rows=None):
+    """The chunks of :func:`_input_chunks` from an .npz of 1-D real arrays of one length,
+    ``chunk`` values of each array at a time (a compressed file is never held whole)."""
+    import numpy as np
+
+    zf, members = _npz_open(path, columns)
+    try:
+        for c in columns:
+            if len(members[c][2]) != 1:
+                raise UsageError(f"{path}: array {c} must be 1-D real numbers, got {members[c][1]} of shape "
+                                 f"{members[c][2]}")
+        lengths = [members[c][2][0] for c in columns]
+        if len(set(lengths)) != 1:
+            raise UsageError(f"{path}: arrays {', '.join(columns)} differ in length: {lengths}")
+        n = lengths[0]
+        if max_rows is not None and n > max_rows:
+            raise UsageError(f"{path}: more than {max_rows} rows (this command holds them all in memory)")
+        yield None
+        for k in range(0, n, chunk):
+            m = min(chunk, n - k)
+            parts = []
+            for c in columns:
+                fh, dtype, *_ = members[c]
+                data = fh.read(m * dtype.itemsize)
+                if len(data) != m * dtype.itemsize:
+                    raise UsageError(f"{path}: array {c} ends early (truncated file)")
+                parts.append(np.frombuffer(data, dtype).astype(float))
+            out = np.stack(parts, -1)
+            finite = np.all(np.isfinite(out), -1)
+            if not np.all(finite):
+                raise UsageError(f"{path}: non-finite value at index {k + int(np.flatnonzero(~finite)[0])}")
+            yield out
+    except (OSError, zipfile.BadZipFile, EOFError, zlib.error) as err:
+        raise UsageError(f"{path}: not a readable .npz: {err}") from None
+    finally:
+        for fh, *_ in members.values():
+            fh.close()
+        zf.close()
 
 
 def _output_format(args):
