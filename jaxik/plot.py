@@ -4,6 +4,11 @@ The only module that imports matplotlib (``pip install 'jaxik[plot]'``). Functio
 ``matplotlib.figure.Figure`` objects built without pyplot, so they work headless; in Jupyter a
 figure that ends a cell is shown as PNG (:class:`JaxikFigure`, no ``%matplotlib`` needed);
 :func:`write_all` saves every figure atomically as PNG.
+
+Angles are in radians (arguments and axes). Lengths are in the robot's unit: axes say
+``(m)`` when the robot has a ``length_unit`` ("m"), ``(length)`` otherwise. Every title and
+legend is computed from what the figure draws: a robot with joint limits, passive-joint limits
+or link interference gets its own edges and wording.
 """
 
 from __future__ import annotations
@@ -17,14 +22,38 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import _ik, _position
+from ._constraints import Failure, describe_failures
 from ._io import atomic_path, check_writable_dir
 from ._jacobians import positioning_error
 from ._manipulator import crank_angles, elbows, platform_vertices
 from ._orientation_search import chain_orientations
+from ._validation import normalize_mode
 from ._workspace import default_box, grid_axis, singularity_loci, sweep
 
-PI_LABELS = {np.pi / 2: "π/2", np.pi / 4: "π/4", np.pi / 6: "π/6"}
-X_LABEL, Y_LABEL = "xS (length)", "yS (length)"
+__all__ = [
+    "JaxikFigure", "inner_pose", "joint_surfaces", "joint_maps", "joint_scatter", "distinct_solutions",
+    "solution_count", "fixed_q1_branches", "fixed_q1_maps", "feasibility_q1", "position_only_maps",
+    "positioning_error_line", "workspace_maps", "singularity_maps", "draw", "mechanism_modes", "explore",
+    "animate_path", "sweep_maps", "design_maps", "write_sweep_figures", "save", "paper_figures", "write_all",
+    "ellipses", "actuator_maps", "mode_workspaces",
+]
+
+_PI_DENOMINATORS = (1, 2, 3, 4, 6, 8, 12)
+
+#: How each constraint's edge of a workspace is drawn: (Failure bit, what it is, colour, colour
+#: name in titles, line style, style name in titles). A reach edge is a type-I singularity (a leg
+#: stretched or folded); the others are where the robot stops before one.
+_EDGES = (
+    (Failure.REACH, "type I (reach edge)", "tab:green", "green", "-", ""),
+    (Failure.JOINT_LIMIT, "joint limit", "tab:purple", "purple", "--", " dashed"),
+    (Failure.ELBOW_LIMIT, "elbow limit", "tab:brown", "brown", "-.", " dash-dot"),
+    (Failure.PLATFORM_JOINT_LIMIT, "platform joint limit", "tab:olive", "olive", ":", " dotted"),
+    (Failure.INTERFERENCE, "interference", "magenta", "magenta", "--", " dashed"),
+)
+
+#: The robot's optional constraints (field, what it is called in titles) beyond reach.
+_CONSTRAINT_FIELDS = (("joint_limits", "joint limits"), ("elbow_limits", "elbow limits"),
+                      ("platform_joint_limits", "platform joint limits"), ("link_width", "link interference"))
 
 
 class JaxikFigure(Figure):
@@ -46,7 +75,73 @@ def _figure(w=12.0, h=4.0, layout="constrained"):
     return fig
 
 
-def _axes3d(fig, rows, cols, k, zlabel, title):
+# -- Units and wording computed from the robot ------------------------------------------------
+
+def _unit(robot):
+    """The robot's length unit for labels: its ``length_unit`` when set, else "length"."""
+    unit = getattr(robot, "length_unit", None)
+    return str(unit) if unit else "length"
+
+
+def _xy_labels(robot, point="S"):
+    """Axis labels of a map over the point's coordinates, e.g. ("xS (m)", "yS (m)")."""
+    u = _unit(robot)
+    return f"x{point} ({u})", f"y{point} ({u})"
+
+
+def _constraints(robot):
+    """Names of the constraints the robot models beyond reach (empty for a plain robot)."""
+    return [name for field, name in _CONSTRAINT_FIELDS if getattr(robot, field, None) is not None]
+
+
+def _not_valid(robot):
+    """What an empty cell means for this robot: "unreachable", or "not valid (out of reach or
+    beyond its joint limits, ...)" when the robot models more than reach."""
+    names = _constraints(robot)
+    return "unreachable" if not names else f"not valid (out of reach or {_join(names)})"
+
+
+def _valid_word(robot):
+    return "reachable" if not _constraints(robot) else "valid"
+
+
+def _join(names, last="or"):
+    names = list(names)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" {last} " + names[-1]
+
+
+def _alpha_label(alpha):
+    """An orientation for a title: a simple multiple of pi as such ("π/4", "-2π/3"), any other
+    value in radians ("0.3 rad")."""
+    alpha = float(alpha)
+    if alpha == 0:
+        return "0"
+    for d in _PI_DENOMINATORS:
+        k = alpha * d / np.pi
+        if abs(k - round(k)) < 1e-9 and 0 < abs(round(k)) <= 2 * d:
+            k = int(round(k))
+            num = {1: "π", -1: "-π"}.get(k, f"{k}π")
+            return num if d == 1 else f"{num}/{d}"
+    return f"{alpha:.4g} rad"
+
+
+def _share(f):
+    """A fraction as a short percentage: 0.973 -> "97%", 0.004 -> "0.4%"."""
+    p = 100 * float(f)
+    return f"{p:.0f}%" if p >= 9.5 else f"{p:.2g}%"
+
+
+def _has_paths(cs):
+    """Whether a contour set drew any line."""
+    return any(len(p.vertices) for p in cs.get_paths())
+
+
+def _title_lines(items, per_line=2):
+    """Items joined ", " with a line break after every ``per_line``."""
+    return "\n".join(", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line))
+
+
+def _axes3d(fig, robot, rows, cols, k, zlabel, title):
     """A 3-D axes over (xS, yS) with few ticks and room for the axis labels."""
     from matplotlib.ticker import MaxNLocator
 
@@ -55,8 +150,9 @@ def _axes3d(fig, rows, cols, k, zlabel, title):
         axis.set_major_locator(MaxNLocator(4))
     ax.set_box_aspect(None, zoom=0.82)
     ax.set_title(title)
-    ax.set_xlabel(X_LABEL, labelpad=12)
-    ax.set_ylabel(Y_LABEL, labelpad=12)
+    xl, yl = _xy_labels(robot)
+    ax.set_xlabel(xl, labelpad=12)
+    ax.set_ylabel(yl, labelpad=12)
     ax.set_zlabel(zlabel, labelpad=6)
     ax.tick_params(labelsize=8, pad=0)
     return ax
@@ -66,13 +162,88 @@ def _map_axes(fig, robot, rows, cols, k, title):
     """A 2-D axes over (xS, yS), equal aspect, with the base triangle drawn."""
     ax = fig.add_subplot(rows, cols, k)
     _draw_base(ax, robot)
-    ax.set(xlabel=X_LABEL, ylabel=Y_LABEL, title=title, aspect="equal")
+    xl, yl = _xy_labels(robot)
+    ax.set(xlabel=xl, ylabel=yl, title=title, aspect="equal")
     return ax
 
 
+# -- Edges of a workspace, told apart by the constraint that fails outside ---------------------
+
+def _next_to(mask):
+    """(nx, ny) bool: cells with a 4-neighbour in ``mask``."""
+    out = np.zeros_like(mask)
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def _boundary_failures(valid, failed):
+    """The constraint that ends the valid set, per cell just outside it.
+
+    Args:
+      valid: (nx, ny) bool, the cells valid in one working mode.
+      failed: (nx, ny, 3) uint8 :class:`~jaxik.Failure` bits per leg of that mode
+        (``ik(..., reasons=True).failed``).
+
+    Returns:
+      (nx, ny) int: the or of the legs' bits of each invalid cell with a valid 4-neighbour
+      (the outer side of a boundary cell), 0 elsewhere. ``REACH`` marks a reach edge (a leg
+      stretched or folded: a type-I singularity); the other bits, the robot's limits and
+      interference.
+    """
+    valid = np.asarray(valid, bool)
+    bits = np.bitwise_or.reduce(np.asarray(failed).astype(np.int64), axis=-1)
+    return np.where(~valid & _next_to(valid), bits, 0)
+
+
+def _draw_edges(ax, xs, ys, valid, failed, lw=1.2):
+    """Draw each constraint's edge of the valid set (between valid cells and cells failing that
+    constraint, :data:`_EDGES` styles); returns the title items of the edges drawn."""
+    outer = _boundary_failures(valid, failed)
+    bits = np.bitwise_or.reduce(np.asarray(failed).astype(np.int64), axis=-1)
+    drawn = []
+    for flag, what, colour, colour_name, ls, style in _EDGES:
+        if not (outer & int(flag)).any():
+            continue
+        side = ~valid & (bits & int(flag) != 0)
+        field = np.ma.masked_array(np.where(valid, 1.0, -1.0), mask=~(valid | side))
+        cs = ax.contour(xs, ys, field.T, levels=[0], colors=colour, linestyles=ls, linewidths=lw)
+        if _has_paths(cs):
+            drawn.append(f"{colour_name}{style}: {what}")
+    return drawn
+
+
+def _draw_type2(ax, xs, ys, det, lw=1.2):
+    """The det A = 0 curve (black) where det changes sign; its title item, or []."""
+    det = np.asarray(det, float)
+    if not (np.isfinite(det).any() and np.nanmin(det) < 0 < np.nanmax(det)):
+        return []
+    cs = ax.contour(xs, ys, det.T, levels=[0], colors="k", linewidths=lw)
+    return ["black: type II"] if _has_paths(cs) else []
+
+
+# -- The paper's figures ------------------------------------------------------------------------
+
 def inner_pose(robot, n=31, n_alpha=12):
-    """(x, y, alpha) deepest inside the workspace on a coarse grid (largest smallest reach
-    margin of the three legs, among poses reachable in some mode): a pose to draw any robot at."""
+    """A pose deep inside the workspace, to draw any robot at.
+
+    Among the poses of a coarse grid over :func:`jaxik.default_box` and ``n_alpha``
+    orientations that are valid in some mode, the one with the largest smallest reach margin
+    of the three legs (ties: the smallest |alpha|).
+
+    Args:
+      robot: the mechanism.
+      n: grid points per axis.
+      n_alpha: orientations over [-pi, pi).
+
+    Returns:
+      (x, y, alpha): three floats (lengths in the robot's unit, alpha in radians).
+
+    Raises:
+      ValueError: no pose of the grid is valid.
+    """
     xs, ys = _grid(robot, n)
     al = np.linspace(-np.pi, np.pi, n_alpha, endpoint=False)
     X, Y, A = np.meshgrid(xs, ys, al, indexing="ij")
@@ -89,26 +260,31 @@ def _grid(robot, n):
     return grid_axis(xlo, xhi, n), grid_axis(ylo, yhi, n)
 
 
-def _alpha_label(alpha):
-    for v, s in PI_LABELS.items():
-        if abs(alpha - v) < 1e-12:
-            return s
-    return f"{alpha:.4g}"
-
-
 def joint_surfaces(robot, alpha, mode=0, n=121, title=None):
-    """q1, q2, q3 over (xS, yS) at fixed alpha as 3-D surfaces; unreachable cells masked."""
+    """Figs. 5-7: q1, q2, q3 over (xS, yS) at a fixed orientation as 3-D surfaces.
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation (radians).
+      mode: working mode 0..7 (or a sign triple).
+      n: grid points per axis over :func:`jaxik.default_box`.
+      title: the figure title (default: computed).
+
+    Returns:
+      A :class:`JaxikFigure` with three 3-D axes; cells not valid in the mode are left out.
+    """
     xs, ys = _grid(robot, n)
     sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha, mode=mode)
     q = np.asarray(sol.q)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     fig = _figure(15, 5)
     for i in range(3):
-        ax = _axes3d(fig, 1, 3, i + 1, f"q{i + 1} (rad)", f"q{i + 1}")
+        ax = _axes3d(fig, robot, 1, 3, i + 1, f"q{i + 1} (rad)", f"q{i + 1}")
         Z = np.ma.masked_invalid(_break_wraps(q[..., i]))
         ax.plot_surface(X, Y, Z, cmap="viridis", rstride=1, cstride=1, linewidth=0, antialiased=False)
+    mode = normalize_mode(mode, "joint_surfaces")
     fig.suptitle(title or f"Joint angles over (xS, yS) for α = {_alpha_label(alpha)}, working mode {mode} "
-                 f"({_mode_signs(mode)}); blank: unreachable")
+                 f"({_mode_signs(mode)}); blank: {_not_valid(robot)}")
     return fig
 
 
@@ -133,7 +309,19 @@ def _mode_signs(mode):
 
 
 def joint_maps(robot, alpha, mode=0, n=121, title=None):
-    """q1, q2, q3 over (xS, yS) at fixed alpha as colour maps; unreachable cells white."""
+    """Fig. 10: q1, q2, q3 over (xS, yS) at a fixed orientation as colour maps.
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation (radians).
+      mode: working mode 0..7 (or a sign triple).
+      n: grid points per axis over :func:`jaxik.default_box`.
+      title: the figure title (default: computed).
+
+    Returns:
+      A :class:`JaxikFigure` with three maps (and their colorbars); cells not valid in the
+      mode are white.
+    """
     xs, ys = _grid(robot, n)
     q = np.asarray(_ik.ik(robot, xs[:, None], ys[None, :], alpha, mode=mode).q)
     fig = _figure(15, 4.4, "compressed")
@@ -142,12 +330,26 @@ def joint_maps(robot, alpha, mode=0, n=121, title=None):
         m = ax.pcolormesh(xs, ys, np.ma.masked_invalid(q[..., i]).T, cmap="twilight", vmin=-np.pi, vmax=np.pi,
                           shading="nearest", zorder=-1)
         fig.colorbar(m, ax=ax, label=f"q{i + 1} (rad), wrapped to (-π, π]")
-    fig.suptitle(title or f"Joint angles over (xS, yS) for α = {_alpha_label(alpha)}, mode {mode}; white: unreachable")
+    mode = normalize_mode(mode, "joint_maps")
+    fig.suptitle(title or f"Joint angles over (xS, yS) for α = {_alpha_label(alpha)}, mode {mode}; "
+                 f"white: {_not_valid(robot)}")
     return fig
 
 
 def joint_scatter(robot, joints=(0, 1, 2), mode=0, n=25, n_alpha=24, title=None):
-    """Joint angles over (xS, yS, alpha) as 3-D scatter plots coloured by the angle."""
+    """Figs. 9 and 13: joint angles over (xS, yS, alpha) as 3-D scatter plots coloured by the angle.
+
+    Args:
+      robot: the mechanism.
+      joints: which joints to draw (0-based), one axes each.
+      mode: working mode 0..7 (or a sign triple).
+      n: grid points per axis over :func:`jaxik.default_box`.
+      n_alpha: orientations over [-pi, pi).
+      title: the figure title (default: computed).
+
+    Returns:
+      A :class:`JaxikFigure` with one 3-D axes per joint; only valid poses are drawn.
+    """
     xs, ys = _grid(robot, n)
     al = np.linspace(-np.pi, np.pi, n_alpha, endpoint=False)
     X, Y, A = np.meshgrid(xs, ys, al, indexing="ij")
@@ -156,51 +358,100 @@ def joint_scatter(robot, joints=(0, 1, 2), mode=0, n=25, n_alpha=24, title=None)
     q = np.asarray(sol.q)
     fig = _figure(5.5 * len(joints), 5)
     for k, i in enumerate(joints):
-        ax = _axes3d(fig, 1, len(joints), k + 1, "α (rad)", f"q{i + 1}")
+        ax = _axes3d(fig, robot, 1, len(joints), k + 1, "α (rad)", f"q{i + 1}")
         sc = ax.scatter(X[ok], Y[ok], A[ok], c=q[ok][:, i], cmap="twilight", vmin=-np.pi, vmax=np.pi, s=2)
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label=f"q{i + 1} (rad)")
     names = ", ".join(f"q{i + 1}" for i in joints)
-    fig.suptitle(title or f"{names} over (xS, yS, α), mode {mode}: reachable poses only")
+    mode = normalize_mode(mode, "joint_scatter")
+    fig.suptitle(title or f"{names} over (xS, yS, α), mode {mode}: {_valid_word(robot)} poses only")
     return fig
 
 
 def distinct_solutions(q, valid, tol=1e-6):
-    """Number of distinct configurations among the modes: q (..., 8, 3), valid (..., 8) ->
-    (...,) int; two modes count once when every angle agrees within tol (rad, wrapped)."""
+    """Number of distinct configurations among the working modes of each pose.
+
+    Args:
+      q: (..., 8, 3) joint angles (radians) of the 8 modes (:func:`jaxik.ik`'s ``q``).
+      valid: (..., 8) bool, the modes that count.
+      tol: two modes count once when every angle agrees within ``tol`` (radians, wrapped).
+
+    Returns:
+      (...,) int: 0 to 8.
+    """
     q, valid = np.asarray(q, float), np.asarray(valid, bool)
     d = np.abs(np.angle(np.exp(1j * (q[..., :, None, :] - q[..., None, :, :])))).max(-1)  # (..., 8, 8)
     same_earlier = (d <= tol) & valid[..., None, :] & np.tri(8, k=-1, dtype=bool)
     return (valid & ~same_earlier.any(-1)).sum(-1)
 
 
+def _count_summary(robot, count, n_valid, alpha):
+    """Fig. 8's title, from the map: which counts occur and on what share of the valid poses,
+    and why a pose has fewer than 8 (modes merging, modes not valid)."""
+    word = _valid_word(robot)
+    inside = count > 0
+    if not inside.any():
+        return f"Uniqueness at α = {_alpha_label(alpha)}: no pose of the grid is {word}"
+    values, freq = np.unique(count[inside], return_counts=True)
+    total = freq.sum()
+    if values.size == 1:
+        head = f"every {word} pose has {values[0]} distinct configuration{'s' if values[0] != 1 else ''}"
+        if values[0] == 8:
+            head += " (one per working mode)"
+    else:
+        head = f"a {word} pose has " + _join([f"{v} ({_share(f / total)})" for v, f in
+                                               zip(values[::-1], freq[::-1])]) + " distinct configurations"
+    why = []
+    merged = inside & (count < n_valid)
+    if merged.any():
+        why.append(f"modes merge pairwise where a leg is stretched or folded, on {_share(merged.sum() / total)}")
+    fewer = inside & (n_valid < 8)
+    if fewer.any():
+        cause = f" ({_join(_constraints(robot))})" if _constraints(robot) else ""
+        why.append(f"fewer than 8 modes are valid on {_share(fewer.sum() / total)}{cause}")
+    tail = ("a unique solution needs the working mode fixed" if values.max() > 1
+            else "the solution is unique")
+    lines = [f"Uniqueness at α = {_alpha_label(alpha)}: {head}"]
+    lines.append("; ".join(why + [tail]))
+    return "\n".join(lines)
+
+
 def solution_count(robot, alpha=np.pi / 4, n=121, title=None):
-    """Fig. 8: where the solution is unique and where several exist at fixed alpha: the paper's
-    q1 over (xS, yS, alpha) and, per (xS, yS), the number of distinct configurations."""
+    """Fig. 8: where the solution is unique and where several exist at a fixed orientation.
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation of the count map (radians).
+      n: grid points per axis over :func:`jaxik.default_box`.
+      title: the figure title (default: computed from the map: which counts occur, and why).
+
+    Returns:
+      A :class:`JaxikFigure`: the paper's q1 over (xS, yS, alpha) in mode 0 (3-D) and, per
+      (xS, yS), the number of distinct valid configurations (:func:`distinct_solutions`).
+    """
     xs, ys = _grid(robot, n)
     sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha)
     count = distinct_solutions(sol.q, sol.valid)
+    n_valid = np.asarray(sol.valid).sum(-1)
     fig = _figure(13, 5.2)
     jx, jy = _grid(robot, 25)
     al = np.linspace(-np.pi, np.pi, 24, endpoint=False)
     X, Y, A = np.meshgrid(jx, jy, al, indexing="ij")
     s3 = _ik.ik(robot, X, Y, A, mode=0)
     ok, q = np.asarray(s3.valid), np.asarray(s3.q)
-    ax = _axes3d(fig, 1, 2, 1, "α (rad)", "q1 over (xS, yS, α), mode 0")
+    ax = _axes3d(fig, robot, 1, 2, 1, "α (rad)", "q1 over (xS, yS, α), mode 0")
     sc = ax.scatter(X[ok], Y[ok], A[ok], c=q[ok][:, 0], cmap="twilight", vmin=-np.pi, vmax=np.pi, s=2)
     fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label="q1 (rad)")
-    ax = _map_axes(fig, robot, 1, 2, 2, f"distinct (q1, q2, q3) at α = {_alpha_label(alpha)}: "
-                   f"{count.max()} inside")
+    present = sorted(set(np.unique(count).tolist()) - {0})
+    span = "none" if not present else (f"{present[0]}" if len(present) == 1 else f"{present[0]} to {present[-1]}")
+    ax = _map_axes(fig, robot, 1, 2, 2, f"distinct (q1, q2, q3) at α = {_alpha_label(alpha)}: {span}")
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    levels = [0, 1, 2, 4, 8]
-    cmap = ListedColormap(["white", "tab:red", "tab:orange", "gold", "tab:blue"])
-    m = ax.pcolormesh(xs, ys, count.T, cmap=cmap, norm=BoundaryNorm([-0.5, 0.5, 1.5, 3, 6, 8.5], cmap.N),
+    cmap = ListedColormap(["white", "tab:red", "tab:orange", "tab:brown", "gold", "tab:olive", "tab:green",
+                           "tab:cyan", "tab:blue"])
+    m = ax.pcolormesh(xs, ys, count.T, cmap=cmap, norm=BoundaryNorm(np.arange(-0.5, 9), cmap.N),
                       shading="nearest", zorder=-1)
-    cb = fig.colorbar(m, ax=ax, ticks=levels, label="number of configurations (count)")
-    cb.ax.set_yticklabels([str(v) for v in levels])
-    fig.suptitle(title or "Uniqueness: every reachable pose has 8 configurations (one per working mode), merging "
-                 "pairwise only where a leg is stretched or folded\n(the workspace edge); a unique solution "
-                 "needs the working mode fixed")
+    fig.colorbar(m, ax=ax, ticks=range(9), label="number of configurations (count)")
+    fig.suptitle(title or _count_summary(robot, count, n_valid, alpha))
     return fig
 
 
@@ -208,8 +459,17 @@ def fixed_q1_branches(robot, xs, ys, q1, tau, legs23):
     """Crank 1 held at q1 on a grid, one chain branch and one leg-2/3 branch pair over the
     whole map (continuous), unlike the hold rule's per-point choice by cost.
 
-    xs (nx,), ys (ny,); tau = +1 or -1 (the chain elbow, CONVENTIONS #6-7); legs23 = (s2, s3)
-    signs. Returns q (nx, ny, 3), alpha (nx, ny), valid (nx, ny); q[..., 0] == q1 where valid.
+    Args:
+      robot: the mechanism.
+      xs: (nx,) x of the grid.
+      ys: (ny,) y of the grid.
+      q1: the joint reading of crank 1 (radians).
+      tau: +1 or -1, the chain elbow (CONVENTIONS #6-7).
+      legs23: (s2, s3), the signs of legs 2 and 3.
+
+    Returns:
+      (q, alpha, valid): q (nx, ny, 3) joint readings, alpha (nx, ny) the orientation (both
+      NaN where not valid), valid (nx, ny) bool; ``q[..., 0] == q1`` where valid.
     """
     X, Y = np.meshgrid(np.asarray(xs, float), np.asarray(ys, float), indexing="ij")
     alpha2, ok = chain_orientations(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(q1, float))
@@ -225,8 +485,18 @@ def fixed_q1_branches(robot, xs, ys, q1, tau, legs23):
 
 
 def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
-    """Fig. 11: q2, q3 and the implied alpha over (xS, yS) with crank 1 held at q1, on each
-    chain branch (rows), legs 2 and 3 in the branches of ``mode`` over the whole map."""
+    """Fig. 11: q2, q3 and the implied alpha over (xS, yS) with crank 1 held at q1.
+
+    Args:
+      robot: the mechanism.
+      q1: the joint reading of crank 1 (radians).
+      mode: legs 2 and 3 stay in the branches of this mode (0..7) over the whole map.
+      n: grid points per axis over :func:`jaxik.default_box`.
+
+    Returns:
+      A :class:`JaxikFigure` of 2 x 3 maps: one chain branch per row (:func:`fixed_q1_branches`).
+    """
+    mode = normalize_mode(mode, "fixed_q1_maps")
     xs, ys = _grid(robot, n)
     legs23 = tuple(_ik.MODES[mode][1:])
     fig = _figure(15, 8.4, "compressed")
@@ -238,20 +508,30 @@ def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
                               shading="nearest", zorder=-1)
             fig.colorbar(m, ax=ax, label=f"{name} (rad)")
     s2, s3 = ("+" if s > 0 else "-" for s in legs23)
+    blank = "not closable" if not _constraints(robot) else f"not closable or {_join(_constraints(robot))}"
     fig.suptitle(f"q2, q3 over (xS, yS) for fixed q1 = {q1:.4g} rad: one chain branch per row, legs 2, 3 in "
-                 f"branches ({s2}, {s3}) everywhere (continuous); white: not closable")
+                 f"branches ({s2}, {s3}) everywhere (continuous); white: {blank}")
     return fig
 
 
 def feasibility_q1(robot, n=31, n_q1=24):
-    """Fig. 12: which (xS, yS, q1) admit a configuration with crank 1 held at q1 (any mode)."""
+    """Fig. 12: which (xS, yS, q1) admit a valid configuration with crank 1 held at q1 (any mode).
+
+    Args:
+      robot: the mechanism.
+      n: grid points per axis over :func:`jaxik.default_box`.
+      n_q1: crank-1 readings over [-pi, pi).
+
+    Returns:
+      A :class:`JaxikFigure` with one 3-D scatter of the feasible samples, coloured by q2.
+    """
     xs, ys = _grid(robot, n)
     q1 = np.linspace(-np.pi, np.pi, n_q1, endpoint=False)
     X, Y, Q = np.meshgrid(xs, ys, q1, indexing="ij")
     pos = _position.ik_position(robot, X, Y, method="hold", q1=Q)
     ok = np.asarray(pos.valid) & (np.asarray(pos.rule) == _position.RULES.index("hold"))
     fig = _figure(7, 6)
-    ax = _axes3d(fig, 1, 1, 1, "q1 (rad)", f"{ok.mean():.1%} of (xS, yS, q1) samples feasible")
+    ax = _axes3d(fig, robot, 1, 1, 1, "q1 (rad)", f"{ok.mean():.1%} of (xS, yS, q1) samples feasible")
     sc = ax.scatter(X[ok], Y[ok], Q[ok], c=np.asarray(pos.q)[ok][:, 1], cmap="twilight", s=3, vmin=-np.pi, vmax=np.pi)
     fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label="q2 (rad)")
     fig.suptitle("Feasibility over (xS, yS, q1) with crank 1 held (coloured by q2)")
@@ -259,14 +539,24 @@ def feasibility_q1(robot, n=31, n_q1=24):
 
 
 def position_only_maps(robot, n=61, criterion="rms"):
-    """Fig. 13 / extra: the optimal orientation and its joint angles and error over (xS, yS)."""
+    """Fig. 13 / extra: the optimal orientation, its joint angles and error over (xS, yS).
+
+    Args:
+      robot: the mechanism.
+      n: grid points per axis over :func:`jaxik.default_box`.
+      criterion: the cost :func:`jaxik.ik_position` minimises ("rms", "rms_safe", ...).
+
+    Returns:
+      A :class:`JaxikFigure` of five maps: q1, q2, q3, the chosen alpha and its cost.
+    """
+    u = _unit(robot)
     xs, ys = _grid(robot, n)
     pos = _position.ik_position(robot, xs[:, None], ys[None, :], criterion=criterion)
     v = np.asarray(pos.valid)
     panels = [(np.asarray(pos.q)[..., i], f"q{i + 1}", "twilight", (-np.pi, np.pi), f"q{i + 1} (rad)")
               for i in range(3)]
     panels += [(np.asarray(pos.alpha), "α (chosen)", "twilight", (-np.pi, np.pi), "α (rad)"),
-               (np.asarray(pos.cost), f"{criterion} error", "magma", (None, None), "error (length per rad)")]
+               (np.asarray(pos.cost), f"{criterion} error", "magma", (None, None), f"error ({u} per rad)")]
     fig = _figure(22, 4.4, "compressed")
     for k, (val, name, cmap, (lo, hi), label) in enumerate(panels):
         ax = _map_axes(fig, robot, 1, 5, k + 1, name)
@@ -279,12 +569,26 @@ def position_only_maps(robot, n=61, criterion="rms"):
 
 
 def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
-    """Fig. 14: along xS, the closed form's loop-closure error (rounding level) and the
-    joint-error sensitivity (RMS error of S per unit joint error) that actually matters.
-    y, alpha default to :func:`inner_pose`'s (a line through the workspace of any robot)."""
+    """Fig. 14: the closed form's error and the joint-error sensitivity along xS.
+
+    Left: the loop-closure error of the closed form (rounding level); right: the RMS and worst
+    error of S per unit joint error in ``mode`` and with the optimal orientation.
+
+    Args:
+      robot: the mechanism.
+      y: the line's yS; alpha: its orientation (radians); both default to
+        :func:`inner_pose`'s (a line through the workspace of any robot).
+      mode: working mode 0..7.
+      n: samples along xS over :func:`jaxik.default_box`.
+
+    Returns:
+      A :class:`JaxikFigure` with two axes.
+    """
     if y is None or alpha is None:
         _, y0, a0 = inner_pose(robot)
         y, alpha = y0 if y is None else y, a0 if alpha is None else alpha
+    mode = normalize_mode(mode, "positioning_error_line")
+    u = _unit(robot)
     xlo, xhi, _, _ = default_box(robot)
     xs = np.linspace(xlo, xhi, n)
     sol = _ik.ik(robot, xs, y, alpha, mode=mode, elbow=True)
@@ -293,7 +597,8 @@ def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     q, el = np.asarray(sol.q), np.asarray(sol.elbow)
     A1 = np.asarray(_elbows_at(robot, q))[:, 0]
     l2 = float(robot.coupler[0])
-    a1 = A1 + l2 * np.stack([np.cos(q[:, 0] + el[:, 0]), np.sin(q[:, 0] + el[:, 0])], -1)
+    th = np.asarray(crank_angles(robot, jnp.asarray(q)))[:, 0] + el[:, 0]
+    a1 = A1 + l2 * np.stack([np.cos(th), np.sin(th)], -1)
     p1 = np.asarray(robot.platform)[0]
     R = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
     S_fwd = a1 - R @ p1
@@ -305,10 +610,12 @@ def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     fig = _figure(13, 4.4)
     ax = fig.add_subplot(1, 2, 1)
     floor = 1e-19
+    eps = float(np.finfo(q.dtype).eps)
+    top = max(1e-12, 10 * eps, 10 * float(np.nanmax(np.concatenate([err[v], res[v]]), initial=0.0)))
     ax.semilogy(xs[v], np.maximum(err[v], floor), ".", ms=3, label="|S(fk of leg 1) - S|")
     ax.semilogy(xs[v], np.maximum(res[v], floor), ".", ms=3, label="max loop residual")
-    ax.axhline(np.finfo(q.dtype).eps, color="k", lw=0.8, ls=":", label=f"{q.dtype} eps")
-    ax.set(xlabel=X_LABEL, ylabel="error (length)", ylim=(floor / 3, 1e-12),
+    ax.axhline(eps, color="k", lw=0.8, ls=":", label=f"{q.dtype} eps")
+    ax.set(xlabel=_xy_labels(robot)[0], ylabel=f"error ({u})", ylim=(floor / 3, top),
            title=f"closed-form error (rounding level; exact 0 drawn at {floor:g})")
     ax.legend()
     ax = fig.add_subplot(1, 2, 2)
@@ -316,44 +623,126 @@ def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     ax.plot(xs[v], worst[v], label=f"worst case, α = {_alpha_label(alpha)}")
     pv = np.asarray(pos.valid)
     ax.plot(xs[pv], np.asarray(pos.cost)[pv], label="RMS, optimal α and mode")
-    ax.set(xlabel=X_LABEL, ylabel="S error per joint error (length per rad)", title="joint-error sensitivity",
+    ax.set(xlabel=_xy_labels(robot)[0], ylabel=f"S error per joint error ({u} per rad)",
+           title="joint-error sensitivity",
            ylim=(0, np.nanpercentile(np.where(v, worst, np.nan), 95) * 1.2 if v.any() else 1))
     ax.legend()
     fig.suptitle(f"Positioning error along xS at yS = {y:.4g}")
     return fig
 
 
-def workspace_maps(robot, n=161, n_alpha=72, alphas=(0.0, np.pi / 6, np.pi / 4, np.pi / 2)):
-    """Constant-orientation workspaces at a few alphas, and the maximal and dexterous ones."""
+# -- Workspaces and singularities ---------------------------------------------------------------
+
+def _orientation_range(alpha_range, fn):
+    """(lo, hi) floats of a user's orientation range; refuses an empty or reversed one and one
+    longer than a full turn (degrees taken for radians)."""
+    try:
+        lo, hi = (float(v) for v in alpha_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: alpha_range must be (lo, hi) in radians, got {alpha_range!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"{fn}: alpha_range must be finite with lo < hi, got ({lo:g}, {hi:g})")
+    if hi - lo > 2 * np.pi * (1 + 1e-12):
+        raise ValueError(f"{fn}: alpha_range ({lo:g}, {hi:g}) spans {hi - lo:.4g} rad, more than a full turn "
+                         f"(2π): angles are in radians; degrees? use np.radians(({lo:g}, {hi:g}))")
+    return lo, hi
+
+
+def _over(lo, hi):
+    """" in [lo, hi] rad" for a title, or "" for the full circle."""
+    return "" if hi - lo >= 2 * np.pi * (1 - 1e-9) else f" in [{lo:.3g}, {hi:.3g}] rad"
+
+
+def workspace_maps(robot, n=161, n_alpha=72, alphas=None, *, alpha_range=None):
+    """Constant-orientation workspaces at a few orientations, and the maximal and dexterous ones.
+
+    Args:
+      robot: the mechanism.
+      n: grid points per axis over :func:`jaxik.default_box`.
+      n_alpha: orientations sampled for the maximal (some alpha) and dexterous (every alpha)
+        workspaces: over [-pi, pi) by default, over [lo, hi] (both ends) with ``alpha_range``.
+      alphas: the orientations of the constant-orientation panels (radians), inside
+        ``alpha_range``; default 0, pi/6, pi/4, pi/2 (those inside the range, else its ends
+        and middle).
+      alpha_range: (lo, hi) in radians, at most a full turn (a ValueError otherwise: degrees
+        are not taken); default the full circle.
+
+    Returns:
+      A :class:`JaxikFigure` with one map per panel, each titled with its area (any working
+      mode); the title says whether the modes share one workspace on this grid.
+    """
+    full = alpha_range is None
+    lo, hi = (-np.pi, np.pi) if full else _orientation_range(alpha_range, "workspace_maps")
+    if alphas is None:
+        alphas = [a for a in (0.0, np.pi / 6, np.pi / 4, np.pi / 2) if lo <= a <= hi] or [lo, (lo + hi) / 2, hi]
+    alphas = [float(a) for a in alphas]
+    if not full and not all(lo <= a <= hi for a in alphas):
+        raise ValueError(f"workspace_maps: alphas {alphas} must lie in alpha_range ({lo:g}, {hi:g})")
     xlo, xhi, ylo, yhi = default_box(robot)
-    al = np.linspace(-np.pi, np.pi, n_alpha, endpoint=False)
-    al = np.sort(np.concatenate([al, alphas]))
+    al = np.linspace(lo, hi, n_alpha, endpoint=full)
+    al = np.unique(np.concatenate([al, alphas]))
     ws = sweep(robot, x=(xlo, xhi, n), y=(ylo, yhi, n), alpha=al, error_maps=False)
-    panels = [(ws.constant_orientation(int(np.argmin(np.abs(al - a)))), f"α = {_alpha_label(a)}") for a in alphas]
-    panels += [(ws.maximal(), "maximal (some α)"), (ws.dexterous(), "dexterous (every α)")]
+    ks = [int(np.argmin(np.abs(al - a))) for a in alphas]
+    over = _over(lo, hi)
+    panels = [(ws.constant_orientation(k), f"α = {_alpha_label(a)}") for k, a in zip(ks, alphas)]
+    panels += [(ws.maximal(), f"maximal (some α{over})"), (ws.dexterous(), f"dexterous (every α{over})")]
+    area_unit = f"{_unit(robot)}²"
     fig = _figure(4 * len(panels), 4.8, "compressed")
     for k, (mask, name) in enumerate(panels):
-        ax = _map_axes(fig, robot, 1, len(panels), k + 1, f"{name}\narea {ws.area(mask):.4g} (length²)")
+        ax = _map_axes(fig, robot, 1, len(panels), k + 1, f"{name}\narea {ws.area(mask):.4g} ({area_unit})")
         ax.pcolormesh(ws.x, ws.y, mask.T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest", zorder=-1)
-    fig.suptitle("Workspaces (any working mode; without joint limits every mode has the same one)")
+    per_mode = [[ws.constant_orientation(k, m) for k in ks] + [ws.maximal(m)] for m in range(8)]
+    same = all(np.array_equal(a, b) for masks in per_mode[1:] for a, b in zip(masks, per_mode[0]))
+    if same and not _constraints(robot):
+        note = "every mode has the same one (reach does not depend on the mode)"
+    elif same:
+        note = "every mode has the same one on this grid"
+    else:
+        note = "the modes' workspaces differ (plot.mode_workspaces draws each)"
+    fig.suptitle(f"Workspaces in any working mode: {note}")
     return fig
 
 
-def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241):
-    """Type-I (a leg stretched or folded: B_ii = 0) and type-II (det A = 0) loci at fixed alpha."""
+def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241, *, cols=None):
+    """Singularity loci and workspace edges at a fixed orientation, one map per working mode.
+
+    Colour: the sign of det A over the cells valid in the mode. Lines: type II (det A = 0,
+    black) and each edge of the valid set by the constraint that fails outside it: a reach edge
+    (a leg stretched or folded, B_ii = 0: type I, green) or, for a robot that models them, a
+    joint limit, a passive-joint limit or link interference (other colours and dashes). Each
+    panel's title names only the lines it draws.
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation (radians).
+      modes: the working modes to draw (0..7 or sign triples), one panel each.
+      n: grid points per axis over :func:`jaxik.default_box`.
+      cols: panels per row (default: up to 4, so 8 modes make 2 rows of 4).
+
+    Returns:
+      A :class:`JaxikFigure` with one map per mode.
+    """
+    modes = [normalize_mode(m, "singularity_maps") for m in modes]
+    if not modes or any(m is None for m in modes):
+        raise ValueError("singularity_maps: give one or more working modes (0..7)")
+    cols = min(len(modes), 4) if cols is None else int(cols)
+    if cols < 1:
+        raise ValueError(f"singularity_maps: cols must be a positive int, got {cols!r}")
+    rows = -(-len(modes) // cols)
     xlo, xhi, ylo, yhi = default_box(robot)
-    fig = _figure(4.4 * len(modes), 4.6, "compressed")
+    xs, ys = grid_axis(xlo, xhi, n), grid_axis(ylo, yhi, n)
+    failed = np.asarray(_ik.ik(robot, xs[:, None], ys[None, :], alpha, reasons=True).failed)  # (n, n, 8, 3)
+    fig = _figure(4.4 * cols, 4.9 * rows, "compressed")
     for k, m in enumerate(modes):
         loci = singularity_loci(robot, alpha, m, x=(xlo, xhi, n), y=(ylo, yhi, n))
-        xs, ys, det = loci.x, loci.y, loci.det_a
-        ax = _map_axes(fig, robot, 1, len(modes), k + 1,
-                       f"mode {m} ({_mode_signs(m)})\nblack: type II, green: type I (reach edge)")
-        ax.pcolormesh(xs, ys, np.ma.masked_invalid(np.sign(det)).T, cmap="coolwarm", vmin=-3, vmax=3,
+        valid = ~np.isnan(loci.margin)
+        ax = _map_axes(fig, robot, rows, cols, k + 1, "")
+        ax.pcolormesh(loci.x, loci.y, np.ma.masked_invalid(np.sign(loci.det_a)).T, cmap="coolwarm", vmin=-3, vmax=3,
                       shading="nearest", zorder=-1)
-        if np.nanmin(det) < 0 < np.nanmax(det):
-            ax.contour(xs, ys, det.T, levels=[0], colors="k", linewidths=1.2)
-        ax.contour(xs, ys, np.nan_to_num(loci.margin, nan=-1.0).T, levels=[0], colors="tab:green", linewidths=1.2)
-    fig.suptitle(f"Singularity loci at α = {_alpha_label(alpha)}; colour: sign of det A")
+        drawn = _draw_type2(ax, loci.x, loci.y, loci.det_a) + _draw_edges(ax, loci.x, loci.y, valid, failed[:, :, m])
+        lines = _title_lines(drawn) if drawn else f"no pose {_valid_word(robot)} in this mode"
+        ax.set_title(f"mode {m} ({_mode_signs(m)})\n{lines}", fontsize=9)
+    fig.suptitle(f"Singularity loci and workspace edges at α = {_alpha_label(alpha)}; colour: sign of det A")
     return fig
 
 
@@ -369,7 +758,18 @@ def _elbows_at(robot, q):
 
 
 def draw(robot, q, x, y, alpha, ax=None, title=None):
-    """Draw the mechanism (base, cranks, couplers, platform) with joint readings q at pose (x, y, alpha)."""
+    """Draw the mechanism (base, cranks, couplers, platform) in one configuration.
+
+    Args:
+      robot: the mechanism.
+      q: (3,) joint readings (radians; the robot's joint offsets are added).
+      x, y, alpha: the pose (floats; alpha in radians).
+      ax: a matplotlib axes to draw into (default: a new figure).
+      title: the axes title (default: the joint readings).
+
+    Returns:
+      The figure drawn into.
+    """
     if ax is None:
         fig = _figure(5, 5)
         ax = fig.add_subplot(1, 1, 1)
@@ -386,26 +786,43 @@ def draw(robot, q, x, y, alpha, ax=None, title=None):
     ax.plot(*b.T, "ks", ms=7)
     ax.plot(*A.T, "o", color="tab:blue", ms=5)
     ax.plot(x, y, "r+", ms=10, mew=2, label="S")
-    ax.set(aspect="equal", xlabel="x (length)", ylabel="y (length)",
-           title=title or f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) rad")
+    xl, yl = _xy_labels(robot, "")
+    ax.set(aspect="equal", xlabel=xl, ylabel=yl, title=title or f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) rad")
     return ax.figure
 
 
+def _why_not(robot, failed):
+    """Why a mode is not valid, from its (3,) failure bits: "unreachable" (a plain robot),
+    or "not valid (leg 1: joint limit; ...)"."""
+    if not _constraints(robot):
+        return "unreachable"
+    return f"not valid ({describe_failures(failed)})"
+
+
 def mechanism_modes(robot, x=None, y=None, alpha=None):
-    """All 8 working modes of one pose, drawn; the pose defaults to :func:`inner_pose`."""
+    """The 8 working modes of one pose, drawn (:func:`draw`), or why each is not valid.
+
+    Args:
+      robot: the mechanism.
+      x, y, alpha: the pose (floats; alpha in radians); default :func:`inner_pose`.
+
+    Returns:
+      A :class:`JaxikFigure` of 2 x 4 axes, one per mode.
+    """
     if x is None or y is None or alpha is None:
         x, y, alpha = inner_pose(robot)
-    sol = _ik.ik(robot, x, y, alpha)
+    sol = _ik.ik(robot, x, y, alpha, reasons=True)
     fig = _figure(16, 8.5)
     pts = np.concatenate([np.asarray(robot.base), np.asarray(_elbows_at(robot, sol.q)).reshape(-1, 2)])
     lo, hi = np.nanmin(pts, 0), np.nanmax(pts, 0)
     pad = 0.08 * (hi - lo).max()
+    xl, yl = _xy_labels(robot, "")
     for m in range(8):
         ax = fig.add_subplot(2, 4, m + 1)
         if bool(sol.valid[m]):
             draw(robot, sol.q[m], x, y, alpha, ax=ax, title=f"mode {m} ({_mode_signs(m)})")
         else:
-            ax.set_title(f"mode {m}: unreachable")
+            ax.set(title=f"mode {m}: {_why_not(robot, np.asarray(sol.failed)[m])}", xlabel=xl, ylabel=yl)
         ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
     fig.axes[0].legend(loc="lower left", fontsize=7)
     fig.suptitle(f"The 8 working modes at S = ({x:.4g}, {y:.4g}), α = {_alpha_label(alpha)}")
@@ -413,10 +830,22 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
 
 
 def explore(robot, x, y, alpha, mode=0, n=61):
-    """One view of a pose for interactive exploration (what a slider callback redraws): the
-    constant-orientation workspace of ``mode`` at alpha with its singularity curves and S,
-    the mechanism in ``mode`` over its other valid modes (grey), and the legs' reach margins
-    with the Jacobian's condition number. x, y, alpha: floats; mode: 0..7."""
+    """One view of a pose for interactive exploration (what a slider callback redraws).
+
+    Left: the constant-orientation workspace of ``mode`` at alpha with its type-II curve and
+    its edges told apart by the constraint that ends them (as in :func:`singularity_maps`),
+    and S; middle: the mechanism in ``mode`` over its other valid modes (grey), or why the
+    mode is not valid; right: the legs' reach margins.
+
+    Args:
+      robot: the mechanism.
+      x, y, alpha: the pose (floats; alpha in radians).
+      mode: working mode, an int 0..7.
+      n: grid points per axis of the workspace map.
+
+    Returns:
+      A :class:`JaxikFigure` with three axes.
+    """
     if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < 8:
         raise ValueError(f"explore: mode must be an int in 0..7, got {mode!r}")
     x, y, alpha = (float(v) for v in (x, y, alpha))
@@ -424,18 +853,18 @@ def explore(robot, x, y, alpha, mode=0, n=61):
 
     xlo, xhi, ylo, yhi = default_box(robot)
     loci = singularity_loci(robot, alpha, mode, x=(xlo, xhi, n), y=(ylo, yhi, n))
-    sol = _ik.ik(robot, x, y, alpha)
+    grid_failed = np.asarray(_ik.ik(robot, loci.x[:, None], loci.y[None, :], alpha, reasons=True).failed)[:, :, mode]
+    sol = _ik.ik(robot, x, y, alpha, reasons=True)
     valid, q, margin = np.asarray(sol.valid), np.asarray(sol.q), np.asarray(sol.margin)
     fig = _figure(15, 4.8)
-    ax = _map_axes(fig, robot, 1, 3, 1, f"workspace at α = {_alpha_label(alpha)}, mode {mode}\n"
-                   "black: type II, green: type I")
-    reach = np.where(np.isnan(loci.margin), 0.0, (loci.margin >= 0).astype(float))
-    ax.pcolormesh(loci.x, loci.y, reach.T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest", zorder=-1)
-    det = np.asarray(loci.det_a)
-    if np.nanmin(det) < 0 < np.nanmax(det):
-        ax.contour(loci.x, loci.y, det.T, levels=[0], colors="k", linewidths=1.0)
-    ax.contour(loci.x, loci.y, np.nan_to_num(loci.margin, nan=-1.0).T, levels=[0], colors="tab:green",
-               linewidths=1.0)
+    ax = _map_axes(fig, robot, 1, 3, 1, "")
+    inside = ~np.isnan(loci.margin)
+    ax.pcolormesh(loci.x, loci.y, inside.astype(float).T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest",
+                  zorder=-1)
+    drawn = _draw_type2(ax, loci.x, loci.y, loci.det_a, 1.2) + _draw_edges(ax, loci.x, loci.y, inside, grid_failed,
+                                                                          1.6)
+    ax.set_title(f"workspace at α = {_alpha_label(alpha)}, mode {mode}"
+                 + (f"\n{_title_lines(drawn)}" if drawn else f"\nno pose {_valid_word(robot)}"), fontsize=9)
     ax.plot(x, y, "r+", ms=12, mew=2)
     ax = fig.add_subplot(1, 3, 2)
     if valid[mode]:
@@ -447,26 +876,49 @@ def explore(robot, x, y, alpha, mode=0, n=61):
         cond = float(np.asarray(singularity(robot, q[mode], x, y, alpha).cond))
         draw(robot, q[mode], x, y, alpha, ax=ax, title=f"mode {mode} ({_mode_signs(mode)}): cond J = {cond:.3g}")
     else:
-        ax.set(xlabel="x (length)", ylabel="y (length)", aspect="equal",
-               title=f"mode {mode}: S = ({x:.3g}, {y:.3g}) unreachable")
+        xl, yl = _xy_labels(robot, "")
+        ax.set(xlabel=xl, ylabel=yl, aspect="equal",
+               title=f"mode {mode}: S = ({x:.3g}, {y:.3g}) {_why_not(robot, np.asarray(sol.failed)[mode])}")
         _draw_base(ax, robot)
         ax.plot(x, y, "r+", ms=12, mew=2)
     ax = fig.add_subplot(1, 3, 3)
     ax.barh([1, 2, 3], margin, color=["tab:blue" if v >= 0 else "tab:red" for v in margin])
     ax.axvline(0, color="k", lw=0.8)
-    ax.set(yticks=[1, 2, 3], yticklabels=["leg 1", "leg 2", "leg 3"], xlabel="reach margin (length)",
+    ax.set(yticks=[1, 2, 3], yticklabels=["leg 1", "leg 2", "leg 3"], xlabel=f"reach margin ({_unit(robot)})",
            title=f"reach margins: {int(valid.sum())} of 8 modes valid")
     ax.invert_yaxis()
     return fig
 
 
+# -- Paths --------------------------------------------------------------------------------------
+
 def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=1):
     """Write a GIF (or MP4 when ffmpeg is present) of the mechanism following a path, atomically.
 
-    path: a result of :func:`jaxik.ik_path` (give ``pose`` (T, 3)), :func:`jaxik.fk_path` (give
-    the joint path ``q`` (T, 3)) or :func:`jaxik.position_path` (give ``pose`` (T, 2) or (T, 3)).
-    Shows the trace of S, marks type-II crossings (black x) and restarts (orange o), and the
-    joint angles over the samples. Frames every ``stride`` samples. Returns the output path.
+    Left: the mechanism, the trace of S, type-II crossings (black x) and restarts (orange o);
+    right: the joint angles over the whole path, samples where the path is not valid shaded,
+    titled "k of T samples reachable" (valid, for a robot with limits; converged, for an
+    ``fk_path``).
+
+    Args:
+      robot: the mechanism.
+      path: a result of :func:`jaxik.ik_path` (give ``pose`` (T, 3)), :func:`jaxik.fk_path`
+        (give the joint path ``q`` (T, 3)) or :func:`jaxik.position_path` (give ``pose``
+        (T, 2) or (T, 3)), for one path of T samples.
+      out: the output file, ending in ``.gif`` or ``.mp4``.
+      q: (T, 3) joint readings (radians), for an ``fk_path`` result.
+      pose: (T, 3) poses (or (T, 2) points for a ``position_path``).
+      fps: frames per second.
+      dpi: resolution of the frames.
+      stride: draw every ``stride``-th sample (a positive int).
+
+    Returns:
+      ``pathlib.Path`` of the written file.
+
+    Raises:
+      ValueError: a bad ``out`` suffix, missing ``q``/``pose``, shapes of more or other than one
+        path, or a bad ``stride`` (before anything is written).
+      TypeError: ``path`` is not a path result.
     """
     from matplotlib import animation
 
@@ -477,11 +929,16 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
         raise ValueError("animate_path: .mp4 needs ffmpeg on PATH; write a .gif instead")
     fields = getattr(path, "_fields", ())
     crossings = restarts = None
+    word = _valid_word(robot)
+    beyond = None
     if "converged" in fields:                       # PosePath: the joints were given
         if q is None:
             raise ValueError("animate_path: an fk_path result needs q=, the joint path (T, 3)")
         P, ok, crossings = np.asarray(path.pose), np.asarray(path.converged), np.asarray(path.type2_crossing)
         Q = np.asarray(q, float)
+        word = "converged"
+        if getattr(path, "failed", None) is not None:
+            beyond = ok & np.asarray(path.failed).reshape(ok.shape + (-1,)).any(-1)
     elif "type2_crossing" in fields:                # JointPath: the poses were given
         if pose is None:
             raise ValueError("animate_path: an ik_path result needs pose=, the pose path (T, 3)")
@@ -496,7 +953,7 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
         raise TypeError(f"animate_path: path must come from ik_path, fk_path or position_path, got {type(path)}")
     if Q.ndim != 2 or P.shape != Q.shape or Q.shape[-1] != 3 or ok.shape != Q.shape[:1]:
         raise ValueError(f"animate_path: one path of T samples expected, got q {Q.shape}, pose {P.shape}")
-    if not isinstance(stride, (int, np.integer)) or stride < 1:
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
         raise ValueError(f"animate_path: stride must be a positive int, got {stride!r}")
     T = len(Q)
     t = np.arange(T)
@@ -506,10 +963,10 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
     pts = np.concatenate([b, A[ok].reshape(-1, 2), V[ok].reshape(-1, 2)])
     lo, hi = pts.min(0), pts.max(0)
     pad = 0.06 * (hi - lo).max()
+    xl, yl = _xy_labels(robot, "")
     fig = _figure(10, 4.6)
     ax = fig.add_subplot(1, 2, 1)
-    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal",
-           xlabel="x (length)", ylabel="y (length)")
+    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal", xlabel=xl, ylabel=yl)
     ax.fill(*b.T, color="0.9", zorder=0)
     ax.plot(*b.T, "ks", ms=6)
     ax.plot(P[ok, 0], P[ok, 1], ":", color="0.5", lw=1)
@@ -528,11 +985,18 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
         ax.legend(loc="upper right", fontsize=7)
     bx = fig.add_subplot(1, 2, 2)
     bx.plot(t, np.where(ok[:, None], Q, np.nan), lw=1.2, label=["q1", "q2", "q3"])
+    if (~ok).any():
+        bx.fill_between(t, 0, 1, where=~ok, step="mid", transform=bx.get_xaxis_transform(), color="0.88",
+                        lw=0, label="not " + word)
     for flags, name in marks:
         for k in np.flatnonzero(flags):
             bx.axvline(k, color="k" if name != "restart" else "tab:orange", lw=0.8, ls="--")
     now = bx.axvline(0, color="r", lw=1)
-    bx.set(xlabel="sample (index)", ylabel="joint angle (rad)", title="joint angles")
+    count = f"{int(ok.sum())} of {T} samples {word}"
+    if beyond is not None and beyond.any():
+        count += f", {int(beyond.sum())} beyond the robot's constraints"
+    bx.set(xlabel="sample (index)", ylabel="joint angle (rad)", title=f"joint angles: {count}",
+           xlim=(-0.5, T - 0.5))
     bx.legend(loc="upper right", fontsize=7)
 
     def frame(k):
@@ -550,10 +1014,10 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
         s_mark.set_data([P[k, 0]] if ok[k] else [], [P[k, 1]] if ok[k] else [])
         now.set_xdata([k, k])
         flag = "".join(f", {name}" for flags, name in marks if flags[k])
-        ax.set_title(f"sample {k} of {T}" + ("" if ok[k] else ", unreachable") + flag)
+        ax.set_title(f"sample {k} of 0..{T - 1}" + ("" if ok[k] else f", not {word}") + flag)
 
     frame(0)
-    ax.set_title(f"sample {T} of {T}, type-II crossing, restart, unreachable")  # room for the longest title
+    ax.set_title(f"sample {T - 1} of 0..{T - 1}, not {word}, type-II crossing, restart")  # room for the longest
     fig.set_dpi(dpi)
     fig.canvas.draw()
     fig.set_layout_engine("none")  # freeze the layout: it would be solved again for every frame
@@ -566,46 +1030,106 @@ def animate_path(robot, path, out, *, q=None, pose=None, fps=12, dpi=60, stride=
     return out
 
 
+# -- Saved sweeps, designs, files ---------------------------------------------------------------
+
+def _log_norm(v):
+    """A LogNorm from the least finite value (at least 1) to the 95th percentile of ``v`` (the
+    colorbar extends beyond), or None when ``v`` has no finite value."""
+    from matplotlib.colors import LogNorm
+
+    finite = v[np.isfinite(v)]
+    if not finite.size:
+        return None
+    lo = max(float(finite.min()), 1.0)
+    hi = max(float(np.percentile(finite, 95)), lo * 1.01)
+    return LogNorm(vmin=lo, vmax=hi)
+
+
+def _swept_range(alphas):
+    """" in [lo, hi] rad" of a sweep's orientations, or "" when they sample the whole circle."""
+    al = np.sort(np.asarray(alphas, float))
+    if al.size > 1:
+        step = np.median(np.diff(al))
+        if al[-1] - al[0] + step >= 2 * np.pi * (1 - 1e-6):
+            return ""
+    return f" in [{al[0]:.3g}, {al[-1]:.3g}] rad" if al.size > 1 else f" = {al[0]:.3g} rad"
+
+
 def sweep_maps(ws):
-    """Maps of a saved sweep (:class:`jaxik.Workspace`, no recomputation): the maximal and
-    dexterous workspaces, the share of alphas reachable, and, when the sweep kept them, the
-    best error, condition number, and the orientation and mode where the error is least."""
+    """Maps of a saved sweep, without recomputation.
+
+    The maximal and dexterous workspaces, the share of orientations reachable and, when the
+    sweep kept them, the least RMS error, the least condition number (log colour scale to its
+    95th percentile) and the orientation where the error is least.
+
+    Args:
+      ws: a :class:`jaxik.Workspace` (``jaxik.sweep`` or ``Workspace.load``).
+
+    Returns:
+      A :class:`JaxikFigure` with 3 maps, or 6 with the error maps.
+    """
     robot = ws.robot
+    u = _unit(robot)
     share = np.asarray(ws.alpha_share).max(-1)
-    panels = [(ws.maximal().astype(float), f"maximal (some α)\narea {ws.area(ws.maximal()):.4g} (length²)",
-               "Blues", (0, 1.3), None),
-              (ws.dexterous().astype(float), f"dexterous (every α)\narea {ws.area(ws.dexterous()):.4g} (length²)",
-               "Blues", (0, 1.3), None),
-              (np.where(share > 0, share, np.nan), "share of α reachable\n(best mode)", "viridis", (0, 1),
-               "share of α samples (fraction)")]
+    over = _swept_range(ws.alpha)
+    panels = [(ws.maximal().astype(float), f"maximal (some α{over})\narea {ws.area(ws.maximal()):.4g} ({u}²)",
+               "Blues", {"vmin": 0, "vmax": 1.3}, None),
+              (ws.dexterous().astype(float),
+               f"dexterous (every α{over})\narea {ws.area(ws.dexterous()):.4g} ({u}²)", "Blues",
+               {"vmin": 0, "vmax": 1.3}, None),
+              (np.where(share > 0, share, np.nan), f"share of the {len(ws.alpha)} α samples\n{_valid_word(robot)} "
+               "(best mode)", "viridis", {"vmin": 0, "vmax": 1}, "share of α samples (fraction)")]
     err = np.asarray(ws.best_error, float)
+    clipped = set()
     if np.isfinite(err).any():
         ok = np.isfinite(err)
+        cond = np.asarray(ws.best_cond, float)
+        cond = np.where(ok & np.isfinite(cond), cond, np.nan)
+        norm = _log_norm(cond)
         panels += [(np.where(ok, err, np.nan), "least RMS error\nover α and modes", "magma",
-                    (None, float(np.nanpercentile(np.where(ok, err, np.nan), 95))), "error (length per rad)"),
-                   (np.where(ok, np.asarray(ws.best_cond, float), np.nan), "least cond J\nover α and modes",
-                    "magma", (1, None), "condition number (ratio)"),
+                    {"vmax": float(np.nanpercentile(np.where(ok, err, np.nan), 95))}, f"error ({u} per rad)"),
+                   (cond, "least cond J\nover α and modes", "magma", {"norm": norm} if norm else {},
+                    "condition number (ratio, log scale)"),
                    (np.where(ok, np.asarray(ws.best_alpha, float), np.nan), "α of the least error", "twilight",
-                    (-np.pi, np.pi), "α (rad)")]
+                    {"vmin": -np.pi, "vmax": np.pi}, "α (rad)")]
+        clipped = {3, 4}  # colour scales to the 95th percentile: the colorbar extends beyond
     fig = _figure(4.6 * len(panels), 4.8, "compressed")
-    for k, (v, title, cmap, (lo, hi), label) in enumerate(panels):
+    for k, (v, title, cmap, scale, label) in enumerate(panels):
         ax = _map_axes(fig, robot, 1, len(panels), k + 1, title)
-        m = ax.pcolormesh(ws.x, ws.y, np.ma.masked_invalid(v).T, cmap=cmap, vmin=lo, vmax=hi, shading="nearest",
-                          zorder=-1)
+        m = ax.pcolormesh(ws.x, ws.y, np.ma.masked_invalid(v).T, cmap=cmap, shading="nearest", zorder=-1, **scale)
         if label:
-            fig.colorbar(m, ax=ax, shrink=0.8, label=label)
+            cb = fig.colorbar(m, ax=ax, shrink=0.8, label=label, extend="max" if k in clipped else "neither")
+            if "norm" in scale:
+                from matplotlib.ticker import FuncFormatter
+
+                plain = FuncFormatter(lambda v, _: f"{v:g}")
+                cb.ax.yaxis.set_major_formatter(plain)
+                cb.ax.yaxis.set_minor_formatter(plain)
     fig.suptitle(f"Sweep of {ws.n_poses} poses ({len(ws.x)} x {len(ws.y)} x {len(ws.alpha)}), modes "
                  f"{', '.join(str(int(m)) for m in ws.modes)}")
     return fig
 
 
 def design_maps(before, after, alpha_range, n=101, n_alpha=13):
-    """Before/after maps of a design: the maximal and dexterous workspaces of two robots over
-    an orientation range (grids of the IK's validity on one common window), titled with the
-    exact (x, y, alpha) volume of each (:func:`jaxik.orientation_volume`)."""
+    """Before/after maps of a design over an orientation range.
+
+    The maximal and dexterous workspaces of two robots (grids of the IK's validity on one
+    common window), each robot titled with its exact (x, y, alpha) volume
+    (:func:`jaxik.orientation_volume`).
+
+    Args:
+      before: the robot before the design.
+      after: the robot after it.
+      alpha_range: (lo, hi) in radians, at most a full turn.
+      n: grid points per axis.
+      n_alpha: orientations sampled over the range (both ends).
+
+    Returns:
+      A :class:`JaxikFigure` of 2 x 2 maps (rows: before, after).
+    """
     from ._area import orientation_volume
 
-    lo, hi = (float(v) for v in alpha_range)
+    lo, hi = _orientation_range(alpha_range, "design_maps")
     boxes = np.array([default_box(before), default_box(after)])
     box = (boxes[:, 0].min(), boxes[:, 1].max(), boxes[:, 2].min(), boxes[:, 3].max())
     xs, ys = grid_axis(box[0], box[1], n), grid_axis(box[2], box[3], n)
@@ -621,14 +1145,21 @@ def design_maps(before, after, alpha_range, n=101, n_alpha=13):
             ax.set_xlim(box[0], box[1])
             ax.set_ylim(box[2], box[3])
             if col == 0:
-                ax.text(0.02, 0.02, f"volume {volume:.4g} (length² rad)", transform=ax.transAxes, fontsize=9)
+                ax.text(0.02, 0.02, f"volume {volume:.4g} ({_unit(robot)}² rad)", transform=ax.transAxes, fontsize=9)
     fig.suptitle(f"Design for the (x, y, α) workspace volume over α in [{lo:.3g}, {hi:.3g}] rad")
     return fig
 
 
 def write_sweep_figures(sweep_file, folder):
-    """``jaxik plot SWEEP.npz --out DIR``: :func:`sweep_maps` of a saved sweep, written as
-    ``DIR/sweep_maps.png`` (atomically); returns the written paths."""
+    """``jaxik plot SWEEP.npz --out DIR``: :func:`sweep_maps` of a saved sweep.
+
+    Args:
+      sweep_file: a sweep saved by ``Workspace.save`` (``.npz``).
+      folder: the output folder (created if needed).
+
+    Returns:
+      [``pathlib.Path``] of ``DIR/sweep_maps.png``, written atomically.
+    """
     from ._workspace import Workspace
 
     ws = Workspace.load(sweep_file)
@@ -637,14 +1168,30 @@ def write_sweep_figures(sweep_file, folder):
 
 
 def save(fig, path):
-    """Save a figure as PNG atomically (temporary file, then rename)."""
+    """Save a figure as PNG atomically (temporary file, then rename).
+
+    Args:
+      fig: a matplotlib figure.
+      path: the output file.
+
+    Returns:
+      ``pathlib.Path`` of the written file.
+    """
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=fig.dpi)
     return Path(path)
 
 
 def paper_figures(robot, resolution=121):
-    """(file name, builder) pairs for Figs. 5-14 and the extra figures."""
+    """The figures :func:`write_all` writes: Figs. 5-14 and the extra ones.
+
+    Args:
+      robot: the mechanism.
+      resolution: grid points per axis of the maps.
+
+    Returns:
+      [(file name, builder)]: each builder takes no argument and returns a figure.
+    """
     n = resolution
     return [
         ("fig05_q_surfaces_alpha_pi2.png", lambda: joint_surfaces(robot, np.pi / 2, n=n)),
@@ -667,7 +1214,17 @@ def paper_figures(robot, resolution=121):
 
 
 def write_all(robot, folder, resolution=121, progress=False):
-    """Write every figure of :func:`paper_figures` into ``folder`` (created if needed)."""
+    """Write every figure of :func:`paper_figures` as PNG.
+
+    Args:
+      robot: the mechanism.
+      folder: the output folder (created if needed).
+      resolution: grid points per axis of the maps.
+      progress: show a progress bar (tqdm).
+
+    Returns:
+      [``pathlib.Path``] of the written files, in :func:`paper_figures`' order.
+    """
     folder = check_writable_dir(folder)
     items = paper_figures(robot, resolution)
     if progress:
@@ -686,24 +1243,42 @@ def write_all(robot, folder, resolution=121, progress=False):
 def _statics_units(robot, limits):
     """(velocity unit, force unit) of the ellipses and maps: per unit joint speed and torque
     without limits, physical units with them."""
-    speed = "length/s" if limits and robot.speed_limits is not None else "length per rad"
-    force = "torque/length" if limits and robot.torque_limits is not None else "1/length"
+    u = _unit(robot)
+    speed = f"{u}/s" if limits and robot.speed_limits is not None else f"{u} per rad"
+    force = f"torque/{u}" if limits and robot.torque_limits is not None else f"1/{u}"
     return speed, force
 
 
 def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
-    """The mechanism at ``pose`` (x, y, alpha; default :func:`inner_pose`) in one working mode,
-    with the translational velocity and force ellipses at S (:func:`jaxik.ellipses`; velocity
-    with alpha held, force with zero moment). Each ellipse is drawn at a scale that makes it
-    visible next to the mechanism; the legend gives its semi-axes in their units."""
+    """The mechanism at a pose with the translational velocity and force ellipses at S.
+
+    Velocity with alpha held, force with zero moment (:func:`jaxik.ellipses`). Each ellipse is
+    drawn at a scale that makes it visible next to the mechanism; the legend gives its
+    semi-axes in their units.
+
+    Args:
+      robot: the mechanism.
+      pose: (x, y, alpha) (alpha in radians); default :func:`inner_pose`.
+      mode: working mode 0..7.
+      ax: a matplotlib axes to draw into (default: a new figure).
+      limits: scale by the robot's ``speed_limits`` and ``torque_limits``.
+      title: the axes title (default: computed).
+
+    Returns:
+      The figure drawn into.
+
+    Raises:
+      ValueError: the pose is not valid in the mode.
+    """
     from matplotlib.patches import Ellipse
 
     from . import _statics
 
     x, y, alpha = inner_pose(robot) if pose is None else (float(v) for v in pose)
-    sol = _ik.ik(robot, x, y, alpha, mode)
+    sol = _ik.ik(robot, x, y, alpha, mode, reasons=True)
     if not bool(sol.valid):
-        raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is not reachable in mode {mode}")
+        raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is "
+                         f"{_why_not(robot, np.asarray(sol.failed))} in mode {mode}")
     el = _statics.ellipses(robot, x, y, alpha, mode, limits=limits)
     fig = draw(robot, np.asarray(sol.q), x, y, alpha, ax=ax,
                title=title or f"mode {mode}: ellipses at S = ({x:.3g}, {y:.3g}), α = {_alpha_label(alpha)}")
@@ -724,10 +1299,21 @@ def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
 
 
 def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
-    """Maps over (xS, yS) at one orientation and mode (:func:`jaxik.actuator_maps`): the largest
-    force at S the actuators exert or resist in every direction (torque_limits; per unit
-    torque without them) and the largest isotropic speed of S with alpha held (speed_limits;
-    per unit joint speed without them)."""
+    """Maps over (xS, yS) of what the actuators can do (:func:`jaxik.actuator_maps`).
+
+    The largest force at S the actuators exert or resist in every direction (torque_limits;
+    per unit torque without them) and the largest isotropic speed of S with alpha held
+    (speed_limits; per unit joint speed without them).
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation (radians).
+      mode: working mode 0..7.
+      n: grid points per axis over :func:`jaxik.default_box`.
+
+    Returns:
+      A :class:`JaxikFigure` with two maps (colour scales to their 95th percentile).
+    """
     from . import _statics
 
     xs, ys = _grid(robot, n)
@@ -735,6 +1321,7 @@ def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
     speed_unit, force_unit = _statics_units(robot, True)
     panels = [(np.asarray(maps.force), "largest force in every direction", f"force ({force_unit})"),
               (np.asarray(maps.speed), "largest speed in every direction\n(α held)", f"speed ({speed_unit})")]
+    mode = normalize_mode(mode, "actuator_maps")
     fig = _figure(10, 4.8, "compressed")
     for k, (v, name, label) in enumerate(panels):
         ax = _map_axes(fig, robot, 1, 2, k + 1, f"mode {mode} ({_mode_signs(mode)}): {name}")
@@ -742,26 +1329,39 @@ def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
         hi = float(np.percentile(finite, 95)) if finite.size else None
         m = ax.pcolormesh(xs, ys, np.ma.masked_invalid(v).T, cmap="viridis", vmin=0, vmax=hi, shading="nearest",
                           zorder=-1)
-        fig.colorbar(m, ax=ax, shrink=0.8, label=label)
+        fig.colorbar(m, ax=ax, shrink=0.8, label=label, extend="max" if hi is not None else "neither")
     fig.suptitle(f"Actuator limits at α = {_alpha_label(alpha)}")
     return fig
 
 
-# -- Working modes with link interference and passive-joint limits (issue 23) ----------------------
+# -- Working modes with the robot's constraints -------------------------------------------------
 
 def _without_configuration_constraints(robot):
     return robot.replace(elbow_limits=None, platform_joint_limits=None, link_width=None)
 
 
 def mode_workspaces(robot, alpha=np.pi / 6, n=121, n_alpha=24, ws=None):
-    """The workspace of each of the 8 working modes, one panel each: dark, the constant-orientation
-    workspace at ``alpha``; light, the maximal one (some swept alpha); the black line, the
-    constant-orientation workspace of reach (and joint limits) alone, the same for every mode.
+    """The workspace of each of the 8 working modes, one panel each.
 
-    With link interference or passive-joint limits in the robot (``link_width``,
-    ``elbow_limits``, ``platform_joint_limits``) the modes differ. ``ws``: a sweep of the robot
-    over all 8 modes to reuse (its alpha nearest to ``alpha`` is drawn); otherwise one is run on
-    an n x n grid over :func:`default_box` with n_alpha orientations plus ``alpha``.
+    Dark: the constant-orientation workspace at ``alpha``; light: the maximal one (some swept
+    alpha). With passive-joint limits or link interference in the robot (``elbow_limits``,
+    ``platform_joint_limits``, ``link_width``), a black line shows the mode's
+    constant-orientation workspace without them: reach alone, or reach and joint limits for a
+    robot with ``joint_limits`` (the title says which, and only when a line is drawn).
+
+    Args:
+      robot: the mechanism.
+      alpha: the orientation of the dark map (radians).
+      n: grid points per axis over :func:`jaxik.default_box` (without ``ws``).
+      n_alpha: orientations over [-pi, pi) of the sweep (without ``ws``), plus ``alpha``.
+      ws: a sweep of the robot over all 8 modes to reuse (its alpha nearest to ``alpha`` is
+        drawn).
+
+    Returns:
+      A :class:`JaxikFigure` of 2 x 4 maps, each titled with its areas.
+
+    Raises:
+      ValueError: ``ws`` lacks some of the 8 modes.
     """
     if ws is None:
         xlo, xhi, ylo, yhi = default_box(robot)
@@ -770,18 +1370,36 @@ def mode_workspaces(robot, alpha=np.pi / 6, n=121, n_alpha=24, ws=None):
     if sorted(int(m) for m in ws.modes) != list(range(8)):
         raise ValueError(f"mode_workspaces: the sweep must hold all 8 modes, got {list(ws.modes)}")
     k = int(np.argmin(np.abs(np.asarray(ws.alpha) - alpha)))
-    ref = sweep(_without_configuration_constraints(robot), x=np.asarray(ws.x), y=np.asarray(ws.y),
-                alpha=[float(ws.alpha[k])], error_maps=False).constant_orientation(0)
+    a_k = float(ws.alpha[k])
+    plain = _without_configuration_constraints(robot)
+    differs = any(getattr(robot, f) is not None for f in ("elbow_limits", "platform_joint_limits", "link_width"))
+    refs = [None] * 8
+    if differs:
+        ref_ws = sweep(plain, x=np.asarray(ws.x), y=np.asarray(ws.y), alpha=[a_k], error_maps=False)
+        refs = [ref_ws.constant_orientation(0, m) for m in range(8)]
+    ref_areas = {f"{ws.area(r):.3g}" for r in refs if r is not None}
+    area_unit = f"{_unit(robot)}²"
     fig = _figure(16, 8.8, "compressed")
+    drew = False
     for m in range(8):
         fixed, some = ws.constant_orientation(k, m), ws.maximal(m)
-        ax = _map_axes(fig, robot, 2, 4, m + 1, f"mode {m} ({_mode_signs(m)})\nα = {_alpha_label(float(ws.alpha[k]))}: "
-                       f"{ws.area(fixed):.3g}; some α: {ws.area(some):.3g} (length²)")
+        title = (f"mode {m} ({_mode_signs(m)})\nα = {_alpha_label(a_k)}: {ws.area(fixed):.3g}; some α: "
+                 f"{ws.area(some):.3g} ({area_unit})")
+        ax = _map_axes(fig, robot, 2, 4, m + 1, "")
         ax.pcolormesh(ws.x, ws.y, (fixed.astype(float) + some).T, cmap="Blues", vmin=0, vmax=2.4,
                       shading="nearest", zorder=-1)
-        if ref.any() and not ref.all():
-            ax.contour(ws.x, ws.y, ref.T.astype(float), levels=[0.5], colors="k", linewidths=0.8)
-    fig.suptitle(f"Workspaces per working mode with the robot's constraints (dark: α = "
-                 f"{_alpha_label(float(ws.alpha[k]))}, light: some α; black line: reach alone at that α, "
-                 f"area {ws.area(ref):.3g})")
+        ref = refs[m]
+        if ref is not None and ref.any() and not ref.all():
+            cs = ax.contour(ws.x, ws.y, ref.T.astype(float), levels=[0.5], colors="k", linewidths=0.8)
+            if _has_paths(cs):
+                drew = True
+                if len(ref_areas) > 1:
+                    title += f"\nblack line: {ws.area(ref):.3g}"
+        ax.set_title(title)
+    what = "reach and joint limits" if robot.joint_limits is not None else "reach alone"
+    line = ""
+    if drew:
+        line = f"; black line: {what} at that α" + (f", area {ref_areas.pop()}" if len(ref_areas) == 1 else "")
+    fig.suptitle(f"Workspaces per working mode with the robot's constraints (dark: α = {_alpha_label(a_k)}, "
+                 f"light: some α{_swept_range(ws.alpha)}{line})")
     return fig
