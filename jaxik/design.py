@@ -4,8 +4,10 @@ parametrisation theta -> Manipulator, for any differentiable measure of a design
 from __future__ import annotations
 
 import functools
+import itertools
+import numbers
 import warnings
-from typing import Callable, NamedTuple, Union
+from typing import Callable, NamedTuple, Optional, Union
 
 import jax
 import jax.numpy as jnp
@@ -17,7 +19,92 @@ from ._legs import leg, leg_row, leg_terms
 from ._manipulator import MODES, Manipulator
 from ._matrix3 import adjugate_det_rows
 from ._numerics import safe_sqrt
-from ._validation import check_robot, normalize_mode
+from ._validation import as_real, check_robot, normalize_mode
+from ._workspace import _available_memory
+
+__all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
+           "budget_family", "FAMILIES", "DesignResult", "optimize"]
+
+
+# -- checks made before any work ------------------------------------------------------------------
+
+#: The fields of a robot that constrain its configurations beyond the reach (they make ``ik``
+#: invalid); the grid measures below model the reach only and refuse a robot that has one.
+IGNORED_CONSTRAINTS = ("joint_limits", "elbow_limits", "platform_joint_limits", "link_width")
+
+#: Bytes per grid cell and orientation (per pose for :func:`task_feasibility`) that the value and
+#: the gradient of each measure hold at once in float64 (measured from XLA's buffer assignment on
+#: the CPU: 128, 656 and 2472 for smooth_area, conditioning_index in one mode and in all 8, and 576
+#: for task_feasibility), with a safety factor of 2. Halved in float32.
+CELL_BYTES = {"smooth_area": 256, "conditioning_index": 1312, "conditioning_index_all_modes": 4944,
+              "task_feasibility": 1152}
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{int(n)} bytes"
+
+
+def _memory_available() -> Optional[int]:
+    """Bytes free for a new allocation on the default device (its memory statistics on an
+    accelerator, the host's available memory on the CPU), or None when unknown."""
+    try:
+        device = jax.devices()[0]
+        if device.platform != "cpu":
+            stats = device.memory_stats() or {}
+            if "bytes_limit" in stats:
+                return int(stats["bytes_limit"]) - int(stats.get("bytes_in_use", 0))
+    except Exception:  # a backend without statistics: fall back to the host's figure
+        pass
+    return _available_memory()
+
+
+def _check_memory(fn: str, need: float, what: str, advice: str) -> None:
+    avail = _memory_available()
+    if avail is not None and need > avail:
+        raise ValueError(f"{fn}: {what} needs about {_bytes(need)} of memory, more than the {_bytes(avail)} "
+                         f"available; {advice}")
+
+
+def _refuse_constraints(robot, fn: str) -> None:
+    for field in IGNORED_CONSTRAINTS:
+        if getattr(robot, field, None) is not None:
+            raise ValueError(f"{fn}: the robot has {field}, which this measure ignores (it models the reach "
+                             f"only); measure such a robot with jaxik.sweep, or drop the field "
+                             f"(robot.replace({field}=None)) to measure the reach alone")
+
+
+def _positive_real(fn: str, name: str, v, allow_traced: bool = True):
+    """A positive finite real number (a Python or NumPy scalar, or a 0-d real array), or a
+    tracer (checked by shape only); anything else is refused."""
+    if allow_traced and isinstance(v, jax.core.Tracer):
+        if jnp.ndim(v) != 0:
+            raise ValueError(f"{fn}: {name} must be a scalar, got shape {jnp.shape(v)}")
+        return v
+    ok = isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+    if not ok and isinstance(v, (np.ndarray, jax.Array)) and v.ndim == 0 and v.dtype.kind in "iuf":
+        ok = True
+    if not ok or not (np.isfinite(float(v)) and float(v) > 0):
+        raise ValueError(f"{fn}: {name} must be a positive finite number, got {v!r}")
+    return v
+
+
+def _positive_int(fn: str, name: str, v, least: int = 1) -> int:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < least:
+        raise ValueError(f"{fn}: {name} must be an int >= {least}, got {v!r}")
+    return int(v)
+
+
+def _orientations(fn: str, alpha):
+    """alpha: a scalar or (na,) of finite orientations (rad); tracers checked by shape only."""
+    a = as_real(alpha, fn, "alpha")
+    if a.ndim > 1 or a.size == 0:
+        raise ValueError(f"{fn}: alpha must be a scalar or a non-empty (na,) array, got shape {a.shape}")
+    if not isinstance(a, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(a))):
+        raise ValueError(f"{fn}: alpha must be finite, got {np.asarray(a).tolist()}")
+    return a
 
 
 # -- smooth grid measures ---------------------------------------------------------------------
@@ -65,21 +152,32 @@ def _grid(box, n, dt):
     return jnp.meshgrid(x, y, indexing="ij")
 
 
-def _check_grid(fn, robot, box, n, width, mode):
+def _check_grid(fn, robot, alpha, box, n, width, mode, length=None, memory_key=None):
+    """Every argument of a grid measure checked before any work; returns them normalised."""
     check_robot(robot, fn)
+    _refuse_constraints(robot, fn)
+    alpha = _orientations(fn, alpha)
     try:
         box = tuple(float(v) for v in box)
     except (TypeError, ValueError):
         raise ValueError(f"{fn}: box must be (x_lo, x_hi, y_lo, y_hi), got {box!r}") from None
-    if len(box) != 4 or not (box[0] < box[1] and box[2] < box[3]) or not np.all(np.isfinite(box)):
+    if len(box) != 4 or not np.all(np.isfinite(box)) or not (box[0] < box[1] and box[2] < box[3]):
         raise ValueError(f"{fn}: box must be finite (x_lo, x_hi, y_lo, y_hi) with lo < hi, got {box!r}")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"{fn}: n must be an int >= 2, got {n!r}")
+    n = _positive_int(fn, "n", n, least=2)
+    mode = None if mode is None else normalize_mode(mode, fn)
     h = max((box[1] - box[0]) / n, (box[3] - box[2]) / n)
-    width = h if width is None else width
-    if not isinstance(width, jax.core.Tracer) and not float(width) > 0:
-        raise ValueError(f"{fn}: width must be positive, got {width!r}")
-    return box, int(n), width, (None if mode is None else normalize_mode(mode))
+    width = h if width is None else _positive_real(fn, "width", width)
+    if length is not None:
+        _positive_real(fn, "length", length)
+    key = memory_key or fn
+    if key == "conditioning_index" and mode is None:
+        key = "conditioning_index_all_modes"
+    scale = np.dtype(jnp.result_type(alpha.dtype, float)).itemsize / 8
+    na = int(np.size(alpha))
+    _check_memory(fn, CELL_BYTES[key] * scale * n * n * na,
+                  f"n={n} ({n} x {n} cells) at {na} orientation{'s' * (na > 1)} (value and gradient)",
+                  "use a smaller n or fewer orientations")
+    return alpha, box, n, width, mode
 
 
 @functools.partial(jax.jit, static_argnames=("box", "n", "mode"))
@@ -100,11 +198,18 @@ def _smooth_maps(robot, alpha, box, n, width, mode, length):
 
 
 def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
-    """Smoothed grid area of the constant-orientation workspace (no joint limits), averaged
-    over the orientations ``alpha`` (scalar or (na,)): sum over the n x n cell centres of
+    """Smoothed grid area of the constant-orientation workspace, averaged over the
+    orientations ``alpha`` (scalar or (na,), rad): sum over the n x n cell centres of
     ``box`` = (x_lo, x_hi, y_lo, y_hi) of sigmoid(reach margin / width) * cell area.
     ``width`` (length, default the cell size) and the cell shrink together: the value and
     its gradient converge to those of :func:`jaxik.constant_orientation_area` (tested).
+
+    It models the reach of the legs only: the area is the same in every working mode, and
+    ``joint_offsets`` do not change it. A robot with a constraint it does not model
+    (``joint_limits``, ``elbow_limits``, ``platform_joint_limits`` or ``link_width``) is
+    refused with a ValueError naming the field: measure such a robot with :func:`jaxik.sweep`.
+    Sizes are checked against the free memory before any work: the value and its gradient hold
+    about :data:`CELL_BYTES` bytes per cell and orientation at once.
 
     >>> import jaxik
     >>> robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
@@ -112,7 +217,7 @@ def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
     >>> abs(float(a) - float(jaxik.constant_orientation_area(robot, 0.0))) < 0.05
     True
     """
-    box, n, width, _ = _check_grid("smooth_area", robot, box, n, width, 0)
+    alpha, box, n, width, _ = _check_grid("smooth_area", robot, alpha, box, n, width, 0)
     weight, _, cell = _smooth_maps(robot, alpha, box, n, width, 0, None)
     return jnp.sum(weight) * cell / weight.shape[0]
 
@@ -122,14 +227,20 @@ def conditioning_index(robot: Manipulator, alpha, box, n: int = 128, mode=0, wid
     (:func:`inverse_condition`) over the workspace, in working mode ``mode`` (an int, a sign
     triple, or None for the best mode at each point), on the smoothed grid of
     :func:`smooth_area` and averaged over the orientations ``alpha``. In [0, 1]; smooth in the
-    geometry. Joint limits are not considered.
+    geometry. ``length`` (default :func:`jaxik.characteristic_length`) scales the orientation
+    row of the Jacobian.
+
+    Like :func:`smooth_area` it models the reach only (kappa_F does not depend on
+    ``joint_offsets``) and refuses a robot with ``joint_limits``, ``elbow_limits``,
+    ``platform_joint_limits`` or ``link_width`` (use :func:`jaxik.sweep`, whose condition maps
+    honour them); sizes are checked against the free memory first.
 
     >>> import jaxik
     >>> g = jaxik.design.conditioning_index(jaxik.Manipulator.paper(), 0.0, (-2.0, 3.0, -2.0, 3.0), n=32)
     >>> 0 < float(g) < 1
     True
     """
-    box, n, width, mode = _check_grid("conditioning_index", robot, box, n, width, mode)
+    alpha, box, n, width, mode = _check_grid("conditioning_index", robot, alpha, box, n, width, mode, length)
     weight, inv, _ = _smooth_maps(robot, alpha, box, n, width, mode, length)
     return jnp.sum(weight * inv) / jnp.sum(weight)
 
@@ -151,23 +262,41 @@ def task_feasibility(robot: Manipulator, poses, mode=0, kappa=None, width=0.01, 
     """Smooth share of a task reached in one working mode: the mean over poses (N, 3) of
     sigmoid(reach margin / width), times sigmoid((log kappa - log kappa_F) / tau) when a
     condition bound ``kappa`` is given (kappa_F: :func:`inverse_condition`). In [0, 1]; 1 when
-    every pose is reached well inside with kappa_F well below kappa. Joint limits are not
-    considered. For an (x, y) box times an alpha range, pass a grid of its poses.
+    every pose is reached well inside with kappa_F well below kappa. For an (x, y) box times an
+    alpha range, pass a grid of its poses.
+
+    Like :func:`smooth_area` it models the reach only and refuses a robot with
+    ``joint_limits``, ``elbow_limits``, ``platform_joint_limits`` or ``link_width`` (check such
+    a robot's task with ``jaxik.ik(...).valid`` or :func:`jaxik.sweep`); poses must be finite,
+    and their number is checked against the free memory first.
 
     >>> import jaxik
     >>> poses = jnp.array([[0.5, 0.3, 0.1], [0.4, 0.35, 0.0], [9.0, 9.0, 0.0]])
     >>> round(float(jaxik.design.task_feasibility(jaxik.Manipulator.paper(), poses)), 3)
     0.667
     """
-    check_robot(robot, "task_feasibility")
-    poses = jnp.asarray(poses)
+    fn = "task_feasibility"
+    check_robot(robot, fn)
+    _refuse_constraints(robot, fn)
+    mode = normalize_mode(mode, fn)
+    if mode is None:
+        raise ValueError(f"{fn}: mode must be one working mode (an int 0..7 or a sign triple), got None")
+    poses = as_real(poses, fn, "poses")
     if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] == 0:
-        raise ValueError(f"task_feasibility: poses must have shape (N, 3), got {poses.shape}")
-    for name, v in (("width", width), ("tau", tau)) + ((("kappa", kappa),) if kappa is not None else ()):
-        if not isinstance(v, jax.core.Tracer) and not float(v) > (1.0 if name == "kappa" else 0.0):
-            raise ValueError(f"task_feasibility: {name} must be positive (kappa > 1), got {v!r}")
-    poses = jnp.asarray(poses, jnp.result_type(poses, float))
-    return _feasibility(robot, poses, normalize_mode(mode), width, kappa, tau, length)
+        raise ValueError(f"{fn}: poses must have shape (N, 3), got {poses.shape}")
+    if not isinstance(poses, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(poses))):
+        raise ValueError(f"{fn}: poses must be finite")
+    _positive_real(fn, "width", width)
+    _positive_real(fn, "tau", tau)
+    if kappa is not None:
+        _positive_real(fn, "kappa", kappa)
+        if not isinstance(kappa, jax.core.Tracer) and not float(kappa) > 1:
+            raise ValueError(f"{fn}: kappa must be a condition number bound > 1, got {kappa!r}")
+    if length is not None:
+        _positive_real(fn, "length", length)
+    _check_memory(fn, CELL_BYTES[fn] * np.dtype(poses.dtype).itemsize / 8 * poses.shape[0],
+                  f"{poses.shape[0]} poses (value and gradient)", "use fewer poses")
+    return _feasibility(robot, poses, mode, width, kappa, tau, length)
 
 
 # -- the optimiser -------------------------------------------------------------------------------
@@ -182,29 +311,48 @@ def symmetric_family(theta) -> Manipulator:
     return Manipulator.symmetric(base_side=theta[0], crank=theta[1], coupler=theta[2], platform_radius=theta[3])
 
 
-@functools.lru_cache(maxsize=32)
+#: The names of theta's entries (:func:`optimize` refuses bounds of another length).
+symmetric_family.parameters = ("base_side", "crank", "coupler", "platform_radius")
+
+#: The link budgets :func:`budget_family` takes: its fourth power (areas squared, as the
+#: conditioning measures form them) stays a normal float32 number, in any length unit.
+BUDGET_RANGE = (1e-9, 1e9)
+
+
 def budget_family(budget: float) -> Callable:
     """The symmetric layout at a fixed link budget: theta (3,) = (base_side, crank share,
     platform_radius) -> crank = share * budget, coupler = (1 - share) * budget. Cached per
-    budget, so that :func:`optimize` reuses its compiled code.
+    budget, so that :func:`optimize` reuses its compiled code. ``budget``: a real number in
+    :data:`BUDGET_RANGE` (others are refused).
 
     >>> budget_family(2.0)(jnp.array([1.0, 0.25, 0.3])).coupler.tolist()
     [1.5, 1.5, 1.5]
     """
-    budget = float(budget)
-    if not (np.isfinite(budget) and budget > 0):
-        raise ValueError(f"budget_family: budget must be a positive length, got {budget}")
+    ok = isinstance(budget, numbers.Real) and not isinstance(budget, (bool, np.bool_))
+    if not ok and isinstance(budget, (np.ndarray, jax.Array)) and budget.ndim == 0 and budget.dtype.kind in "iuf":
+        ok = not isinstance(budget, jax.core.Tracer)
+    if not ok:
+        raise ValueError(f"budget_family: budget must be a real number (a length), got {budget!r}")
+    value = float(budget)
+    if not (np.isfinite(value) and BUDGET_RANGE[0] <= value <= BUDGET_RANGE[1]):
+        raise ValueError(f"budget_family: budget must be a length between {BUDGET_RANGE[0]:g} and "
+                         f"{BUDGET_RANGE[1]:g}, got {value!r}")
+    return _budget_family(value)
 
+
+@functools.lru_cache(maxsize=32)
+def _budget_family(budget: float) -> Callable:
     def family(theta):
         return Manipulator.symmetric(base_side=theta[0], crank=theta[1] * budget, coupler=(1 - theta[1]) * budget,
                                      platform_radius=theta[2])
 
+    family.parameters = ("base_side", "crank_share", "platform_radius")
     return family
 
 
 #: Built-in families: name -> (theta -> Manipulator, parameter names, default (lo, hi) bounds).
 FAMILIES = {
-    "symmetric": (symmetric_family, ("base_side", "crank", "coupler", "platform_radius"),
+    "symmetric": (symmetric_family, symmetric_family.parameters,
                   ((0.3, 0.1, 0.1, 0.05), (3.0, 3.0, 3.0, 1.0))),
 }
 
@@ -215,6 +363,7 @@ class DesignResult(NamedTuple):
     theta:   (P,) best parameters found over all starts and steps.
     value:   () the objective there (in the caller's sense: the maximum when maximising);
              NaN, with a RuntimeWarning, when the objective was finite at no design evaluated.
+             Only finite values count: NaN, +inf and -inf are never a best point.
     robot:   the Manipulator ``family(theta)``.
     thetas:  (starts, P) best parameters of each start; values: (starts,) their objective
              (NaN for a start that never found a finite one).
@@ -242,7 +391,7 @@ def _run(objective, family, maximize, steps, lo, hi, u0, learning_rate):
     inf = jnp.asarray(jnp.inf, u0.dtype)
 
     def keep_best(best, v, u):
-        better = v < best[0]                                   # NaN never wins
+        better = jnp.isfinite(v) & (v < best[0])               # NaN and +-inf never win
         return jnp.where(better, v, best[0]), jnp.where(better, u, best[1])
 
     def one(u_init):
@@ -273,6 +422,52 @@ def _resolve_family(family):
     return family, None
 
 
+def _corners(lo, hi, limit=256):
+    """The box's corners (every one while there are at most ``limit``), then its centre."""
+    if 2 ** lo.size <= limit:
+        picks = itertools.product((False, True), repeat=lo.size)
+    else:  # lo, hi, and each corner one coordinate away from them
+        eye = np.eye(lo.size, dtype=bool)
+        picks = [np.zeros(lo.size, bool), np.ones(lo.size, bool), *eye, *~eye]
+    return [np.where(np.asarray(p), hi, lo) for p in picks] + [(lo + hi) / 2]
+
+
+def _check_family(fam, lo, hi, dt, init):
+    """The family evaluated concretely (NumPy theta, so that an index past P raises) at the
+    box's corners and centre, and at the given starts: each must be a valid Manipulator."""
+    names = getattr(fam, "parameters", None)
+    if names is not None and len(names) != lo.size:
+        raise ValueError(f"optimize: this family takes {len(names)} parameters {tuple(names)}, but the bounds "
+                         f"have {lo.size}")
+    points = [("the bounds' corner", c) for c in _corners(lo, hi)]
+    if init is not None:
+        points += [(f"init[{k}]", row) for k, row in enumerate(np.unique(init, axis=0)[:64])]
+    for where, theta in points:
+        try:
+            robot = fam(np.asarray(theta, dt))
+        except (ValueError, TypeError, IndexError, ArithmeticError) as err:
+            raise ValueError(f"optimize: the family is not a valid robot at {where} theta = "
+                             f"{np.asarray(theta).tolist()}: {err}") from None
+        if not isinstance(robot, Manipulator):
+            raise TypeError(f"optimize: family must return a Manipulator, got {type(robot).__name__}")
+
+
+def _compiled_run(objective, fam, maximize, steps, lo_j, hi_j, u0, lr):
+    """_run compiled for these shapes (cached by JAX: a repeat costs nothing), after checking
+    its buffers, as XLA assigns them, against the free memory."""
+    compiled = _run.lower(objective, fam, maximize, steps, lo_j, hi_j, u0, lr).compile()
+    try:
+        m = compiled.memory_analysis()
+        need = m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes
+    except Exception:  # a backend without the analysis: nothing to check against
+        need = None
+    if need:
+        starts = u0.shape[0]
+        _check_memory("optimize", need, f"starts={starts} (about {_bytes(need / starts)} per start)",
+                      "use fewer starts")
+    return compiled
+
+
 def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, Callable] = "symmetric",
              bounds=None, *, maximize: bool = True, starts: int = 16, steps: int = 200,
              learning_rate: float = 0.05, seed: int = 0, init=None) -> DesignResult:
@@ -284,10 +479,27 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
     non-finite gradients are zeroed. ``objective`` and ``family`` are static: pass the same
     function objects to reuse the compiled code.
 
+    Only finite objective values count as a start's best point, whether maximising or
+    minimising: NaN, +inf and -inf are read as failed evaluations (a degenerate design's
+    division by zero, say), never as an optimum, so a maximiser does not return +inf. A start
+    that met no finite value reports NaN; where no start did, ``value`` is NaN and a
+    RuntimeWarning says so.
+
+    Checked before any work: the bounds' length against a built-in family's parameters; the
+    family, evaluated concretely at the box's corners (every corner up to 8 parameters), its
+    centre and each ``init`` row, must give a valid Manipulator there (so a family whose
+    lengths are monotone in theta, as the built-in ones are, is valid in the whole box; a
+    custom family's validity between those points is the caller's); ``starts``, ``steps``
+    positive ints, ``learning_rate`` a positive finite number, ``init`` finite and within the
+    bounds. Then the compiled run's buffers (XLA's buffer assignment, all starts at once) are
+    checked against the free memory: too many starts are refused with a ValueError that says
+    how much they need.
+
     Args:
       objective: Manipulator -> () float.
       family: "symmetric" (theta = base_side, crank, coupler, platform_radius; see
-        :data:`FAMILIES`) or a callable theta (P,) -> Manipulator.
+        :data:`FAMILIES`) or a callable theta (P,) -> Manipulator (a ``parameters`` attribute,
+        a sequence of P names, makes optimize refuse bounds of another length).
       bounds: (lo, hi), each (P,), lo < hi; None for a built-in family's defaults.
       starts: number of initial designs, uniform in the box (``seed``) unless ``init``
         (starts, P) gives them. steps: Adam steps per start. learning_rate: in units of the
@@ -315,31 +527,37 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
         raise ValueError(f"optimize: lo and hi must have one shape (P,), got {lo.shape}, {hi.shape}")
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
         raise ValueError(f"optimize: bounds need finite lo < hi, got {lo.tolist()}, {hi.tolist()}")
-    for name, v in (("starts", starts), ("steps", steps)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"optimize: {name} must be a positive int, got {v!r}")
-    if not (np.isfinite(learning_rate) and learning_rate > 0):
-        raise ValueError(f"optimize: learning_rate must be positive, got {learning_rate!r}")
+    starts = _positive_int("optimize", "starts", starts)
+    steps = _positive_int("optimize", "steps", steps)
+    _positive_real("optimize", "learning_rate", learning_rate, allow_traced=False)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"optimize: seed must be an int, got {seed!r}")
+    if not isinstance(maximize, (bool, np.bool_)):
+        raise ValueError(f"optimize: maximize must be True or False, got {maximize!r}")
     dt = jnp.result_type(float)
+    if init is not None:
+        try:
+            init = np.asarray(init, np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"optimize: init must be a real (starts, P) array, got {init!r}") from None
+        if init.shape != (starts, lo.size):
+            raise ValueError(f"optimize: init must have shape {(starts, lo.size)}, got {init.shape}")
+        if not np.all(np.isfinite(init)):
+            raise ValueError("optimize: init must be finite")
+        if np.any(init < lo) or np.any(init > hi):
+            raise ValueError("optimize: init must lie within the bounds")
+    _check_family(fam, lo, hi, dt, init)
     mid = jnp.asarray((lo + hi) / 2, dt)
-    robot = jax.eval_shape(fam, mid)
-    if not isinstance(robot, Manipulator):
-        raise TypeError(f"optimize: family must return a Manipulator, got {type(robot).__name__}")
     out = jax.eval_shape(lambda t: objective(fam(t)), mid)
     if getattr(out, "shape", None) != () or not jnp.issubdtype(out.dtype, jnp.floating):
         raise ValueError(f"optimize: objective must return a float scalar, got {out}")
     if init is None:
-        u0 = jax.random.uniform(jax.random.PRNGKey(seed), (int(starts), lo.size), dt)
+        u0 = jax.random.uniform(jax.random.PRNGKey(seed), (starts, lo.size), dt)
     else:
-        init = np.asarray(init, np.float64)
-        if init.shape != (int(starts), lo.size):
-            raise ValueError(f"optimize: init must have shape {(int(starts), lo.size)}, got {init.shape}")
-        if np.any(init < lo) or np.any(init > hi):
-            raise ValueError("optimize: init must lie within the bounds")
         u0 = jnp.asarray((init - lo) / (hi - lo), dt)
-    lo_j, hi_j = jnp.asarray(lo, dt), jnp.asarray(hi, dt)
-    thetas, values, history = _run(objective, fam, bool(maximize), int(steps), lo_j, hi_j, u0,
-                                   jnp.asarray(learning_rate, dt))
+    lo_j, hi_j, lr = jnp.asarray(lo, dt), jnp.asarray(hi, dt), jnp.asarray(float(learning_rate), dt)
+    run = _compiled_run(objective, fam, bool(maximize), steps, lo_j, hi_j, u0, lr)
+    thetas, values, history = run(lo_j, hi_j, u0, lr)
     found = jnp.isfinite(values)
     if not bool(jnp.any(found)):
         warnings.warn("optimize: the objective was not finite at any design evaluated (every start); "
@@ -347,4 +565,4 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
     values, history = (jnp.where(jnp.isfinite(v), v, jnp.nan) for v in (values, history))
     k = jnp.nanargmax(jnp.where(found, values, -jnp.inf)) if maximize else jnp.nanargmin(jnp.where(found, values, jnp.inf))
     theta = thetas[k]
-    return DesignResult(theta, values[k], fam(theta), thetas, values, history, int(starts) * (int(steps) + 1))
+    return DesignResult(theta, values[k], fam(theta), thetas, values, history, starts * (steps + 1))
