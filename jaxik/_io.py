@@ -11,6 +11,8 @@ from pathlib import Path
 
 #: Temporary files of the atomic writes in progress (paths as str); see :func:`remove_pending`.
 _PENDING: set = set()
+#: Folders created for the atomic writes in progress, deepest first (removed with them if empty).
+_PENDING_DIRS: list = []
 
 
 def check_writable_dir(folder) -> Path:
@@ -40,7 +42,12 @@ def output_target(path, create: bool = False) -> Path:
     only with ``create`` (at write time, so a command that fails before it leaves none)."""
     path = Path(path)
     if os.path.islink(path):
-        path = Path(os.path.realpath(path))
+        try:
+            path = Path(os.path.realpath(path, strict=True))
+        except FileNotFoundError:  # a dangling link: the write creates its target
+            path = Path(os.path.realpath(path))
+        except OSError as err:  # a loop of links
+            raise ValueError(f"{str(path)!r} is a symbolic link that cannot be followed: {err.strerror}") from None
     if path.is_dir():
         raise ValueError(f"{str(path)!r} is a folder, not a file")
     folder = path.parent if str(path.parent) else Path(".")
@@ -64,42 +71,74 @@ def output_target(path, create: bool = False) -> Path:
 def atomic_path(path, suffix=None):
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
 
-    Nothing partial is ever left at ``path``; the temporary file is removed on error, and,
+    Nothing partial is ever left at ``path``; the temporary file, and the folders created for
+    it, are removed on error, and,
     while the write is in progress, listed for :func:`remove_pending` (a signal handler's
     last resort). A symlink at ``path`` is written through: its target is replaced.
     """
-    path = output_target(path, create=True)
-    suffix = path.suffix if suffix is None else suffix
-    while True:  # the name is registered before the file exists, so no signal can orphan it
-        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}")
-        _PENDING.add(tmp)
-        try:  # 0o666 less the umask: the permissions of an ordinary new file
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            break
-        except FileExistsError:
-            _PENDING.discard(tmp)
-        except BaseException:
-            _PENDING.discard(tmp)
-            raise
+    made = _missing_folders(Path(path))
+    _PENDING_DIRS.extend(made)
     try:
-        yield Path(tmp)
-        with contextlib.suppress(FileNotFoundError):  # a file replaced keeps its permissions
-            os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
-        os.replace(tmp, path)
+        path = output_target(path, create=True)
+        suffix = path.suffix if suffix is None else suffix
+        while True:  # the name is registered before the file exists, so no signal can orphan it
+            tmp = str(path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}")
+            _PENDING.add(tmp)
+            try:  # 0o666 less the umask: the permissions of an ordinary new file
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+                break
+            except FileExistsError:
+                _PENDING.discard(tmp)
+            except BaseException:
+                _PENDING.discard(tmp)
+                raise
+        try:
+            yield Path(tmp)
+            with contextlib.suppress(FileNotFoundError):  # a file replaced keeps its permissions
+                os.chmod(tmp, stat.S_IMODE(os.stat(path).st_mode))
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
+        finally:
+            _PENDING.discard(tmp)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        _remove_empty(made)
         raise
     finally:
-        _PENDING.discard(tmp)
+        for folder in made:
+            with contextlib.suppress(ValueError):
+                _PENDING_DIRS.remove(folder)
+
+
+def _missing_folders(path) -> list:
+    """The folders above ``path`` that do not exist yet, deepest first (those a write creates)."""
+    if os.path.islink(path):
+        return []
+    folder, missing = Path(os.path.abspath(path)).parent, []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing
+
+
+def _remove_empty(folders) -> None:
+    """Remove those of ``folders`` (deepest first) that a failed write created and left empty."""
+    for folder in folders:
+        with contextlib.suppress(OSError):  # not empty (someone else wrote there), or gone
+            folder.rmdir()
 
 
 def remove_pending() -> None:
-    """Remove the temporary files of atomic writes still in progress (before a hard exit)."""
+    """Remove the temporary files of atomic writes still in progress, and the folders created
+    for them where empty (before a hard exit)."""
     for tmp in list(_PENDING):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         _PENDING.discard(tmp)
+    _remove_empty(list(_PENDING_DIRS))
+    _PENDING_DIRS.clear()
 
 
 def peak_rss_mb() -> float:

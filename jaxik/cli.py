@@ -33,7 +33,7 @@ class _Parser(argparse.ArgumentParser):
         # A leading '-' that starts a number ('-pi/4', '-1e-3', '-.5') is a value, not an option.
         if arg_string.startswith("-") and arg_string not in self._option_string_actions:
             try:
-                parse_number(arg_string)
+                parse_number(arg_string, degrees=True)
             except ValueError:
                 pass
             else:
@@ -54,9 +54,9 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def _finite(text):
+def _finite(text, degrees=False):
     try:
-        v = parse_number(text)
+        v = parse_number(text, degrees=degrees)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     if not math.isfinite(v):
@@ -64,16 +64,44 @@ def _finite(text):
     return v
 
 
+def _angle(text):
+    """An angle: radians, or degrees with the suffix deg (30deg); returned in radians."""
+    return _finite(text, degrees=True)
+
+
+def _seconds(text):
+    """A duration in seconds (a positive finite number)."""
+    v = _finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return v
+
+
 _NUMBER = r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 _TOKEN = re.compile(rf"\s*(?:({_NUMBER})|(pi|\u03c0)|([-+*/]))", re.ASCII | re.IGNORECASE)
 
 
-def parse_number(text: str) -> float:
+_DEGREES = re.compile(r"\s*(?:deg|\u00b0)\s*\Z", re.ASCII | re.IGNORECASE)
+
+
+def parse_number(text: str, degrees: bool = False) -> float:
     """A float written as a number or ``pi`` (also ``π``), with an optional sign on each factor,
     multiplied or divided: '0.5', '-1e-3', 'pi/4', '-3*pi/4', '2*pi/3'. Nothing else (no sums,
-    no brackets, no '2pi': write '2*pi'); never evaluated as code. ValueError otherwise."""
+    no brackets, no '2pi': write '2*pi'); never evaluated as code. With ``degrees`` (an angle),
+    a trailing ``deg`` (or ``°``; a space before it allowed) gives degrees, returned in
+    radians: '30deg', '-45deg', '90/4deg', '30 deg'; without pi ('pi/6' is radians already).
+    ValueError otherwise."""
     if not isinstance(text, str):
         raise ValueError(f"not a number: {text!r}")
+    unit = _DEGREES.search(text)
+    if unit is not None and unit.start() > 0:
+        if not degrees:
+            raise ValueError(f"not a number: {text!r} (deg is for angles; this is a length or a count)")
+        body = text[:unit.start()]
+        value = parse_number(body)
+        if re.search(r"pi|\u03c0", body, re.IGNORECASE):
+            raise ValueError(f"not an angle: {text!r} (write degrees or pi, not both: 30deg or pi/6)")
+        return math.radians(value)
     pos, end, tokens = 0, len(text.rstrip()), []
     while pos < end:
         m = _TOKEN.match(text, pos)
@@ -345,6 +373,8 @@ def cmd_sweep(args):
     import jaxik
     from ._workspace import default_box
 
+    if args.alpha[1] - args.alpha[0] > 2 * math.pi * (1 + 1e-12):
+        _check_orientation_range(*args.alpha, "sweep: --alpha")
     part = _start_distributed(args)  # before anything touches JAX's devices
     robot = load_robot(args)
     out = _output_file(args.out, ".npz")
@@ -378,6 +408,11 @@ def cmd_sweep(args):
     return 0
 
 
+#: sweep --connect-timeout: the default and the largest, seconds; JAX's own deadline is set this
+#: much later, so that ours ends the wait.
+CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT, CONNECT_GRACE = 60.0, 86400.0, 30
+
+
 def _start_distributed(args):
     """Start jax.distributed for ``sweep --distributed`` / ``--coordinator``; return this
     process's (index, count), or None for a one-process sweep."""
@@ -389,14 +424,42 @@ def _start_distributed(args):
                          "alone, which finds them from SLURM and similar launchers)")
     if args.process_id is not None and not 0 <= args.process_id < args.num_processes:
         raise UsageError(f"--process-id must be in 0..{args.num_processes - 1}, got {args.process_id}")
+    if not 0 < args.connect_timeout <= MAX_CONNECT_TIMEOUT:
+        raise UsageError(f"--connect-timeout must be in (0, {MAX_CONNECT_TIMEOUT}] seconds, got "
+                         f"{args.connect_timeout:g}")
+    import threading
+
     import jax
 
     kw = {} if args.coordinator is None else dict(coordinator_address=args.coordinator,
                                                   num_processes=args.num_processes, process_id=args.process_id)
-    try:
-        jax.distributed.initialize(**kw)
-    except (ValueError, RuntimeError) as err:
+    # JAX's own deadline aborts the process (a C++ check failure, status 134), and its wait
+    # blocks signals: wait in a thread instead, on a deadline of ours that comes first.
+    kw["initialization_timeout"] = int(math.ceil(args.connect_timeout)) + CONNECT_GRACE
+    done = {}
+
+    def connect():
+        try:
+            jax.distributed.initialize(**kw)
+        except BaseException as err:  # handed to the main thread
+            done["error"] = err
+        done["ok"] = True
+
+    worker = threading.Thread(target=connect, name="jaxik-connect", daemon=True)
+    worker.start()
+    worker.join(args.connect_timeout)  # Ctrl-C and SIGTERM are handled while waiting
+    if worker.is_alive():
+        sys.stdout.flush()
+        peers = "the coordinator and the other processes" if args.process_id != 0 else "the other processes"
+        print(f"jaxik: error: sweep: {peers} did not connect within --connect-timeout {args.connect_timeout:g} s "
+              f"(coordinator {args.coordinator or 'from the launcher'}); nothing written", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(1)  # the connecting thread cannot be stopped, and would abort the process later
+    err = done.get("error")
+    if isinstance(err, (ValueError, RuntimeError)):
         raise UsageError(f"jax.distributed.initialize: {err}") from None
+    if err is not None:
+        raise err
     return jax.process_index(), jax.process_count()
 
 
@@ -582,10 +645,20 @@ def calibration_problems(nominal, cal, q, pose) -> list:
     relative = float(cal.rms) / scale if scale > 0 else math.inf
     if not relative <= CALIBRATION_MAX_RELATIVE_RMS:
         problems.append(f"rms residual {float(cal.rms):.3g}, {100 * relative:.3g}% of the mean link length")
-    angles = np.abs(np.concatenate([np.ravel(q), np.ravel(pose[:, 2:])]))
-    if problems and np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
-        problems.append(f"angles up to {np.max(angles):.4g} read: degrees? angles are radians")
+    hint = _degrees_hint(q, pose)
+    if problems and hint:
+        problems.append(hint)
     return problems
+
+
+def _degrees_hint(q, pose) -> str:
+    """'angles up to ... read: degrees? ...' where the measured angles exceed a turn, else ''."""
+    import numpy as np
+
+    angles = np.abs(np.concatenate([np.ravel(q), np.ravel(np.asarray(pose)[:, 2:])]))
+    if np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
+        return f"angles up to {np.max(angles):.4g} read: degrees? angles are radians"
+    return ""
 
 
 def cmd_calibrate(args):
@@ -601,7 +674,15 @@ def cmd_calibrate(args):
         cal = jaxik.calibrate(robot, q.astype(np.float32) if args.float32 else q,
                               pose.astype(np.float32) if args.float32 else pose, params=args.params)
     except ValueError as err:
-        raise UsageError(str(err)) from None
+        if str(err).startswith("calibrate:"):  # the inputs, checked before the fit
+            raise UsageError(str(err)) from None
+        # The fit itself left the robots (a length <= 0, base points coinciding): a refused
+        # result, like an implausible one, that not even --force can write.
+        hint = _degrees_hint(q, pose)
+        sys.stdout.flush()
+        print(f"jaxik: error: implausible calibration: the fit is no robot ({err})"
+              + (f"; {hint}" if hint else "") + "; nothing written (not even with --force)", file=sys.stderr)
+        return 1
     if cal.rank < len(cal.singular_values):
         raise UsageError(f"the measurements determine only {cal.rank} of {len(cal.singular_values)} parameter "
                          "combinations (vary the orientation and the configurations, or estimate fewer groups "
@@ -981,13 +1062,24 @@ class _Writer:
         else:
             for line in preamble:
                 stream.write(f"# {line}\n")
-            widths = self._widths()
-            stream.write(" ".join(f"{c:>{w}}" if kind != "str" else c for (c, kind), w in zip(self.columns, widths))
-                         .rstrip() + "\n")
+            stream.write(self._line(c for c, _ in self.columns))
 
     def _widths(self):
-        return [max(len(c), {"int": 6, "bool": 5, "float": 14, "str": 0}[k] if c not in ("signs", "mode", "k") else 5)
-                for c, k in self.columns]
+        """Each column's width in a table: every cell of a column is padded to it (a text
+        column to its longest possible cell, the last one not at all), so that rows with
+        empty cells stay aligned."""
+        import jaxik
+
+        text = {"signs": 5, "rule": max(len(r) for r in jaxik.RULES)}
+        return [max(len(c), {"int": 6, "bool": 5, "float": 14}[k] if k != "str" else text.get(c, 0))
+                if c not in ("signs", "mode", "k") else 5 for c, k in self.columns]
+
+    def _line(self, cells):
+        """One table line: numbers right-aligned, text left-aligned (signs right), padded to the widths."""
+        if not hasattr(self, "_fmt"):
+            self._fmt = [(">" if k != "str" or c == "signs" else "<", w)
+                         for (c, k), w in zip(self.columns, self._widths())]
+        return " ".join(f"{v:{a}{w}}" for v, (a, w) in zip(cells, self._fmt)).rstrip() + "\n"
 
     def _texts(self, name, kind, values):
         """The column's cells as text."""
@@ -1027,8 +1119,7 @@ class _Writer:
             lead = "\n" if self.count == 0 else ",\n"
             text = lead + ",\n".join("{" + ", ".join(k + v for k, v in zip(keys, row)) + "}" for row in zip(*cells))
         else:
-            widths = self._widths()
-            text = "\n".join(" ".join(f"{v:>{w}}" for v, w in zip(row, widths)).rstrip() for row in zip(*cells)) + "\n"
+            text = "".join(self._line(row) for row in zip(*cells))
         self.count += len(cells[0])
         self.stream.write(text)
 
@@ -1350,26 +1441,28 @@ def build_parser(batch=False):
     optional. (Always optional, argparse would take ``ik 0.5 0.3 --float32 -pi`` as two
     positionals and refuse the third: optional positionals are matched before the option.)"""
     p = _Parser(prog="jaxik", description="Kinematics of planar 3-RRR parallel manipulators. Numbers may be "
-                "written with pi, * and / (-3*pi/4); negative values need no '--'. Exit status: 0 done, "
-                "1 result refused (calibrate), 2 bad input (one line on stderr, nothing written), "
-                "130 interrupted, 143 terminated (temporary files removed).")
+                "written with pi, * and / (-3*pi/4); angles are radians, or degrees with the suffix deg "
+                "(30deg, -45deg, 90/4deg; not with pi); an orientation range spans at most one turn (2 pi); "
+                "negative values need no '--'. Exit status: 0 done, 1 result refused (calibrate, design) "
+                "or sweep's processes not connected in time, 2 bad input (one line on stderr, nothing "
+                "written), 130 interrupted, 143 terminated (temporary files removed).")
     p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
     point = "platform point S, length units of the robot; a number, pi allowed"
     opt = "?" if batch else None
-    angle = "radians; a number, pi allowed: -3*pi/4"
+    angle = "radians, or degrees with the suffix deg: -3*pi/4, -135deg"
 
     s = sub.add_parser("ik", help="inverse kinematics of a pose (or a file of poses), all 8 working modes")
     s.add_argument("x", type=_finite, nargs=opt, help=f"x of the {point} (or --input)")
     s.add_argument("y", type=_finite, nargs=opt, help=f"y of the {point}")
-    s.add_argument("alpha", type=_finite, nargs=opt, help=f"platform orientation, {angle}")
+    s.add_argument("alpha", type=_angle, nargs=opt, help=f"platform orientation, {angle}")
     _add_batch_args(s, "x, y, alpha (length, length, radians)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_ik)
 
     s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
     for i in (1, 2, 3):
-        s.add_argument(f"q{i}", type=_finite, nargs=opt, help=f"joint reading of leg {i} (the crank angle less "
+        s.add_argument(f"q{i}", type=_angle, nargs=opt, help=f"joint reading of leg {i} (the crank angle less "
                        f"the robot's joint_offsets), {angle}" + (" (or --input)" if i == 1 else ""))
     _add_batch_args(s, "q1, q2, q3 (radians)")
     _add_robot_args(s)
@@ -1384,10 +1477,10 @@ def build_parser(batch=False):
                    "aimed at S; hold: crank 1 held at --q1 (default: %(default)s)")
     s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
                    help="working mode 0..7 (default: the best under --criterion)")
-    s.add_argument("--q1", type=_finite, help=f"held joint 1 reading for --method hold only, {angle} (no default)")
+    s.add_argument("--q1", type=_angle, help=f"held joint 1 reading for --method hold only, {angle} (no default)")
     s.add_argument("--criterion", default="rms", help="what --method optimal minimises: rms, rms_safe, worst, "
                    "cond, type2, limits, reference (see jaxik.CRITERIA; default: %(default)s)")
-    s.add_argument("--reference", type=_finite, metavar="ALPHA",
+    s.add_argument("--reference", type=_angle, metavar="ALPHA",
                    help=f"the orientation --criterion reference stays close to, {angle} (required there)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_position)
@@ -1401,8 +1494,8 @@ def build_parser(batch=False):
                    help="x window, length (default: the robot's whole reach)")
     s.add_argument("--y", type=_finite, nargs=2, default=None, metavar=("LO", "HI"),
                    help="y window, length (default: the robot's whole reach)")
-    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"),
-                   help="orientation range, radians (default: -pi pi)")
+    s.add_argument("--alpha", type=_angle, nargs=2, default=(-math.pi, math.pi), metavar=("LO", "HI"),
+                   help=f"orientation range, at most one turn (2 pi), {angle} (default: -pi pi)")
     s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes 0..7 (default: all)")
     s.add_argument("--no-error-maps", action="store_true",
                    help="skip the positioning-error and condition maps (default: computed)")
@@ -1415,6 +1508,9 @@ def build_parser(batch=False):
     g.add_argument("--coordinator", metavar="HOST:PORT", help="manual launch: process 0's address (no default)")
     g.add_argument("--num-processes", type=_positive_int, metavar="N", help="manual launch: process count")
     g.add_argument("--process-id", type=int, metavar="K", help="manual launch: this process, 0..N-1")
+    g.add_argument("--connect-timeout", type=_seconds, default=CONNECT_TIMEOUT, metavar="SECONDS",
+                   help="how long to wait for the coordinator and every process to connect; then exit with "
+                   "status 1 and one line, nothing written (Ctrl-C ends the wait at once; default: %(default)g)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_sweep)
 
@@ -1437,8 +1533,9 @@ def build_parser(batch=False):
     s.set_defaults(func=cmd_calibrate)
 
     s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients")
-    s.add_argument("--alpha", type=_finite, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
-                   help="orientation range whose (x, y, alpha) volume is maximised, radians (default: -pi/4 pi/4)")
+    s.add_argument("--alpha", type=_angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
+                   help=f"orientation range whose (x, y, alpha) volume is maximised, at most one turn, {angle} "
+                   "(default: -pi/4 pi/4)")
     s.add_argument("--budget", type=_finite, default=None,
                    help="crank + coupler length, held fixed (default: the robot options' mean l1 + l2)")
     s.add_argument("--base-side-range", type=_finite, nargs=2, default=(0.3, 3.0), metavar=("LO", "HI"),
