@@ -23,7 +23,8 @@ from ._validation import as_real, check_robot, normalize_mode
 from ._workspace import _available_memory
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
-           "budget_family", "FAMILIES", "DesignResult", "optimize"]
+           "budget_family", "FAMILIES", "DesignResult", "optimize", "BUDGET_RANGE", "CELL_BYTES",
+           "IGNORED_CONSTRAINTS"]
 
 
 # -- checks made before any work ------------------------------------------------------------------
