@@ -65,7 +65,9 @@ def test_figure_cells_are_tagged():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs(path):
-    """The generator's cells execute without error and every figure cell displays a PNG."""
-    nb = make_notebooks.execute(make_notebooks.build(path.name), timeout=300)
+def test_notebook_runs(path, tmp_path):
+    """The generator's cells execute without error and every figure cell displays a PNG; the
+    notebook writes nothing into its working folder (its files go to temporary folders)."""
+    nb = make_notebooks.execute(make_notebooks.build(path.name), timeout=300, cwd=tmp_path)
     _check_outputs(nb)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [], "written into the notebook's folder"

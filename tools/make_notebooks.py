@@ -166,13 +166,17 @@ ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
 ax[1].plot(t, jp.q_dot); ax[1].set(xlabel='t', ylabel="q' (rad per unit t)")
 plt.show()""", figure=True),
             md("## Watching it move\n"
-               "`plot.animate_path` writes a GIF of the mechanism along the path (atomically), marking "
-               "the samples where it crosses a parallel (type-II) singularity; mode 7 does on this circle."),
-            code("""from IPython.display import Image
+               "`plot.animate_path` writes a GIF of the mechanism along the path (atomically, here into "
+               "a temporary folder), marking the samples where it crosses a parallel (type-II) "
+               "singularity; mode 7 does on this circle."),
+            code("""import tempfile
+from pathlib import Path
+from IPython.display import Image
 from jaxik import plot
 jp7 = jaxik.ik_path(robot, pose[::10], 7)
 print('type-II crossings at samples', np.flatnonzero(np.asarray(jp7.type2_crossing)))
-Image(filename=str(plot.animate_path(robot, jp7, 'circle.gif', pose=pose[::10], dpi=45)))""", animation=True),
+gif = Path(tempfile.mkdtemp()) / 'circle.gif'
+Image(filename=str(plot.animate_path(robot, jp7, gif, pose=pose[::10], dpi=45)))""", animation=True),
             md("## Back from the joints\n"
                "`fk_path` follows the assembly mode by continuation and refuses steps that disagree with "
                "pose' = J q'; here it recovers the circle from the joint path."),
@@ -243,12 +247,22 @@ def build(name):
         "language_info": {"name": "python"}})
 
 
-def execute(nb, timeout=600):
-    """Run ``nb`` in place top to bottom in a fresh kernel (cwd: a temporary folder)."""
+def execute(nb, timeout=600, cwd=None):
+    """Run ``nb`` in place top to bottom in a fresh kernel whose working folder is ``cwd``
+    (default: a temporary folder, removed afterwards). The notebooks write their own outputs
+    (a GIF, say) into temporary folders, never into the working folder: a notebook executed
+    in notebooks/ leaves nothing there (tests/test_notebooks.py checks it)."""
     from nbclient import NotebookClient
 
+    def run(path):
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
+                       resources={"metadata": {"path": str(path)}}).execute()
+
+    if cwd is not None:
+        run(cwd)
+        return nb
     with tempfile.TemporaryDirectory() as tmp:
-        NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False, resources={"metadata": {"path": tmp}}).execute()
+        run(tmp)
     return nb
 
 
