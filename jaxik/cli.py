@@ -244,6 +244,8 @@ def cmd_ik(args):
     print(f"{'mode':>4} {'signs':>6} {'valid':>5} {'q1':>{w}} {'q2':>{w}} {'q3':>{w}}  reason")
     reasons = _reason_text(np.asarray(sol.failed))
     for m, signs in enumerate(jaxik.MODES):
+        if (args.mode is not None and m != args.mode) or (args.valid_only and not bool(sol.valid[m])):
+            continue
         s = "".join("+" if v > 0 else "-" for v in signs)
         q = np.asarray(sol.q[m])
         line = f"{m:>4} {s:>6} {str(bool(sol.valid[m])):>5} " + " ".join(f"{_fmt(v, f32):>{w}}" for v in q)
@@ -271,7 +273,7 @@ def cmd_fk(args):
           f"modes, {int(valid.sum())} valid")
     w = 14
     print(f"{'k':>2} {'x':>{w}} {'y':>{w}} {'alpha':>{w}} {'valid':>5}  reason")
-    for k in np.flatnonzero(exists):
+    for k in np.flatnonzero(exists & valid if args.valid_only else exists):
         line = f"{k:>2} " + " ".join(f"{_fmt(v, f32):>{w}}" for v in np.asarray(dk.pose[k])) + f" {str(bool(valid[k])):>5}"
         print((line + ("  " + reasons[k] if reasons[k] else "")).rstrip())
     return 0
@@ -315,6 +317,8 @@ def cmd_position(args):
         raise UsageError(str(err)) from None
     f32 = bool(args.float32)
     if not bool(pos.valid):
+        if args.valid_only:
+            return 0
         print(f"# position x={args.x} y={args.y} method={args.method}: no configuration: "
               f"{_position_reason(robot, args, args.x, args.y)}")
         return 0
@@ -1393,12 +1397,28 @@ def _run_rows(args, command, robot, inputs, preamble=()):
                 cols = rows(robot, data, start, args)
             except ValueError as err:  # refused by the library (checked up front where knowable)
                 raise UsageError(str(err)) from None
-            writer.write(cols)
+            writer.write(_kept_rows(cols, command, args))
             start += len(data)
         writer.close()
     if args.out:
         print(f"{command}: {start} input{'' if start == 1 else 's'}; wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def _kept_rows(cols, command, args):
+    """The output columns of the rows --valid-only (and ik's --mode) keep."""
+    import numpy as np
+
+    keep = np.ones(len(cols["row"]), bool)
+    if args.valid_only:
+        keep &= np.asarray(cols["valid"], bool)
+    if command == "ik" and args.mode is not None:
+        keep &= np.asarray(cols["mode"]) == args.mode
+    if keep.all():
+        return cols
+    index = np.flatnonzero(keep).tolist()
+    return {c: (np.asarray(v)[keep] if isinstance(v, np.ndarray) else [v[i] for i in index])
+            for c, v in cols.items()}
 
 
 def _batch_args(args, command):
@@ -1434,6 +1454,8 @@ def _add_batch_args(p, columns):
                    "validity and the reason when invalid (default: from --out's suffix, else table)")
     g.add_argument("--out", metavar="FILE", help="write to FILE (.csv, .json, .npz, or .txt for a table; atomically: "
                    "nothing there unless complete) instead of standard output (default: standard output)")
+    g.add_argument("--valid-only", action="store_true", help="write only the rows whose valid is true "
+                   "(default: every row, with the reason where invalid)")
 
 
 def build_parser(batch=False):
@@ -1457,6 +1479,9 @@ def build_parser(batch=False):
     s.add_argument("y", type=_finite, nargs=opt, help=f"y of the {point}")
     s.add_argument("alpha", type=_angle, nargs=opt, help=f"platform orientation, {angle}")
     _add_batch_args(s, "x, y, alpha (length, length, radians)")
+    s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
+                   help="only working mode M, 0..7 (CONVENTIONS.md: 0 = +++, 1 = ++-, ..., 7 = ---; "
+                   "default: all 8)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_ik)
 
@@ -1532,7 +1557,13 @@ def build_parser(batch=False):
     _add_robot_args(s)
     s.set_defaults(func=cmd_calibrate)
 
-    s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients")
+    s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients",
+                       description="Optimise the symmetric layout's base side, crank share and platform radius at "
+                       "a fixed crank + coupler length for the largest (x, y, alpha) workspace volume. The robot "
+                       "options give the start; it must be symmetric. Its joint_limits, joint_offsets, "
+                       "torque_limits and speed_limits are kept in the designed robot (the volume honours the "
+                       "joint limits); link_width, elbow_limits and platform_joint_limits are refused (the volume "
+                       "does not model them).")
     s.add_argument("--alpha", type=_angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
                    help=f"orientation range whose (x, y, alpha) volume is maximised, at most one turn, {angle} "
                    "(default: -pi/4 pi/4)")
@@ -1542,9 +1573,10 @@ def build_parser(batch=False):
                    help="allowed base side, length (default: 0.3 3)")
     s.add_argument("--platform-radius-range", type=_finite, nargs=2, default=(0.05, 1.0), metavar=("LO", "HI"),
                    help="allowed platform circumradius, length (default: 0.05 1)")
-    s.add_argument("--starts", type=_positive_int, default=16, help="initial designs, the robot options' first "
-                   "(default: %(default)s)")
-    s.add_argument("--steps", type=_positive_int, default=200, help="Adam steps per start (default: %(default)s)")
+    s.add_argument("--starts", type=_positive_int, default=16, help=f"initial designs, the robot options' first, "
+                   f"at most {MAX_DESIGN_STARTS} (default: %(default)s)")
+    s.add_argument("--steps", type=_positive_int, default=200, help=f"Adam steps per start, at most "
+                   f"{MAX_DESIGN_STEPS} (default: %(default)s)")
     s.add_argument("--seed", type=_positive_int, default=1, help="seed of the random starts (default: %(default)s)")
     s.add_argument("--out", default="designed.toml",
                    help="designed robot file (.toml, written atomically, loadable by --robot; default: %(default)s)")

@@ -93,7 +93,7 @@ def test_integers_and_choices_are_strict(capsys, tmp_path, monkeypatch):
 
 
 def test_help_texts_give_defaults_and_units(capsys):
-    from jaxik.cli import _finite, build_parser, main
+    from jaxik.cli import _angle, _finite, build_parser, main
 
     parser = build_parser()
     subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
@@ -108,7 +108,9 @@ def test_help_texts_give_defaults_and_units(capsys):
             if action.option_strings and action.default not in (None, False, argparse.SUPPRESS):
                 assert "default" in action.help, where
             if action.type is _finite:
-                assert any(u in action.help for u in ("radians", "length")), where
+                assert "length" in action.help, where
+            if action.type is _angle:
+                assert "radians" in action.help and "deg" in action.help, where
         with pytest.raises(SystemExit) as exit_:
             main([name, "--help"])
         assert exit_.value.code == 0 and "%(" not in capsys.readouterr().out
