@@ -41,7 +41,9 @@ class JointPath(NamedTuple):
     q_dot:  (*batch, T, 3) joint rates for the given pose rates, or None.
     q_ddot: (*batch, T, 3) joint accelerations for the given pose accelerations, or None.
     type2_crossing: (*batch, T) det A changed sign since the previous valid sample: the path
-            crosses a parallel singularity there and the robot cannot follow it.
+            crosses a parallel singularity there and the robot cannot follow it. The joint
+            path ``q`` of such a pose path touches the fold of the direct kinematics and turns
+            back, so :func:`fk_path` of ``q`` does not flag these samples (see there why).
     """
 
     q: jax.Array
@@ -59,8 +61,10 @@ class PosePath(NamedTuple):
     pose:      (*batch, T, 3) (x, y, alpha), alpha continuous along the path; NaN where lost.
     converged: (*batch, T) Newton closed every loop to ``tol``.
     residual:  (*batch, T) the largest |closure| in length units.
-    type2_crossing: (*batch, T) det A changed sign since the previous converged sample (the
-            continuation may have jumped to another assembly mode there).
+    type2_crossing: (*batch, T) det A, along the returned pose path, changed sign since the
+            previous converged sample (the continuation jumped across a parallel singularity,
+            to another assembly mode). Not the samples where :func:`ik_path` flags the pose
+            path a joint path came from: see :func:`fk_path`.
     failed:    (*batch, T, 3) uint8 :class:`~jaxik.Failure` bits per leg of each converged
             sample (joint limits, ...; 0 where not converged): a converged sample may
             violate a constraint.
@@ -193,7 +197,12 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
     stretched or folded pose (B_ii = 0). Everything comes from the closed form's leg
     quantities (rows of A and B, A' and B' written out): no trigonometry beyond sin and cos of
     alpha. q comes as joint readings (the robot's ``joint_offsets`` taken off); the rates do
-    not depend on the offsets. Returns a :class:`JointPath`.
+    not depend on the offsets. ``type2_crossing`` flags the samples where det A changed sign
+    since the previous valid one: the pose path crosses a parallel singularity there. Its
+    joint path touches the fold of the direct kinematics there, where two assembly modes meet,
+    so :func:`fk_path` of the returned ``q`` follows one of them, stays on one side of
+    det A = 0 and does not flag these samples (its docstring says why).
+    Returns a :class:`JointPath`.
     """
     mode = normalize_mode(mode, "ik_path")
     if mode is None:
@@ -263,9 +272,22 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     trapezoidal rule on pose' = J q' to within STEP_MISMATCH of its size (a jump to another
     branch does not; nor do samples too coarse for the curvature, as near a parallel
     singularity); otherwise it is NaN with ``converged=False``, and the next sample is compared
-    with the last accepted one. ``type2_crossing`` flags samples where det A changed sign;
-    ``failed`` the constraints (joint limits, ...) a converged sample violates.
-    Returns a :class:`PosePath`.
+    with the last accepted one. ``failed`` flags the constraints (joint limits, ...) a converged
+    sample violates. Returns a :class:`PosePath`.
+
+    ``type2_crossing`` flags samples where det A changed sign along the pose path returned here
+    (between converged samples). It does not flag, and cannot, the samples where :func:`ik_path`
+    flags a crossing for the pose path that ``q`` came from. Where a pose path crosses
+    det A = 0 transversally, its joint path touches the fold of the direct kinematics there
+    (the image of det A = 0 in joint space, where two assembly modes meet) and turns back to
+    the side it came from: the joints alone do not say which of the two assembly modes the
+    platform takes afterwards, and both are solutions. The continuation keeps its own: its
+    pose path touches det A = 0 and stays on its side, so det A keeps its sign and
+    ``type2_crossing`` stays False. Near the fold its samples are refused (``converged``
+    False: pose' = J q' changes too fast for the step test) or go on in the other assembly
+    mode, whose poses differ from those the joint path came from. So check a motion's
+    crossings with :func:`ik_path` on the intended poses; here, a run of refused samples marks
+    a fold nearby.
     """
     q = prepare_path(robot, "q", q, "fk_path")
     start = jnp.asarray(start, q.dtype)
