@@ -2,11 +2,10 @@
 
 At a fixed orientation alpha, leg i reaches the working point S exactly when
 |l1_i - l2_i| <= |S - C_i| <= l1_i + l2_i with C_i = B_i - R(alpha) p_i: S lies on an
-annulus. The (joint-limit free) workspace is the intersection of three annuli, bounded by
-arcs of 6 circles. An arc of circle k lies on the boundary where it is inside the annuli of
-the two other legs (its own annulus holds it: the two circles of a leg are concentric with
-different radii), so each circle is cut by the 4 circles of the other legs (at most 8
-points) and
+annulus. The workspace of a robot without joint-angle limits is the intersection of three
+annuli, bounded by arcs of 6 circles. An arc of circle k lies on the boundary where it is
+inside the annuli of the two other legs, so each circle is cut by the 4 circles of the other
+legs (at most 8 points) and
 
     area = sum over boundary arcs of 1/2 (x dy - y dx)
          = sigma_k / 2 [r^2 (t1 - t0) + r (cx (sin t1 - sin t0) - cy (cos t1 - cos t0))],
@@ -14,13 +13,27 @@ points) and
 sigma = +1 on outer circles (counter-clockwise), -1 on inner ones. Fixed-size arrays
 throughout: jit, vmap and grad over the Manipulator pytree and alpha.
 
-Degenerate cases: tangency gives arcs of zero length; an inner radius 0 (l1 = l2) is a
-circle of zero length; containment and empty intersections follow from the arc tests.
-Coincident circles (same centre and radius, within a rounding tolerance) are resolved as if
-circle k's radius were enlarged by (k + 1) * epsilon (circles numbered outer legs 0-2, inner
-legs 3-5): a point of circle k is inside coincident circle j iff k < j, so a shared
-boundary counts once (or, for an outer and an inner circle bounding an empty sliver, its
-two opposite traversals cancel).
+Joint-angle limits (crank, elbow and platform joints) keep the boundary made of circles:
+at a crank limit q the vertex a_i runs on the circle of radius l2 about the limit elbow; at an
+elbow limit e on the circle of radius |l1 + l2 e^{ie}| about C_i; at a platform-joint limit,
+where the coupler's absolute angle phi is fixed, on the circle of radius l1 about
+C_i + l2 (cos phi, sin phi). Every such circle is cut by all the others, and an arc is on the
+boundary where the exact membership test differs just inside and just outside its midpoint.
+
+Robustness:
+- The crossing of circles k and j is computed from exactly opposite centre differences on
+  both, with r_k^2 - r_j^2 factored as (r_k - r_j)(r_k + r_j): two nearly coincident circles
+  (a platform congruent to the base near the homothetic orientation) cross at points that
+  move like 1 / (distance of the centres) with any rounding, so both circles must see the
+  same rounding.
+- Circles coincident within rounding (same centre and radius, up to REACH_TOL_ULPS eps x the
+  size) are replaced by one exact copy before any crossing is computed, so that every test
+  sees the same circle; among exact copies a point of circle k is inside circle j iff k < j
+  (a shared boundary counts once; an outer and an inner copy bounding an empty sliver cancel).
+- The area's derivative is the boundary's normal velocity integrated along the boundary arcs
+  (Reynolds' transport theorem): sigma_k r_k [dr_k (t1 - t0) + dcx (sin t1 - sin t0)
+  - dcy (cos t1 - cos t0)] per arc. It needs the cut angles but not their derivatives, which
+  grow like 1 / (distance of the centres) for nearly coincident circles.
 """
 
 from __future__ import annotations
@@ -31,10 +44,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._legs import branch_angles, within_limits
-from ._manipulator import Manipulator
+from ._legs import angle_in_interval, branch_angles, elbow_magnitude, signed_elbow, within_limits
+from ._manipulator import Manipulator, rotated_platform
 from ._numerics import eps, float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
 from ._validation import as_real, check_robot, is_traced
+
+#: Optional fields that change where a robot can go and that the exact areas cannot model
+#: (their boundaries are not circles).
+UNMODELLED = ("link_width",)
+#: The joint-angle limits the exact areas honour, with the crank offsets.
+ANGLE_LIMITS = ("joint_limits", "elbow_limits", "platform_joint_limits")
 
 # Circle k (0..5): leg k % 3, outer for k < 3; the 4 circles of the other legs.
 _LEG = np.array([0, 1, 2, 0, 1, 2])
@@ -49,11 +68,10 @@ def annulus_circles(robot: Manipulator, alpha):
     Rows 0-2: outer circles (radius l1 + l2) of legs 1-3; rows 3-5: inner ones (|l1 - l2|);
     centre C_i = B_i - R(alpha) p_i for both circles of leg i.
     """
-    dt = jnp.result_type(alpha)
-    base, l1, l2, p = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler, robot.platform))
-    s, c = jnp.sin(alpha), jnp.cos(alpha)
-    rp = jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], axis=-1)
-    centre = base - rp
+    alpha = jnp.asarray(alpha, jnp.result_type(alpha))
+    dt = alpha.dtype
+    base, l1, l2 = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler))
+    centre = base - rotated_platform(robot, alpha)
     return jnp.concatenate([centre, centre]), jnp.concatenate([l1 + l2, jnp.abs(l1 - l2)])
 
 
@@ -62,29 +80,69 @@ def _wrap(t):
     return jnp.remainder(t + jnp.pi, 2 * jnp.pi) - jnp.pi
 
 
+def _merge_coincident(centres, radii, tol):
+    """Replace every circle coincident within ``tol`` (centre and radius) with an exact copy of
+    the lowest-numbered one; returns (centres, radii, copy): ``copy`` (n,) True for the circles
+    replaced by a lower-numbered one."""
+    n = radii.shape[0]
+    c, r = jax.lax.stop_gradient(centres), jax.lax.stop_gradient(radii)
+    same = (safe_norm(c[:, None, :] - c[None, :, :]) <= tol) & (jnp.abs(r[:, None] - r[None, :]) <= tol)
+    rep = jnp.argmax(same, axis=1)                  # the first circle coincident with k (<= k)
+    for _ in range(3):                              # chains of coincidences: the lowest of each
+        rep = rep[rep]
+    return centres[rep], radii[rep], rep != jnp.arange(n)
+
+
+@jax.custom_jvp
+def _green(cx, cy, r, t0, t1, weight):
+    """sum of weight * 1/2 (x dy - y dx) over the arcs t0 -> t1 of the circles (cx, cy, r)."""
+    return 0.5 * jnp.sum(weight * (r * r * (t1 - t0) + r * (cx * (jnp.sin(t1) - jnp.sin(t0))
+                                                           - cy * (jnp.cos(t1) - jnp.cos(t0)))))
+
+
+@_green.defjvp
+def _green_jvp(primals, tangents):
+    # The boundary's normal velocity integrated along the arcs (module docstring): the cut
+    # angles' own derivatives cancel between the two arcs meeting at each corner.
+    cx, cy, r, t0, t1, weight = primals
+    dcx, dcy, dr = tangents[:3]
+    ds, dc = jnp.sin(t1) - jnp.sin(t0), jnp.cos(t1) - jnp.cos(t0)
+    return _green(*primals), jnp.sum(weight * r * (dr * (t1 - t0) + dcx * ds - dcy * dc))
+
+
+def _arcs(ck, rk, cj, rj, cross, extra):
+    """The arcs of every circle between its cut points: (t0, t1, tm), each (n, m), from the
+    crossings with the circles j (cj (n, o, 2), rj (n, o)) where ``cross`` (n, o) and the
+    known cut angles ``extra`` (n, e)."""
+    n = ck.shape[0]
+    v = cj - ck
+    d = safe_norm(v)
+    dd = jnp.where(d > 0, d, 1.0)
+    # Factored so that equal radii give exactly 0 (XLA's FMA contraction of rk^2 - rj^2 leaves
+    # the rounding of rj^2, which moves the cut points of nearly coincident circles far apart).
+    a = ((rk - rj) * (rk + rj) + d * d) / (2 * dd)              # along v, from C_k to the chord
+    h2 = (rk - a) * (rk + a)
+    cross = cross & (d > 0) & (h2 >= 0)
+    phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
+    dummy = jnp.asarray(-jnp.pi, ck.dtype)
+    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)
+    t = jnp.sort(jnp.concatenate([cuts.reshape(n, -1), _wrap(extra), jnp.full((n, 1), dummy)], -1), axis=-1)
+    t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)
+    return t0, t1, 0.5 * (t0 + t1)
+
+
 def _area_one(robot: Manipulator, alpha):
-    """(area, perimeter) of the workspace at one orientation; alpha a 0-d float array."""
+    """(area, perimeter) of the workspace of a robot without angle limits at one orientation;
+    alpha a 0-d float array."""
     centres, radii = annulus_circles(robot, alpha)
     centres = centres - jnp.mean(centres[:3], axis=0)          # translation invariant; for accuracy
     tol = reach_tol(alpha.dtype) * (jnp.max(radii) + jnp.max(jnp.abs(centres)))
+    centres, radii, _ = _merge_coincident(centres, radii, tol)
     ck, rk = centres[:, None, :], radii[:, None]                # circle k
     cj, rj = centres[_OTHERS], radii[_OTHERS]                   # (6, 4, 2), (6, 4): circle j
-    v = cj - ck
-    d = safe_norm(v)
-    concentric = d <= tol
-    coincident = concentric & (jnp.abs(rk - rj) <= tol)
-    dd = jnp.where(concentric, 1.0, d)
-    a = (rk * rk - rj * rj + d * d) / (2 * dd)                  # along v, from C_k to the chord
-    h2 = rk * rk - a * a
-    cross = (~concentric) & (h2 >= 0)
-    phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
-    dummy = jnp.asarray(-jnp.pi, alpha.dtype)
-    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)   # (6, 4, 2)
-    t = jnp.sort(jnp.concatenate([cuts.reshape(6, 8), jnp.full((6, 1), dummy)], -1), axis=-1)  # (6, 9)
-    t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)                        # 9 arcs
-    sin0, cos0 = jnp.sin(t0), jnp.cos(t0)
-    sin1, cos1 = jnp.roll(sin0, -1, axis=-1), jnp.roll(cos0, -1, axis=-1)   # t1 = next t0 (mod 2 pi)
-    tm = 0.5 * (t0 + t1)
+    same_centre = jnp.all(cj == ck, axis=-1)
+    coincident = same_centre & (rj == rk)                       # exact copies after merging
+    t0, t1, tm = _arcs(ck, rk, cj, rj, ~same_centre, jnp.zeros((6, 0), alpha.dtype))
     mid = ck + rk[..., None] * jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                   # (6, 9, 2)
     # Is the midpoint inside (outer j) / outside (inner j) each of the 4 other circles?
     diff = mid[:, :, None, :] - cj[:, None, :, :]
@@ -93,51 +151,86 @@ def _area_one(robot: Manipulator, alpha):
     side = sj * (jnp.square(rj[:, None, :]) - dist2) >= 0
     tie = jnp.where(sj > 0, _K_LT_J[:, None, :], ~_K_LT_J[:, None, :])
     on = jnp.all(jnp.where(coincident[:, None, :], tie, side), axis=-1)                   # (6, 9)
-    cx, cy, r = ck[..., 0], ck[..., 1], rk
-    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (sin1 - sin0) - cy * (cos1 - cos0)))
-    sk = jnp.asarray(_SIGN, alpha.dtype)[:, None]
     zero = jnp.zeros((), alpha.dtype)
-    area = jnp.sum(jnp.where(on, sk * green, zero))
-    perimeter = jnp.sum(jnp.where(on, r * (t1 - t0), zero))
+    weight = jnp.where(on, jnp.asarray(_SIGN, alpha.dtype)[:, None], zero)
+    shape = t0.shape
+    area = _green(*(jnp.broadcast_to(v, shape) for v in (ck[..., 0], ck[..., 1], rk)), t0, t1, weight)
+    perimeter = jnp.sum(jnp.where(on, rk * (t1 - t0), zero))
     return area, perimeter
 
 
-# With crank limits [lo_i, hi_i], leg i reaches S on the set swept by the coupler circle about
-# the elbow A_i(q), q in [lo_i, hi_i]: bounded by arcs of the outer and inner circles and of the
-# two circles of radius l2 about the limit elbows. Each of these 12 circles is cut by the 11
-# others; an arc is on the workspace boundary where membership (the exact reach-and-limits test)
-# differs just inside and just outside it, at a distance of _SIDE_ULPS * eps * scale
-# (64: as the reach tolerance; 4096 misjudged arcs beside the structural tangencies in float32).
-_SIDE_ULPS = 64.0
-_OTHERS12 = np.array([[j for j in range(12) if j != k] for k in range(12)])          # (12, 11)
-# Pairs tangent by construction (outer or inner circle and a limit-elbow circle of one leg, at
-# the stretched or folded limit configuration): their crossing is not computed (rounding would
-# make it appear or vanish); the tangent points enter as known cuts instead.
-_TANGENT = {frozenset((a + i, b + i)) for i in range(3) for a in (0, 3) for b in (6, 9)}
-_TANGENT12 = np.array([[frozenset((k, j)) in _TANGENT for j in _OTHERS12[k]] for k in range(12)])
+def _kinds(robot) -> list:
+    """The circle kinds of the limited workspace, three circles (one per leg) each: outer,
+    inner, then two per angle-limit field the robot carries."""
+    kinds = ["outer", "inner"]
+    for name, kind in zip(ANGLE_LIMITS, ("crank", "elbow", "platform")):
+        if getattr(robot, name) is not None:
+            kinds += [kind, kind]
+    return kinds
+
+
+@functools.lru_cache(maxsize=None)
+def _tangent_pairs(kinds: tuple) -> np.ndarray:
+    """(n, n - 1) bool over (circle k, its others): tangent by construction (an outer or inner
+    circle and a crank- or platform-limit circle of one leg, at the stretched or folded limit
+    configuration). Their crossing is not computed (rounding would make it appear or vanish);
+    the tangent points enter as known cuts instead."""
+    n = 3 * len(kinds)
+    kind, leg = [kinds[k // 3] for k in range(n)], [k % 3 for k in range(n)]
+    reach, limit = {"outer", "inner"}, {"crank", "platform"}
+    tangent = lambda k, j: leg[k] == leg[j] and ({kind[k], kind[j]} & reach) and ({kind[k], kind[j]} & limit)
+    return np.array([[bool(tangent(k, j)) for j in range(n) if j != k] for k in range(n)])
+
+
+def _platform_angle(robot, dt):
+    """(3,) the platform direction S - a_i in the platform frame: angle of -p_i (0 where p_i = 0)."""
+    p = jnp.asarray(robot.platform, dt)
+    zero = (p[:, 0] == 0) & (p[:, 1] == 0)
+    return jnp.where(zero, 0.0, safe_atan2(-p[:, 1], -p[:, 0]))
 
 
 def _limited_circles(robot, alpha):
-    """Centres (12, 2) and radii (12,): outer, inner, elbow-at-lower, elbow-at-upper (rows
-    0-2, 3-5, 6-8, 9-11 for legs 1-3), in the plane of S at orientation alpha; the leg
-    centres B_i - R p_i (3, 2); the polar angles (12, 2) of each circle's tangent points
-    (the stretched and folded limit configurations)."""
-    dt = jnp.result_type(alpha)
-    base, l1, l2, p, lim = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler, robot.platform,
-                                                         robot.joint_limits))
-    s, c = jnp.sin(alpha), jnp.cos(alpha)
-    shift = -jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], axis=-1)
-    elbow = lambda q: base + l1[:, None] * jnp.stack([jnp.cos(q), jnp.sin(q)], -1) + shift
-    centres = jnp.concatenate([base + shift, base + shift, elbow(lim[:, 0]), elbow(lim[:, 1])])
-    lo, hi = lim[:, 0], lim[:, 1]
-    fold = jnp.where(l1 >= l2, 0.0, jnp.pi)
-    known = jnp.concatenate([jnp.stack(v, -1) for v in ((lo, hi), (lo + fold, hi + fold), (lo, lo + jnp.pi),
-                                                         (hi, hi + jnp.pi))])
-    return centres, jnp.concatenate([l1 + l2, jnp.abs(l1 - l2), l2, l2]), base + shift, known
+    """Circles bounding the workspace of a robot with angle limits, at orientation alpha:
+    centres (n, 2), radii (n,) and known tangent-point angles (n, 4), three circles (legs 1-3)
+    per kind of :func:`_kinds`; and the leg centres C_i = B_i - R(alpha) p_i (3, 2)."""
+    dt = alpha.dtype
+    base, l1, l2 = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler))
+    leg_centre = base - rotated_platform(robot, alpha)
+    unit = lambda t: jnp.stack([jnp.cos(t), jnp.sin(t)], -1)
+    pi = jnp.asarray(jnp.pi, dt)
+    crank_fold = jnp.where(l1 >= l2, 0.0, pi)       # the folded point's direction from C_i
+    coupler_fold = jnp.where(l2 >= l1, 0.0, pi)
+    rows, outer_known, inner_known = [], [], []
+    if robot.joint_limits is not None:
+        lim = jnp.asarray(robot.joint_limits, dt)
+        if robot.joint_offsets is not None:
+            lim = lim + jnp.asarray(robot.joint_offsets, dt)[:, None]
+        for q in (lim[:, 0], lim[:, 1]):
+            rows.append((leg_centre + l1[:, None] * unit(q), l2, [q, q + pi]))
+            outer_known.append(q)
+            inner_known.append(q + crank_fold)
+    if robot.elbow_limits is not None:
+        lim = jnp.asarray(robot.elbow_limits, dt)
+        for e in (lim[:, 0], lim[:, 1]):
+            rows.append((leg_centre, safe_sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * jnp.cos(e)), []))
+    if robot.platform_joint_limits is not None:
+        lim = jnp.asarray(robot.platform_joint_limits, dt)
+        beta = alpha + _platform_angle(robot, dt)
+        for q2 in (lim[:, 0], lim[:, 1]):
+            phi = beta - q2                             # the coupler's absolute angle
+            rows.append((leg_centre + l2[:, None] * unit(phi), l1, [phi, phi + pi]))
+            outer_known.append(phi)
+            inner_known.append(phi + coupler_fold)
+    rows = [(leg_centre, l1 + l2, outer_known), (leg_centre, jnp.abs(l1 - l2), inner_known)] + rows
+    dummy = jnp.full((3,), -jnp.pi, dt)
+    known = [jnp.stack((k + [dummy] * 4)[:4], -1) for _, _, k in rows]
+    return (jnp.concatenate([c for c, _, _ in rows]), jnp.concatenate([r for _, r, _ in rows]),
+            jnp.concatenate(known), leg_centre)
 
 
-def _member(robot, leg_centre, pts):
-    """pts (..., 2) -> (...,) bool: every leg reaches S = pts within its crank limits."""
+def _member(robot, leg_centre, alpha, pts):
+    """pts (..., 2) -> (...,) bool: every leg reaches S = pts in a configuration (one of its two
+    elbow branches) within its crank, elbow and platform joint limits."""
     dt = pts.dtype
     l1, l2 = (jnp.asarray(v, dt) for v in (robot.crank, robot.coupler))
     d = pts[..., None, :] - leg_centre                          # a_i - B_i, (..., 3, 2)
@@ -145,53 +238,68 @@ def _member(robot, leg_centre, pts):
     r2 = dx * dx + dy * dy
     folded, stretched = r2 - (l1 - l2) ** 2, (l1 + l2) ** 2 - r2
     h = safe_sqrt(jnp.maximum(folded, 0.0) * jnp.maximum(stretched, 0.0))
-    q_p, q_m = branch_angles(dx, dy, l1 * l1 - l2 * l2 + r2, h)
-    ok = (folded >= 0) & (stretched >= 0) & (within_limits(robot, q_p) | within_limits(robot, q_m))
-    return jnp.all(ok, axis=-1)
+    passive = robot.elbow_limits is not None or robot.platform_joint_limits is not None
+    magnitude = elbow_magnitude(robot, r2, h) if passive else None
+    ok = []
+    for q, plus in zip(branch_angles(dx, dy, l1 * l1 - l2 * l2 + r2, h), (True, False)):
+        good = within_limits(robot, q)
+        if passive:
+            elbow = signed_elbow(magnitude, plus)
+            if robot.elbow_limits is not None:
+                lim = jnp.asarray(robot.elbow_limits, dt)
+                good = good & angle_in_interval(elbow, lim[:, 0], lim[:, 1])
+            if robot.platform_joint_limits is not None:
+                lim = jnp.asarray(robot.platform_joint_limits, dt)
+                angle = alpha + _platform_angle(robot, dt) - (q + elbow)
+                good = good & angle_in_interval(angle, lim[:, 0], lim[:, 1])
+        ok.append(good)
+    return jnp.all((folded >= 0) & (stretched >= 0) & (ok[0] | ok[1]), axis=-1)
+
+
+# An arc is on the boundary where membership differs just inside and just outside its midpoint,
+# at a distance of half the midpoint's distance to the nearest other circle, clipped to
+# [_SIDE_MIN_ULPS, _SIDE_ULPS] eps * scale (64: as the reach tolerance; 4096 misjudged arcs beside
+# the structural tangencies in float32).
+_SIDE_ULPS = 64.0
+_SIDE_MIN_ULPS = 4.0
 
 
 def _limited_area_one(robot, alpha):
-    """(area, perimeter) with crank joint limits; alpha a 0-d float array."""
-    centres, radii, leg_centre, known = _limited_circles(robot, alpha)
+    """(area, perimeter) with angle limits; alpha a 0-d float array."""
+    centres, radii, known, leg_centre = _limited_circles(robot, alpha)
+    n = radii.shape[0]
+    others = np.array([[j for j in range(n) if j != k] for k in range(n)])       # (n, n - 1)
     ref = jnp.mean(leg_centre, axis=0)
     centres, leg_centre = centres - ref, leg_centre - ref
     scale = jnp.max(radii) + jnp.max(jnp.abs(centres))
     tol = reach_tol(alpha.dtype) * scale
-    delta = _SIDE_ULPS * eps(alpha.dtype) * scale
+    centres, radii, copy = _merge_coincident(centres, radii, tol)
     ck, rk = centres[:, None, :], radii[:, None]
-    cj, rj = centres[_OTHERS12], radii[_OTHERS12]               # (12, 11, 2), (12, 11)
-    v = cj - ck
-    d = safe_norm(v)
-    concentric = d <= tol
-    # A circle coincident with a lower-numbered one is counted by that one only.
-    dup = jnp.any(concentric & (jnp.abs(rk - rj) <= tol) & (_OTHERS12 < np.arange(12)[:, None]), axis=-1)
-    dd = jnp.where(concentric, 1.0, d)
-    a = (rk * rk - rj * rj + d * d) / (2 * dd)
-    h2 = rk * rk - a * a
-    cross = (~concentric) & (h2 >= 0) & ~_TANGENT12
-    phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
-    dummy = jnp.asarray(-jnp.pi, alpha.dtype)
-    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)   # (12, 11, 2)
-    cuts = jnp.concatenate([cuts.reshape(12, 22), _wrap(known), jnp.full((12, 1), dummy)], -1)
-    t = jnp.sort(cuts, axis=-1)                                                             # (12, 25)
-    t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)
-    sin0, cos0 = jnp.sin(t0), jnp.cos(t0)
-    sin1, cos1 = jnp.roll(sin0, -1, axis=-1), jnp.roll(cos0, -1, axis=-1)
-    tm = 0.5 * (t0 + t1)
-    normal = jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                                      # (12, 25, 2)
+    cj, rj = centres[others], radii[others]                     # (n, n - 1, 2), (n, n - 1)
+    cross = ~jnp.all(cj == ck, axis=-1) & ~_tangent_pairs(tuple(_kinds(robot)))
+    t0, t1, tm = _arcs(ck, rk, cj, rj, cross, known)
+    normal = jnp.stack([jnp.cos(tm), jnp.sin(tm)], -1)                                      # (n, m, 2)
     mid = ck + rk[..., None] * normal
-    inside = _member(robot, leg_centre, mid - delta * normal)
-    outside = _member(robot, leg_centre, mid + delta * normal)
+    gap = jnp.abs(safe_norm(mid[:, :, None, :] - cj[:, None, :, :]) - rj[:, None, :])       # (n, m, n - 1)
+    gap = jnp.where((jnp.all(cj == ck, axis=-1) & (rj == rk))[:, None, :], jnp.inf, gap)
+    e = eps(alpha.dtype) * scale
+    delta = jax.lax.stop_gradient(jnp.clip(0.5 * jnp.min(gap, axis=-1), _SIDE_MIN_ULPS * e, _SIDE_ULPS * e))
+    inside = _member(robot, leg_centre, alpha, mid - delta[..., None] * normal)
+    outside = _member(robot, leg_centre, alpha, mid + delta[..., None] * normal)
     zero = jnp.zeros((), alpha.dtype)
-    sign = jnp.where(inside & ~outside, 1.0, jnp.where(outside & ~inside, -1.0, zero))
-    sign = jnp.where(dup[:, None], zero, sign)
-    cx, cy, r = ck[..., 0], ck[..., 1], rk
-    green = 0.5 * (r * r * (t1 - t0) + r * (cx * (sin1 - sin0) - cy * (cos1 - cos0)))
-    return jnp.sum(sign * green), jnp.sum(jnp.abs(sign) * r * (t1 - t0))
+    weight = jnp.where(inside & ~outside, 1.0, jnp.where(outside & ~inside, -1.0, zero))
+    weight = jnp.where(copy[:, None], zero, weight)
+    shape = t0.shape
+    area = _green(*(jnp.broadcast_to(v, shape) for v in (ck[..., 0], ck[..., 1], rk)), t0, t1, weight)
+    return area, jnp.sum(jnp.abs(weight) * rk * (t1 - t0))
+
+
+def _has_angle_limits(robot) -> bool:
+    return any(getattr(robot, n) is not None for n in ANGLE_LIMITS)
 
 
 def _area_any(robot, alpha):
-    return (_area_one if robot.joint_limits is None else _limited_area_one)(robot, alpha)
+    return (_limited_area_one if _has_angle_limits(robot) else _area_one)(robot, alpha)
 
 
 @jax.jit
@@ -205,11 +313,21 @@ def _area(robot, alpha):
     return jnp.where(finite, area, jnp.nan), jnp.where(finite, perimeter, jnp.nan)
 
 
+def check_modelled(robot: Manipulator, fn: str) -> None:
+    """Refuse a robot carrying a constraint the exact areas cannot model (``UNMODELLED``)."""
+    for name in UNMODELLED:
+        if getattr(robot, name) is not None:
+            raise ValueError(f"{fn}: the exact workspace is bounded by circles and cannot model {name} "
+                             f"(link interference); count valid poses with jaxik.sweep, or drop it with "
+                             f"robot.replace({name}=None)")
+
+
 def _prepare(robot, alpha, fn: str):
     check_robot(robot, fn)
     if jnp.ndim(robot.crank) != 1:
         raise ValueError(f"{fn}: one robot at a time (crank shape {jnp.shape(robot.crank)}); "
                          "use jax.vmap over a stacked Manipulator")
+    check_modelled(robot, fn)
     alpha = alpha if isinstance(alpha, (int, float)) and not isinstance(alpha, bool) else as_real(alpha, fn, "alpha")
     if not is_traced(alpha) and not np.all(np.isfinite(np.asarray(alpha))):
         raise ValueError(f"{fn}: alpha must be finite, got {alpha!r}")
@@ -220,20 +338,24 @@ def _prepare(robot, alpha, fn: str):
 def constant_orientation_area(robot: Manipulator, alpha):
     """Exact area of the constant-orientation workspace (all working modes).
 
-    The set of S = (x, y) that every leg reaches at orientation ``alpha``: without joint
-    limits an intersection of three annuli; with crank limits (``robot.joint_limits``) each
-    leg's set is bounded by arcs of its outer and inner circles and of the circles of radius
-    l2 about its two limit elbows. Integrated exactly along the boundary arcs (module
-    docstring). With limits, an arc is judged by the exact membership test at
-    64 eps * scale on either side of its midpoint, so arcs cut by circles crossing at
-    angles below ~sqrt(64 eps) may be misjudged (in float32 with limits: errors up to ~4e-3
-    relative measured on random robots; float64 to rounding). Differentiable in the geometry, the
-    limits and alpha: the derivative is exact wherever the boundary's topology does not
-    change (no new tangency), finite everywhere.
+    The set of S = (x, y) that every leg reaches at orientation ``alpha`` within every
+    joint-angle limit the robot carries: without limits an intersection of three annuli; with
+    crank limits (``joint_limits``, shifted by ``joint_offsets``), ``elbow_limits`` or
+    ``platform_joint_limits`` each leg's set is bounded by arcs of its outer and inner circles
+    and of one circle per limit (module docstring). Integrated exactly along the boundary arcs.
+    With limits, an arc is judged by the exact membership test just inside and outside its
+    midpoint (at up to 64 eps * scale), so arcs cut by circles crossing at angles below
+    ~sqrt(64 eps) may be misjudged (in float32 with limits: errors up to ~4e-3 relative
+    measured on random robots; float64 to rounding). Differentiable in the geometry, the limits
+    and alpha: the derivative is exact wherever the boundary's topology does not change (no new
+    tangency), finite everywhere.
+
+    A robot with ``link_width`` is refused (interference does not bound the workspace by
+    circles): :func:`jaxik.sweep` counts its valid poses.
 
     Args:
       robot: the mechanism (a traced one is fine: jit, grad, vmap over designs).
-      alpha: orientation(s) in radians, any shape.
+      alpha: orientation(s) in radians, any shape (``jaxik.deg(30)`` converts degrees).
     Returns:
       Area (alpha's shape), in the robot's length unit squared.
 
@@ -250,7 +372,10 @@ def constant_orientation_area(robot: Manipulator, alpha):
 def workspace_perimeter(robot: Manipulator, alpha):
     """Exact boundary length of the constant-orientation workspace (alpha's shape).
 
-    Every boundary arc, outer and inner, counted once (see :func:`constant_orientation_area`).
+    Every boundary arc, outer and inner, counted once, with the same constraints as
+    :func:`constant_orientation_area`. Its derivative is taken through the cut angles: where
+    two circles are nearly coincident (centres within ~1e-8 of the size) it loses digits
+    like 1 / their distance; the area's derivative does not.
 
     >>> import jaxik
     >>> round(float(jaxik.workspace_perimeter(jaxik.Manipulator.paper(), 0.0)), 6) > 0
@@ -271,6 +396,11 @@ def _volume(robot, lo, hi, panels, order):
     return 0.5 * width * jnp.sum(area * jnp.asarray(weights, dt))
 
 
+#: Most area evaluations one orientation_volume call makes (panels * order): 2^16, a few
+#: hundred MB of the compiled kernel's buffers with every angle limit.
+MAX_VOLUME_NODES = 65536
+
+
 def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: int = 64, order: int = 4):
     """Volume of the (x, y, alpha) workspace over an orientation range: the integral of the
     exact :func:`constant_orientation_area` over alpha, by composite Gauss-Legendre
@@ -279,11 +409,15 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
     The area is smooth in alpha except at a few orientations where two circles become
     tangent (there it behaves like |alpha - a0|^(3/2)), so the error falls like
     panels^(-2.5) (measured against adaptive quadrature on 6 random robots: relative error
-    <= 1.4e-6 at the default 64 x 4 nodes, <= 2.2e-7 at 128 x 4, <= 4e-8 at 256 x 4). Differentiable in the geometry and the range.
+    <= 1.4e-6 at the default 64 x 4 nodes, <= 2.2e-7 at 128 x 4, <= 4e-8 at 256 x 4). With
+    joint-angle limits the area has kinks where a limit circle starts or stops bounding the
+    workspace, and the error falls more slowly. Differentiable in the geometry and the range.
 
     Args:
-      robot: the mechanism (no joint limits).
+      robot: the mechanism; every joint-angle limit it carries is honoured (crank limits with
+        their offsets, elbow and platform joint limits); ``link_width`` is refused.
       alpha_range: (lo, hi) radians, lo < hi <= lo + 2 pi.
+      panels, order: the quadrature, at most 65536 nodes in all.
     Returns:
       () volume in length^2 * radian.
 
@@ -298,12 +432,15 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
         raise ValueError(f"{fn}: panels must be a positive int, got {panels!r}")
     if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= 32:
         raise ValueError(f"{fn}: order must be an int in 1..32, got {order!r}")
-    if len(alpha_range) != 2:
+    if panels * order > MAX_VOLUME_NODES:
+        raise ValueError(f"{fn}: panels * order = {panels * order} area evaluations, more than "
+                         f"{MAX_VOLUME_NODES}; the error at 256 x 4 is already ~4e-8")
+    if isinstance(alpha_range, (str, bytes)) or np.ndim(alpha_range) != 1 or len(alpha_range) != 2:
         raise ValueError(f"{fn}: alpha_range must be (lo, hi), got {alpha_range!r}")
     lo, hi = (jnp.asarray(v if isinstance(v, (int, float)) else as_real(v, fn, "alpha_range"), robot.dtype)
               for v in alpha_range)
     traced = any(isinstance(v, jax.core.Tracer) for v in (lo, hi))
     if not traced and not (float(lo) < float(hi) <= float(lo) + 2 * np.pi):
-        raise ValueError(f"{fn}: alpha_range needs lo < hi <= lo + 2 pi (a longer range counts orientations twice), "
-                         f"got {alpha_range!r}")
+        raise ValueError(f"{fn}: alpha_range needs lo < hi <= lo + 2 pi (radians; a longer range counts "
+                         f"orientations twice; degrees? use jaxik.deg), got {alpha_range!r}")
     return _volume(robot, lo, hi, int(panels), int(order))
