@@ -729,12 +729,23 @@ MAX_DESIGN_STARTS, MAX_DESIGN_STEPS = 256, 100_000
 #: jaxik design's --budget, relative to the --base-side-range: links longer than this many base
 #: sides (or shorter than its inverse) are not a design, and their areas overflow.
 MAX_DESIGN_BUDGET_RATIO = 1e6
-#: Optional robot fields jaxik design carries from --robot to the designed robot (the volume
-#: honours the joint limits and offsets; the actuator limits do not depend on the lengths), and
-#: those it refuses, with why.
-DESIGN_CARRIED = ("joint_limits", "joint_offsets", "torque_limits", "speed_limits")
-DESIGN_REFUSED = {"link_width": "link interference", "elbow_limits": "the elbow angle limits",
-                  "platform_joint_limits": "the platform joint limits"}
+#: What each optional robot field models, for jaxik design's refusals.
+_FIELD_MEANING = {"link_width": "link interference", "elbow_limits": "the elbow angle limits",
+                  "platform_joint_limits": "the platform joint limits", "joint_limits": "the joint limits"}
+
+
+def _design_fields(robot):
+    """(carried, refused) optional fields of ``robot`` for jaxik design: those the volume
+    objective honours, or that do not depend on the lengths (joint offsets, actuator limits),
+    go to the designed robot; those it does not model are refused."""
+    from ._manipulator import OPTIONAL
+
+    try:
+        from ._area import UNMODELLED  # the fields the exact areas refuse
+    except ImportError:
+        UNMODELLED = ("link_width", "elbow_limits", "platform_joint_limits")
+    present = [n for n in OPTIONAL if getattr(robot, n) is not None]
+    return {n: getattr(robot, n) for n in present if n not in UNMODELLED}, [n for n in present if n in UNMODELLED]
 
 
 def _is_symmetric(robot) -> bool:
@@ -780,16 +791,17 @@ def cmd_design(args):
         if value > limit:
             raise UsageError(f"design: {option} must be at most {limit}, got {value}"
                              + (" (each start holds about 2 MB at once)" if option == "--starts" else ""))
-    for field, what in DESIGN_REFUSED.items():
-        if getattr(robot, field) is not None:
-            raise UsageError(f"design: the robot has {field}, which the volume objective does not model ({what}); "
-                             f"remove it to design, then check the design with 'jaxik sweep'")
+    carried, refused = _design_fields(robot)
+    if refused:
+        field = refused[0]
+        raise UsageError(f"design: the robot has {field}, which the volume objective does not model "
+                         f"({_FIELD_MEANING.get(field, field)}); remove it to design, then check the design "
+                         "with 'jaxik sweep'")
     if not _is_symmetric(robot):
         raise UsageError("design: the robot is not of the symmetric layout design optimises (equilateral base "
                          "and platform, S at the centroid, equal legs), and design does not substitute one for "
                          "it; give a symmetric robot (--robot with [symmetric], or --base-side, --crank, "
                          "--coupler, --platform-radius)")
-    carried = {n: getattr(robot, n) for n in DESIGN_CARRIED if getattr(robot, n) is not None}
     budget = float(np.mean(np.asarray(robot.crank) + np.asarray(robot.coupler))) if args.budget is None \
         else args.budget
     if not (np.isfinite(budget) and budget > 0):
@@ -843,6 +855,28 @@ def cmd_design(args):
     with atomic_path(out) as tmp:
         tmp.write_text(robot_to_toml(res.robot, notes))
     print(f"wrote {out}")
+    return 0
+
+
+def cmd_area(args):
+    import numpy as np
+
+    import jaxik
+
+    robot = load_robot(args)
+    alpha = np.asarray(args.alpha, np.float32 if args.float32 else np.float64)
+    try:
+        area = np.asarray(jaxik.constant_orientation_area(robot, alpha), float)
+        perimeter = np.asarray(jaxik.workspace_perimeter(robot, alpha), float)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    f32 = bool(args.float32)
+    print("# exact constant-orientation workspace: the points S every leg reaches at orientation alpha "
+          "(any working mode, within the robot's joint limits); area in length^2, perimeter in length")
+    w = 14
+    print(f"{'alpha':>{w}} {'area':>{w}} {'perimeter':>{w}}")
+    for a, s, p in zip(alpha.tolist(), area.tolist(), perimeter.tolist()):
+        print(" ".join(f"{_fmt(v, f32):>{w}}" for v in (a, s, p)))
     return 0
 
 
@@ -1306,7 +1340,8 @@ def _npz_open(path, names, optional=()):
         missing = [n for n in names if n not in members]
         if missing:
             have = sorted(i.filename.removesuffix(".npy") for i in zf.infolist())
-            raise UsageError(f"{path}: expected arrays {', '.join(names)}; missing {', '.join(missing)} "
+            listed = ", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else names[0]
+            raise UsageError(f"{path}: expected arrays {listed}; missing {', '.join(missing)} "
                              f"(got {', '.join(have)})")
     except BaseException as err:
         for fh, *_ in members.values():
@@ -1446,8 +1481,10 @@ def _batch_args(args, command):
 def _add_batch_args(p, columns):
     g = p.add_argument_group("batch input and output (README.md, section 'Batch input and output')")
     g.add_argument("--input", metavar="FILE", help=f"solve every row of FILE: a CSV whose header names {columns} "
-                   "(other columns ignored), '-' for standard input, or an .npz with 1-D arrays of those names; "
-                   "read, solved and written in chunks (default: none, the positional values)")
+                   "(other columns ignored; lines before the header that are empty or start with # are comments, "
+                   "after it every line is a row, empty lines only at the end; lines of at most "
+                   f"{MAX_LINE_CHARS} characters), '-' for standard input, or an .npz with 1-D arrays of those "
+                   "names; read, solved and written in chunks (default: none, the positional values)")
     g.add_argument("--format", choices=FORMATS, default=None,
                    help="output: a text table, CSV, JSON (NaN as null) or .npz (with --out; one array per column, "
                    "held in memory until written); one row per input and mode with its "
@@ -1545,8 +1582,9 @@ def build_parser(batch=False):
     s.set_defaults(func=cmd_merge)
 
     s = sub.add_parser("calibrate", help="estimate the geometry and joint offsets from measured (q, pose) pairs")
-    s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y (and alpha if measured), or .npz with "
-                   "arrays q and pose")
+    s.add_argument("data", help="CSV with a header naming q1,q2,q3,x,y (and alpha if measured; radians; the CSV "
+                   "rules of --input), or .npz with arrays q and pose; at most "
+                   f"{CALIBRATION_MAX_MEASUREMENTS} measurements ({CALIBRATION_MAX_POSITIONS_ONLY} without alpha)")
     s.add_argument("--params", nargs="+", default=list(CALIBRATION_GROUPS), choices=CALIBRATION_GROUPS,
                    help="parameter groups to estimate (default: all); the robot options give the nominal values")
     s.add_argument("--out", default="calibrated.toml",
@@ -1560,10 +1598,10 @@ def build_parser(batch=False):
     s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients",
                        description="Optimise the symmetric layout's base side, crank share and platform radius at "
                        "a fixed crank + coupler length for the largest (x, y, alpha) workspace volume. The robot "
-                       "options give the start; it must be symmetric. Its joint_limits, joint_offsets, "
-                       "torque_limits and speed_limits are kept in the designed robot (the volume honours the "
-                       "joint limits); link_width, elbow_limits and platform_joint_limits are refused (the volume "
-                       "does not model them).")
+                       "options give the start; it must be symmetric. Its joint limits (crank, elbow and "
+                       "platform joint limits, which the volume honours), joint_offsets, torque_limits and "
+                       "speed_limits are kept in the designed robot; link_width is refused (the volume does not "
+                       "model interference: check a design with 'jaxik sweep').")
     s.add_argument("--alpha", type=_angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
                    help=f"orientation range whose (x, y, alpha) volume is maximised, at most one turn, {angle} "
                    "(default: -pi/4 pi/4)")
@@ -1583,13 +1621,20 @@ def build_parser(batch=False):
     _add_robot_args(s)
     s.set_defaults(func=cmd_design)
 
+    s = sub.add_parser("area", help="exact area and perimeter of the constant-orientation workspace")
+    s.add_argument("--alpha", type=_angle, nargs="+", required=True, metavar="ALPHA",
+                   help=f"one or more platform orientations, {angle} (no default)")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_area)
+
     s = sub.add_parser("plot", help="draw the workspace, error and condition maps of a saved sweep (.npz)")
     s.add_argument("sweep", help="a file written by 'jaxik sweep'")
     s.add_argument("--out", default="out", help="folder for sweep_maps.png (default: %(default)s)")
     s.set_defaults(func=cmd_plot)
 
     s = sub.add_parser("animate", help="animate the mechanism along a pose path (GIF, or MP4 with ffmpeg)")
-    s.add_argument("poses", help="CSV whose header names x, y, alpha (length, radians), one pose per row")
+    s.add_argument("poses", help="CSV whose header names x, y, alpha (length, radians), one pose per row (the CSV "
+                   f"rules of ik --input), at most {MAX_WHOLE_FILE_ROWS}")
     s.add_argument("--mode", type=int, choices=range(8), default=0, metavar="M",
                    help="working mode 0..7 followed along the path (default: %(default)s)")
     s.add_argument("--fps", type=_positive_int, default=12, help="frames per second (default: %(default)s)")

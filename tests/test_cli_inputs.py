@@ -199,7 +199,6 @@ def test_design_checks_its_options_and_robot_before_any_work(tmp_path, monkeypat
 
     monkeypatch.chdir(tmp_path)
     files = {"width.toml": "[symmetric]\nlink_width = 0.05\n",
-             "elbow.toml": "[symmetric]\nelbow_limits = [[0.2, 2.9], [-2.9, 2.9], [-2.9, 2.9]]\n",
              "asym.toml": "base = [[0, 0], [1.1, 0.05], [0.45, 0.9]]\ncrank = [1, 0.9, 1.05]\n"
                           "coupler = [0.95, 1, 1.1]\nplatform = [[-0.3, 0], [0.17, -0.25], [0.12, 0.28]]\n"}
     for name, text in files.items():
@@ -209,7 +208,6 @@ def test_design_checks_its_options_and_robot_before_any_work(tmp_path, monkeypat
                       (["--starts", str(MAX_DESIGN_STARTS + 1)], "--starts must be at most"),
                       (["--steps", "1000000"], "--steps must be at most"),
                       (["--robot", "width.toml"], "link_width, which the volume objective does not model"),
-                      (["--robot", "elbow.toml"], "elbow_limits"),
                       (["--robot", "asym.toml"], "does not substitute"),
                       (["--platform-radius-range", "1e-9", "1"], "differ by more than")]:
         start = time.perf_counter()
@@ -220,7 +218,7 @@ def test_design_checks_its_options_and_robot_before_any_work(tmp_path, monkeypat
 
 
 def test_design_keeps_the_fields_it_models_and_reports_library_refusals(tmp_path, monkeypatch, capsys):
-    """joint_limits, joint_offsets and the actuator limits reach the designed robot (and the
+    """The joint limits, joint offsets and actuator limits reach the designed robot (and the
     objective); a ValueError of the optimiser is one line. The optimiser and the volume are
     replaced by cheap stand-ins: this checks the command, not the optimisation."""
     import jax.numpy as jnp
@@ -241,12 +239,15 @@ def test_design_keeps_the_fields_it_models_and_reports_library_refusals(tmp_path
     monkeypatch.chdir(tmp_path)
     (tmp_path / "r.toml").write_text("[symmetric]\ncrank = 0.9\ncoupler = 1.1\n"
                                      "joint_limits = [[-3.0, 0.5], [-1.0, 2.0], [0.0, 3.0]]\n"
-                                     "joint_offsets = [0.1, -0.1, 0.05]\ntorque_limits = 2.0\nspeed_limits = 3.0\n")
+                                     "joint_offsets = [0.1, -0.1, 0.05]\ntorque_limits = 2.0\nspeed_limits = 3.0\n"
+                                     "elbow_limits = [[0.2, 2.9], [-2.9, 2.9], [-2.9, 2.9]]\n"
+                                     "platform_joint_limits = [[-2.6, 2.6], [-2.6, 2.6], [-2.6, 2.6]]\n")
     code, out, err = main_in_process(["design", "--robot", "r.toml", "--out", "d.toml"], capsys)
     assert code == 0, err
-    assert "kept from the robot: joint_limits, joint_offsets, torque_limits, speed_limits" in out
+    kept = ("joint_limits", "joint_offsets", "elbow_limits", "platform_joint_limits", "torque_limits", "speed_limits")
+    assert "kept from the robot: " + ", ".join(kept) in out
     given, got = jaxik.Manipulator.from_toml(tmp_path / "r.toml"), jaxik.Manipulator.from_toml(tmp_path / "d.toml")
-    for field in ("joint_limits", "joint_offsets", "torque_limits", "speed_limits"):
+    for field in kept:
         np.testing.assert_array_equal(np.asarray(getattr(got, field)), np.asarray(getattr(given, field)))
         assert all(getattr(r, field) is not None for r in seen), field
     assert np.allclose(np.asarray(got.crank) + np.asarray(got.coupler), 2.0)
@@ -367,3 +368,20 @@ def test_ik_mode_and_valid_only(tmp_path, capsys):
     assert code == 0 and [ln.split(",")[4] for ln in out.splitlines()[1:]] == ["7", "7", "7"]
     code, _, err = main_in_process(["ik", "0.5", "0.3", "0", "--mode", "8"], capsys)
     assert code == 2 and "invalid choice" in err
+
+
+def test_area_prints_the_exact_area_and_perimeter(tmp_path, capsys):
+    import math
+
+    code, out, err = main_in_process(["area", "--alpha", "0", "30deg", "-pi/4"], capsys)
+    assert code == 0, err
+    rows = [[float(v) for v in ln.split()] for ln in out.splitlines()[2:]]
+    alpha = np.array([0.0, math.radians(30), -math.pi / 4])
+    robot = jaxik.Manipulator.paper()
+    np.testing.assert_allclose([r[0] for r in rows], alpha, atol=1e-10)
+    np.testing.assert_allclose([r[1] for r in rows], np.asarray(jaxik.constant_orientation_area(robot, alpha)),
+                               atol=1e-9)
+    np.testing.assert_allclose([r[2] for r in rows], np.asarray(jaxik.workspace_perimeter(robot, alpha)), atol=1e-9)
+    (tmp_path / "w.toml").write_text("[symmetric]\nlink_width = 0.05\n")
+    code, _, err = main_in_process(["area", "--alpha", "0", "--robot", str(tmp_path / "w.toml")], capsys)
+    assert one_line_error(code, err) and "link_width" in err
