@@ -24,11 +24,11 @@ from matplotlib.figure import Figure
 from . import _ik, _position
 from ._constraints import Failure, describe_failures
 from ._io import atomic_path, check_writable_dir
-from ._jacobians import positioning_error
+from ._jacobians import jacobians, positioning_error
 from ._manipulator import crank_angles, elbows, platform_vertices
 from ._orientation_search import chain_orientations
 from ._validation import normalize_mode
-from ._workspace import default_box, grid_axis, singularity_loci, sweep
+from ._workspace import default_box, grid_axis, sweep
 
 __all__ = [
     "JaxikFigure", "inner_pose", "joint_surfaces", "joint_maps", "joint_scatter", "distinct_solutions",
@@ -222,6 +222,18 @@ def _draw_type2(ax, xs, ys, det, lw=1.2):
         return []
     cs = ax.contour(xs, ys, det.T, levels=[0], colors="k", linewidths=lw)
     return ["black: type II"] if _has_paths(cs) else []
+
+
+def _mode_fields(robot, alpha, xs, ys):
+    """Every mode's fields on a grid at one orientation, in one IK and one Jacobian call:
+    valid (nx, ny, 8), failed (nx, ny, 8, 3) Failure bits, det A (nx, ny, 8), NaN where not
+    valid (the field :func:`jaxik.singularity_loci` gives per mode)."""
+    sol = _ik.ik(robot, xs[:, None], ys[None, :], alpha, reasons=True)
+    valid = np.asarray(sol.valid)
+    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
+    mat_a, _ = jacobians(robot, q, xs[:, None, None], ys[None, :, None], alpha)
+    det = np.where(valid, np.linalg.det(np.asarray(mat_a)), np.nan)
+    return valid, np.asarray(sol.failed), det
 
 
 # -- The paper's figures ------------------------------------------------------------------------
@@ -568,6 +580,17 @@ def position_only_maps(robot, n=61, criterion="rms"):
     return fig
 
 
+def _leg1_forward_error(robot, q, elbow, xs, y, alpha):
+    """|S - S| (n,) with S found forward along leg 1 (B1 -> A1 -> a1 -> S) from the joint
+    readings q (n, 3) (the crank at q1 + its offset), the elbow angles (n, 3) and alpha."""
+    A1 = np.asarray(_elbows_at(robot, q))[:, 0]
+    th = np.asarray(crank_angles(robot, jnp.asarray(q)))[:, 0] + elbow[:, 0]
+    a1 = A1 + float(robot.coupler[0]) * np.stack([np.cos(th), np.sin(th)], -1)
+    R = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+    s_fwd = a1 - R @ np.asarray(robot.platform)[0]
+    return np.hypot(s_fwd[:, 0] - xs, s_fwd[:, 1] - y)
+
+
 def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     """Fig. 14: the closed form's error and the joint-error sensitivity along xS.
 
@@ -593,16 +616,8 @@ def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
     xs = np.linspace(xlo, xhi, n)
     sol = _ik.ik(robot, xs, y, alpha, mode=mode, elbow=True)
     v = np.asarray(sol.valid)
-    # Forward along leg 1 (B1 -> A1 -> a1 -> S) from q1, the passive angle and alpha.
-    q, el = np.asarray(sol.q), np.asarray(sol.elbow)
-    A1 = np.asarray(_elbows_at(robot, q))[:, 0]
-    l2 = float(robot.coupler[0])
-    th = np.asarray(crank_angles(robot, jnp.asarray(q)))[:, 0] + el[:, 0]
-    a1 = A1 + l2 * np.stack([np.cos(th), np.sin(th)], -1)
-    p1 = np.asarray(robot.platform)[0]
-    R = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
-    S_fwd = a1 - R @ p1
-    err = np.hypot(S_fwd[:, 0] - xs, S_fwd[:, 1] - y)
+    q = np.asarray(sol.q)
+    err = _leg1_forward_error(robot, q, np.asarray(sol.elbow), xs, y, alpha)
     res = np.abs(np.asarray(_ik.closure_residual(robot, jnp.where(v[:, None], q, 0.0), xs, y, alpha))).max(-1)
     sens = np.asarray(positioning_error(robot, jnp.where(v[:, None], q, 0.0), xs, y, alpha))
     worst = np.asarray(positioning_error(robot, jnp.where(v[:, None], q, 0.0), xs, y, alpha, kind="worst"))
@@ -731,15 +746,15 @@ def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241, *, cols=
     rows = -(-len(modes) // cols)
     xlo, xhi, ylo, yhi = default_box(robot)
     xs, ys = grid_axis(xlo, xhi, n), grid_axis(ylo, yhi, n)
-    failed = np.asarray(_ik.ik(robot, xs[:, None], ys[None, :], alpha, reasons=True).failed)  # (n, n, 8, 3)
+    valid, failed, det = _mode_fields(robot, alpha, xs, ys)
     fig = _figure(4.4 * cols, 4.9 * rows, "compressed")
+    if rows > 1:  # room between a row's x labels and the next row's titles
+        fig.get_layout_engine().set(hspace=0.07)
     for k, m in enumerate(modes):
-        loci = singularity_loci(robot, alpha, m, x=(xlo, xhi, n), y=(ylo, yhi, n))
-        valid = ~np.isnan(loci.margin)
         ax = _map_axes(fig, robot, rows, cols, k + 1, "")
-        ax.pcolormesh(loci.x, loci.y, np.ma.masked_invalid(np.sign(loci.det_a)).T, cmap="coolwarm", vmin=-3, vmax=3,
+        ax.pcolormesh(xs, ys, np.ma.masked_invalid(np.sign(det[..., m])).T, cmap="coolwarm", vmin=-3, vmax=3,
                       shading="nearest", zorder=-1)
-        drawn = _draw_type2(ax, loci.x, loci.y, loci.det_a) + _draw_edges(ax, loci.x, loci.y, valid, failed[:, :, m])
+        drawn = _draw_type2(ax, xs, ys, det[..., m]) + _draw_edges(ax, xs, ys, valid[..., m], failed[..., m, :])
         lines = _title_lines(drawn) if drawn else f"no pose {_valid_word(robot)} in this mode"
         ax.set_title(f"mode {m} ({_mode_signs(m)})\n{lines}", fontsize=9)
     fig.suptitle(f"Singularity loci and workspace edges at α = {_alpha_label(alpha)}; colour: sign of det A")
@@ -824,7 +839,9 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
         else:
             ax.set(title=f"mode {m}: {_why_not(robot, np.asarray(sol.failed)[m])}", xlabel=xl, ylabel=yl)
         ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
-    fig.axes[0].legend(loc="lower left", fontsize=7)
+    drawn = [ax for ax, ok in zip(fig.axes, np.asarray(sol.valid)) if ok]
+    if drawn:
+        drawn[0].legend(loc="lower left", fontsize=7)
     fig.suptitle(f"The 8 working modes at S = ({x:.4g}, {y:.4g}), α = {_alpha_label(alpha)}")
     return fig
 
@@ -852,17 +869,14 @@ def explore(robot, x, y, alpha, mode=0, n=61):
     from ._jacobians import singularity
 
     xlo, xhi, ylo, yhi = default_box(robot)
-    loci = singularity_loci(robot, alpha, mode, x=(xlo, xhi, n), y=(ylo, yhi, n))
-    grid_failed = np.asarray(_ik.ik(robot, loci.x[:, None], loci.y[None, :], alpha, reasons=True).failed)[:, :, mode]
+    gx, gy = grid_axis(xlo, xhi, n), grid_axis(ylo, yhi, n)
+    inside, grid_failed, det = (v[:, :, mode] for v in _mode_fields(robot, alpha, gx, gy))
     sol = _ik.ik(robot, x, y, alpha, reasons=True)
     valid, q, margin = np.asarray(sol.valid), np.asarray(sol.q), np.asarray(sol.margin)
     fig = _figure(15, 4.8)
     ax = _map_axes(fig, robot, 1, 3, 1, "")
-    inside = ~np.isnan(loci.margin)
-    ax.pcolormesh(loci.x, loci.y, inside.astype(float).T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest",
-                  zorder=-1)
-    drawn = _draw_type2(ax, loci.x, loci.y, loci.det_a, 1.2) + _draw_edges(ax, loci.x, loci.y, inside, grid_failed,
-                                                                          1.6)
+    ax.pcolormesh(gx, gy, inside.astype(float).T, cmap="Blues", vmin=0, vmax=1.3, shading="nearest", zorder=-1)
+    drawn = _draw_type2(ax, gx, gy, det, 1.2) + _draw_edges(ax, gx, gy, inside, grid_failed, 1.6)
     ax.set_title(f"workspace at α = {_alpha_label(alpha)}, mode {mode}"
                  + (f"\n{_title_lines(drawn)}" if drawn else f"\nno pose {_valid_word(robot)}"), fontsize=9)
     ax.plot(x, y, "r+", ms=12, mew=2)
@@ -1277,8 +1291,9 @@ def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
     x, y, alpha = inner_pose(robot) if pose is None else (float(v) for v in pose)
     sol = _ik.ik(robot, x, y, alpha, mode, reasons=True)
     if not bool(sol.valid):
-        raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is "
-                         f"{_why_not(robot, np.asarray(sol.failed))} in mode {mode}")
+        why = "" if not _constraints(robot) else f" ({describe_failures(np.asarray(sol.failed))})"
+        raise ValueError(f"plot.ellipses: the pose ({x:.4g}, {y:.4g}, {alpha:.4g}) is not "
+                         f"{_valid_word(robot)} in mode {mode}{why}")
     el = _statics.ellipses(robot, x, y, alpha, mode, limits=limits)
     fig = draw(robot, np.asarray(sol.q), x, y, alpha, ax=ax,
                title=title or f"mode {mode}: ellipses at S = ({x:.3g}, {y:.3g}), α = {_alpha_label(alpha)}")

@@ -170,9 +170,18 @@ def test_sweep_maps_from_a_saved_sweep(tmp_path):
     ws.save(tmp_path / "s.npz")
     (path,) = plot.write_sweep_figures(tmp_path / "s.npz", tmp_path / "figs")
     assert path.name == "sweep_maps.png" and path.read_bytes()[:4] == b"\x89PNG"
-    fig = plot.sweep_maps(jaxik.Workspace.load(tmp_path / "s.npz"))
-    assert len([ax for ax in fig.axes if ax.get_label() != "<colorbar>"]) == 6
+    fig = plot.sweep_maps(ws := jaxik.Workspace.load(tmp_path / "s.npz"))
+    maps = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(maps) == 6
     assert layout.layout_problems(fig) == []
+    # The condition number on a log scale clipped at its 95th percentile (a linear scale to the
+    # largest value leaves the map black), the swept range in the titles.
+    from matplotlib.colors import LogNorm
+
+    norm = [ax for ax in maps if "cond" in ax.get_title()][0].collections[0].norm
+    cond = np.asarray(ws.best_cond, float)
+    assert isinstance(norm, LogNorm) and norm.vmax == pytest.approx(np.percentile(cond[np.isfinite(cond)], 95))
+    assert maps[0].get_title().startswith("maximal (some α in [-1, 1] rad)"), maps[0].get_title()
     with pytest.raises(ValueError, match="not a jaxik workspace"):
         np.savez(tmp_path / "bad.npz", meta=np.array('{"format": "other"}'))
         plot.write_sweep_figures(tmp_path / "bad.npz", tmp_path / "figs")
