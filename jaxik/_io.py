@@ -112,6 +112,24 @@ def atomic_path(path, suffix=None):
                 _PENDING_DIRS.remove(folder)
 
 
+@contextlib.contextmanager
+def output_folder(folder):
+    """:func:`check_writable_dir` for the writes of the ``with`` body (a command's outputs): if
+    the body fails, the folders created here are removed again where it left them empty (also
+    by :func:`remove_pending`)."""
+    made = _missing_folders(Path(folder) / "file")
+    _PENDING_DIRS.extend(made)
+    try:
+        yield check_writable_dir(folder)
+    except BaseException:
+        _remove_empty(made)
+        raise
+    finally:
+        for f in made:
+            with contextlib.suppress(ValueError):
+                _PENDING_DIRS.remove(f)
+
+
 def _missing_folders(path) -> list:
     """The folders above ``path`` that do not exist yet, deepest first (those a write creates)."""
     if os.path.islink(path):

@@ -422,12 +422,16 @@ def _start_distributed(args):
     process's (index, count), or None for a one-process sweep."""
     manual = (args.coordinator, args.num_processes, args.process_id)
     if not args.distributed and all(v is None for v in manual):
+        if args.connect_timeout is not None:
+            raise UsageError("--connect-timeout applies to --distributed or --coordinator only")
         return None
     if any(v is not None for v in manual) and any(v is None for v in manual):
         raise UsageError("--coordinator, --num-processes and --process-id go together (or use --distributed "
                          "alone, which finds them from SLURM and similar launchers)")
     if args.process_id is not None and not 0 <= args.process_id < args.num_processes:
         raise UsageError(f"--process-id must be in 0..{args.num_processes - 1}, got {args.process_id}")
+    if args.connect_timeout is None:
+        args.connect_timeout = CONNECT_TIMEOUT
     if not 0 < args.connect_timeout <= MAX_CONNECT_TIMEOUT:
         raise UsageError(f"--connect-timeout must be in (0, {MAX_CONNECT_TIMEOUT}] seconds, got "
                          f"{args.connect_timeout:g}")
@@ -500,16 +504,19 @@ def cmd_figures(args):
         from . import plot
     except ImportError as err:
         raise UsageError(f"figures need matplotlib (pip install 'jaxik[plot]'): {err}") from None
-    from ._io import check_writable_dir, output_target
+    import contextlib
+
+    from ._io import output_folder, output_target
 
     robot = load_robot(args)
-    try:
-        folder = check_writable_dir(args.out)
-        for name, _ in plot.paper_figures(robot, args.resolution):
-            output_target(folder / name)
-    except ValueError as err:
-        raise UsageError(f"--out: {err}") from None
-    written = plot.write_all(robot, folder, resolution=args.resolution, progress=not args.quiet)
+    with contextlib.ExitStack() as stack:  # a failed run leaves no folder it created
+        try:
+            folder = stack.enter_context(output_folder(args.out))
+            for name, _ in plot.paper_figures(robot, args.resolution):
+                output_target(folder / name)
+        except ValueError as err:
+            raise UsageError(f"--out: {err}") from None
+        written = plot.write_all(robot, folder, resolution=args.resolution, progress=not args.quiet)
     print(f"figures: wrote {len(written)} files to {folder}")
     return 0
 
@@ -890,7 +897,9 @@ def _plot_module():
 
 def cmd_plot(args):
     plot = _plot_module()
-    from ._io import check_writable_dir, output_target
+    import contextlib
+
+    from ._io import output_folder, output_target
     from ._workspace import Workspace
 
     if not Path(args.sweep).is_file():
@@ -899,12 +908,13 @@ def cmd_plot(args):
         Workspace.load(args.sweep)
     except (OSError, ValueError) as err:
         raise UsageError(str(err)) from None
-    try:  # after the input is known good: bad input leaves no folder behind
-        folder = check_writable_dir(args.out)
-        output_target(folder / "sweep_maps.png")
-    except ValueError as err:
-        raise UsageError(f"--out: {err}") from None
-    written = plot.write_sweep_figures(args.sweep, folder)
+    with contextlib.ExitStack() as stack:  # after the input is known good; a failed run leaves no folder it created
+        try:
+            folder = stack.enter_context(output_folder(args.out))
+            output_target(folder / "sweep_maps.png")
+        except ValueError as err:
+            raise UsageError(f"--out: {err}") from None
+        written = plot.write_sweep_figures(args.sweep, folder)
     print("plot: wrote " + ", ".join(str(p) for p in written))
     return 0
 
@@ -1098,6 +1108,8 @@ class _Writer:
             stream.write('{"command": %s, "columns": %s, "rows": [' % (
                 json.dumps(command), json.dumps([c for c, _ in self.columns])))
         else:
+            self._align = [(">" if k != "str" or c == "signs" else "<", w)
+                           for (c, k), w in zip(self.columns, self._widths())]
             for line in preamble:
                 stream.write(f"# {line}\n")
             stream.write(self._line(c for c, _ in self.columns))
@@ -1114,10 +1126,7 @@ class _Writer:
 
     def _line(self, cells):
         """One table line: numbers right-aligned, text left-aligned (signs right), padded to the widths."""
-        if not hasattr(self, "_fmt"):
-            self._fmt = [(">" if k != "str" or c == "signs" else "<", w)
-                         for (c, k), w in zip(self.columns, self._widths())]
-        return " ".join(f"{v:{a}{w}}" for v, (a, w) in zip(cells, self._fmt)).rstrip() + "\n"
+        return " ".join(f"{v:{a}{w}}" for v, (a, w) in zip(cells, self._align)).rstrip() + "\n"
 
     def _texts(self, name, kind, values):
         """The column's cells as text."""
@@ -1570,9 +1579,10 @@ def build_parser(batch=False):
     g.add_argument("--coordinator", metavar="HOST:PORT", help="manual launch: process 0's address (no default)")
     g.add_argument("--num-processes", type=_positive_int, metavar="N", help="manual launch: process count")
     g.add_argument("--process-id", type=int, metavar="K", help="manual launch: this process, 0..N-1")
-    g.add_argument("--connect-timeout", type=_seconds, default=CONNECT_TIMEOUT, metavar="SECONDS",
+    g.add_argument("--connect-timeout", type=_seconds, default=None, metavar="SECONDS",
                    help="how long to wait for the coordinator and every process to connect; then exit with "
-                   "status 1 and one line, nothing written (Ctrl-C ends the wait at once; default: %(default)g)")
+                   f"status 1 and one line, nothing written (Ctrl-C ends the wait at once; default: "
+                   f"{CONNECT_TIMEOUT:g})")
     _add_robot_args(s)
     s.set_defaults(func=cmd_sweep)
 

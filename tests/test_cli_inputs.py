@@ -269,7 +269,12 @@ def free_port():
         return s.getsockname()[1]
 
 
-def test_a_sweep_without_its_peers_times_out_in_one_line_and_honours_ctrl_c(tmp_path):
+def test_a_sweep_without_its_peers_times_out_in_one_line_and_honours_ctrl_c(tmp_path, capsys):
+    for extra, msg in ((["--connect-timeout", "5"], "applies to --distributed"),
+                       (["--connect-timeout", "0", "--distributed"], "must be positive"),
+                       (["--connect-timeout", "1e9", "--distributed"], "--connect-timeout must be in")):
+        code, _, err = main_in_process(["sweep", "--out", str(tmp_path / "s.npz"), *extra], capsys)
+        assert one_line_error(code, err) and msg in err, (extra, err)
     env = dict(os.environ, PYTHONPATH=str(REPO))
     ports = free_port(), free_port()
     cmd = lambda port, *extra: [sys.executable, "-m", "jaxik", "sweep", "--coordinator", f"127.0.0.1:{port}",
@@ -314,6 +319,15 @@ def test_failed_runs_leave_no_folders_and_link_loops_are_refused_first(tmp_path,
     for out in ("new/sub/r.csv", "keep/new/r.json", "new/r.npz"):
         code, _, err = main_in_process(["ik", "--input", "late.csv", "--out", out], capsys)
         assert one_line_error(code, err) and "line 3" in err, err
+    # A figures run that fails (here a full disk) removes the folder it created.
+    import jaxik.plot
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(jaxik.plot, "write_all", full)
+    code, _, err = main_in_process(["figures", "--out", "new/figs", "--quiet"], capsys)
+    assert one_line_error(code, err, status=1) and "No space left" in err, err
     assert sorted(str(p) for p in tmp_path.rglob("*")) == before
     # A loop of links as --out: refused before any work, by every command.
     os.symlink("l2.npz", "l1.npz")
