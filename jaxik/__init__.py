@@ -3,6 +3,10 @@
 Pure, jitted, batched functions over (x, y, alpha) grids; gradients flow through the
 pose and the geometry. Conventions (geometry, angles, working modes, the paper's typos):
 CONVENTIONS.md in the source repository. Plotting lives in ``jaxik.plot`` (matplotlib).
+
+Angles are radians everywhere (``jaxik.deg(30)`` converts degrees). Results follow the
+inputs' dtype, and JAX's default float is float32: call ``jaxik.enable_x64()`` first for
+float64 (as the command line does).
 """
 
 from __future__ import annotations
@@ -71,6 +75,8 @@ _EXPORTS = {
     "joint_torques": ("_statics", "joint_torques"),
     "pose_torques": ("_statics", "pose_torques"),
     "passive_joint_angles": ("_interference", "passive_joint_angles"),
+    "deg": ("_units", "deg"),
+    "enable_x64": ("_config", "enable_x64"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -152,3 +158,5 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._statics import joint_torques as joint_torques
     from ._statics import pose_torques as pose_torques
     from ._interference import passive_joint_angles as passive_joint_angles
+    from ._units import deg as deg
+    from ._config import enable_x64 as enable_x64

@@ -57,4 +57,5 @@ def robot_repr(robot) -> str:
             return np.array2string(arr, precision=6, separator=", ").replace("\n", "")
         return describe(arr)
 
-    return "Manipulator(" + ", ".join(f"{n}={show(getattr(robot, n))}" for n in names) + ")"
+    unit = [] if robot.length_unit is None else [f"length_unit={robot.length_unit!r}"]
+    return "Manipulator(" + ", ".join([f"{n}={show(getattr(robot, n))}" for n in names] + unit) + ")"

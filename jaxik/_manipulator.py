@@ -61,6 +61,15 @@ def _check_angle_limits(name: str, lim: np.ndarray) -> np.ndarray:
     return lim
 
 
+def _check_unit(unit):
+    """A length unit's name: None, or a short printable string."""
+    if unit is None:
+        return None
+    if not isinstance(unit, str) or not unit.strip() or len(unit) > 32 or not unit.isprintable():
+        raise ValueError(f"Manipulator: length_unit must be a short printable name such as 'm' or 'mm', got {unit!r}")
+    return unit.strip()
+
+
 def _check_optional(name: str, value) -> np.ndarray:
     """A concrete optional field, validated (see :class:`Manipulator` for each rule)."""
     shape = _OPTIONAL_SHAPES[name]
@@ -114,6 +123,8 @@ class Manipulator:
         where two bodies that are not jointed together touch is invalid. 0 keeps a link a segment.
       torque_limits: (3,) largest actuator torque of each leg (a scalar: every leg).
       speed_limits: (3,) largest actuator speed of each leg, rad/s (a scalar: every leg).
+      length_unit: the name of the length unit (``"m"``, ``"mm"``), a label for plots and the
+        command line's output; not a pytree leaf (robots of different units do not stack).
 
     Every array is a pytree leaf, so ``jax.grad`` flows into the geometry and
     ``jax.vmap`` over a stacked batch (:meth:`stack`) evaluates many designs.
@@ -134,10 +145,12 @@ class Manipulator:
     link_width: Optional[np.ndarray] = None
     torque_limits: Optional[np.ndarray] = None
     speed_limits: Optional[np.ndarray] = None
+    length_unit: Optional[str] = None
 
     def __init__(self, base, crank, coupler, platform, joint_limits=None, *, joint_offsets=None,
                  elbow_limits=None, platform_joint_limits=None, link_width=None, torque_limits=None,
-                 speed_limits=None):
+                 speed_limits=None, length_unit=None):
+        object.__setattr__(self, "length_unit", _check_unit(length_unit))
         optional = dict(joint_limits=joint_limits, joint_offsets=joint_offsets, elbow_limits=elbow_limits,
                         platform_joint_limits=platform_joint_limits, link_width=link_width,
                         torque_limits=torque_limits, speed_limits=speed_limits)
@@ -165,23 +178,27 @@ class Manipulator:
             for name, v in (("crank", crank), ("coupler", coupler)):
                 if np.any(v <= 0):
                     raise ValueError(f"Manipulator: {name} lengths must be positive, got {v.tolist()}")
-            scale = max(np.abs(base).max(), crank.max(), coupler.max(), 1.0)
-            for i, j in ((0, 1), (0, 2), (1, 2)):
-                if np.linalg.norm(base[i] - base[j]) <= 1e-12 * scale:
+            # Relative to the base's own size, so that any unit and any link length works.
+            pairs = ((0, 1), (0, 2), (1, 2))
+            dist = [float(np.linalg.norm(base[i] - base[j])) for i, j in pairs]
+            tol = 1e-12 * max(dist) + 4 * np.finfo(np.float64).eps * float(np.abs(base).max())
+            for (i, j), d in zip(pairs, dist):
+                if d <= tol:
                     raise ValueError(f"Manipulator: base points {i} and {j} coincide ({base[i].tolist()})")
             optional = {name: None if v is None else _check_optional(name, v) for name, v in optional.items()}
         for name, v in zip(_LEAVES, (base, crank, coupler, platform) + tuple(optional.values())):
             object.__setattr__(self, name, v)
 
-    # -- pytree protocol: leaves in _LEAVES order; unflatten skips validation.
+    # -- pytree protocol: leaves in _LEAVES order, the length unit static; unflatten skips validation.
     def tree_flatten(self):
-        return tuple(getattr(self, n) for n in _LEAVES), None
+        return tuple(getattr(self, n) for n in _LEAVES), self.length_unit
 
     @classmethod
     def tree_unflatten(cls, aux, children):
         obj = object.__new__(cls)
         for name, v in zip(_LEAVES, children):
             object.__setattr__(obj, name, v)
+        object.__setattr__(obj, "length_unit", aux)
         return obj
 
     # -- constructors
@@ -202,11 +219,11 @@ class Manipulator:
         3.0
         """
         args = (base_side, crank, coupler, platform_radius)
-        unknown = set(optional) - set(OPTIONAL)
+        unknown = set(optional) - set(OPTIONAL) - {"length_unit"}
         if unknown:
             raise TypeError(f"Manipulator.symmetric: unknown options {sorted(unknown)}; the optional fields "
                             f"are {list(OPTIONAL)}")
-        if any(_is_traced(v) for v in args + (joint_limits,) + tuple(optional.values())):
+        if any(_is_traced(v) for v in args + (joint_limits,) + tuple(v for k, v in optional.items() if k != "length_unit")):
             for name, v in (("base_side", base_side), ("platform_radius", platform_radius)):
                 if jnp.ndim(v) != 0:
                     raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
@@ -250,6 +267,9 @@ class Manipulator:
         for name in OPTIONAL:
             if len({getattr(r, name) is None for r in robots}) != 1:
                 raise ValueError(f"Manipulator.stack: either all robots have {name} or none")
+        if len({r.length_unit for r in robots}) != 1:
+            raise ValueError(f"Manipulator.stack: robots of different length units "
+                             f"{sorted({str(r.length_unit) for r in robots})}")
         return jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(v) for v in leaves]), *robots)
 
     # -- derived quantities
@@ -271,10 +291,11 @@ class Manipulator:
     def replace(self, **changes) -> "Manipulator":
         """A copy with some fields changed (validated like the constructor); ``None`` removes
         an optional field. Works on traced values (shapes checked only)."""
-        unknown = set(changes) - set(_LEAVES)
+        unknown = set(changes) - set(_LEAVES) - {"length_unit"}
         if unknown:
-            raise TypeError(f"Manipulator.replace: unknown fields {sorted(unknown)}; fields are {list(_LEAVES)}")
-        fields = {n: getattr(self, n) for n in _LEAVES}
+            raise TypeError(f"Manipulator.replace: unknown fields {sorted(unknown)}; fields are "
+                            f"{list(_LEAVES) + ['length_unit']}")
+        fields = {n: getattr(self, n) for n in _LEAVES + ("length_unit",)}
         fields.update(changes)
         return Manipulator(**fields)
 
@@ -285,6 +306,8 @@ class Manipulator:
         for n in OPTIONAL:
             if getattr(self, n) is not None:
                 d[n] = np.asarray(getattr(self, n)).tolist()
+        if self.length_unit is not None:
+            d["length_unit"] = self.length_unit
         return d
 
     @classmethod
@@ -298,8 +321,11 @@ class Manipulator:
 
     @classmethod
     def from_toml(cls, path) -> "Manipulator":
-        """Read a robot file (TOML, see the README's "Robot files"); ValueError naming the file
-        and the problem (missing, malformed, unknown or missing keys, non-numbers, bad values)."""
+        """Read a robot file (TOML, see the README's "Robot files"); FileNotFoundError for a
+        missing file (as :meth:`jaxik.Workspace.load`), ValueError naming the file and the
+        problem (malformed, unknown or missing keys, non-numbers, bad values). Top-level
+        ``angle_unit = "deg"`` reads every angle field in degrees; ``length_unit = "mm"`` names
+        the length unit (:attr:`length_unit`)."""
         from ._robot_file import read_toml
 
         return read_toml(path)

@@ -12,6 +12,28 @@ from ._manipulator import OPTIONAL, Manipulator
 
 _GEOMETRY = ("base", "crank", "coupler", "platform")
 _SYMMETRIC = ("base_side", "crank", "coupler", "platform_radius")
+#: Text fields of a robot file: the length unit's name, and the unit of its angles.
+_TEXT = ("length_unit", "angle_unit")
+#: Fields holding angles (speed_limits: angle per second), converted by ``angle_unit``.
+ANGLE_FIELDS = ("joint_limits", "joint_offsets", "elbow_limits", "platform_joint_limits", "speed_limits")
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180}
+
+
+def _text_fields(doc: dict, where: str) -> tuple:
+    """(doc without the text fields, length_unit, the factor of angle_unit to radians)."""
+    doc = dict(doc)
+    length_unit, angle_unit = doc.pop("length_unit", None), doc.pop("angle_unit", "rad")
+    if length_unit is not None and not isinstance(length_unit, str):
+        raise ValueError(f"{where}length_unit must be text such as \"m\" or \"mm\", got {length_unit!r}")
+    if not isinstance(angle_unit, str) or angle_unit not in ANGLE_UNITS:
+        raise ValueError(f"{where}angle_unit must be \"rad\" or \"deg\", got {angle_unit!r}")
+    return doc, length_unit, ANGLE_UNITS[angle_unit]
+
+
+def _to_radians(table: dict, factor: float) -> dict:
+    if factor == 1.0:
+        return table
+    return {k: (np.asarray(v, np.float64) * factor).tolist() if k in ANGLE_FIELDS else v for k, v in table.items()}
 
 
 def _check_numbers(table, where: str, prefix: str = "") -> None:
@@ -35,7 +57,9 @@ def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
     """See :meth:`Manipulator.from_dict`; ``where`` prefixes the messages (a file name)."""
     if not isinstance(doc, dict):
         raise ValueError(f"{where}a robot description is a mapping, got {type(doc).__name__}")
+    doc, length_unit, factor = _text_fields(doc, where)
     _check_numbers(doc, where)
+    unit = {} if length_unit is None else {"length_unit": length_unit}
     try:
         if "symmetric" in doc:
             table = doc["symmetric"]
@@ -49,14 +73,14 @@ def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
                 raise ValueError(f"{where}[symmetric] takes {list(_SYMMETRIC)} and the optional fields "
                                  f"{list(OPTIONAL)}" + (f"; unknown: {unknown}" if unknown else "")
                                  + (f"; given twice: {twice}" if twice else ""))
-            return Manipulator.symmetric(**table, **beside)
+            return Manipulator.symmetric(**_to_radians(table, factor), **_to_radians(beside, factor), **unit)
         known = set(_GEOMETRY) | set(OPTIONAL)
         unknown, missing = sorted(set(doc) - known), sorted(set(_GEOMETRY) - set(doc))
         if unknown or missing:
             raise ValueError(f"{where}expected keys {list(_GEOMETRY)} (and optionally {list(OPTIONAL)}) or a "
                              f"[symmetric] table; got {sorted(doc)}" + (f"; unknown: {unknown}" if unknown else "")
                              + (f"; missing: {missing}" if missing else ""))
-        return Manipulator(**doc)
+        return Manipulator(**_to_radians(doc, factor), **unit)
     except TypeError as err:
         raise ValueError(f"{where}{err}") from None
     except ValueError as err:
@@ -82,7 +106,7 @@ def read_toml(path) -> Manipulator:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
     except FileNotFoundError:
-        raise ValueError(f"robot file not found: {path}") from None
+        raise FileNotFoundError(2, "robot file not found", str(path)) from None
     except IsADirectoryError:
         raise ValueError(f"robot file {path} is a folder") from None
     except tomllib.TOMLDecodeError as err:
@@ -108,12 +132,18 @@ def _value(v) -> str:
     return "[" + ", ".join(_value(w) for w in arr) + "]"
 
 
+def _text(v: str) -> str:
+    """A TOML basic string."""
+    return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def write_toml(robot: Manipulator, path=None, comments=()) -> str:
     """See :meth:`Manipulator.to_toml`."""
     if np.ndim(robot.crank) != 1:
         raise ValueError("to_toml: a stacked robot (a batch of designs) is not one robot file")
     lines = [f"# {line}" for c in comments for line in str(c).splitlines()]
-    lines += [f"{name} = {_value(value)}" for name, value in robot.to_dict().items()]
+    lines += [f"{name} = {_text(value) if isinstance(value, str) else _value(value)}"
+              for name, value in robot.to_dict().items()]
     text = "\n".join(lines) + "\n"
     if path is not None:
         with atomic_path(Path(path)) as tmp:

@@ -89,6 +89,16 @@ def _axis_spec(name, spec):
     return ("points", arr)
 
 
+def _check_orientation_span(parsed) -> None:
+    """Refuse orientations spanning more than one turn: they repeat poses, and are most often
+    degrees taken for radians."""
+    lo, hi = (parsed[1], parsed[2]) if parsed[0] == "range" else (parsed[1].min(), parsed[1].max())
+    span = abs(hi - lo)
+    if span > 2 * np.pi * (1 + 1e-12):
+        raise ValueError(f"sweep: alpha spans {span:.6g} rad, more than one turn (2 pi); angles are in "
+                         f"radians (degrees? convert with jaxik.deg, e.g. alpha=(jaxik.deg(-30), jaxik.deg(30), 7))")
+
+
 def _axis_size(parsed) -> int:
     return parsed[3] if parsed[0] == "range" else parsed[1].size
 
@@ -148,6 +158,20 @@ def _available_memory() -> Optional[int]:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, OSError, ValueError):
         return None
+
+
+#: Bytes per pose of the compiled sweep call's buffers (XLA's memory analysis on CPU, all 8
+#: modes, float64: 988 with the error maps, 163 without), with a margin.
+KERNEL_BYTES_PER_POSE = {True: 1280, False: 224}
+
+
+def kernel_memory(na: int, chunk_poses: int, n_devices: int = 1, error_maps: bool = True) -> int:
+    """Bytes of one compiled sweep call's buffers: a chunk holds whole cells of ``na``
+    orientations (at least one cell, a multiple of the device count), so an orientation axis
+    longer than ``chunk_poses`` makes the chunk that long."""
+    cells = max(1, chunk_poses // max(1, na))
+    cells = -(-cells // n_devices) * n_devices
+    return cells * int(na) * KERNEL_BYTES_PER_POSE[bool(error_maps)]
 
 
 def sweep_memory(nx: int, ny: int, na: int, nm: int, dtype=np.float64) -> int:
@@ -238,6 +262,12 @@ class Workspace:
         rows = (x == x.min()) | (x == x.max())
         cols = (y == y.min()) | (y == y.max())
         return bool(m[rows].any() or m[:, cols].any())
+
+    @property
+    def has_error_maps(self) -> bool:
+        """The sweep computed the error maps (``error_maps=True``): they are NaN everywhere
+        otherwise (inf, not NaN, where a cell is unreachable)."""
+        return not (np.size(self.best_error) and bool(np.all(np.isnan(self.best_error))))
 
     @property
     def n_poses(self) -> int:
@@ -337,6 +367,7 @@ class Workspace:
                 missing = sorted({"meta", *cls._ARRAYS} - set(f.files))
                 if missing:
                     raise bad(f"missing {', '.join(missing)}")
+                _check_member_sizes(f, ["meta", *cls._ARRAYS], bad)
                 meta = json.loads(str(f["meta"]))
                 if not isinstance(meta, dict) or meta.get("format") != "jaxik.Workspace/1":
                     raise bad("no jaxik.Workspace/1 format tag")
@@ -350,6 +381,8 @@ class Workspace:
                     raise ValueError(f"part must be (index, count, row0, nx), got {part}")
         except _NotWorkspace:
             raise
+        except RecursionError:
+            raise bad("its metadata is nested too deeply") from None
         except (KeyError, TypeError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise bad(f"{type(err).__name__}: {err}") from None
         _check_shapes(arrays, bad)
@@ -388,6 +421,10 @@ class Workspace:
             for name in cls._ARRAYS:
                 if getattr(p, name).dtype != getattr(first, name).dtype:
                     raise ValueError(f"Workspace.merge: part {p.part[0]} has {name} of another dtype")
+            if p.has_error_maps != first.has_error_maps:
+                raise ValueError(f"Workspace.merge: part {p.part[0]} was swept "
+                                 f"{'with' if p.has_error_maps else 'without'} the error maps, part 0 "
+                                 f"{'with' if first.has_error_maps else 'without'}")
         rows = 0
         for p in parts:
             if p.part[2] != rows:
@@ -395,6 +432,7 @@ class Workspace:
             rows += len(p.x)
         if rows != nx:
             raise ValueError(f"Workspace.merge: the parts hold {rows} x rows, the split sweep {nx}")
+        _check_joined_x([np.asarray(p.x) for p in parts])
         joined = {n: (np.asarray(getattr(first, n)) if n in ("y", "alpha", "modes")
                       else np.concatenate([np.asarray(getattr(p, n)) for p in parts]))
                   for n in cls._ARRAYS}
@@ -403,6 +441,47 @@ class Workspace:
 
 class _NotWorkspace(ValueError):
     pass
+
+
+def _check_joined_x(xs) -> None:
+    """The strips' x axes join into one axis of one sweep: strictly monotone in one direction,
+    and evenly spaced across the joins where every strip is evenly spaced with one step."""
+    joined = np.concatenate(xs)
+    steps = np.diff(joined)
+    if joined.size > 1 and not (np.all(steps > 0) or np.all(steps < 0)):
+        raise ValueError("Workspace.merge: the parts' x axes do not join into one monotone axis "
+                         "(strips of different sweeps' x windows?)")
+    own = [_even_step(x) for x in xs if len(x) > 1]
+    if own and all(np.isfinite(own)) and np.allclose(own, own[0], rtol=GRID_STEP_RTOL, atol=0):
+        if not np.isfinite(_even_step(joined)):
+            raise ValueError("Workspace.merge: the parts' x axes are evenly spaced but leave gaps or overlaps "
+                             "where they join (strips of different sweeps' x windows?)")
+
+
+#: Largest metadata string of a workspace file (its robot and a few numbers take ~1 kB).
+MAX_META_BYTES = 1 << 20
+
+
+def _check_member_sizes(f, names, bad) -> None:
+    """Read each member's .npy header (not its data) and refuse a file whose arrays would not
+    fit in the available memory, or whose metadata is larger than MAX_META_BYTES, before
+    anything is decompressed."""
+    total = 0
+    for name in names:
+        try:
+            with f.zip.open(name + ".npy") as fh:
+                version = np.lib.format.read_magic(fh)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read(fh)
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+            raise bad(f"member {name}: {type(err).__name__}: {err}") from None
+        size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if name == "meta" and size > MAX_META_BYTES:
+            raise bad(f"its metadata claims {_bytes(size)}, more than {_bytes(MAX_META_BYTES)}")
+        total += size
+    avail = _available_memory()
+    if avail is not None and total > avail:
+        raise bad(f"its arrays claim {_bytes(total)}, more than the {_bytes(avail)} of memory available")
 
 
 def _check_shapes(a, bad) -> None:
@@ -419,6 +498,9 @@ def _check_shapes(a, bad) -> None:
             raise bad(f"{k} has shape {a[k].shape} and dtype {a[k].dtype}, expected {shape} of kind {kind!r}")
     if not (1 <= nm <= 8 and len(set(a["modes"].tolist())) == nm and all(0 <= m < 8 for m in a["modes"].tolist())):
         raise bad(f"modes must be distinct ints in 0..7, got {a['modes'].tolist()}")
+    for k in ("x", "y", "alpha"):
+        if not np.all(np.isfinite(a[k])):
+            raise bad(f"its {k} axis has non-finite values")
 
 
 def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
@@ -555,16 +637,23 @@ def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
         then computes its strip on its own devices, without communication.
 
     Returns a :class:`Workspace`. Memory: :func:`sweep_memory` bytes for the maps, about
-    nx ny (na + 32 nm + 25) with float64; a grid whose maps exceed the available memory is
-    refused (ValueError, with the estimate) before anything is allocated. Runs on the host:
+    nx ny (na + 32 nm + 25) with float64, plus :func:`kernel_memory` for the compiled call's
+    buffers (about 1 kB per pose of a chunk with the error maps; a chunk holds at least one
+    cell's na orientations); a run that exceeds the available memory is refused (ValueError,
+    with the estimate) before anything is allocated, as is an alpha axis spanning more than
+    2 pi (radians; ``jaxik.deg`` converts degrees). Runs on the host:
     under ``jit``, ``grad`` or ``vmap`` it raises TypeError.
     """
-    grid, strip = _sweep_grid(robot, x, y, alpha, modes, dtype, length, part)
+    for name, flag in (("error_maps", error_maps), ("progress", progress)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"sweep: {name} must be True or False, got {flag!r}")
     if chunk_poses is None:
         chunk_poses = 1 << 14 if error_maps else 1 << 16
-    if int(chunk_poses) < 1:
-        raise ValueError(f"sweep: chunk_poses must be positive, got {chunk_poses}")
+    if isinstance(chunk_poses, (bool, np.bool_)) or not isinstance(chunk_poses, (int, np.integer)) or chunk_poses < 1:
+        raise ValueError(f"sweep: chunk_poses must be a positive int, got {chunk_poses!r}")
     devices = list(jax.local_devices() if devices is None else devices)
+    grid, strip = _sweep_grid(robot, x, y, alpha, modes, dtype, length, part,
+                              kernel=(int(chunk_poses), len(devices), bool(error_maps)))
     t0 = time.perf_counter()
     out = _run_sweep(robot, grid, int(chunk_poses), devices, error_maps, progress)
     seconds = time.perf_counter() - t0
@@ -579,6 +668,8 @@ def _strip(part, nx: int):
             return None
         part = (jax.process_index(), jax.process_count())
     try:
+        if isinstance(part, (str, bytes)) or any(isinstance(v, (bool, np.bool_)) for v in part):
+            raise TypeError
         index, count = (operator.index(v) for v in part)
     except (TypeError, ValueError):
         raise ValueError(f"sweep: part must be (index, count), two ints, got {part!r}") from None
@@ -601,9 +692,10 @@ class _Grid(NamedTuple):
     length: float
 
 
-def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None):
+def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None, kernel=None):
     """Check the sweep's inputs (before any allocation) and build its axes: (grid, strip), the
-    grid's x axis only the strip's rows (see :func:`_strip`)."""
+    grid's x axis only the strip's rows (see :func:`_strip`). ``kernel``: (chunk_poses,
+    devices, error_maps) of the run, whose compiled buffers count in the memory check."""
     check_robot(robot, "sweep")
     _refuse_traced("sweep", robot, x, y, alpha, length)
     _check_single_robot("sweep", robot)
@@ -618,8 +710,12 @@ def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None):
     nx, ny, na = (_axis_size(p) for p in specs)
     strip = _strip(part, nx)
     rows = nx if strip is None else strip[4]
-    _check_memory("sweep", sweep_memory(rows, ny, na, len(modes), dtype),
-                  f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes")
+    need = sweep_memory(rows, ny, na, len(modes), dtype)
+    if kernel is not None:
+        need += kernel_memory(na, *kernel)
+    _check_memory("sweep", need, f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes and the "
+                  "compiled call's buffers")
+    _check_orientation_span(specs[2])
     xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
     if strip is not None:
         xs = xs[strip[2]:strip[2] + strip[4]]

@@ -1,6 +1,7 @@
 """Sweeps split over processes: jax.distributed with two real local CPU processes, strips
 of x rows merged by ``jaxik merge`` into the one-process sweep's maps, exactly."""
 
+import dataclasses
 import os
 import socket
 import subprocess
@@ -72,6 +73,16 @@ def test_parts_in_one_process_and_merge_errors(tmp_path, capsys):
         jaxik.Workspace.merge([strips[0], *strips])
     with pytest.raises(ValueError, match="not a part"):
         jaxik.Workspace.merge([whole])
+    no_maps = dataclasses.replace(strips[0], **{k: np.full_like(getattr(strips[0], k), np.nan)
+                                                for k in ("best_error", "best_alpha", "best_cond")})
+    assert strips[0].has_error_maps and not no_maps.has_error_maps
+    with pytest.raises(ValueError, match="without the error maps"):
+        jaxik.Workspace.merge([strips[1], strips[2], no_maps])
+    shifted = dataclasses.replace(strips[2], x=strips[2].x + 0.5)     # another sweep's x window
+    with pytest.raises(ValueError, match="x axes"):
+        jaxik.Workspace.merge([strips[1], shifted, strips[0]])
+    with pytest.raises(ValueError, match="part must be"):
+        jaxik.sweep(robot, part=(True, 2), **kw)
     with pytest.raises(ValueError, match="0 <= index < count"):
         jaxik.sweep(robot, part=(3, 3), **kw)
     with pytest.raises(ValueError, match="at least as many x rows"):

@@ -1,6 +1,7 @@
 """Input rules shared by every public function (CONVENTIONS.md "How the public API takes its
 arguments"): refused dtypes and modes raise ValueError before any work; lists act like numpy."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -77,3 +78,16 @@ def test_complex_geometry_guesses_and_strings_are_refused():
 def test_volume_ranges_longer_than_a_turn_are_refused():
     with pytest.raises(ValueError, match="lo < hi <= lo \\+ 2 pi"):
         jaxik.orientation_volume(ROBOT, (-4.0, 4.0))
+
+
+def test_deg_converts_degrees_to_radians():
+    """jaxik.deg: numbers, sequences and arrays (their float dtype kept), traced values with
+    a gradient of pi / 180; text and booleans refused."""
+    assert jaxik.deg(180) == np.pi and jaxik.deg(-30.0) == -np.pi / 6
+    np.testing.assert_allclose(jaxik.deg([90, 45]), [np.pi / 2, np.pi / 4], rtol=1e-15)
+    assert jaxik.deg(np.float32([30])).dtype == np.float32
+    assert jaxik.deg(jnp.asarray([30], jnp.float32)).dtype == jnp.float32
+    assert abs(float(jax.grad(jaxik.deg)(1.0)) - np.pi / 180) < 1e-18
+    for bad in ("30", True):
+        with pytest.raises(ValueError, match="deg"):
+            jaxik.deg(bad)

@@ -244,6 +244,21 @@ def npy_bytes(a):
     return buf.getvalue()
 
 
+def _npy_header(shape, descr) -> bytes:
+    """An .npy file's magic and header claiming ``shape``, followed by 16 bytes of data."""
+    import io
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": descr, "fortran_order": False, "shape": shape})
+    return buf.getvalue() + bytes(16)
+
+
+def _write_members(path, members: dict) -> None:
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name + ".npy", data)
+
+
 def test_load_refuses_foreign_and_damaged_files(tmp_path):
     ws = jaxik.sweep(jaxik.Manipulator.paper(), x=(0, 1, 5), y=(0, 1, 4), alpha=[0.1, 0.2], error_maps=False)
     good = tmp_path / "good.npz"
@@ -270,6 +285,11 @@ def test_load_refuses_foreign_and_damaged_files(tmp_path):
     meta = str(parts["meta"]).replace('"crank": [1.0, 1.0, 1.0]', '"crank": [1.0, -1.0, 1.0]')
     assert meta != str(parts["meta"])
     files["robot.npz"] = lambda p: np.savez(p, **{**parts, "meta": np.array(meta)})
+    # A header claiming 10^13 bytes (refused before reading), metadata nested 10^5 deep, NaN axes.
+    files["huge.npz"] = lambda p: _write_members(p, {**{k: npy_bytes(v) for k, v in parts.items()},
+                                                     "reachable": _npy_header((10 ** 5, 10 ** 5, 1000), "|u1")})
+    files["nested.npz"] = lambda p: np.savez(p, **{**parts, "meta": np.array("[" * 100000 + "]" * 100000)})
+    files["nan_axis.npz"] = lambda p: np.savez(p, **{**parts, "x": np.r_[parts["x"][:-1], np.nan]})
     for name, write in files.items():
         path = tmp_path / name
         write(path)

@@ -65,8 +65,11 @@ def test_bad_files_name_the_problem(tmp_path, text, message):
 
 
 def test_missing_file_and_folder(tmp_path):
-    with pytest.raises(ValueError, match="not found"):
+    """A missing robot file is FileNotFoundError, as a missing workspace file."""
+    with pytest.raises(FileNotFoundError, match="not found"):
         jaxik.Manipulator.from_toml(tmp_path / "none.toml")
+    with pytest.raises(FileNotFoundError):
+        jaxik.Workspace.load(tmp_path / "none.npz")
     with pytest.raises(ValueError, match="folder"):
         jaxik.Manipulator.from_toml(tmp_path)
 
@@ -137,3 +140,46 @@ def test_reach_bits_follow_the_margins():
     assert np.all(reach_bit[out[:, None, :].repeat(8, 1)]) and not np.any(reach_bit[inside[:, None, :].repeat(8, 1)])
     assert np.array_equal(np.asarray(sol.valid), ~np.any(failed, -1))
     assert jaxik.failure_names(3) == ["reach", "joint limit"]
+
+
+def test_angle_and_length_units(tmp_path):
+    """angle_unit = "deg" reads every angle field in degrees (limits, offsets, passive limits,
+    speeds per second); length_unit names the unit, survives to_toml/from_toml, replace, jit
+    and stacking, and is shown in the repr; robots of different units do not stack."""
+    f = tmp_path / "deg.toml"
+    f.write_text('angle_unit = "deg"\nlength_unit = "mm"\n'
+                 'joint_limits = [[-90, 90], [-45, 135], [0, 180]]\njoint_offsets = [1, -2, 3]\n'
+                 'elbow_limits = [[10, 170], [10, 170], [10, 170]]\nspeed_limits = 180\n'
+                 '[symmetric]\ncrank = 1.0\n')
+    robot = jaxik.Manipulator.from_toml(f)
+    np.testing.assert_allclose(robot.joint_limits, np.deg2rad([[-90, 90], [-45, 135], [0, 180]]), rtol=1e-15)
+    np.testing.assert_allclose(robot.joint_offsets, np.deg2rad([1, -2, 3]), rtol=1e-15)
+    np.testing.assert_allclose(robot.elbow_limits, np.deg2rad([[10, 170]] * 3), rtol=1e-15)
+    np.testing.assert_allclose(robot.speed_limits, np.pi * np.ones(3), rtol=1e-15)
+    assert robot.length_unit == "mm" and "length_unit='mm'" in repr(robot)
+    back = tmp_path / "back.toml"
+    robot.to_toml(back)
+    again = jaxik.Manipulator.from_toml(back)
+    assert again.to_dict() == robot.to_dict() and again.length_unit == "mm"
+    assert robot.replace(crank=[1, 1, 2]).length_unit == "mm"
+    assert jax.jit(lambda r: r)(robot).length_unit == "mm"
+    assert jaxik.Manipulator.stack([robot, robot]).length_unit == "mm"
+    with pytest.raises(ValueError, match="length units"):
+        jaxik.Manipulator.stack([robot, robot.replace(length_unit=None)])
+    for text, msg in (('angle_unit = "grad"\n[symmetric]\n', "angle_unit"),
+                      ("length_unit = 3\n[symmetric]\n", "length_unit")):
+        f.write_text(text)
+        with pytest.raises(ValueError, match=msg):
+            jaxik.Manipulator.from_toml(f)
+    with pytest.raises(ValueError, match="length_unit"):
+        jaxik.Manipulator.paper().replace(length_unit="")
+
+
+@pytest.mark.parametrize("scale", [1e-13, 1e-6, 1.0, 1e6])
+def test_coincident_base_points_are_relative_to_the_base(scale):
+    """Base points coincide relative to the base's own size: a robot of any unit builds, links
+    1e12 times the base too; two equal base points are refused at any scale."""
+    jaxik.Manipulator.symmetric(base_side=scale, crank=scale, coupler=scale, platform_radius=0.3 * scale)
+    jaxik.Manipulator.symmetric(base_side=scale, crank=1e12 * scale, coupler=1e12 * scale, platform_radius=0.3 * scale)
+    with pytest.raises(ValueError, match="coincide"):
+        jaxik.Manipulator([[0, 0], [scale, 0], [scale, 0]], scale, scale, np.zeros((3, 2)))

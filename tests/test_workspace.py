@@ -101,9 +101,25 @@ def test_save_load_roundtrip_and_atomicity(tmp_path, monkeypatch):
 def test_bad_sweep_arguments():
     robot = jaxik.Manipulator.paper()
     for kw, msg in [(dict(x=(1, 0, 5)), "lo < hi"), (dict(y=(0, 1, 0)), "n >= 1"), (dict(modes=[8]), "modes"),
-                    (dict(modes=[1, 1]), "modes"), (dict(alpha=[]), "alpha"), (dict(chunk_poses=0), "chunk")]:
+                    (dict(modes=[1, 1]), "modes"), (dict(alpha=[]), "alpha"), (dict(chunk_poses=0), "chunk"),
+                    (dict(chunk_poses=True), "chunk"), (dict(error_maps="no"), "error_maps"),
+                    (dict(alpha=(-30, 30, 7)), "more than one turn.*jaxik.deg"),
+                    (dict(alpha=[0.0, 7.0]), "more than one turn")]:
         with pytest.raises(ValueError, match=msg):
             jaxik.sweep(robot, **kw)
+    ws = jaxik.sweep(robot, x=(-1, 2, 9), y=(-1, 2, 8), alpha=(jaxik.deg(-30), jaxik.deg(30), 5))
+    assert np.allclose(ws.alpha[[0, -1]], [-np.pi / 6, np.pi / 6])
+
+
+def test_memory_check_counts_the_compiled_call(monkeypatch):
+    """A long orientation axis makes one chunk hold a whole cell's orientations: 10 x 10 cells
+    of 10^8 orientations need ~10 GB of maps but ~128 GB of the compiled call's buffers, and
+    are refused before any work."""
+    assert jaxik._workspace.kernel_memory(10 ** 8, 1 << 14) >= 10 ** 11
+    assert jaxik._workspace.kernel_memory(36, 1 << 14) < 32 * 2 ** 20
+    monkeypatch.setattr(jaxik._workspace, "_available_memory", lambda: 24 * 10 ** 9)
+    with pytest.raises(ValueError, match="compiled call"):
+        jaxik.sweep(jaxik.Manipulator.paper(), x=(-1, 2, 10), y=(-1, 2, 10), alpha=(-3, 3, 10 ** 8))
 
 
 MULTI = textwrap.dedent("""
