@@ -189,6 +189,8 @@ def robot_from_toml(path):
 
     try:
         return jaxik.Manipulator.from_toml(path)
+    except FileNotFoundError as err:
+        raise UsageError(f"{err.strerror}: {err.filename}") from None
     except ValueError as err:
         raise UsageError(str(err)) from None
 
