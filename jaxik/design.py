@@ -99,12 +99,18 @@ def _positive_int(fn: str, name: str, v, least: int = 1) -> int:
 
 
 def _orientations(fn: str, alpha):
-    """alpha: a scalar or (na,) of finite orientations (rad); tracers checked by shape only."""
+    """alpha: a scalar or (na,) of finite orientations (rad) spanning at most one turn (more is
+    taken for degrees); tracers checked by shape only."""
     a = as_real(alpha, fn, "alpha")
     if a.ndim > 1 or a.size == 0:
         raise ValueError(f"{fn}: alpha must be a scalar or a non-empty (na,) array, got shape {a.shape}")
-    if not isinstance(a, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(a))):
-        raise ValueError(f"{fn}: alpha must be finite, got {np.asarray(a).tolist()}")
+    if not isinstance(a, jax.core.Tracer):
+        if not bool(jnp.all(jnp.isfinite(a))):
+            raise ValueError(f"{fn}: alpha must be finite, got {np.asarray(a).tolist()}")
+        span = float(jnp.max(a) - jnp.min(a))
+        if span > 2 * np.pi * (1 + 1e-12):
+            raise ValueError(f"{fn}: the orientations alpha span {span:.6g} rad, more than one turn; angles are in "
+                             f"radians (degrees? convert with jaxik.deg)")
     return a
 
 
@@ -200,7 +206,7 @@ def _smooth_maps(robot, alpha, box, n, width, mode, length):
 
 def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
     """Smoothed grid area of the constant-orientation workspace, averaged over the
-    orientations ``alpha`` (scalar or (na,), rad): sum over the n x n cell centres of
+    orientations ``alpha`` (scalar or (na,), rad, spanning at most one turn): sum over the n x n cell centres of
     ``box`` = (x_lo, x_hi, y_lo, y_hi) of sigmoid(reach margin / width) * cell area.
     ``width`` (length, default the cell size) and the cell shrink together: the value and
     its gradient converge to those of :func:`jaxik.constant_orientation_area` (tested).

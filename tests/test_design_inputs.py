@@ -122,6 +122,8 @@ def test_grid_measures_refuse_a_constraint_they_ignore(field):
     (lambda r: design.smooth_area(r, np.nan, BOX, n=8), "smooth_area: alpha must be finite"),
     (lambda r: design.smooth_area(r, np.zeros((2, 2)), BOX, n=8), "alpha must be a scalar or"),
     (lambda r: design.smooth_area(r, "0", BOX, n=8), "alpha must be a real"),
+    (lambda r: design.smooth_area(r, np.linspace(-30, 30, 7), BOX, n=8), r"span 60 rad, more than one turn.*degrees"),
+    (lambda r: design.conditioning_index(r, [0.0, 7.0], BOX, n=8), "more than one turn"),
     (lambda r: design.smooth_area(r, 0.0, (0, 1, 0, np.inf), n=8), "box must be finite"),
     (lambda r: design.conditioning_index(r, 0.0, BOX, n=8, mode=9), "conditioning_index: mode"),
     (lambda r: design.conditioning_index(r, 0.0, BOX, n=8, length=-1.0), "length must be a positive"),
