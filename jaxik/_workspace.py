@@ -810,6 +810,25 @@ class SingularityLoci(NamedTuple):
 
     __repr__ = result_repr
 
+    def curves(self, kind: str = "type2") -> list:
+        """The loci as polylines, each a (k, 2) array of (x, y), longest first (closed ones end
+        at their first point). ``kind="type2"``: det A = 0 inside the mode's valid region
+        (linear interpolation on the grid, so to about h^2 where det A is smooth; it is not
+        within a few cells of the edge, where it varies like the square root of the reach
+        margin, nor near a leg folded onto its base joint, possible inside the region where
+        l1 = l2: there the points are only cell-accurate);
+        ``"edge"``: the edge of the valid region, where the mode stops reaching (type I, a leg
+        stretched or folded) or a constraint stops it (at half a cell's accuracy: the edge of
+        the valid cells).
+        """
+        from ._contour import contour_lines
+
+        if kind == "type2":
+            return contour_lines(self.x, self.y, self.det_a, 0.0)
+        if kind == "edge":
+            return contour_lines(self.x, self.y, np.isfinite(self.det_a).astype(np.float64), 0.5)
+        raise ValueError(f"SingularityLoci.curves: kind must be 'type2' or 'edge', got {kind!r}")
+
 
 #: Bytes a cell of :func:`singularity_loci` takes at its peak (float64; measured 430 at
 #: 1500 x 1500 cells on a CPU), rounded up.

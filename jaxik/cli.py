@@ -889,6 +889,49 @@ def cmd_area(args):
     return 0
 
 
+def cmd_loci(args):
+    import json
+
+    import numpy as np
+
+    import jaxik
+
+    from ._io import atomic_path
+
+    robot = load_robot(args)
+    out = None if args.out is None else Path(args.out)
+    if out is not None:
+        if out.suffix not in (".json", ".csv"):
+            raise UsageError(f"--out must end in .json or .csv, got {args.out}")
+        out = _output_file(args.out, out.suffix)
+    box = jaxik.default_box(robot)
+    try:
+        loci = jaxik.singularity_loci(robot, args.alpha, args.mode, x=(box[0], box[1], args.resolution),
+                                      y=(box[2], box[3], args.resolution))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    curves = {kind: loci.curves(kind) for kind in ("type2", "edge")}
+    unit = robot.length_unit or "length unit"
+    print(f"# singularity loci of working mode {args.mode} at alpha = {args.alpha:.12g} rad on a "
+          f"{args.resolution} x {args.resolution} grid; x, y in {unit}")
+    print("# type2: det A = 0 (parallel singularity); edge: where the mode stops being valid "
+          "(type I at the reach boundary, or a constraint)")
+    for kind, lines in curves.items():
+        print(f"{kind}: {len(lines)} curve(s), {sum(len(c) for c in lines)} points")
+    if out is not None:
+        with atomic_path(out) as tmp:
+            if out.suffix == ".json":
+                doc = {"alpha": args.alpha, "mode": args.mode, "length_unit": robot.length_unit,
+                       **{k: [np.asarray(c).tolist() for c in v] for k, v in curves.items()}}
+                tmp.write_text(json.dumps(doc) + "\n")
+            else:
+                rows = ["kind,curve,x,y"] + [f"{kind},{k},{x!r},{y!r}" for kind, lines in curves.items()
+                                            for k, c in enumerate(lines) for x, y in np.asarray(c).tolist()]
+                tmp.write_text("\n".join(rows) + "\n")
+        print(f"wrote {out}")
+    return 0
+
+
 def _plot_module():
     try:
         from . import plot
@@ -1638,6 +1681,16 @@ def build_parser(batch=False):
                    help=f"one or more platform orientations, {angle} (no default)")
     _add_robot_args(s)
     s.set_defaults(func=cmd_area)
+
+    s = sub.add_parser("loci", help="singularity loci of one working mode at one orientation, as polylines")
+    s.add_argument("--alpha", type=_angle, required=True, help=f"platform orientation, {angle} (no default)")
+    s.add_argument("--mode", type=int, choices=range(8), required=True, metavar="M", help="working mode 0..7")
+    s.add_argument("--resolution", type=_resolution, default=241,
+                   help="grid cells per side over the robot's reach (default: %(default)s)")
+    s.add_argument("--out", help="write the polylines: .json (type2 and edge: lists of [x, y] points) or .csv "
+                   "(columns kind, curve, x, y); written atomically")
+    _add_robot_args(s)
+    s.set_defaults(func=cmd_loci)
 
     s = sub.add_parser("plot", help="draw the workspace, error and condition maps of a saved sweep (.npz)")
     s.add_argument("sweep", help="a file written by 'jaxik sweep'")
