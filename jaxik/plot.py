@@ -22,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import _ik, _position
-from ._constraints import Failure, describe_failures
+from ._constraints import FAILURE_NAMES, Failure, describe_failures
 from ._io import atomic_path, check_writable_dir
 from ._jacobians import jacobians, positioning_error
 from ._manipulator import crank_angles, elbows, platform_vertices
@@ -522,7 +522,7 @@ def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
     s2, s3 = ("+" if s > 0 else "-" for s in legs23)
     blank = "not closable" if not _constraints(robot) else f"not closable or {_join(_constraints(robot))}"
     fig.suptitle(f"q2, q3 over (xS, yS) for fixed q1 = {q1:.4g} rad: one chain branch per row, legs 2, 3 in "
-                 f"branches ({s2}, {s3}) everywhere (continuous); white: {blank}")
+                 f"branches ({s2}, {s3}) everywhere (continuous)\nwhite: {blank}")
     return fig
 
 
@@ -757,6 +757,9 @@ def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241, *, cols=
         drawn = _draw_type2(ax, xs, ys, det[..., m]) + _draw_edges(ax, xs, ys, valid[..., m], failed[..., m, :])
         lines = _title_lines(drawn) if drawn else f"no pose {_valid_word(robot)} in this mode"
         ax.set_title(f"mode {m} ({_mode_signs(m)})\n{lines}", fontsize=9)
+    extra = max(ax.get_title().count("\n") for ax in fig.axes) - 1  # title lines beyond two
+    if extra > 0:
+        fig.set_size_inches(fig.get_figwidth(), fig.get_figheight() + 0.2 * extra * rows)
     fig.suptitle(f"Singularity loci and workspace edges at α = {_alpha_label(alpha)}; colour: sign of det A")
     return fig
 
@@ -806,12 +809,24 @@ def draw(robot, q, x, y, alpha, ax=None, title=None):
     return ax.figure
 
 
-def _why_not(robot, failed):
+def _failure_summary(failed):
+    """A mode's (3,) failure bits, grouped by constraint: "elbow limit (leg 1), interference
+    (legs 1, 2)"."""
+    bits = np.asarray(failed).astype(np.int64).reshape(-1)
+    parts = []
+    for flag, name in FAILURE_NAMES.items():
+        legs = [str(i + 1) for i in np.flatnonzero(bits & int(flag))]
+        if legs:
+            parts.append(f"{name} (leg{'s' if len(legs) > 1 else ''} {', '.join(legs)})")
+    return ", ".join(parts)
+
+
+def _why_not(robot, failed, wrap=False):
     """Why a mode is not valid, from its (3,) failure bits: "unreachable" (a plain robot),
-    or "not valid (leg 1: joint limit; ...)"."""
+    or "not valid: joint limit (leg 1)" (``wrap``: a line break after the colon)."""
     if not _constraints(robot):
         return "unreachable"
-    return f"not valid ({describe_failures(failed)})"
+    return "not valid:" + ("\n" if wrap else " ") + _failure_summary(failed)
 
 
 def mechanism_modes(robot, x=None, y=None, alpha=None):
@@ -837,7 +852,8 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
         if bool(sol.valid[m]):
             draw(robot, sol.q[m], x, y, alpha, ax=ax, title=f"mode {m} ({_mode_signs(m)})")
         else:
-            ax.set(title=f"mode {m}: {_why_not(robot, np.asarray(sol.failed)[m])}", xlabel=xl, ylabel=yl)
+            ax.set(xlabel=xl, ylabel=yl)
+            ax.set_title(f"mode {m}: {_why_not(robot, np.asarray(sol.failed)[m], wrap=True)}", fontsize=10)
         ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
     drawn = [ax for ax, ok in zip(fig.axes, np.asarray(sol.valid)) if ok]
     if drawn:
@@ -892,7 +908,7 @@ def explore(robot, x, y, alpha, mode=0, n=61):
     else:
         xl, yl = _xy_labels(robot, "")
         ax.set(xlabel=xl, ylabel=yl, aspect="equal",
-               title=f"mode {mode}: S = ({x:.3g}, {y:.3g}) {_why_not(robot, np.asarray(sol.failed)[mode])}")
+               title=f"mode {mode}: S = ({x:.3g}, {y:.3g}) {_why_not(robot, np.asarray(sol.failed)[mode], wrap=True)}")
         _draw_base(ax, robot)
         ax.plot(x, y, "r+", ms=12, mew=2)
     ax = fig.add_subplot(1, 3, 3)
@@ -1409,7 +1425,7 @@ def mode_workspaces(robot, alpha=np.pi / 6, n=121, n_alpha=24, ws=None):
             if _has_paths(cs):
                 drew = True
                 if len(ref_areas) > 1:
-                    title += f"\nblack line: {ws.area(ref):.3g}"
+                    title += f"\nblack line: {ws.area(ref):.3g} ({area_unit})"
         ax.set_title(title)
     what = "reach and joint limits" if robot.joint_limits is not None else "reach alone"
     line = ""
