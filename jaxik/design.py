@@ -516,7 +516,7 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
 
     >>> import jaxik
     >>> res = jaxik.design.optimize(lambda r: -jnp.sum((r.crank - 0.7) ** 2), bounds=None, starts=2, steps=50)
-    >>> [round(float(v), 3) for v in res.theta[1:3]][0]
+    >>> round(float(res.theta[1]), 3)
     0.7
     """
     if not callable(objective):
