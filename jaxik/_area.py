@@ -113,7 +113,7 @@ def _green_jvp(primals, tangents):
 def _arcs(ck, rk, cj, rj, cross, extra):
     """The arcs of every circle between its cut points: (t0, t1, tm), each (n, m), from the
     crossings with the circles j (cj (n, o, 2), rj (n, o)) where ``cross`` (n, o) and the
-    known cut angles ``extra`` (n, e)."""
+    known cut angles ``extra`` (n, e; NaN: none)."""
     n = ck.shape[0]
     v = cj - ck
     d = safe_norm(v)
@@ -124,9 +124,14 @@ def _arcs(ck, rk, cj, rj, cross, extra):
     h2 = (rk - a) * (rk + a)
     cross = cross & (d > 0) & (h2 >= 0)
     phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
-    dummy = jnp.asarray(-jnp.pi, ck.dtype)
-    cuts = jnp.where(cross[..., None], _wrap(jnp.stack([phi - off, phi + off], -1)), dummy)
-    t = jnp.sort(jnp.concatenate([cuts.reshape(n, -1), _wrap(extra), jnp.full((n, 1), dummy)], -1), axis=-1)
+    cuts = jnp.concatenate([_wrap(jnp.stack([phi - off, phi + off], -1)).reshape(n, -1), _wrap(extra)], -1)
+    real = jnp.concatenate([jnp.repeat(cross, 2, axis=-1), ~jnp.isnan(extra)], -1)
+    # Unused slots repeat a real cut (zero-length arcs), so that no artificial cut splits an arc
+    # (a sliver beside a crossing of nearly coincident circles would be misjudged); a circle
+    # without cuts is one whole arc from -pi.
+    first = jnp.min(jnp.where(real, cuts, jnp.inf), axis=-1, keepdims=True)
+    first = jnp.where(jnp.isfinite(first), first, -jnp.pi)
+    t = jnp.sort(jnp.where(real, cuts, first), axis=-1)
     t0, t1 = t, jnp.concatenate([t[:, 1:], t[:, :1] + 2 * jnp.pi], -1)
     return t0, t1, 0.5 * (t0 + t1)
 
@@ -192,7 +197,7 @@ def _platform_angle(robot, dt):
 def _limited_circles(robot, alpha):
     """Circles bounding the workspace of a robot with angle limits, at orientation alpha:
     centres (n, 2), radii (n,) and known tangent-point angles (n, 4), three circles (legs 1-3)
-    per kind of :func:`_kinds`; and the leg centres C_i = B_i - R(alpha) p_i (3, 2)."""
+    per kind of :func:`_kinds` (NaN: no known angle); and the leg centres C_i = B_i - R(alpha) p_i (3, 2)."""
     dt = alpha.dtype
     base, l1, l2 = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler))
     leg_centre = base - rotated_platform(robot, alpha)
@@ -222,8 +227,8 @@ def _limited_circles(robot, alpha):
             outer_known.append(phi)
             inner_known.append(phi + coupler_fold)
     rows = [(leg_centre, l1 + l2, outer_known), (leg_centre, jnp.abs(l1 - l2), inner_known)] + rows
-    dummy = jnp.full((3,), -jnp.pi, dt)
-    known = [jnp.stack((k + [dummy] * 4)[:4], -1) for _, _, k in rows]
+    none = jnp.full((3,), jnp.nan, dt)
+    known = [jnp.stack((k + [none] * 4)[:4], -1) for _, _, k in rows]
     return (jnp.concatenate([c for c, _, _ in rows]), jnp.concatenate([r for _, r, _ in rows]),
             jnp.concatenate(known), leg_centre)
 

@@ -76,9 +76,7 @@ def atomic_path(path, suffix=None):
     while the write is in progress, listed for :func:`remove_pending` (a signal handler's
     last resort). A symlink at ``path`` is written through: its target is replaced.
     """
-    made = _missing_folders(Path(path))
-    _PENDING_DIRS.extend(made)
-    try:
+    with _removed_if_failing(_missing_folders(Path(path))):
         path = output_target(path, create=True)
         suffix = path.suffix if suffix is None else suffix
         while True:  # the name is registered before the file exists, so no signal can orphan it
@@ -103,6 +101,16 @@ def atomic_path(path, suffix=None):
             raise
         finally:
             _PENDING.discard(tmp)
+
+
+@contextlib.contextmanager
+def _removed_if_failing(made):
+    """The folders ``made`` (about to be created, outermost first) are listed for
+    :func:`remove_pending` during the ``with`` body, and removed again where they are left
+    empty if the body fails."""
+    _PENDING_DIRS.extend(made)
+    try:
+        yield
     except BaseException:
         _remove_empty(made)
         raise
@@ -117,17 +125,8 @@ def output_folder(folder):
     """:func:`check_writable_dir` for the writes of the ``with`` body (a command's outputs): if
     the body fails, the folders created here are removed again where it left them empty (also
     by :func:`remove_pending`)."""
-    made = _missing_folders(Path(folder) / "file")
-    _PENDING_DIRS.extend(made)
-    try:
+    with _removed_if_failing(_missing_folders(Path(folder) / "file")):
         yield check_writable_dir(folder)
-    except BaseException:
-        _remove_empty(made)
-        raise
-    finally:
-        for f in made:
-            with contextlib.suppress(ValueError):
-                _PENDING_DIRS.remove(f)
 
 
 def _missing_folders(path) -> list:

@@ -58,6 +58,10 @@ def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
     if not isinstance(doc, dict):
         raise ValueError(f"{where}a robot description is a mapping, got {type(doc).__name__}")
     doc, length_unit, factor = _text_fields(doc, where)
+    for table in (v for v in doc.values() if isinstance(v, dict)):
+        misplaced = sorted(set(table) & set(_TEXT))
+        if misplaced:
+            raise ValueError(f"{where}{misplaced[0]} belongs at the top of the file, before any [table]")
     _check_numbers(doc, where)
     unit = {} if length_unit is None else {"length_unit": length_unit}
     try:
@@ -85,7 +89,16 @@ def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
         raise ValueError(f"{where}{err}") from None
     except ValueError as err:
         msg = str(err)
+        if factor == 1.0 and _looks_like_degrees(doc):
+            msg += ' (angles are radians: for degrees, put angle_unit = "deg" at the top of the file)'
         raise ValueError(msg if msg.startswith(where) else f"{where}{msg}") from None
+
+
+def _looks_like_degrees(doc: dict) -> bool:
+    """Some angle field holds a value beyond one turn: degrees, most likely."""
+    tables = [doc] + [v for v in doc.values() if isinstance(v, dict)]
+    values = [np.abs(np.asarray(t[k], np.float64)).max() for t in tables for k in ANGLE_FIELDS[:4] if k in t]
+    return bool(values) and max(values) > 2 * math.pi
 
 
 def _tomllib():

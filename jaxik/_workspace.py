@@ -6,7 +6,6 @@ import dataclasses
 import functools
 import json
 import operator
-import os
 import pickle
 import time
 import zipfile
@@ -24,7 +23,9 @@ from ._io import atomic_path
 from ._jacobians import characteristic_length, condition_of_mode, jacobian_parts, rms_terms_every_mode
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
+from . import _memory
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
+from ._memory import format_bytes
 from ._matrix3 import adjugate_det
 from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, is_traced, normalize_mode
@@ -144,22 +145,6 @@ def _check_single_robot(fn: str, robot: Manipulator) -> None:
                          "sweep them one by one")
 
 
-def _available_memory() -> Optional[int]:
-    """Bytes of memory available to a new allocation (Linux MemAvailable, else the physical
-    memory), or None when unknown."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
 #: Bytes per pose of the compiled sweep call's buffers (XLA's memory analysis on CPU, all 8
 #: modes, float64: 988 with the error maps, 163 without), with a margin.
 KERNEL_BYTES_PER_POSE = {True: 1280, False: 224}
@@ -180,20 +165,6 @@ def sweep_memory(nx: int, ny: int, na: int, nm: int, dtype=np.float64) -> int:
     isz = np.dtype(dtype).itemsize
     per_cell = na + nm * (isz + 2 * 3 * 4) + 3 * isz + 1
     return int(nx) * int(ny) * per_cell
-
-
-def _check_memory(fn: str, need: int, what: str) -> None:
-    avail = _available_memory()
-    if avail is not None and need > avail:
-        raise ValueError(f"{fn}: {what} would need about {_bytes(need)} of memory, more than the "
-                         f"{_bytes(avail)} available; use fewer points")
-
-
-def _bytes(n: int) -> str:
-    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
-        if n >= size:
-            return f"{n / size:.3g} {unit}"
-    return f"{n / 1e3:.3g} kB"
 
 
 #: Poses per block of the host-side reductions of a :class:`Workspace`'s bitmask.
@@ -452,7 +423,10 @@ def _check_joined_x(xs) -> None:
         raise ValueError("Workspace.merge: the parts' x axes do not join into one monotone axis "
                          "(strips of different sweeps' x windows?)")
     own = [_even_step(x) for x in xs if len(x) > 1]
-    if own and all(np.isfinite(own)) and np.allclose(own, own[0], rtol=GRID_STEP_RTOL, atol=0):
+    if own and all(np.isfinite(own)):
+        if not np.allclose(own, own[0], rtol=GRID_STEP_RTOL, atol=0):
+            raise ValueError(f"Workspace.merge: the parts' x axes have different steps {sorted(set(own))} "
+                             "(strips of different sweeps' x windows?)")
         if not np.isfinite(_even_step(joined)):
             raise ValueError("Workspace.merge: the parts' x axes are evenly spaced but leave gaps or overlaps "
                              "where they join (strips of different sweeps' x windows?)")
@@ -477,11 +451,11 @@ def _check_member_sizes(f, names, bad) -> None:
             raise bad(f"member {name}: {type(err).__name__}: {err}") from None
         size = int(np.prod(shape, dtype=object)) * dtype.itemsize
         if name == "meta" and size > MAX_META_BYTES:
-            raise bad(f"its metadata claims {_bytes(size)}, more than {_bytes(MAX_META_BYTES)}")
+            raise bad(f"its metadata claims {format_bytes(size)}, more than {format_bytes(MAX_META_BYTES)}")
         total += size
-    avail = _available_memory()
+    avail = _memory.host_available()
     if avail is not None and total > avail:
-        raise bad(f"its arrays claim {_bytes(total)}, more than the {_bytes(avail)} of memory available")
+        raise bad(f"its arrays claim {format_bytes(total)}, more than the {format_bytes(avail)} of memory available")
 
 
 def _check_shapes(a, bad) -> None:
@@ -713,8 +687,8 @@ def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None, kernel=None
     need = sweep_memory(rows, ny, na, len(modes), dtype)
     if kernel is not None:
         need += kernel_memory(na, *kernel)
-    _check_memory("sweep", need, f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes and the "
-                  "compiled call's buffers")
+    _memory.check_memory("sweep", need, f"the maps of a {rows} x {ny} x {na} grid in {len(modes)} modes and "
+                         "the compiled call's buffers")
     _check_orientation_span(specs[2])
     xs, ys = _axis_values("x", specs[0], True), _axis_values("y", specs[1], True)
     if strip is not None:
@@ -859,7 +833,7 @@ def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None
     y = (box[2], box[3], 241) if y is None else y
     specs = [_axis_spec(n, v) for n, v in (("x", x), ("y", y))]
     nx, ny = (_axis_size(p) for p in specs)
-    _check_memory("singularity_loci", nx * ny * LOCI_BYTES_PER_CELL, f"a {nx} x {ny} grid")
+    _memory.check_memory("singularity_loci", nx * ny * LOCI_BYTES_PER_CELL, f"a {nx} x {ny} grid")
     xs, ys = (_axis_values(n, p, True) for n, p in zip("xy", specs))
     sol = ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
              jnp.asarray(alpha), mode)

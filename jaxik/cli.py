@@ -862,7 +862,7 @@ def cmd_design(args):
     if carried:
         notes.append(f"kept from the robot designed from: {', '.join(carried)}")
     with atomic_path(out) as tmp:
-        tmp.write_text(robot_to_toml(res.robot, notes))
+        tmp.write_text(robot_to_toml(res.robot.replace(length_unit=robot.length_unit), notes))
     print(f"wrote {out}")
     return 0
 
@@ -880,12 +880,15 @@ def cmd_area(args):
     except ValueError as err:
         raise UsageError(str(err)) from None
     f32 = bool(args.float32)
+    unit = robot.length_unit or "length"
     print("# exact constant-orientation workspace: the points S every leg reaches at orientation alpha "
-          "(any working mode, within the robot's joint limits); area in length^2, perimeter in length")
-    w = 14
+          f"(any working mode, within the robot's joint limits); alpha in rad, area in {unit}^2, "
+          f"perimeter in {unit}")
+    rows = [[_fmt(v, f32) for v in vals] for vals in zip(alpha.tolist(), area.tolist(), perimeter.tolist())]
+    w = max([14] + [len(c) for r in rows for c in r])
     print(f"{'alpha':>{w}} {'area':>{w}} {'perimeter':>{w}}")
-    for a, s, p in zip(alpha.tolist(), area.tolist(), perimeter.tolist()):
-        print(" ".join(f"{_fmt(v, f32):>{w}}" for v in (a, s, p)))
+    for r in rows:
+        print(" ".join(f"{c:>{w}}" for c in r))
     return 0
 
 

@@ -20,7 +20,8 @@ from ._manipulator import MODES, Manipulator
 from ._matrix3 import adjugate_det_rows
 from ._numerics import safe_sqrt
 from ._validation import as_real, check_robot, normalize_mode
-from ._workspace import _available_memory
+from . import _memory
+from ._memory import format_bytes
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
            "budget_family", "FAMILIES", "DesignResult", "optimize", "BUDGET_RANGE", "CELL_BYTES",
@@ -39,34 +40,6 @@ IGNORED_CONSTRAINTS = ("joint_limits", "elbow_limits", "platform_joint_limits", 
 #: for task_feasibility), with a safety factor of 2. Halved in float32.
 CELL_BYTES = {"smooth_area": 256, "conditioning_index": 1312, "conditioning_index_all_modes": 4944,
               "task_feasibility": 1152}
-
-
-def _bytes(n: float) -> str:
-    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= size:
-            return f"{n / size:.3g} {unit}"
-    return f"{int(n)} bytes"
-
-
-def _memory_available() -> Optional[int]:
-    """Bytes free for a new allocation on the default device (its memory statistics on an
-    accelerator, the host's available memory on the CPU), or None when unknown."""
-    try:
-        device = jax.devices()[0]
-        if device.platform != "cpu":
-            stats = device.memory_stats() or {}
-            if "bytes_limit" in stats:
-                return int(stats["bytes_limit"]) - int(stats.get("bytes_in_use", 0))
-    except Exception:  # a backend without statistics: fall back to the host's figure
-        pass
-    return _available_memory()
-
-
-def _check_memory(fn: str, need: float, what: str, advice: str) -> None:
-    avail = _memory_available()
-    if avail is not None and need > avail:
-        raise ValueError(f"{fn}: {what} needs about {_bytes(need)} of memory, more than the {_bytes(avail)} "
-                         f"available; {advice}")
 
 
 def _refuse_constraints(robot, fn: str) -> None:
@@ -181,9 +154,9 @@ def _check_grid(fn, robot, alpha, box, n, width, mode, length=None, memory_key=N
         key = "conditioning_index_all_modes"
     scale = np.dtype(jnp.result_type(alpha.dtype, float)).itemsize / 8
     na = int(np.size(alpha))
-    _check_memory(fn, CELL_BYTES[key] * scale * n * n * na,
+    _memory.check_memory(fn, CELL_BYTES[key] * scale * n * n * na,
                   f"n={n} ({n} x {n} cells) at {na} orientation{'s' * (na > 1)} (value and gradient)",
-                  "use a smaller n or fewer orientations")
+                  "use a smaller n or fewer orientations", device=True)
     return alpha, box, n, width, mode
 
 
@@ -301,8 +274,8 @@ def task_feasibility(robot: Manipulator, poses, mode=0, kappa=None, width=0.01, 
             raise ValueError(f"{fn}: kappa must be a condition number bound > 1, got {kappa!r}")
     if length is not None:
         _positive_real(fn, "length", length)
-    _check_memory(fn, CELL_BYTES[fn] * np.dtype(poses.dtype).itemsize / 8 * poses.shape[0],
-                  f"{poses.shape[0]} poses (value and gradient)", "use fewer poses")
+    _memory.check_memory(fn, CELL_BYTES[fn] * np.dtype(poses.dtype).itemsize / 8 * poses.shape[0],
+                  f"{poses.shape[0]} poses (value and gradient)", "use fewer poses", device=True)
     return _feasibility(robot, poses, mode, width, kappa, tau, length)
 
 
@@ -470,8 +443,8 @@ def _compiled_run(objective, fam, maximize, steps, lo_j, hi_j, u0, lr):
         need = None
     if need:
         starts = u0.shape[0]
-        _check_memory("optimize", need, f"starts={starts} (about {_bytes(need / starts)} per start)",
-                      "use fewer starts")
+        _memory.check_memory("optimize", need, f"starts={starts} (about {format_bytes(need / starts)} per start)",
+                      "use fewer starts", device=True)
     return compiled
 
 
@@ -514,6 +487,7 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, C
     Returns:
       :class:`DesignResult`.
 
+    >>> import jax.numpy as jnp
     >>> import jaxik
     >>> res = jaxik.design.optimize(lambda r: -jnp.sum((r.crank - 0.7) ** 2), bounds=None, starts=2, steps=50)
     >>> round(float(res.theta[1]), 3)

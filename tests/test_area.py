@@ -337,24 +337,26 @@ def test_link_width_is_refused():
             call()
 
 
-@pytest.mark.parametrize("delta", [0.0, 1e-15, 3e-14, 1e-12, 1e-10, 1e-8, 1e-4])
-def test_nearly_coincident_annuli(delta):
-    """A platform congruent to the base near the homothetic orientation pi/6: the three leg
-    centres lie on an equilateral triangle of circumradius rho = 2 sin(delta/2) / sqrt(3), so
-    the area is pi (R^2 - r^2) - 3 sqrt(3) (R + r) rho + O(rho^2) (three discs' intersection
-    minus three discs' union, by their support functions) and its derivative in alpha is
-    -6 cos(delta/2) for delta > 0; the perimeter stays finite with a finite derivative."""
-    robot = M.symmetric(base_side=1, crank=1, coupler=0.6, platform_radius=1 / np.sqrt(3))
-    R, r, alpha = 1.6, 0.4, np.pi / 6 + delta
-    rho = 2 * np.sin(delta / 2) / np.sqrt(3)
+@pytest.mark.parametrize("delta", [0.0, 1e-15, 3e-14, 1e-12, 1e-10, 1e-8, 1e-4, -3e-14, -1e-12, -1e-10, -1e-8, -1e-4])
+@pytest.mark.parametrize("crank, coupler", [(1.0, 0.6), (0.7, 1.1)])
+def test_nearly_coincident_annuli(delta, crank, coupler):
+    """A platform congruent to the base near the homothetic orientation pi/6 (either side): the
+    three leg centres lie on an equilateral triangle of circumradius rho = 2 |sin(delta/2)| /
+    sqrt(3), so the area is pi (R^2 - r^2) - 3 sqrt(3) (R + r) rho + O(rho^2) (three discs'
+    intersection minus three discs' union, by their support functions) and its derivative in
+    alpha is -sign(delta) 3 (R + r) cos(delta/2); the perimeter stays 2 pi (R + r) to O(rho^2),
+    with a finite derivative."""
+    robot = M.symmetric(base_side=1, crank=crank, coupler=coupler, platform_radius=1 / np.sqrt(3))
+    R, r, alpha = crank + coupler, abs(crank - coupler), np.pi / 6 + delta
+    rho = 2 * abs(np.sin(delta / 2)) / np.sqrt(3)
     want = np.pi * (R * R - r * r) - 3 * np.sqrt(3) * (R + r) * rho
     area, grad = jax.value_and_grad(lambda a: jaxik.constant_orientation_area(robot, a))(jnp.float64(alpha))
-    assert abs(float(area) - want) <= 1e-12 + 10 * rho ** 2, (float(area), want)
-    if delta > 1e-13:
-        assert abs(float(grad) + 6 * np.cos(delta / 2)) <= 1e-3, float(grad)
+    assert abs(float(area) - want) <= 1e-13 * want + 10 * rho ** 2, (float(area), want)
+    if abs(delta) > 1e-13:
+        assert abs(float(grad) + np.sign(delta) * 3 * (R + r) * np.cos(delta / 2)) <= 1e-4 * (R + r), float(grad)
     p, dp = jax.value_and_grad(lambda a: jaxik.workspace_perimeter(robot, a))(jnp.float64(alpha))
-    assert np.isfinite(float(p)) and np.isfinite(float(dp))
-    assert abs(float(p) - 2 * np.pi * (R + r)) <= 1e-6
+    assert np.isfinite(float(dp))
+    assert abs(float(p) - 2 * np.pi * (R + r)) <= 1e-13 * R + 10 * rho ** 2
 
 
 def test_joint_limits_against_numpy_grid_and_full_range(rng):

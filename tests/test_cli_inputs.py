@@ -237,7 +237,7 @@ def test_design_keeps_the_fields_it_models_and_reports_library_refusals(tmp_path
     monkeypatch.setattr(jaxik, "orientation_volume", volume)
     monkeypatch.setattr(jaxik.design, "optimize", optimize)
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "r.toml").write_text("[symmetric]\ncrank = 0.9\ncoupler = 1.1\n"
+    (tmp_path / "r.toml").write_text('length_unit = "m"\n[symmetric]\ncrank = 0.9\ncoupler = 1.1\n'
                                      "joint_limits = [[-3.0, 0.5], [-1.0, 2.0], [0.0, 3.0]]\n"
                                      "joint_offsets = [0.1, -0.1, 0.05]\ntorque_limits = 2.0\nspeed_limits = 3.0\n"
                                      "elbow_limits = [[0.2, 2.9], [-2.9, 2.9], [-2.9, 2.9]]\n"
@@ -251,6 +251,7 @@ def test_design_keeps_the_fields_it_models_and_reports_library_refusals(tmp_path
         np.testing.assert_array_equal(np.asarray(getattr(got, field)), np.asarray(getattr(given, field)))
         assert all(getattr(r, field) is not None for r in seen), field
     assert np.allclose(np.asarray(got.crank) + np.asarray(got.coupler), 2.0)
+    assert got.length_unit == "m"
 
     def refuses(*a, **k):
         raise ValueError("optimize: bounds need finite lo < hi")

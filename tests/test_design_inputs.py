@@ -86,7 +86,7 @@ def test_optimize_keeps_each_starts_finite_best_where_the_objective_is_infinite_
 
 def test_optimize_refuses_more_starts_than_fit_in_memory(monkeypatch):
     """The compiled run's buffers (all starts) are counted and compared with the free memory."""
-    monkeypatch.setattr(design, "_memory_available", lambda: 100_000)
+    monkeypatch.setattr(jaxik._memory, "device_available", lambda: 100_000)
     with pytest.raises(ValueError, match=r"optimize: starts=8192 \(about .* per start\) needs about .* kB of "
                                          r"memory, more than the 100 kB available; use fewer starts"):
         design.optimize(_cheap, _family2, ((0.5, 0.5), (2.0, 1.5)), starts=8192, steps=1)
@@ -144,7 +144,7 @@ def test_grid_measures_refuse_sizes_beyond_the_free_memory(monkeypatch):
     with pytest.raises(ValueError, match=r"smooth_area: n=1000000 \(1000000 x 1000000 cells\) at 1 orientation "
                                          r"\(value and gradient\) needs about 256 TB"):
         design.smooth_area(robot, 0.0, BOX, n=10 ** 6)
-    monkeypatch.setattr(design, "_memory_available", lambda: 1_000_000)
+    monkeypatch.setattr(jaxik._memory, "device_available", lambda: 1_000_000)
     with pytest.raises(ValueError, match=r"smooth_area: n=256 .* at 2 orientations .* needs about 33.6 MB .* "
                                          r"than the 1 MB available; use a smaller n"):
         design.smooth_area(robot, jnp.array([0.0, 0.1]), BOX, n=256)

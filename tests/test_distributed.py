@@ -79,8 +79,10 @@ def test_parts_in_one_process_and_merge_errors(tmp_path, capsys):
     with pytest.raises(ValueError, match="without the error maps"):
         jaxik.Workspace.merge([strips[1], strips[2], no_maps])
     shifted = dataclasses.replace(strips[2], x=strips[2].x + 0.5)     # another sweep's x window
-    with pytest.raises(ValueError, match="x axes"):
-        jaxik.Workspace.merge([strips[1], shifted, strips[0]])
+    wider = dataclasses.replace(strips[0], x=np.linspace(1.5, 3.5, len(strips[0].x)))   # another step
+    for parts in ([strips[1], shifted, strips[0]], [strips[1], strips[2], wider]):
+        with pytest.raises(ValueError, match="x axes"):
+            jaxik.Workspace.merge(parts)
     with pytest.raises(ValueError, match="part must be"):
         jaxik.sweep(robot, part=(True, 2), **kw)
     with pytest.raises(ValueError, match="0 <= index < count"):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "jaxik"
 BASE = {"_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_interference", "_matrix3", "_legs", "_closure", "_jacobians", "_criteria",
-        "_orientation_search", "_io", "_display"}
+        "_orientation_search", "_io", "_display", "_memory", "_contour", "_units", "_config"}
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_statics", "_area", "design", "plot", "cli", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
 ALLOWED = {("_workspace", "_ik", "ik"), ("plot", "_ik", None), ("plot", "_position", None), ("plot", "_workspace", None),

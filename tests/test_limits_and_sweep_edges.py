@@ -212,7 +212,7 @@ def test_memory_is_estimated_before_allocating(monkeypatch, capsys, tmp_path):
                      chunk_poses=4096)
     maps = sum(getattr(ws, n).nbytes for n in jaxik.Workspace._ARRAYS if n not in ("x", "y", "alpha", "modes"))
     assert W.sweep_memory(30, 20, 3, 3) == maps
-    monkeypatch.setattr(W, "_available_memory", lambda: maps - 1)
+    monkeypatch.setattr(jaxik._memory, "host_available", lambda: maps - 1)
     with pytest.raises(ValueError, match="more than the"):
         jaxik.sweep(robot, x=(0, 1, 30), y=(0, 1, 20), alpha=[0.1, 0.2, 0.3], modes=[1, 4, 6])
 

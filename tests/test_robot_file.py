@@ -183,3 +183,15 @@ def test_coincident_base_points_are_relative_to_the_base(scale):
     jaxik.Manipulator.symmetric(base_side=scale, crank=1e12 * scale, coupler=1e12 * scale, platform_radius=0.3 * scale)
     with pytest.raises(ValueError, match="coincide"):
         jaxik.Manipulator([[0, 0], [scale, 0], [scale, 0]], scale, scale, np.zeros((3, 2)))
+
+
+def test_misplaced_units_and_degrees_in_a_radian_file_are_explained(tmp_path):
+    """A unit inside [symmetric] is told to move to the top; limits beyond a turn in a file
+    without angle_unit are refused with the angle_unit hint."""
+    f = tmp_path / "r.toml"
+    f.write_text('[symmetric]\ncrank = 1.0\nangle_unit = "deg"\n')
+    with pytest.raises(ValueError, match="angle_unit belongs at the top"):
+        jaxik.Manipulator.from_toml(f)
+    f.write_text("joint_limits = [[-90, 90], [-90, 90], [-90, 90]]\n[symmetric]\ncrank = 1.0\n")
+    with pytest.raises(ValueError, match='angle_unit = "deg"'):
+        jaxik.Manipulator.from_toml(f)

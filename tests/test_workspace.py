@@ -117,7 +117,7 @@ def test_memory_check_counts_the_compiled_call(monkeypatch):
     are refused before any work."""
     assert jaxik._workspace.kernel_memory(10 ** 8, 1 << 14) >= 10 ** 11
     assert jaxik._workspace.kernel_memory(36, 1 << 14) < 32 * 2 ** 20
-    monkeypatch.setattr(jaxik._workspace, "_available_memory", lambda: 24 * 10 ** 9)
+    monkeypatch.setattr(jaxik._memory, "host_available", lambda: 24 * 10 ** 9)
     with pytest.raises(ValueError, match="compiled call"):
         jaxik.sweep(jaxik.Manipulator.paper(), x=(-1, 2, 10), y=(-1, 2, 10), alpha=(-3, 3, 10 ** 8))
 
