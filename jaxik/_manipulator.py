@@ -321,7 +321,7 @@ class Manipulator:
 
     @classmethod
     def from_toml(cls, path) -> "Manipulator":
-        """Read a robot file (TOML, see the README's "Robot files"); FileNotFoundError for a
+        """Read a robot file (TOML, see docs/robot-files.md); FileNotFoundError for a
         missing file (as :meth:`jaxik.Workspace.load`), ValueError naming the file and the
         problem (malformed, unknown or missing keys, non-numbers, bad values). Top-level
         ``angle_unit = "deg"`` reads every angle field in degrees; ``length_unit = "mm"`` names

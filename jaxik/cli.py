@@ -156,7 +156,7 @@ def _resolution(text):
 def _add_robot_args(p):
     g = p.add_argument_group("robot (default: the paper robot, s = l1 = l2 = 1, l3 = 0.3; lengths in any "
                              "one unit, used for every position too)")
-    g.add_argument("--robot", metavar="TOML", help="geometry file (README.md, section 'Robot files'; "
+    g.add_argument("--robot", metavar="TOML", help="geometry file (docs/robot-files.md; "
                    "default: none)")
     g.add_argument("--base-side", type=_finite, metavar="S", help="symmetric robot: base side s, length (default 1)")
     g.add_argument("--crank", type=_finite, metavar="L1", help="symmetric robot: crank length l1 (default 1)")
@@ -1004,7 +1004,7 @@ def cmd_animate(args):
 BATCH_CHUNK = 8192
 #: Input columns (CSV header names, .npz array names) of each command.
 INPUT_COLUMNS = {"ik": ("x", "y", "alpha"), "fk": ("q1", "q2", "q3"), "position": ("x", "y")}
-#: Output columns of each command, with their kinds (see README.md, "Batch input and output").
+#: Output columns of each command, with their kinds (see docs/command-line.md).
 OUTPUT_COLUMNS = {
     "ik": (("row", "int"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("mode", "int"), ("signs", "str"),
            ("valid", "bool"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("reason", "str")),
@@ -1536,7 +1536,7 @@ def _batch_args(args, command):
 
 
 def _add_batch_args(p, columns):
-    g = p.add_argument_group("batch input and output (README.md, section 'Batch input and output')")
+    g = p.add_argument_group("batch input and output (docs/command-line.md)")
     g.add_argument("--input", metavar="FILE", help=f"solve every row of FILE: a CSV whose header names {columns} "
                    "(other columns ignored; lines before the header that are empty or start with # are comments, "
                    "after it every line is a row, empty lines only at the end; lines of at most "

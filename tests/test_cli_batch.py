@@ -269,13 +269,15 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
 
 
 def test_readme_batch_examples_are_real(tmp_path, monkeypatch, capsys):
-    """The README's batch commands run as shown (in process), with the robot file it shows."""
+    """The command-line page's batch commands run as shown (in process), with the robot file
+    that the robot-files page shows."""
     import io
     import shlex
 
-    text = (REPO / "README.md").read_text()
-    section = text.split("### Batch input and output", 1)[1].split("\n### ", 1)[0]
-    robot = [b for b in text.split("```toml\n")[1:] if "joint_offsets" in b][0].split("```", 1)[0]
+    text = (REPO / "docs" / "command-line.md").read_text()
+    section = text.split("## Batch input and output", 1)[1].split("\n## ", 1)[0]
+    files = (REPO / "docs" / "robot-files.md").read_text()
+    robot = [b for b in files.split("```toml\n")[1:] if "joint_offsets" in b][0].split("```", 1)[0]
     (tmp_path / "robot.toml").write_text(robot)
     monkeypatch.chdir(tmp_path)
     block = section.split("```console\n", 1)[1].split("```", 1)[0].splitlines()

@@ -5,6 +5,7 @@ implausible calibrations (issues 18 and 21). In process where possible (a subpro
 import argparse
 import math
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -89,7 +90,7 @@ def test_integers_and_choices_are_strict(capsys, tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
-# Help, version, README ---------------------------------------------------------------------
+# Help, version, docs -------------------------------------------------------------------------
 
 
 def test_help_texts_give_defaults_and_units(capsys):
@@ -114,11 +115,12 @@ def test_help_texts_give_defaults_and_units(capsys):
         with pytest.raises(SystemExit) as exit_:
             main([name, "--help"])
         assert exit_.value.code == 0 and "%(" not in capsys.readouterr().out
-    # The help's pointer to the README leads to a section.
+    # The help's pointers to the documentation lead to pages that exist.
     robot_help = next(a.help for a in subparsers["ik"]._actions if a.dest == "robot")
-    assert "'Robot files'" in robot_help
-    headings = [ln.lstrip("#").strip() for ln in (REPO / "README.md").read_text().splitlines() if ln.startswith("#")]
-    assert "Robot files" in headings
+    assert "docs/robot-files.md" in robot_help and (REPO / "docs" / "robot-files.md").is_file()
+    batch_help = build_parser(batch=True).format_help() + subparsers["ik"].format_help()
+    for page in set(re.findall(r"docs/[\w/-]+\.md", batch_help + robot_help)):
+        assert (REPO / page).is_file(), page
     with pytest.raises(SystemExit) as exit_:
         main(["--version"])
     assert exit_.value.code == 0 and capsys.readouterr().out == f"jaxik {jaxik.__version__}\n"

@@ -1,4 +1,4 @@
-"""The package's layering (README "Layout"): feature modules import only the base layer's
+"""The package's layering (docs/development.md): feature modules import only the base layer's
 interfaces, and no underscored name crosses a module boundary."""
 
 import ast

@@ -1,0 +1,79 @@
+"""The README's and the documentation's Python blocks run as written; the API pages name
+public objects; relative links point at files that exist."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import jaxik
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").rglob("*.md"))
+_BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
+_LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+RUNNER = textwrap.dedent("""
+    import json, os, sys, traceback
+    import matplotlib
+    matplotlib.use("Agg")
+    pages = json.loads(sys.stdin.read())
+    home = os.getcwd()
+    for name, code in pages:
+        folder = os.path.join(home, name.replace("/", "_"))
+        os.makedirs(folder)
+        os.chdir(folder)
+        try:
+            exec(compile(code, name, "exec"), {"__name__": "__main__"})
+        except BaseException:
+            print("FAILED", name)
+            traceback.print_exc()
+            sys.exit(1)
+        finally:
+            import matplotlib.pyplot as plt
+            plt.close("all")
+        print("OK", name, flush=True)
+""")
+
+
+def python_blocks(path: Path) -> list:
+    return _BLOCK.findall(path.read_text())
+
+
+def test_python_blocks_run_as_written(tmp_path):
+    """Every page's Python blocks, in order, in one fresh namespace and an empty working folder
+    per page (one process for all pages, so that compiled kernels are shared)."""
+    pages = [(str(p.relative_to(ROOT)), "\n".join(blocks)) for p in PAGES if (blocks := python_blocks(p))]
+    assert any(name == "README.md" for name, _ in pages)
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    run = subprocess.run([sys.executable, "-c", RUNNER], input=json.dumps(pages), capture_output=True, text=True,
+                         cwd=tmp_path, env=env, timeout=900)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-6000:]
+    assert run.stdout.count("OK ") == len(pages), run.stdout
+
+
+def test_api_pages_name_public_objects():
+    """Each ``::: jaxik.name`` of the API pages is a public name of jaxik (or a submodule), and
+    every public name appears on some API page (directly, or in a submodule's page)."""
+    named = set()
+    for page in (ROOT / "docs" / "api").glob("*.md"):
+        named |= set(re.findall(r"^::: jaxik\.(\w+)$", page.read_text(), re.M))
+    assert named, "no API pages"
+    assert named <= set(jaxik.__all__), sorted(named - set(jaxik.__all__))
+    modules = [getattr(jaxik, n) for n in named if n in ("design", "plot")]
+    covered = named | {n for n in jaxik.__all__ if any(n in getattr(m, "__all__", ()) for m in modules)}
+    assert set(jaxik.__all__) <= covered, sorted(set(jaxik.__all__) - covered)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_exist(page):
+    for target in _LINK.findall(page.read_text()):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue
+        path = (page.parent / target.split("#")[0]).resolve()
+        assert path.exists(), f"{page.name}: broken link {target}"
