@@ -7,7 +7,7 @@ import functools
 import itertools
 import numbers
 import warnings
-from typing import Callable, NamedTuple, Optional, Union
+from typing import Callable, NamedTuple, Union
 
 import jax
 import jax.numpy as jnp
