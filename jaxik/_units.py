@@ -19,12 +19,15 @@ def deg(value):
     0.523598775598
     >>> alpha = (jaxik.deg(-30), jaxik.deg(30), 7)   # a sweep's alpha range, in radians
     """
-    if isinstance(value, bool) or isinstance(value, (str, bytes)):
+    if value is None or isinstance(value, (bool, str, bytes)):
         raise ValueError(f"deg: expected a real number or array, got {value!r}")
     if isinstance(value, (int, float)):
         return float(value) * (math.pi / 180)
     if isinstance(value, (list, tuple)):
-        value = np.asarray(value, np.float64)
+        try:
+            value = np.asarray(value, np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"deg: expected real numbers, got {value!r}") from None
     if isinstance(value, np.ndarray):
         if value.dtype.kind not in "iuf":
             raise ValueError(f"deg: expected real numbers, got dtype {value.dtype}")

@@ -88,6 +88,6 @@ def test_deg_converts_degrees_to_radians():
     assert jaxik.deg(np.float32([30])).dtype == np.float32
     assert jaxik.deg(jnp.asarray([30], jnp.float32)).dtype == jnp.float32
     assert abs(float(jax.grad(jaxik.deg)(1.0)) - np.pi / 180) < 1e-18
-    for bad in ("30", True):
+    for bad in ("30", True, None, [1, "a"], 1 + 2j):
         with pytest.raises(ValueError, match="deg"):
             jaxik.deg(bad)
