@@ -8,6 +8,7 @@ import secrets
 import tempfile
 import stat
 from pathlib import Path
+from typing import NamedTuple
 
 #: Temporary files of the atomic writes in progress (paths as str); see :func:`remove_pending`.
 _PENDING: set = set()
@@ -171,3 +172,36 @@ def peak_rss_mb() -> float:
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+class NpyHeader(NamedTuple):
+    """The header of one array of an .npz, read without its data."""
+
+    shape: tuple
+    fortran: bool
+    dtype: object
+    claimed: int      #: bytes the header's shape and dtype take
+    stored: int       #: bytes of data the archive holds for it (uncompressed)
+
+
+def open_npy_member(zf, info):
+    """(file positioned at the data, :class:`NpyHeader`) of the .npy member ``info`` of an open
+    ZipFile; ValueError for a bad header or one whose claimed size differs from the stored
+    data (a header claiming a huge shape), before anything is allocated for the data."""
+    import numpy as np
+
+    fh = zf.open(info)
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version not in ((1, 0), (2, 0)):
+            raise ValueError(f"unsupported .npy format version {version}")
+        read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = read(fh)
+        claimed, stored = int(np.prod(shape, dtype=object)) * dtype.itemsize, info.file_size - fh.tell()
+        if claimed != stored:
+            raise ValueError(f"its header claims shape {shape} ({claimed} bytes), but the file holds {stored} "
+                             "bytes of it")
+    except BaseException:
+        fh.close()
+        raise
+    return fh, NpyHeader(shape, fortran, dtype, claimed, stored)

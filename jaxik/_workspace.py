@@ -19,7 +19,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._constraints import has_configuration_constraints, modes_ok
 from ._ik import ik
-from ._io import atomic_path
+from ._io import atomic_path, open_npy_member
 from ._jacobians import characteristic_length, condition_of_mode, jacobian_parts, rms_terms_every_mode
 from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
                     select_mode)
@@ -437,19 +437,17 @@ MAX_META_BYTES = 1 << 20
 
 
 def _check_member_sizes(f, names, bad) -> None:
-    """Read each member's .npy header (not its data) and refuse a file whose arrays would not
-    fit in the available memory, or whose metadata is larger than MAX_META_BYTES, before
-    anything is decompressed."""
+    """Read each member's .npy header (not its data) and refuse a file whose headers claim other
+    sizes than the data stored, whose arrays would not fit in the available memory, or whose
+    metadata is larger than MAX_META_BYTES, before anything is decompressed."""
     total = 0
     for name in names:
         try:
-            with f.zip.open(name + ".npy") as fh:
-                version = np.lib.format.read_magic(fh)
-                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-                shape, _, dtype = read(fh)
+            fh, head = open_npy_member(f.zip, f.zip.getinfo(name + ".npy"))
+            fh.close()
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise bad(f"member {name}: {type(err).__name__}: {err}") from None
-        size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            raise bad(f"member {name}: {err}") from None
+        size = head.claimed
         if name == "meta" and size > MAX_META_BYTES:
             raise bad(f"its metadata claims {format_bytes(size)}, more than {format_bytes(MAX_META_BYTES)}")
         total += size

@@ -1350,31 +1350,20 @@ def _open_text(path):
 def _npy_member(zf, path, name):
     """(open member, dtype, shape, Fortran order) of array ``name`` of an open .npz, its header read and
     checked against the member's stored size: nothing is allocated for the data."""
-    import numpy as np
+    from ._io import open_npy_member
 
     infos = {i.filename: i for i in zf.infolist()}
     info = infos.get(f"{name}.npy", infos.get(name))
     if info is None:
         return None
-    fh = zf.open(info)
     try:
-        version = np.lib.format.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-        else:
-            raise ValueError(f"unsupported .npy format version {version}")
-        if dtype.hasobject or dtype.kind not in "iuf":
-            raise UsageError(f"{path}: array {name} must hold real numbers, got {dtype}")
-        claimed = math.prod(shape) * dtype.itemsize
-        stored = info.file_size - fh.tell()
-        if claimed != stored:
-            raise UsageError(f"{path}: array {name}'s header claims shape {shape} ({claimed} bytes), but the "
-                             f"file holds {stored} bytes of it")
-    except BaseException:
+        fh, head = open_npy_member(zf, info)
+    except ValueError as err:
+        raise UsageError(f"{path}: array {name}: {err}") from None
+    dtype, shape, fortran = head.dtype, head.shape, head.fortran
+    if dtype.hasobject or dtype.kind not in "iuf":
         fh.close()
-        raise
+        raise UsageError(f"{path}: array {name} must hold real numbers, got {dtype}")
     return fh, dtype, shape, fortran
 
 
