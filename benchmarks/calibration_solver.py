@@ -14,13 +14,13 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 import lineax as lx  # noqa: E402
+import numpy as np  # noqa: E402
 import optimistix as optx  # noqa: E402
+from _common import alternate, block, calibration_measurements, machine, table  # noqa: E402
 
 import jaxik  # noqa: E402
 from jaxik import _calibration as C  # noqa: E402
-from _common import alternate, block, calibration_measurements, machine, table  # noqa: E402
 
 
 def main():

@@ -27,10 +27,10 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import machine, table  # noqa: E402
 from scipy.optimize import differential_evolution  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import machine, table  # noqa: E402
 
 M = jaxik.Manipulator
 ALPHA = (np.pi / 6 - np.pi / 4, np.pi / 6 + np.pi / 4)

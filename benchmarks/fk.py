@@ -20,9 +20,9 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
+from _common import add_device_option, alternate, machine, run, table, use_device  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import add_device_option, alternate, machine, run, table, use_device  # noqa: E402
 
 _SAMPLES = 2 * np.pi * np.arange(8) / 8
 

@@ -18,12 +18,23 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import (  # noqa: E402
+    add_device_option,
+    alternate,
+    alternate_rounds,
+    machine,
+    positive_int,
+    ratio_rounds,
+    run,
+    run_child,
+    steady_heap,
+    table,
+    use_device,
+)
+from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
 import jaxik  # noqa: E402
 from jaxik._io import atomic_path, output_target  # noqa: E402
-from _common import (add_device_option, alternate, alternate_rounds, machine, positive_int, ratio_rounds, run,  # noqa: E402
-                     run_child, steady_heap, table, use_device)
-from numpy_reference import ik_numpy, ik_scalar  # noqa: E402
 
 _DEVICE_RUN = r"""
 import json, sys, time

@@ -14,11 +14,11 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
+from _common import machine, table  # noqa: E402
+from numpy_reference import ik_numpy, position_error_scalar, positioning_error_numpy  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import machine, table  # noqa: E402
-from numpy_reference import ik_numpy, position_error_scalar, positioning_error_numpy  # noqa: E402
 
 
 def cobyla_point(robot, x, y, starts=(0.0,)):

@@ -15,10 +15,10 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
-
-import jaxik  # noqa: E402
 from _common import add_device_option, child_env, machine, run, run_child, table, use_device  # noqa: E402
 from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
+
+import jaxik  # noqa: E402
 
 
 def numpy_sweep(robot, xs, ys, al, error_maps, length):

@@ -17,11 +17,11 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
+from _common import alternate, calibration_measurements, machine, table  # noqa: E402
+from numpy_reference import closure_residuals_numpy, fk_path_numpy, path_rates_numpy  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import jaxik  # noqa: E402
-from _common import alternate, calibration_measurements, machine, table  # noqa: E402
-from numpy_reference import closure_residuals_numpy, fk_path_numpy, path_rates_numpy  # noqa: E402
 
 
 def circles(n_paths, n_samples, rng):

@@ -100,13 +100,27 @@ def __dir__():
 
 
 if TYPE_CHECKING:  # static analysers see the names directly
-    from ._manipulator import Manipulator as Manipulator
-    from ._manipulator import elbows as elbows
-    from ._manipulator import platform_vertices as platform_vertices
-    from ._manipulator import MODES as MODES
+    from . import design as design
+    from . import plot as plot
+    from ._area import annulus_circles as annulus_circles
+    from ._area import constant_orientation_area as constant_orientation_area
+    from ._area import orientation_volume as orientation_volume
+    from ._area import workspace_perimeter as workspace_perimeter
+    from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
+    from ._calibration import Calibration as Calibration
+    from ._calibration import calibrate as calibrate
+    from ._config import enable_x64 as enable_x64
+    from ._constraints import Failure as Failure
+    from ._constraints import failure_names as failure_names
+    from ._criteria import CRITERIA as CRITERIA
+    from ._fk import FKSolution as FKSolution
+    from ._fk import TrackResult as TrackResult
+    from ._fk import fk as fk
+    from ._fk import fk_track as fk_track
     from ._ik import IKSolution as IKSolution
     from ._ik import closure_residual as closure_residual
     from ._ik import ik as ik
+    from ._interference import passive_joint_angles as passive_joint_angles
     from ._jacobians import POSITIONING_ERRORS as POSITIONING_ERRORS
     from ._jacobians import Singularity as Singularity
     from ._jacobians import characteristic_length as characteristic_length
@@ -114,40 +128,14 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._jacobians import jacobians as jacobians
     from ._jacobians import positioning_error as positioning_error
     from ._jacobians import singularity as singularity
-    from ._workspace import Workspace as Workspace
-    from ._workspace import grid_axis as grid_axis
-    from ._workspace import SingularityLoci as SingularityLoci
-    from ._workspace import singularity_loci as singularity_loci
-    from ._workspace import sweep as sweep
-    from ._criteria import CRITERIA as CRITERIA
+    from ._manipulator import MODES as MODES
+    from ._manipulator import Manipulator as Manipulator
+    from ._manipulator import elbows as elbows
+    from ._manipulator import platform_vertices as platform_vertices
+    from ._orientation_search import chain_orientations as chain_orientations
     from ._position import RULES as RULES
     from ._position import PositionSolution as PositionSolution
-    from ._orientation_search import chain_orientations as chain_orientations
     from ._position import ik_position as ik_position
-    from ._fk import FKSolution as FKSolution
-    from ._fk import TrackResult as TrackResult
-    from ._fk import fk as fk
-    from ._fk import fk_track as fk_track
-    from ._trajectory import JointPath as JointPath
-    from ._trajectory import PosePath as PosePath
-    from ._trajectory import PositionPath as PositionPath
-    from ._trajectory import fk_path as fk_path
-    from ._trajectory import ik_path as ik_path
-    from ._trajectory import position_path as position_path
-    from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
-    from ._calibration import Calibration as Calibration
-    from ._calibration import calibrate as calibrate
-    from . import design as design
-    from . import plot as plot
-    from ._area import annulus_circles as annulus_circles
-    from ._area import constant_orientation_area as constant_orientation_area
-    from ._area import orientation_volume as orientation_volume
-    from ._area import workspace_perimeter as workspace_perimeter
-    from ._workspace import default_box as default_box
-    from ._workspace import sweep_memory as sweep_memory
-    from .design import DesignResult as DesignResult
-    from ._constraints import Failure as Failure
-    from ._constraints import failure_names as failure_names
     from ._statics import ActuatorMaps as ActuatorMaps
     from ._statics import ActuatorUsage as ActuatorUsage
     from ._statics import Ellipses as Ellipses
@@ -157,6 +145,18 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._statics import ellipses as ellipses
     from ._statics import joint_torques as joint_torques
     from ._statics import pose_torques as pose_torques
-    from ._interference import passive_joint_angles as passive_joint_angles
+    from ._trajectory import JointPath as JointPath
+    from ._trajectory import PosePath as PosePath
+    from ._trajectory import PositionPath as PositionPath
+    from ._trajectory import fk_path as fk_path
+    from ._trajectory import ik_path as ik_path
+    from ._trajectory import position_path as position_path
     from ._units import deg as deg
-    from ._config import enable_x64 as enable_x64
+    from ._workspace import SingularityLoci as SingularityLoci
+    from ._workspace import Workspace as Workspace
+    from ._workspace import default_box as default_box
+    from ._workspace import grid_axis as grid_axis
+    from ._workspace import singularity_loci as singularity_loci
+    from ._workspace import sweep as sweep
+    from ._workspace import sweep_memory as sweep_memory
+    from .design import DesignResult as DesignResult

@@ -174,7 +174,7 @@ def _kinds(robot) -> list:
     return kinds
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _tangent_pairs(kinds: tuple) -> np.ndarray:
     """(n, n - 1) bool over (circle k, its others): tangent by construction (an outer or inner
     circle and a crank- or platform-limit circle of one leg, at the stretched or folded limit

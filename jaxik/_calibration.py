@@ -4,19 +4,18 @@
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import ArrayLike, Float
 
 from ._closure import loop_residuals
+from ._display import result_repr
 from ._manipulator import OPTIONAL, Manipulator
 from ._numerics import JOINT_LIMIT_MAX, calibration_xtol, float_dtype, wrap_angle
 from ._validation import as_real, check_robot
-from ._display import result_repr
 
 #: With positions only: rounds of starting the orientations again from the estimate.
 RESEED_ROUNDS = 3
@@ -57,7 +56,7 @@ class Calibration(NamedTuple):
     singular_values: jax.Array
     iterations: int
     converged: bool
-    alpha: Optional[jax.Array] = None
+    alpha: jax.Array | None = None
 
     __repr__ = result_repr
 
@@ -196,7 +195,7 @@ class _Data(NamedTuple):
     pose: np.ndarray
     offsets: np.ndarray
     groups: tuple
-    u1: Optional[np.ndarray]
+    u1: np.ndarray | None
     n_params: int
     dtype: np.dtype
     xtol: float

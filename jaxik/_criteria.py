@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import functools
-from typing import Callable, NamedTuple, Optional
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ._jacobians import (characteristic_length, condition_from_rows, jacobian_parts, positioning_error_from_rows,
-                         rms_every_mode)
+from ._jacobians import (
+    characteristic_length,
+    condition_from_rows,
+    jacobian_parts,
+    positioning_error_from_rows,
+    rms_every_mode,
+)
 from ._manipulator import joint_readings
 from ._matrix3 import cross, diag_of, rows_of
 from ._numerics import wrap_angle
@@ -119,8 +125,8 @@ class Criterion(NamedTuple):
     share work (else None)."""
 
     on_configuration: Callable
-    from_rows: Optional[Callable] = None
-    every_mode: Optional[Callable] = None
+    from_rows: Callable | None = None
+    every_mode: Callable | None = None
 
 
 def resolve_criterion(criterion, robot, fn="ik_position") -> Criterion:

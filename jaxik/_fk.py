@@ -42,17 +42,36 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
-from jaxtyping import Array, ArrayLike, Bool, Float
-
-from ._closure import (closure_legs, closure_lengths, closure_rows, closure_sq, default_closure_tol, elbow_lists,
-                       max_closure, newton, robot_size)
-from ._display import result_repr
+from ._closure import (
+    closure_legs,
+    closure_rows,
+    closure_sq,
+    default_closure_tol,
+    elbow_lists,
+    max_closure,
+    newton,
+    robot_size,
+)
 from ._constraints import configuration_failures
+from ._display import result_repr
 from ._manipulator import OPTIONAL, Manipulator, crank_angles
 from ._matrix3 import adjugate_det_rows, solve3
-from ._numerics import (AMBIGUOUS_ROW, LINE_SINE, PAIR_GAP, RANGE_RATIO, SELF_MOTION_ULPS, UNCERTAIN_SQRT_EPS,
-                        UNIT_CIRCLE_BAND, WIDE_RATIO, eps, same_root_tol, sincos_cephes, wrap_angle)
+from ._numerics import (
+    AMBIGUOUS_ROW,
+    LINE_SINE,
+    PAIR_GAP,
+    RANGE_RATIO,
+    SELF_MOTION_ULPS,
+    UNCERTAIN_SQRT_EPS,
+    UNIT_CIRCLE_BAND,
+    WIDE_RATIO,
+    eps,
+    same_root_tol,
+    sincos_cephes,
+    wrap_angle,
+)
 from ._validation import as_real, prepare_joints
 
 N_SOLUTIONS = 6

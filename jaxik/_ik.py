@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -12,12 +12,12 @@ from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import loop_residuals
 from ._constraints import Failure, has_configuration_constraints
+from ._display import result_repr
 from ._interference import mode_failures
 from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._numerics import with_fast_sincos
 from ._validation import check_robot, normalize_mode, prepare_configuration, prepare_pose
-from ._display import result_repr
 
 __all__ = ["MODES", "IKSolution", "ik", "closure_residual"]
 
@@ -42,9 +42,9 @@ class IKSolution(NamedTuple):
 
     q: Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]
     valid: Bool[Array, "*batch 8"] | Bool[Array, "*batch"]
-    elbow: Optional[Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"]]
+    elbow: Float[Array, "*batch 8 3"] | Float[Array, "*batch 3"] | None
     margin: Float[Array, "*batch 3"]
-    failed: Optional[UInt8[Array, "*batch 8 3"] | UInt8[Array, "*batch 3"]] = None
+    failed: UInt8[Array, "*batch 8 3"] | UInt8[Array, "*batch 3"] | None = None
 
     __repr__ = result_repr
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
-import tempfile
 import stat
+import tempfile
 from pathlib import Path
 from typing import NamedTuple
 

@@ -8,15 +8,13 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-
 from jaxtyping import Array, ArrayLike, Float
 
+from ._display import result_repr
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, rotated_platform
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
 from ._numerics import horner, pow2_scale, safe_sqrt
 from ._validation import prepare_configuration
-from ._display import result_repr
 
 
 def _configuration(robot, q, x, y, alpha, fn):

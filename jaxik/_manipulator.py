@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -138,14 +138,14 @@ class Manipulator:
     crank: np.ndarray
     coupler: np.ndarray
     platform: np.ndarray
-    joint_limits: Optional[np.ndarray] = None
-    joint_offsets: Optional[np.ndarray] = None
-    elbow_limits: Optional[np.ndarray] = None
-    platform_joint_limits: Optional[np.ndarray] = None
-    link_width: Optional[np.ndarray] = None
-    torque_limits: Optional[np.ndarray] = None
-    speed_limits: Optional[np.ndarray] = None
-    length_unit: Optional[str] = None
+    joint_limits: np.ndarray | None = None
+    joint_offsets: np.ndarray | None = None
+    elbow_limits: np.ndarray | None = None
+    platform_joint_limits: np.ndarray | None = None
+    link_width: np.ndarray | None = None
+    torque_limits: np.ndarray | None = None
+    speed_limits: np.ndarray | None = None
+    length_unit: str | None = None
 
     def __init__(self, base, crank, coupler, platform, joint_limits=None, *, joint_offsets=None,
                  elbow_limits=None, platform_joint_limits=None, link_width=None, torque_limits=None,
@@ -259,7 +259,7 @@ class Manipulator:
         return cls.symmetric(base_side=1.0, crank=1.0, coupler=1.0, platform_radius=0.3)
 
     @staticmethod
-    def stack(robots: Sequence["Manipulator"]) -> "Manipulator":
+    def stack(robots: Sequence[Manipulator]) -> Manipulator:
         """Stack robots along a new leading axis, for ``jax.vmap`` over designs."""
         robots = list(robots)
         if not robots:
@@ -277,7 +277,7 @@ class Manipulator:
     def dtype(self):
         return jnp.result_type(self.crank)
 
-    def astype(self, dtype) -> "Manipulator":
+    def astype(self, dtype) -> Manipulator:
         return jax.tree.map(lambda v: jnp.asarray(v, dtype), self)
 
     def elbows(self, q):
@@ -288,7 +288,7 @@ class Manipulator:
         """Platform vertices a_i = S + R(alpha) p_i for broadcast x, y, alpha -> (*batch, 3, 2)."""
         return platform_vertices(self, x, y, alpha)
 
-    def replace(self, **changes) -> "Manipulator":
+    def replace(self, **changes) -> Manipulator:
         """A copy with some fields changed (validated like the constructor); ``None`` removes
         an optional field. Works on traced values (shapes checked only)."""
         unknown = set(changes) - set(_LEAVES) - {"length_unit"}
@@ -311,7 +311,7 @@ class Manipulator:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Manipulator":
+    def from_dict(cls, d: dict) -> Manipulator:
         """A robot from a plain mapping: the keys of :meth:`to_dict`, or one ``symmetric`` table
         holding :meth:`symmetric`'s arguments (optional fields may sit inside it or beside it).
         Unknown or missing keys raise a ValueError naming them."""
@@ -320,7 +320,7 @@ class Manipulator:
         return robot_from_dict(d)
 
     @classmethod
-    def from_toml(cls, path) -> "Manipulator":
+    def from_toml(cls, path) -> Manipulator:
         """Read a robot file (TOML, see docs/robot-files.md); FileNotFoundError for a
         missing file (as :meth:`jaxik.Workspace.load`), ValueError naming the file and the
         problem (malformed, unknown or missing keys, non-numbers, bad values). Top-level

@@ -4,10 +4,9 @@ one check that refuses a run before it allocates."""
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 
-def host_available() -> Optional[int]:
+def host_available() -> int | None:
     """Bytes of host memory available to a new allocation (Linux MemAvailable, else the
     physical memory), or None when unknown."""
     try:
@@ -23,7 +22,7 @@ def host_available() -> Optional[int]:
         return None
 
 
-def device_available() -> Optional[int]:
+def device_available() -> int | None:
     """Bytes free on the default device (its memory statistics on an accelerator; the host's
     available memory on the CPU), or None when unknown."""
     try:

@@ -6,7 +6,8 @@ and the paths of :func:`jaxik.position_path`."""
 from __future__ import annotations
 
 import functools
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp

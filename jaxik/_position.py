@@ -4,17 +4,16 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int8
 
 from ._criteria import resolve_criterion
+from ._display import result_repr
 from ._manipulator import Manipulator, joint_readings
 from ._numerics import HOST_REACH_MARGIN_ULPS, SINCOS_LIMIT, sincos_cephes, sincos_xla
 from ._orientation_search import N_NEWTON, N_SCAN, Points, SearchConfig, solve_block
 from ._validation import check_robot, is_traced, normalize_mode, point_dtype
-from ._display import result_repr
 
 #: Which rule produced a configuration (``PositionSolution.rule`` indexes this).
 RULES = ("optimal", "crank", "hold")

@@ -19,7 +19,7 @@ tau_i = B_ii lambda_i is that force's moment about the base joint B_i.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -27,13 +27,13 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ._constraints import configuration_failures, has_configuration_constraints
+from ._display import result_repr
 from ._jacobians import jacobian_parts
 from ._legs import LegTerms, branch_angles, leg_geometry, leg_row, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles
 from ._matrix3 import adjugate_det_rows, diag_of, rows_of
 from ._numerics import safe_atan2, safe_sqrt
 from ._validation import as_real, check_robot, normalize_mode, prepare_configuration, prepare_path, prepare_pose
-from ._display import result_repr
 
 
 class PoseTorques(NamedTuple):
@@ -93,14 +93,14 @@ class ActuatorUsage(NamedTuple):
     Ratios are NaN at invalid samples and inf at singular ones.
     """
 
-    q_dot: Optional[Float[Array, "*batch T 3"]]
-    torque: Optional[Float[Array, "*batch T 3"]]
-    speed_ratio: Optional[Float[Array, "*batch T 3"]]
-    torque_ratio: Optional[Float[Array, "*batch T 3"]]
+    q_dot: Float[Array, "*batch T 3"] | None
+    torque: Float[Array, "*batch T 3"] | None
+    speed_ratio: Float[Array, "*batch T 3"] | None
+    torque_ratio: Float[Array, "*batch T 3"] | None
     valid: Bool[Array, "*batch T"]
     within: Bool[Array, "*batch T"]
-    worst_speed: Optional[Float[Array, "*batch"]]
-    worst_torque: Optional[Float[Array, "*batch"]]
+    worst_speed: Float[Array, "*batch"] | None
+    worst_torque: Float[Array, "*batch"] | None
 
     __repr__ = result_repr
 
@@ -400,7 +400,7 @@ def _actuator_usage(robot, pose, pose_dot, wrench, plus, rates, loads):
 
 
 def actuator_usage(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode,
-                   pose_dot: Optional[ArrayLike] = None, wrench: Optional[ArrayLike] = None) -> ActuatorUsage:
+                   pose_dot: ArrayLike | None = None, wrench: ArrayLike | None = None) -> ActuatorUsage:
     """Where a path needs more than the actuators' speed or torque limits.
 
     The arguments are those of :func:`jaxik.ik_path` (pose (*batch, T, 3), mode, pose_dot of

@@ -10,26 +10,33 @@ which lies in (-pi, pi]), so consecutive samples never differ by a spurious 2 pi
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from jaxtyping import Array, ArrayLike, Bool, Float, Int8
+from jaxtyping import ArrayLike, Float
 
 from ._closure import default_closure_tol, elbow_lists, max_closure, newton
-from ._constraints import configuration_ok
+from ._constraints import configuration_failures, configuration_ok
 from ._criteria import resolve_criterion
+from ._display import result_repr
 from ._jacobians import characteristic_length, forward_jacobian_det
 from ._legs import branch_angles, leg_row, leg_terms, select_mode
-from ._constraints import configuration_failures
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
 from ._matrix3 import adjugate_det_rows
 from ._numerics import STEP_MISMATCH, sincos_cephes, with_fast_sincos, wrap_angle
-from ._orientation_search import N_NEWTON, N_SCAN, Points, Runs, SearchConfig, configuration_at, position_costs, solve_block
+from ._orientation_search import (
+    N_NEWTON,
+    N_SCAN,
+    Points,
+    Runs,
+    SearchConfig,
+    configuration_at,
+    position_costs,
+    solve_block,
+)
 from ._validation import check_robot, normalize_mode, point_dtype, prepare_path
-from ._display import result_repr
 
 
 class JointPath(NamedTuple):
@@ -48,8 +55,8 @@ class JointPath(NamedTuple):
 
     q: jax.Array
     valid: jax.Array
-    q_dot: Optional[jax.Array]
-    q_ddot: Optional[jax.Array]
+    q_dot: jax.Array | None
+    q_ddot: jax.Array | None
     type2_crossing: jax.Array
 
     __repr__ = result_repr
@@ -185,8 +192,8 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
                      _crossings(det, valid, order))
 
 
-def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: Optional[ArrayLike] = None,
-            pose_ddot: Optional[ArrayLike] = None) -> JointPath:
+def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: ArrayLike | None = None,
+            pose_ddot: ArrayLike | None = None) -> JointPath:
     """Joint path of a pose path in one working mode, with joint rates and accelerations.
 
     pose: (*batch, T, 3) samples (x, y, alpha) of the path; pose_dot, pose_ddot (optional,

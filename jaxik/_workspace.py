@@ -10,26 +10,35 @@ import pickle
 import time
 import zipfile
 import zlib
-from typing import NamedTuple, Optional, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from . import _memory
 from ._constraints import has_configuration_constraints, modes_ok
+from ._display import describe, result_repr
 from ._ik import ik
 from ._io import atomic_path, open_npy_member
 from ._jacobians import characteristic_length, condition_of_mode, jacobian_parts, rms_terms_every_mode
-from ._legs import (LegTerms, angle_of_pseudo, branch_angles, branch_rows, branch_vectors, leg_geometry, pseudo_angle,
-                    select_mode)
-from . import _memory
+from ._legs import (
+    LegTerms,
+    angle_of_pseudo,
+    branch_angles,
+    branch_rows,
+    branch_vectors,
+    leg_geometry,
+    pseudo_angle,
+    select_mode,
+)
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
-from ._memory import format_bytes
 from ._matrix3 import adjugate_det
+from ._memory import format_bytes
 from ._numerics import GRID_STEP_RTOL, with_fast_sincos
 from ._validation import check_robot, is_traced, normalize_mode
-from ._display import describe, result_repr
 
 
 def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
@@ -206,7 +215,7 @@ class Workspace:
     best_cond: np.ndarray
     length: float = 1.0
     seconds: float = 0.0
-    part: Optional[tuple] = None
+    part: tuple | None = None
 
     _ARRAYS = ("x", "y", "alpha", "modes", "reachable", "alpha_share", "q_min", "q_max",
                "best_error", "best_alpha", "best_mode", "best_cond")
@@ -266,16 +275,16 @@ class Workspace:
             raise ValueError(f"mode {mode!r} was not swept (modes: {self.modes.tolist()})")
         return int(hits[0])
 
-    def constant_orientation(self, k: int, mode: Optional[int] = None) -> np.ndarray:
+    def constant_orientation(self, k: int, mode: int | None = None) -> np.ndarray:
         """(nx, ny) bool: reachable at alpha[k] in ``mode`` (None: in some swept mode)."""
         mask = np.uint8(0xFF if mode is None else 1 << self._mode_index(mode))
         return (self.reachable[:, :, k] & mask) != 0
 
-    def maximal(self, mode: Optional[int] = None) -> np.ndarray:
+    def maximal(self, mode: int | None = None) -> np.ndarray:
         """(nx, ny) bool: reachable for some swept alpha."""
         return self._reduce_bits(mode, np.any)
 
-    def dexterous(self, mode: Optional[int] = None) -> np.ndarray:
+    def dexterous(self, mode: int | None = None) -> np.ndarray:
         """(nx, ny) bool: reachable for every swept alpha (mode None: switching modes allowed)."""
         return self._reduce_bits(mode, np.all)
 
@@ -321,7 +330,7 @@ class Workspace:
                 np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays)
 
     @classmethod
-    def load(cls, path) -> "Workspace":
+    def load(cls, path) -> Workspace:
         """Read a file written by :meth:`save`. A missing or unreadable path raises OSError
         (FileNotFoundError, ...); a file that is not a complete jaxik workspace, ValueError."""
         bad = lambda why: _NotWorkspace(f"{path}: not a jaxik workspace file ({why})")
@@ -360,7 +369,7 @@ class Workspace:
         return cls(robot, **arrays, length=length, seconds=seconds, part=part)
 
     @classmethod
-    def merge(cls, parts: Sequence["Workspace"]) -> "Workspace":
+    def merge(cls, parts: Sequence[Workspace]) -> Workspace:
         """The whole sweep from the strips of a sweep split over processes (any order): every
         strip of one split, of one robot, y, alpha, modes, length and dtypes. The maps are
         the strips' rows one after another, so they equal a one-process sweep's exactly;
@@ -574,7 +583,7 @@ DEFAULT_CELLS = 200
 
 
 def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
-          modes: Optional[Sequence[int]] = None, error_maps: bool = True, chunk_poses: Optional[int] = None,
+          modes: Sequence[int] | None = None, error_maps: bool = True, chunk_poses: int | None = None,
           devices=None, progress: bool = False, length=None, dtype=None, part=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 

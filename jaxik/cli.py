@@ -16,7 +16,6 @@ import zipfile
 import zlib
 from pathlib import Path
 
-
 #: jaxik.CALIBRATION_PARAMETERS, spelled out so that building the parser imports no JAX.
 CALIBRATION_GROUPS = ("base", "crank", "coupler", "platform", "offsets")
 
@@ -377,6 +376,7 @@ def _output_file(name, suffix) -> Path:
 
 def cmd_sweep(args):
     import jaxik
+
     from ._workspace import default_box
 
     if args.alpha[1] - args.alpha[0] > 2 * math.pi * (1 + 1e-12):
@@ -678,6 +678,7 @@ def cmd_calibrate(args):
     import numpy as np
 
     import jaxik
+
     from ._io import atomic_path
 
     robot = load_robot(args)
@@ -790,6 +791,7 @@ def cmd_design(args):
     import numpy as np
 
     import jaxik
+
     from ._io import atomic_path
 
     robot = load_robot(args)

@@ -7,21 +7,22 @@ import functools
 import itertools
 import numbers
 import warnings
-from typing import Callable, NamedTuple, Union
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
+from . import _memory
 from ._jacobians import characteristic_length
 from ._legs import leg, leg_row, leg_terms
 from ._manipulator import MODES, Manipulator
 from ._matrix3 import adjugate_det_rows
+from ._memory import format_bytes
 from ._numerics import safe_sqrt
 from ._validation import as_real, check_robot, normalize_mode
-from . import _memory
-from ._memory import format_bytes
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
            "budget_family", "FAMILIES", "DesignResult", "optimize", "BUDGET_RANGE", "CELL_BYTES",
@@ -448,7 +449,7 @@ def _compiled_run(objective, fam, maximize, steps, lo_j, hi_j, u0, lr):
     return compiled
 
 
-def optimize(objective: Callable[[Manipulator], jax.Array], family: Union[str, Callable] = "symmetric",
+def optimize(objective: Callable[[Manipulator], jax.Array], family: str | Callable = "symmetric",
              bounds=None, *, maximize: bool = True, starts: int = 16, steps: int = 200,
              learning_rate: float = 0.05, seed: int = 0, init=None) -> DesignResult:
     """Maximise (or minimise) ``objective(family(theta))`` over the box ``bounds``.

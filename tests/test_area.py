@@ -4,11 +4,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from area_reference import equilateral_three_discs, lens_area, slice_area
+from helpers import assert_close, random_geometry
 from jax.flatten_util import ravel_pytree
 
 import jaxik
-from area_reference import equilateral_three_discs, lens_area, slice_area
-from helpers import assert_close, random_geometry
 
 M = jaxik.Manipulator
 _batched = jax.jit(jax.vmap(jaxik.constant_orientation_area))

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 from scipy.optimize import least_squares
 
 import jaxik
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 GROUPS = ("base", "crank", "coupler", "platform")
 

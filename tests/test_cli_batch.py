@@ -12,9 +12,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from test_cli import calibration_data, main_in_process
 
 import jaxik
-from test_cli import calibration_data, main_in_process
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(REPO))

@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_close
 
 import jaxik
-from helpers import assert_close
 
 M = jaxik.Manipulator
 
@@ -157,6 +157,7 @@ def test_inverse_condition_matches_numpy_frobenius_condition(rng):
     """1 / kappa_F from the IK leg terms against |D J|_F |(D J)^-1|_F / 3 from jaxik.jacobians
     and NumPy, random robots, poses and modes."""
     from helpers import random_geometry
+
     from jaxik.design import _leg_quantities, inverse_condition
 
     checked = 0

@@ -3,7 +3,6 @@ every axis and colorbar is labelled with a unit. Rendered at a small resolution 
 
 import itertools
 
-import numpy as np
 import pytest
 from matplotlib.text import Text
 

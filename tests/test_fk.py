@@ -2,11 +2,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-import jaxik
 from fk_reference import scan_solutions
 from helpers import angle_diff, constructed_configuration, mode_index, random_geometry
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import jaxik
 
 seeds = st.integers(0, 2**32 - 1)
 

@@ -4,11 +4,11 @@ platform triangles, self-motions. Each case is built around a known pose on a ra
 the pose must come back (and, where the independent scan applies, every mode it finds)."""
 
 import numpy as np
+from fk_reference import scan_solutions
+from helpers import angle_diff
 
 import jaxik
 from jaxik._numerics import RANGE_RATIO
-from fk_reference import scan_solutions
-from helpers import angle_diff
 
 
 def rot(a):

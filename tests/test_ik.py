@@ -3,11 +3,12 @@ import jax.numpy as jnp
 import mpmath
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index, random_geometry
+from hypothesis import given
+from hypothesis import strategies as st
 from jax.test_util import check_grads
 
 import jaxik
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index, random_geometry
 
 seeds = st.integers(0, 2**32 - 1)
 

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import angle_diff, constructed_configuration, mode_index, random_geometry
 from matplotlib.path import Path
 from scipy.spatial.distance import cdist
 
@@ -14,7 +15,6 @@ import jaxik._ik as ik_module
 import jaxik._interference as I
 from jaxik import Failure
 from jaxik._constraints import configuration_failures
-from helpers import angle_diff, constructed_configuration, mode_index, random_geometry
 
 TWO_PI = 2 * np.pi
 N_SAMPLES = 200  # points per link in the brute-force distances
@@ -363,8 +363,9 @@ def test_gradients_finite_with_constraints():
 def test_mode_workspaces_figure(constrained):
     """plot.mode_workspaces: 8 panels whose titles carry each mode's areas (which differ), no
     overlapping or clipped text, every axis labelled with a unit."""
-    from jaxik import plot
     from test_figures_layout import _labelled, layout_problems
+
+    from jaxik import plot
 
     _, robot, ws = constrained
     fig = plot.mode_workspaces(robot, alpha=float(ws.alpha[3]), ws=ws)

@@ -2,10 +2,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index, random_geometry
+from hypothesis import given
+from hypothesis import strategies as st
 
 import jaxik
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index, random_geometry
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -176,7 +177,8 @@ def test_largest_eigenvalue_against_eigvalsh_over_scales(dtype):
 def test_closed_form_condition_on_robot_configurations():
     """On the configurations the crank rule picks for cond (random robots): the closed form
     against singularity()'s SVD; the trigonometric eigenvalues alone gave up to 5e-8 here."""
-    from jaxik._jacobians import characteristic_length, condition_closed_form, jacobian_parts as _jacobians
+    from jaxik._jacobians import characteristic_length, condition_closed_form
+    from jaxik._jacobians import jacobian_parts as _jacobians
     rng = np.random.default_rng(5)
     checked = 0
     closed_form = jax.jit(lambda *v: condition_closed_form(*_jacobians(*v), characteristic_length(v[0])))

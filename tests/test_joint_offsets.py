@@ -3,9 +3,9 @@ constraint flags: random non-symmetric robots with offsets and limits."""
 
 import jax.numpy as jnp
 import numpy as np
+from helpers import angle_diff, constructed_configuration
 
 import jaxik
-from helpers import angle_diff, constructed_configuration
 
 OFFSETS = np.array([0.7, -2.9, 1.3])
 

@@ -7,12 +7,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import disc_intersection_area, random_geometry
 
 import jaxik
 import jaxik._workspace as W
 from jaxik import cli
 from jaxik._legs import within_limits
-from helpers import disc_intersection_area, random_geometry
 
 TWO_PI = 2 * np.pi
 SMALL = dict(alpha=[0.7], error_maps=False, chunk_poses=4096)  # one compiled sweep shape for most tests

@@ -2,9 +2,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import angle_diff, random_geometry
 
 import jaxik
-from helpers import angle_diff, random_geometry
 
 
 def brute_force(robot, x, y, n_alpha=4000, kind="rms"):
@@ -387,7 +387,9 @@ def _newton_reference(left, span, w, t, yy, u0, c0, n_newton):
 def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
     # The kernel steps the runs N_KEPT at a time so that both phases share one compiled step;
     # this checks the grouping, the choice of the kept runs and the returned order.
-    from jaxik._orientation_search import Costs as _Costs, Runs as _Runs, _newton_on_bracket
+    from jaxik._orientation_search import Costs as _Costs
+    from jaxik._orientation_search import Runs as _Runs
+    from jaxik._orientation_search import _newton_on_bracket
 
     rng = np.random.default_rng(n_newton)
     n_points, n = 3, 16

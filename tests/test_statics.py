@@ -7,10 +7,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 import jaxik
 from jaxik import plot
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 N_DIRECTIONS = 4096
 PHI = np.linspace(0, 2 * np.pi, N_DIRECTIONS, endpoint=False)

@@ -2,9 +2,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 import jaxik
-from helpers import angle_diff, assert_close, constructed_configuration, mode_index
 
 
 def loop_path(pose0, t, r=0.02, turn=0.1):

@@ -7,9 +7,9 @@ import textwrap
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import disc_intersection_area
 
 import jaxik
-from helpers import disc_intersection_area
 
 
 @pytest.mark.parametrize("limits", [[[-3, 3], [-2, 2.5], [-3.1, 3.1]], None])  # per-mode / shared-branch paths
