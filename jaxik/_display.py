@@ -43,10 +43,9 @@ def result_repr(self) -> str:
 
 def robot_repr(robot) -> str:
     """repr of a Manipulator: its geometry and the optional fields that are set; small arrays in
-    full (a single robot), stacked or traced ones by shape."""
-    from ._manipulator import OPTIONAL
-
-    names = ("base", "crank", "coupler", "platform") + tuple(n for n in OPTIONAL if getattr(robot, n) is not None)
+    full (a single robot), stacked or traced ones by shape. The names come from the robot
+    (``robot.GEOMETRY``, ``robot.OPTIONAL``), so this module imports nothing of the mechanism."""
+    names = tuple(robot.GEOMETRY) + tuple(n for n in robot.OPTIONAL if getattr(robot, n) is not None)
 
     def show(v):
         try:

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._constraints import Failure
+from ._failure import Failure
 from ._numerics import safe_sqrt
 
 

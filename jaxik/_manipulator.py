@@ -10,7 +10,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._display import robot_repr
 from ._numerics import JOINT_LIMIT_MAX, float_dtype, wrap_angle
+from ._robot_file import read_toml, robot_from_dict, write_toml
 
 _GEOMETRY = ("base", "crank", "coupler", "platform")
 #: Optional per-leg properties of a built robot (None: not modelled), in pytree order after
@@ -146,6 +148,11 @@ class Manipulator:
     torque_limits: np.ndarray | None = None
     speed_limits: np.ndarray | None = None
     length_unit: str | None = None
+
+    # Names of the fields, for the modules below this one (robot files, reprs) that see only
+    # the class; not dataclass fields (no annotation).
+    GEOMETRY = _GEOMETRY
+    OPTIONAL = OPTIONAL
 
     def __init__(self, base, crank, coupler, platform, joint_limits=None, *, joint_offsets=None,
                  elbow_limits=None, platform_joint_limits=None, link_width=None, torque_limits=None,
@@ -315,9 +322,7 @@ class Manipulator:
         """A robot from a plain mapping: the keys of :meth:`to_dict`, or one ``symmetric`` table
         holding :meth:`symmetric`'s arguments (optional fields may sit inside it or beside it).
         Unknown or missing keys raise a ValueError naming them."""
-        from ._robot_file import robot_from_dict
-
-        return robot_from_dict(d)
+        return robot_from_dict(cls, d)
 
     @classmethod
     def from_toml(cls, path) -> Manipulator:
@@ -326,20 +331,14 @@ class Manipulator:
         problem (malformed, unknown or missing keys, non-numbers, bad values). Top-level
         ``angle_unit = "deg"`` reads every angle field in degrees; ``length_unit = "mm"`` names
         the length unit (:attr:`length_unit`)."""
-        from ._robot_file import read_toml
-
-        return read_toml(path)
+        return read_toml(cls, path)
 
     def to_toml(self, path=None, comments=()) -> str:
         """The robot as TOML text that :meth:`from_toml` reads back exactly (every float written
         to round-trip, optional fields included). With ``path``, also written there atomically."""
-        from ._robot_file import write_toml
-
         return write_toml(self, path, comments)
 
     def __repr__(self) -> str:
-        from ._display import robot_repr
-
         return robot_repr(self)
 
 

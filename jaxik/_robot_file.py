@@ -1,4 +1,9 @@
-"""Robot files: a :class:`Manipulator` from and to TOML (and plain mappings), exactly."""
+"""Robot files: a :class:`Manipulator` from and to TOML (and plain mappings), exactly.
+
+Below ``_manipulator`` in the layering: the functions that build a robot take its class
+(``cls``: :class:`Manipulator` or a subclass), whose ``GEOMETRY`` and ``OPTIONAL`` name the
+fields, so this module imports nothing of the mechanism.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ._io import atomic_path
-from ._manipulator import OPTIONAL, Manipulator
 
-_GEOMETRY = ("base", "crank", "coupler", "platform")
 _SYMMETRIC = ("base_side", "crank", "coupler", "platform_radius")
 #: Text fields of a robot file: the length unit's name, and the unit of its angles.
 _TEXT = ("length_unit", "angle_unit")
@@ -53,8 +56,10 @@ def _check_numbers(table, where: str, prefix: str = "") -> None:
                 raise ValueError(f"{where}{name} must hold numbers, got {v!r}")
 
 
-def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
-    """See :meth:`Manipulator.from_dict`; ``where`` prefixes the messages (a file name)."""
+def robot_from_dict(cls, doc: dict, where: str = ""):
+    """See :meth:`Manipulator.from_dict`: a ``cls`` from ``doc``; ``where`` prefixes the messages
+    (a file name)."""
+    geometry, optional = tuple(cls.GEOMETRY), tuple(cls.OPTIONAL)
     if not isinstance(doc, dict):
         raise ValueError(f"{where}a robot description is a mapping, got {type(doc).__name__}")
     doc, length_unit, factor = _text_fields(doc, where)
@@ -70,21 +75,21 @@ def robot_from_dict(doc: dict, where: str = "") -> Manipulator:
             if not isinstance(table, dict):
                 raise ValueError(f"{where}[symmetric] must be a table")
             beside = {k: v for k, v in doc.items() if k != "symmetric"}
-            known = set(_SYMMETRIC) | set(OPTIONAL)
-            unknown = sorted((set(table) - known) | (set(beside) - set(OPTIONAL)))
+            known = set(_SYMMETRIC) | set(optional)
+            unknown = sorted((set(table) - known) | (set(beside) - set(optional)))
             twice = sorted(set(table) & set(beside))
             if unknown or twice:
                 raise ValueError(f"{where}[symmetric] takes {list(_SYMMETRIC)} and the optional fields "
-                                 f"{list(OPTIONAL)}" + (f"; unknown: {unknown}" if unknown else "")
+                                 f"{list(optional)}" + (f"; unknown: {unknown}" if unknown else "")
                                  + (f"; given twice: {twice}" if twice else ""))
-            return Manipulator.symmetric(**_to_radians(table, factor), **_to_radians(beside, factor), **unit)
-        known = set(_GEOMETRY) | set(OPTIONAL)
-        unknown, missing = sorted(set(doc) - known), sorted(set(_GEOMETRY) - set(doc))
+            return cls.symmetric(**_to_radians(table, factor), **_to_radians(beside, factor), **unit)
+        known = set(geometry) | set(optional)
+        unknown, missing = sorted(set(doc) - known), sorted(set(geometry) - set(doc))
         if unknown or missing:
-            raise ValueError(f"{where}expected keys {list(_GEOMETRY)} (and optionally {list(OPTIONAL)}) or a "
+            raise ValueError(f"{where}expected keys {list(geometry)} (and optionally {list(optional)}) or a "
                              f"[symmetric] table; got {sorted(doc)}" + (f"; unknown: {unknown}" if unknown else "")
                              + (f"; missing: {missing}" if missing else ""))
-        return Manipulator(**_to_radians(doc, factor), **unit)
+        return cls(**_to_radians(doc, factor), **unit)
     except TypeError as err:
         raise ValueError(f"{where}{err}") from None
     except ValueError as err:
@@ -112,8 +117,8 @@ def _tomllib():
     return tomllib
 
 
-def read_toml(path) -> Manipulator:
-    """See :meth:`Manipulator.from_toml`."""
+def read_toml(cls, path):
+    """See :meth:`Manipulator.from_toml`: a ``cls`` from the robot file at ``path``."""
     tomllib = _tomllib()
     try:
         with open(path, "rb") as fh:
@@ -128,7 +133,7 @@ def read_toml(path) -> Manipulator:
         raise ValueError(f"{path}: not a UTF-8 TOML file") from None
     except OSError as err:
         raise ValueError(f"cannot read {path}: {err.strerror}") from None
-    return robot_from_dict(doc, f"{path}: ")
+    return robot_from_dict(cls, doc, f"{path}: ")
 
 
 def _number(v: float) -> str:
@@ -150,7 +155,7 @@ def _text(v: str) -> str:
     return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def write_toml(robot: Manipulator, path=None, comments=()) -> str:
+def write_toml(robot, path=None, comments=()) -> str:
     """See :meth:`Manipulator.to_toml`."""
     if np.ndim(robot.crank) != 1:
         raise ValueError("to_toml: a stacked robot (a batch of designs) is not one robot file")
