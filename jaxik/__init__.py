@@ -43,6 +43,7 @@ _EXPORTS = {
     "PositionSolution": ("_position", "PositionSolution"),
     "chain_orientations": ("_orientation_search", "chain_orientations"),
     "ik_position": ("_position", "ik_position"),
+    "position_failure_reason": ("_position", "position_failure_reason"),
     "FKSolution": ("_fk", "FKSolution"),
     "TrackResult": ("_fk", "TrackResult"),
     "fk": ("_fk", "fk"),
@@ -56,6 +57,7 @@ _EXPORTS = {
     "CALIBRATION_PARAMETERS": ("_calibration", "PARAMETERS"),
     "Calibration": ("_calibration", "Calibration"),
     "calibrate": ("_calibration", "calibrate"),
+    "calibration_problems": ("_calibration", "calibration_problems"),
     "annulus_circles": ("_area", "annulus_circles"),
     "constant_orientation_area": ("_area", "constant_orientation_area"),
     "workspace_perimeter": ("_area", "workspace_perimeter"),
@@ -109,6 +111,7 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
     from ._calibration import Calibration as Calibration
     from ._calibration import calibrate as calibrate
+    from ._calibration import calibration_problems as calibration_problems
     from ._config import enable_x64 as enable_x64
     from ._constraints import Failure as Failure
     from ._constraints import failure_names as failure_names
@@ -136,6 +139,7 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._position import RULES as RULES
     from ._position import PositionSolution as PositionSolution
     from ._position import ik_position as ik_position
+    from ._position import position_failure_reason as position_failure_reason
     from ._statics import ActuatorMaps as ActuatorMaps
     from ._statics import ActuatorUsage as ActuatorUsage
     from ._statics import Ellipses as Ellipses

@@ -4,12 +4,13 @@
 from __future__ import annotations
 
 import functools
+import math
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ._closure import loop_residuals
 from ._display import result_repr
@@ -45,18 +46,22 @@ class Calibration(NamedTuple):
                 minimum (start from a nominal design closer to the robot).
     alpha:      (N,) the orientations estimated where only positions were measured
                 (std["alpha"] their standard deviations), else None.
+
+    Shapes: offsets (3,), residuals (N, 3), rms (), singular_values (n_params,), alpha (N,).
+    Whether the result is a plausible robot at all: :func:`calibration_problems`.
     """
 
     robot: Manipulator
-    offsets: jax.Array
-    residuals: jax.Array
-    rms: jax.Array
-    std: dict
+    # (a leading space in a one-axis shape: jaxtyping's way past pyflakes' F821 on " N")
+    offsets: Float[Array, " 3"]
+    residuals: Float[Array, "N 3"]
+    rms: Float[Array, ""]
+    std: dict[str, Float[Array, "*shape"]]
     rank: int
-    singular_values: jax.Array
+    singular_values: Float[Array, " n_params"]
     iterations: int
     converged: bool
-    alpha: jax.Array | None = None
+    alpha: Float[Array, " N"] | None = None
 
     __repr__ = result_repr
 
@@ -115,7 +120,8 @@ def _levenberg_marquardt(robot, offsets, q, pose, alpha0, groups, max_iters, xto
     return new, o, a, r.reshape(-1, 3), J, sol.stats["num_steps"], done
 
 
-def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"], pose: Float[ArrayLike, "N 3"] | Float[ArrayLike, "N 2"], *,
+def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"],
+              pose: Float[ArrayLike, "N 3"] | Float[ArrayLike, "N 2"], *,
               params=tuple(PARAMETERS), offsets=None, max_iters: int = 50, xtol=None) -> Calibration:
     """Estimate the geometry (and joint zero offsets) from N measured configurations.
 
@@ -130,7 +136,8 @@ def calibrate(robot: Manipulator, q: Float[ArrayLike, "N 3"], pose: Float[ArrayL
     (forward-mode autodiff), in the dtype of q and pose. The solver is optimistix's
     Levenberg-Marquardt; it stops when both the step and the change of the cost fall below
     ``xtol`` (default eps^0.75: 1.8e-12 in float64, 6.4e-6 in float32) relative to their size
-    (optimistix's Cauchy test, rtol = atol = xtol), or after ``max_iters``. Float64 is recommended (``jax_enable_x64``). Returns a
+    (optimistix's Cauchy test, rtol = atol = xtol), or after ``max_iters``. Float64 is recommended
+    (``jax_enable_x64``). Returns a
     :class:`Calibration`; check ``rank`` (with every group and poses of one orientation only,
     base and platform points trade off: rank 15 of 21).
 
@@ -276,3 +283,88 @@ def _starting_orientations(robot, q, positions, n=720):
     x, y = (jnp.asarray(positions[:, k, None], q.dtype) for k in range(2))
     r = loop_residuals(robot, q[:, None, :], x, y, grid[None, :])           # (N, n, 3)
     return np.asarray(grid)[np.asarray(jnp.argmin(jnp.sum(r * r, -1), 1))]
+
+
+# -- plausibility of a result ------------------------------------------------------------------
+
+#: A calibration corrects a design, it does not redraw it: a link length, base side or platform
+#: side that changes by more than this factor from the nominal design is implausible.
+CALIBRATION_MAX_LENGTH_FACTOR = 2.0
+#: Base points closer than this fraction of the nominal base's smallest side coincide.
+CALIBRATION_MIN_BASE_FRACTION = 1e-3
+#: An RMS loop-closure residual above this fraction of the mean link length (crank, coupler)
+#: is a failed fit, far above any measurement noise.
+CALIBRATION_MAX_RELATIVE_RMS = 1e-2
+
+
+def _sides(points):
+    """(3,) distances between the three points of a (3, 2) array: 1-2, 2-3, 3-1."""
+    points = np.asarray(points, float)
+    return np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1)
+
+
+def _length_factor(old, new) -> float:
+    """The largest factor by which a length of ``new`` differs from ``old`` (either way); a
+    length <= 0 in ``new`` is infinitely far off."""
+    old, new = np.asarray(old, float), np.asarray(new, float)
+    ok = old > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(new[ok] > 0, new[ok] / old[ok], np.inf)
+        return float(np.max(np.maximum(ratio, 1 / ratio), initial=1.0))
+
+
+def calibration_problems(nominal: Manipulator, calibration: Calibration, q: Float[ArrayLike, "N 3"],
+                         pose: Float[ArrayLike, "N 3"] | Float[ArrayLike, "N 2"]) -> tuple[str, ...]:
+    """Why a :func:`calibrate` result is not a plausible robot, in words; empty if it is.
+
+    ``nominal``: the robot the fit started from; ``q``, ``pose``: the measurements it was
+    given. A problem is: not converged; a crank or coupler length, base side or platform side
+    changed by more than CALIBRATION_MAX_LENGTH_FACTOR (2) from the nominal (a length <= 0,
+    which the unconstrained fit can reach, is infinitely far off); base points closer than
+    CALIBRATION_MIN_BASE_FRACTION of the nominal base's smallest side; an RMS residual above
+    CALIBRATION_MAX_RELATIVE_RMS (1%) of the mean link length. Where there is a problem and a
+    measured angle exceeds a turn, a last entry suspects degrees (:func:`degrees_hint`). (A fit
+    worse than the nominal design in absolute terms cannot happen: Levenberg-Marquardt takes
+    descending steps only; a worse fit relative to the robot's size needs its lengths to
+    shrink, caught above.) Host code, on concrete results.
+
+    >>> import numpy as np
+    >>> robot = Manipulator.paper()
+    >>> q = np.array([[-1.1234781432, 0.9109618645, 3.0115624031]])
+    >>> cal = Calibration(robot, np.zeros(3), np.zeros((1, 3)), np.array(0.0), {}, 21, np.ones(21), 3, False)
+    >>> calibration_problems(robot, cal, q, np.array([[0.5, 0.3, np.pi / 4]]))
+    ('not converged after 3 iterations',)
+    """
+    new = calibration.robot
+    problems = [] if calibration.converged else [f"not converged after {calibration.iterations} iterations"]
+    for name, old_v, new_v in (("crank lengths", nominal.crank, new.crank),
+                               ("coupler lengths", nominal.coupler, new.coupler),
+                               ("base sides", _sides(nominal.base), _sides(new.base)),
+                               ("platform sides", _sides(nominal.platform), _sides(new.platform))):
+        factor = _length_factor(old_v, new_v)
+        if not factor <= CALIBRATION_MAX_LENGTH_FACTOR:
+            problems.append(f"{name} off the nominal by a factor of {factor:.3g}")
+    if np.min(_sides(new.base)) < CALIBRATION_MIN_BASE_FRACTION * np.min(_sides(nominal.base)):
+        problems.append("base points coincide")
+    scale = float(np.mean(np.concatenate([np.asarray(new.crank, float), np.asarray(new.coupler, float)])))
+    relative = float(calibration.rms) / scale if scale > 0 else math.inf
+    if not relative <= CALIBRATION_MAX_RELATIVE_RMS:
+        problems.append(f"rms residual {float(calibration.rms):.3g}, {100 * relative:.3g}% of the mean link length")
+    hint = degrees_hint(q, pose)
+    if problems and hint:
+        problems.append(hint)
+    return tuple(problems)
+
+
+def degrees_hint(q: Float[ArrayLike, "N 3"], pose: Float[ArrayLike, "N 3"] | Float[ArrayLike, "N 2"]) -> str:
+    """'angles up to ... read: degrees? angles are radians' where a measured angle (a joint
+    reading, or a measured orientation) exceeds a turn by more than 0.5 rad, else ''.
+
+    >>> import numpy as np
+    >>> degrees_hint(np.full((1, 3), 90.0), np.zeros((1, 3)))
+    'angles up to 90 read: degrees? angles are radians'
+    """
+    angles = np.abs(np.concatenate([np.ravel(np.asarray(q, float)), np.ravel(np.asarray(pose, float)[:, 2:])]))
+    if np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
+        return f"angles up to {np.max(angles):.4g} read: degrees? angles are radians"
+    return ""

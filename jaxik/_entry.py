@@ -1,6 +1,7 @@
 """The ``jaxik`` console script. SIGINT and SIGTERM end the process quietly (130, 143) from
 its first moment, while the command line itself is still being imported; ``cli.main`` then
-installs its own handlers, which also remove the temporary files of unfinished writes."""
+replaces these handlers with its own, which also remove the temporary files of unfinished
+writes. (The command line does not import this module: it is told which handlers to replace.)"""
 
 import os
 import signal
@@ -21,4 +22,4 @@ def main():
         signal.signal(signal.SIGTERM, early_exit)
     from .cli import main as cli_main
 
-    sys.exit(cli_main())
+    sys.exit(cli_main(replaces=(early_exit,)))

@@ -157,14 +157,14 @@ def _solve_blocks(robot, flat: Points, lo, hi, config: SearchConfig, block: int,
              for k in range(0, n_run, block)]
     if not parts:  # nothing to solve
         parts = [solve_block(robot, Points(*(jnp.zeros(block, lo.dtype) for _ in range(4))), lo, hi, config)]
-    return [jnp.concatenate(vs)[:n_run] for vs in zip(*parts)]
+    return [jnp.concatenate(vs)[:n_run] for vs in zip(*parts, strict=True)]
 
 
 def _scatter(out, keep, n):
     """The solved points' results at ``keep`` of n; the others are unreachable (NaN, -1, False, inf)."""
     fills = (np.nan, np.nan, -1, False, np.inf, 0)
-    full = [np.full((n,) + v.shape[1:], f, v.dtype) for v, f in zip(out, fills)]
-    for v, o in zip(full, out):
+    full = [np.full((n,) + v.shape[1:], f, v.dtype) for v, f in zip(out, fills, strict=True)]
+    for v, o in zip(full, out, strict=True):
         v[keep] = np.asarray(o)
     return [jnp.asarray(v) for v in full]
 
@@ -183,3 +183,45 @@ def _maybe_reachable(robot, x, y):
     with np.errstate(invalid="ignore"):  # NaN points are kept: the kernel reports them invalid
         out = (np.abs(d - rp) > l1 + l2 + margin) | (d + rp < np.abs(l1 - l2) - margin)
     return ~np.any(out, -1)
+
+
+def position_failure_reason(robot: Manipulator, x: float, y: float, *, method: str = "optimal", q1: float | None = None,
+                            mode: int | None = None) -> str:
+    """Why :func:`ik_position` with ``method`` found no configuration at the point (x, y), in
+    words (host code, one point; meant for a point where ``valid`` is False).
+
+    "optimal": no orientation reaches the point. "crank" (crank 1 pointed at S): the reach
+    leg 1 needs, |S - B_1| in [l1 - (l2 + l3), l1 - |l2 - l3|] or [l1 + |l2 - l3|, l1 + l2 + l3]
+    (lower ends clipped at 0; l3 = |p_1|), or, where leg 1 reaches, that legs 2 and 3 reach at
+    neither chain orientation. "hold" (crank 1 held at the joint reading ``q1``): |S - A_1|
+    must be in [|l2 - l3|, l2 + l3], then the crank rule, its fallback, as above. ``mode``
+    (the one asked for, if any) is named in the text.
+
+    >>> position_failure_reason(Manipulator.paper(), 0.5, 0.3, method="crank")[:56]
+    'the crank rule (crank 1 pointed at S) needs |S - B_1| in'
+    """
+    if method not in METHODS:
+        raise ValueError(f"position_failure_reason: method must be one of {METHODS}, got {method!r}")
+    if method == "hold" and q1 is None:
+        raise ValueError("position_failure_reason: method='hold' needs q1")
+    in_mode = "" if mode is None else f" in mode {mode}"
+    if method == "optimal":
+        return f"no orientation reaches this point{in_mode} (within the joint limits, if any)"
+    b1, l1, l2 = np.asarray(robot.base[0], float), float(robot.crank[0]), float(robot.coupler[0])
+    l3 = float(np.linalg.norm(np.asarray(robot.platform[0], float)))
+    lo, hi = abs(l2 - l3), l2 + l3
+    s = np.array([x, y], float)
+    d1 = float(np.linalg.norm(s - b1))
+    ranges = f"[{max(l1 - hi, 0):.4g}, {max(l1 - lo, 0):.4g}] or [{l1 + lo:.4g}, {l1 + hi:.4g}]"
+    crank = (f"the crank rule (crank 1 pointed at S) needs |S - B_1| in {ranges} on this robot (here {d1:.4g})"
+             if not lo <= abs(d1 - l1) <= hi else
+             f"with crank 1 pointed at S, legs 2 and 3 reach at neither chain orientation{in_mode}")
+    if method == "crank":
+        return crank + "; the optimal method chooses the orientation freely"
+    offset = 0.0 if robot.joint_offsets is None else float(np.asarray(robot.joint_offsets)[0])
+    angle = q1 + offset  # the crank's absolute angle
+    a = b1 + l1 * np.array([np.cos(angle), np.sin(angle)])
+    sa = float(np.linalg.norm(s - a))
+    held = (f"crank 1 held at q1 = {q1:.6g} needs |S - A_1| in [{lo:.4g}, {hi:.4g}] (here {sa:.4g})"
+            if not lo <= sa <= hi else f"with crank 1 held at q1, legs 2 and 3 do not reach{in_mode}")
+    return f"{held}, and, as the fallback, {crank}; the optimal method chooses the orientation freely"

@@ -14,11 +14,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from jaxtyping import Array, Float
 
 from . import _memory
+from ._area import UNMODELLED
 from ._jacobians import characteristic_length
 from ._legs import leg, leg_row, leg_terms
-from ._manipulator import MODES, Manipulator
+from ._manipulator import MODES, OPTIONAL, Manipulator
 from ._matrix3 import adjugate_det_rows
 from ._memory import format_bytes
 from ._numerics import safe_sqrt
@@ -26,7 +28,7 @@ from ._validation import as_real, check_robot, normalize_mode
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
            "budget_family", "FAMILIES", "DesignResult", "optimize", "BUDGET_RANGE", "CELL_BYTES",
-           "IGNORED_CONSTRAINTS"]
+           "IGNORED_CONSTRAINTS", "symmetric_parameters", "budget_parameters", "is_symmetric", "volume_fields"]
 
 
 # -- checks made before any work ------------------------------------------------------------------
@@ -331,6 +333,66 @@ def _budget_family(budget: float) -> Callable:
     return family
 
 
+def symmetric_parameters(robot: Manipulator) -> np.ndarray:
+    """The :func:`symmetric_family` parameters (4,) = (base_side, crank, coupler,
+    platform_radius) read back from a robot: the distance B_1 B_2, the mean crank and coupler
+    lengths and the RMS distance of the platform points from S. For a robot of the symmetric
+    layout (:func:`is_symmetric`) they rebuild it; for another they are its nearest summary.
+    Host code (NumPy, float64).
+
+    >>> symmetric_parameters(Manipulator.symmetric(base_side=2.0, crank=0.8)).round(12).tolist()
+    [2.0, 0.8, 1.0, 0.3]
+    """
+    base, platform = np.asarray(robot.base, float), np.asarray(robot.platform, float)
+    side = float(np.linalg.norm(base[1] - base[0]))
+    radius = float(np.sqrt(np.mean(np.sum(platform ** 2, -1))))
+    return np.array([side, float(np.mean(np.asarray(robot.crank, float))),
+                     float(np.mean(np.asarray(robot.coupler, float))), radius])
+
+
+def budget_parameters(robot: Manipulator, budget: float) -> np.ndarray:
+    """The :func:`budget_family` parameters (3,) = (base_side, crank share, platform_radius)
+    of a robot at the link budget ``budget`` (crank + coupler): the share is the mean crank
+    length over ``budget`` (see :func:`symmetric_parameters`). Host code.
+
+    >>> budget_parameters(Manipulator.symmetric(crank=0.5, coupler=1.5), 2.0).round(12).tolist()
+    [1.0, 0.25, 0.3]
+    """
+    side, crank, _, radius = symmetric_parameters(robot)
+    return np.array([side, crank / float(budget), radius])
+
+
+def is_symmetric(robot: Manipulator) -> bool:
+    """Whether ``robot`` is ``Manipulator.symmetric`` of its :func:`symmetric_parameters`
+    (equilateral base with B_1 at the origin and B_2 on the x axis, equilateral platform about
+    S, equal legs), to a relative 1e-9. The optional fields are not compared.
+
+    >>> is_symmetric(Manipulator.symmetric(crank=1.2)), is_symmetric(Manipulator.paper().replace(crank=[1, 1, 1.1]))
+    (True, False)
+    """
+    theta = symmetric_parameters(robot)
+    side, crank, coupler, radius = theta.tolist()
+    sym = Manipulator.symmetric(base_side=side, crank=crank, coupler=coupler, platform_radius=radius)
+    scale = float(np.max(theta))
+    return all(np.allclose(np.asarray(getattr(robot, n), float), np.asarray(getattr(sym, n), float),
+                           rtol=1e-9, atol=1e-9 * scale) for n in ("base", "crank", "coupler", "platform"))
+
+
+def volume_fields(robot: Manipulator) -> tuple[dict, tuple[str, ...]]:
+    """(kept, refused): the optional fields ``robot`` has, split for designing by the
+    workspace volume (:func:`jaxik.orientation_volume`). ``kept`` (name -> value): those the
+    volume honours (the joint, elbow and platform joint limits) or that do not depend on the
+    lengths (joint offsets, actuator limits), to carry into a designed robot; ``refused``:
+    those the volume does not model (``link_width``), which a design would silently ignore.
+
+    >>> volume_fields(Manipulator.symmetric(link_width=0.05, joint_offsets=[0.1, 0.0, 0.0]))[1]
+    ('link_width',)
+    """
+    present = [n for n in OPTIONAL if getattr(robot, n) is not None]
+    return ({n: getattr(robot, n) for n in present if n not in UNMODELLED},
+            tuple(n for n in present if n in UNMODELLED))
+
+
 #: Built-in families: name -> (theta -> Manipulator, parameter names, default (lo, hi) bounds).
 FAMILIES = {
     "symmetric": (symmetric_family, symmetric_family.parameters,
@@ -351,14 +413,17 @@ class DesignResult(NamedTuple):
     history: (steps,) best objective over all starts before each step's update
              (history[k] uses k + 1 gradient evaluations per start).
     evaluations: value-and-gradient evaluations made, starts * (steps + 1).
+
+    Shapes: theta (P,), value (), thetas (starts, P), values (starts,), history (steps,).
     """
 
-    theta: jax.Array
-    value: jax.Array
+    # (a leading space in a one-axis shape: jaxtyping's way past pyflakes' F821 on " P")
+    theta: Float[Array, " P"]
+    value: Float[Array, ""]
     robot: Manipulator
-    thetas: jax.Array
-    values: jax.Array
-    history: jax.Array
+    thetas: Float[Array, "starts P"]
+    values: Float[Array, " starts"]
+    history: Float[Array, " steps"]
     evaluations: int
 
 
@@ -545,6 +610,7 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: str | Callab
         warnings.warn("optimize: the objective was not finite at any design evaluated (every start); "
                       "the result's value is NaN", RuntimeWarning, stacklevel=2)
     values, history = (jnp.where(jnp.isfinite(v), v, jnp.nan) for v in (values, history))
-    k = jnp.nanargmax(jnp.where(found, values, -jnp.inf)) if maximize else jnp.nanargmin(jnp.where(found, values, jnp.inf))
+    k = (jnp.nanargmax(jnp.where(found, values, -jnp.inf)) if maximize
+         else jnp.nanargmin(jnp.where(found, values, jnp.inf)))
     theta = thetas[k]
     return DesignResult(theta, values[k], fam(theta), thetas, values, history, starts * (steps + 1))

@@ -177,3 +177,33 @@ def test_positions_only_from_a_far_nominal_design():
     assert_close(c.offsets, offsets, 1e-10)
     assert_close(shape(c.robot.platform), shape(true.platform), 1e-10)
     assert_close(np.linalg.norm(c.robot.platform, axis=1), np.linalg.norm(true.platform, axis=1), 1e-10)
+
+
+def test_calibration_problems_name_each_implausible_change(rng):
+    """A fit of exact data is plausible; each change made to it by hand is named, with the
+    factor or percentage worked out by hand (paper robot: unit crank, coupler and base side)."""
+    nominal = jaxik.Manipulator.paper()
+    q, P = measurements(nominal, np.zeros(3), rng, 30, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    cal = jaxik.calibrate(nominal, q, P)
+    assert cal.converged and jaxik.calibration_problems(nominal, cal, q, P) == ()
+    robot = cal.robot
+    base = np.asarray(nominal.base, float).copy()
+    base[1] = base[0] + [1e-4, 0.0]        # side 1-2 from 1 to 1e-4: a factor of 1e4; sides 2-3, 3-1 ~1
+    cases = [(cal._replace(robot=robot.replace(crank=[1.0, 3.0, 1.0])), ["crank lengths off the nominal by a "
+                                                                          "factor of 3"]),
+             (cal._replace(robot=robot.replace(coupler=[1.0, 1.0, 0.4])), ["coupler lengths off the nominal by a "
+                                                                           "factor of 2.5"]),
+             (cal._replace(robot=robot.replace(platform=np.asarray(nominal.platform) / 4)),
+              ["platform sides off the nominal by a factor of 4"]),
+             (cal._replace(robot=robot.replace(base=base)), ["base sides off the nominal by a factor of 1e+04",
+                                                             "base points coincide"]),
+             (cal._replace(rms=np.float64(0.05)), ["rms residual 0.05, 5% of the mean link length"]),
+             (cal._replace(converged=False, iterations=50), ["not converged after 50 iterations"])]
+    for bad, want in cases:
+        assert list(jaxik.calibration_problems(nominal, bad, q, P)) == want
+    # Angles beyond a turn suggest degrees, only where something is wrong.
+    deg = np.degrees(q)
+    assert jaxik.calibration_problems(nominal, cal, deg, P) == ()
+    got = jaxik.calibration_problems(nominal, cal._replace(converged=False), deg, P)
+    top = np.max(np.abs(np.concatenate([deg.ravel(), P[:, 2]])))
+    assert got[-1] == f"angles up to {top:.4g} read: degrees? angles are radians"

@@ -127,14 +127,16 @@ def calibration_data(rng, n=40, alpha_spread=0.6):
 
 
 def test_calibrate_writes_a_robot_file_that_loads_back(tmp_path, capsys):
-    from jaxik.cli import CALIBRATION_GROUPS, robot_from_toml
+    from jaxik.cli import robot_from_toml
+    from jaxik.cli._calibrate import CALIBRATION_GROUPS
 
     assert CALIBRATION_GROUPS == tuple(jaxik.CALIBRATION_PARAMETERS)
     true, offsets, q, P = calibration_data(np.random.default_rng(7))
     # Columns in another order, an extra column and a comment line.
     data = tmp_path / "meas.csv"
     rows = ["# measured on the bench", "alpha,x,y,q3,q2,q1,temperature"]
-    rows += [",".join(repr(float(v)) for v in (p[2], p[0], p[1], qq[2], qq[1], qq[0], 21.5)) for qq, p in zip(q, P)]
+    rows += [",".join(repr(float(v)) for v in (p[2], p[0], p[1], qq[2], qq[1], qq[0], 21.5))
+             for qq, p in zip(q, P, strict=True)]
     data.write_text("\n".join(rows) + "\n")
     out = tmp_path / "cal" / "robot.toml"
     code, stdout, err = main_in_process(["calibrate", str(data), "--out", str(out)], capsys)
@@ -154,7 +156,7 @@ def test_calibrate_writes_a_robot_file_that_loads_back(tmp_path, capsys):
     assert (tmp_path / "again.toml").read_text().split("\n", 3)[3] == out.read_text().split("\n", 3)[3]
     # Positions only: no alpha column (the platform kept, as its frame would be ambiguous).
     data.write_text("\n".join(["q1,q2,q3,x,y"] + [",".join(repr(float(v)) for v in (*qq, *p[:2]))
-                                                  for qq, p in zip(q, P)]) + "\n")
+                                                  for qq, p in zip(q, P, strict=True)]) + "\n")
     code, stdout, err = main_in_process(["calibrate", str(data), "--params", "base", "crank", "coupler", "offsets",
                                          "--robot", str(out), "--out", str(tmp_path / "xy.toml")], capsys)
     assert code == 0 and "orientations estimated" in stdout, err

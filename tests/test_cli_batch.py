@@ -144,7 +144,7 @@ def test_batch_fk_from_stdin_float32_csv(tmp_path):
     out = cli("ik", "0.5", "0.3", "0.1", "--float32", cwd=tmp_path)
     cells = [ln.split()[3:6] for ln in out.stdout.splitlines()[2:10]]
     want = np.asarray(jaxik.ik(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1).q)
-    for row, w in zip(cells, want):
+    for row, w in zip(cells, want, strict=True):
         assert all(len(c.replace("-", "").replace(".", "").lstrip("0")) <= 9 for c in row), row
         np.testing.assert_allclose([float(c) for c in row], w, atol=1e-5)
     # (float64's full precision: test_batch_ik_from_csv_to_json reads q back to 1e-12)
@@ -158,7 +158,7 @@ def test_batch_position_from_npz(tmp_path):
     lines = out.stdout.splitlines()
     header = lines[0].split(",")
     assert header == ["row", "x", "y", "valid", "alpha", "mode", "q1", "q2", "q3", "cost", "rule", "reason"]
-    rows = [dict(zip(header, ln.split(",", len(header) - 1))) for ln in lines[1:]]
+    rows = [dict(zip(header, ln.split(",", len(header) - 1), strict=True)) for ln in lines[1:]]
     pos = jaxik.ik_position(jaxik.Manipulator.paper(), x, y)
     assert len(rows) == 3
     for i, r in enumerate(rows):
@@ -203,7 +203,7 @@ def test_batch_into_a_closed_pipe_and_interrupted(tmp_path):
 
 def test_calibrated_robot_file_is_used_by_ik(tmp_path):
     true, offsets, q, P = calibration_data(np.random.default_rng(7), n=30)
-    rows = ["q1,q2,q3,x,y,alpha"] + [",".join(repr(float(v)) for v in (*qq, *p)) for qq, p in zip(q, P)]
+    rows = ["q1,q2,q3,x,y,alpha"] + [",".join(repr(float(v)) for v in (*qq, *p)) for qq, p in zip(q, P, strict=True)]
     (tmp_path / "meas.csv").write_text("\n".join(rows) + "\n")
     out = cli("calibrate", "meas.csv", "--out", "cal.toml", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

@@ -60,7 +60,7 @@ def test_rows_after_the_header_are_data_in_every_reader(tmp_path, monkeypatch, c
     rows = {"ik": ("x,y,alpha", "0.5,0.3,0.1"), "fk": ("q1,q2,q3", "0.1,0.2,0.3"), "position": ("x,y", "0.5,0.3"),
             "calibrate": ("q1,q2,q3,x,y,alpha", None), "animate": ("x,y,alpha", "0.5,0.3,0.1")}
     for command, (header, row) in rows.items():
-        good = ([",".join(repr(float(v)) for v in (*a, *b)) for a, b in zip(q, P)] if row is None
+        good = ([",".join(repr(float(v)) for v in (*a, *b)) for a, b in zip(q, P, strict=True)] if row is None
                 else [row, row])
         n = len(header.split(","))
         for name, lines, msg in (("cells", [header, good[0], "," * (n - 1), *good[1:]], "line 3: a row of empty cells"),
@@ -87,7 +87,7 @@ def test_long_lines_and_cells_are_refused_in_one_line(tmp_path, monkeypatch, cap
         code, _, err = main_in_process(args, capsys)
         assert one_line_error(code, err) and "longer than 131072 characters" in err, (command, err)
     # A line without end (a device, a binary file) stops at the line-length limit.
-    from jaxik.cli import MAX_LINE_CHARS
+    from jaxik.cli._readers import MAX_LINE_CHARS
 
     start = time.perf_counter()
     code, _, err = main_in_process(["ik", "--input", "/dev/zero"], capsys)
@@ -96,7 +96,7 @@ def test_long_lines_and_cells_are_refused_in_one_line(tmp_path, monkeypatch, cap
 
 
 def test_npz_headers_are_checked_before_reading_and_members_streamed(tmp_path, monkeypatch, capsys):
-    from jaxik.cli import _input_chunks
+    from jaxik.cli._readers import input_chunks
 
     monkeypatch.chdir(tmp_path)
     with zipfile.ZipFile(tmp_path / "claims.npz", "w") as z:   # 96 bytes that claim 8 TB
@@ -111,7 +111,7 @@ def test_npz_headers_are_checked_before_reading_and_members_streamed(tmp_path, m
         assert one_line_error(code, err) and "header claims shape" in err, (args, err)
         assert time.perf_counter() - start < 5
     # More measurements than calibrate holds: refused from the header alone.
-    from jaxik.cli import CALIBRATION_MAX_MEASUREMENTS
+    from jaxik.cli._calibrate import CALIBRATION_MAX_MEASUREMENTS
 
     big = CALIBRATION_MAX_MEASUREMENTS + 1
     with zipfile.ZipFile(tmp_path / "many.npz", "w") as z:
@@ -124,7 +124,7 @@ def test_npz_headers_are_checked_before_reading_and_members_streamed(tmp_path, m
     n = 2500
     x, y, a = np.linspace(0, 1, n), np.linspace(1, 2, n), np.linspace(-1, 1, n).astype(np.float32)
     np.savez_compressed(tmp_path / "z.npz", x=x, y=y, alpha=a)
-    chunks = _input_chunks(str(tmp_path / "z.npz"), ("x", "y", "alpha"), chunk=1000)
+    chunks = input_chunks(str(tmp_path / "z.npz"), ("x", "y", "alpha"), chunk=1000)
     assert next(chunks) is None
     got = list(chunks)
     assert [len(c) for c in got] == [1000, 1000, 500]
@@ -195,7 +195,7 @@ def test_calibrating_with_degrees_is_a_refused_result_with_the_hint(tmp_path, ca
 
 
 def test_design_checks_its_options_and_robot_before_any_work(tmp_path, monkeypatch, capsys):
-    from jaxik.cli import MAX_DESIGN_STARTS
+    from jaxik.cli._design import MAX_DESIGN_STARTS
 
     monkeypatch.chdir(tmp_path)
     files = {"width.toml": "[symmetric]\nlink_width = 0.05\n",

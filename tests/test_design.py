@@ -221,3 +221,22 @@ def test_optimize_with_a_nowhere_finite_objective_says_so():
         res = jaxik.design.optimize(lambda r: jnp.sum(r.crank) * jnp.nan, starts=2, steps=3)
     assert any("not finite at any design" in str(w.message) for w in caught)
     assert np.isnan(float(res.value)) and np.all(np.isnan(np.asarray(res.values)))
+
+
+def test_a_robot_read_back_into_design_parameters():
+    # The symmetric layout written out by hand: base side 2, platform circumradius 0.4 about S,
+    # p_i = 0.4 (cos phi_i, sin phi_i) with phi = (pi, -pi/3, pi/3).
+    phi = np.array([np.pi, -np.pi / 3, np.pi / 3])
+    robot = jaxik.Manipulator(base=[[0, 0], [2, 0], [1, np.sqrt(3)]], crank=[0.7] * 3, coupler=[1.3] * 3,
+                              platform=0.4 * np.stack([np.cos(phi), np.sin(phi)], -1))
+    assert_close(jaxik.design.symmetric_parameters(robot), np.array([2.0, 0.7, 1.3, 0.4]), 1e-12)
+    assert_close(jaxik.design.budget_parameters(robot, 2.0), np.array([2.0, 0.35, 0.4]), 1e-12)
+    assert jaxik.design.is_symmetric(robot)
+    turned = phi + 0.1
+    for change in ({"crank": [0.7, 0.7, 0.8]}, {"base": [[0, 0], [2, 0], [1.1, np.sqrt(3)]]},
+                   {"platform": 0.4 * np.stack([np.cos(turned), np.sin(turned)], -1)}):
+        assert not jaxik.design.is_symmetric(robot.replace(**change)), change
+    kept, refused = jaxik.design.volume_fields(robot.replace(joint_offsets=[0.1, 0.0, 0.0], link_width=0.02,
+                                                             joint_limits=[[-3, 3]] * 3))
+    assert sorted(kept) == ["joint_limits", "joint_offsets"] and refused == ("link_width",)
+    assert jaxik.design.volume_fields(robot) == ({}, ())

@@ -451,3 +451,25 @@ def test_a_narrow_interior_minimum_of_another_mode_is_found():
     q = jnp.where(sol.valid[..., None], sol.q, 0.0)
     scan = np.where(np.asarray(sol.valid), np.asarray(jaxik.positioning_error(robot, q, x, y, A[:, None])), np.inf)
     assert float(jaxik.ik_position(robot, x, y).cost) <= scan.min() * (1 + 1e-6)
+
+
+def test_position_failure_reason_names_the_reach_leg_1_needs():
+    # l1 = 1.2, l2 = 0.8, |p_1| = 0.25: crank 1 pointed at S leaves |S - A_1| = | |S - B_1| - 1.2 |,
+    # which must lie in [0.55, 1.05]: |S - B_1| in [0.15, 0.65] or [1.75, 2.25]. At S = (0.9, 0),
+    # B_1 = (0, 0), |S - B_1| = 0.9.
+    robot = jaxik.Manipulator.symmetric(crank=1.2, coupler=0.8, platform_radius=0.25)
+    assert not bool(jaxik.ik_position(robot, 0.9, 0.0, method="crank").valid)
+    text = jaxik.position_failure_reason(robot, 0.9, 0.0, method="crank")
+    assert "needs |S - B_1| in [0.15, 0.65] or [1.75, 2.25] on this robot (here 0.9)" in text, text
+    # Crank 1 held at q1 = pi/2: A_1 = (0, 1.2), |S - A_1| = sqrt(0.81 + 1.44) = 1.5 > 1.05; the
+    # reading q1 = 0 with a joint offset of pi/2 is the same crank angle.
+    want = "crank 1 held at q1 = 1.5708 needs |S - A_1| in [0.55, 1.05] (here 1.5), and, as the fallback, the crank"
+    assert jaxik.position_failure_reason(robot, 0.9, 0.0, method="hold", q1=np.pi / 2).startswith(want)
+    shifted = robot.replace(joint_offsets=[np.pi / 2, 0.0, 0.0])
+    assert "(here 1.5)" in jaxik.position_failure_reason(shifted, 0.9, 0.0, method="hold", q1=0.0)
+    # Where leg 1 reaches (|S - B_1| = 1.8), the other legs are blamed; the mode asked for is named.
+    assert "legs 2 and 3 reach at neither chain orientation in mode 3" in jaxik.position_failure_reason(
+        robot, 1.8, 0.0, method="crank", mode=3)
+    assert "no orientation reaches this point in mode 3" in jaxik.position_failure_reason(robot, 5.0, 0.0, mode=3)
+    with pytest.raises(ValueError, match="needs q1"):
+        jaxik.position_failure_reason(robot, 0.9, 0.0, method="hold")

@@ -1,6 +1,7 @@
-"""The command line under hostile use: numbers, negative values, outputs, signals, pipes,
-implausible calibrations (issues 18 and 21). In process where possible (a subprocess costs
-~2 s of imports); real processes only for signals, pipes and the entry point's status."""
+"""The command line's commands under hostile use: numbers and negative values, help texts,
+outputs (atomic, through symlinks, never into folders), signals and pipes, calibrate's refusal of
+implausible results, and the design, plot, animate and position commands. In process where
+possible (a subprocess costs ~2 s of imports); real processes only for signals and pipes."""
 
 import argparse
 import math
@@ -70,7 +71,8 @@ def test_negative_values_are_values_not_options(capsys):
     a = p.parse_args(["sweep", "--alpha", "-pi", "pi", "--x", "-1", "2", "--y", "-2e0", "-1"])
     assert (list(a.alpha), list(a.x), list(a.y)) == ([-math.pi, math.pi], [-1.0, 2.0], [-2.0, -1.0])
     # An option that does not exist is still refused, and an option still ends a value list.
-    for args, msg in [(["ik", "0.5", "0.3", "0", "-pie"], "unrecognized"), (["ik", "0", "0", "0", "-x"], "unrecognized"),
+    for args, msg in [(["ik", "0.5", "0.3", "0", "-pie"], "unrecognized"),
+                      (["ik", "0", "0", "0", "-x"], "unrecognized"),
                       (["sweep", "--alpha", "-pi", "--quiet"], "expected 2")]:
         code, _, err = main_in_process(args, capsys)
         assert one_line_error(code, err) and msg in err, (args, err)
@@ -94,7 +96,8 @@ def test_integers_and_choices_are_strict(capsys, tmp_path, monkeypatch):
 
 
 def test_help_texts_give_defaults_and_units(capsys):
-    from jaxik.cli import _angle, _finite, build_parser, main
+    from jaxik.cli import build_parser, main
+    from jaxik.cli._numbers import angle, finite
 
     parser = build_parser()
     subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
@@ -108,9 +111,9 @@ def test_help_texts_give_defaults_and_units(capsys):
             assert action.help, where
             if action.option_strings and action.default not in (None, False, argparse.SUPPRESS):
                 assert "default" in action.help, where
-            if action.type is _finite:
+            if action.type is finite:
                 assert "length" in action.help, where
-            if action.type is _angle:
+            if action.type is angle:
                 assert "radians" in action.help and "deg" in action.help, where
         with pytest.raises(SystemExit) as exit_:
             main([name, "--help"])
@@ -220,7 +223,7 @@ def test_calibrate_refuses_an_implausible_result_unless_forced(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     true, offsets, q, P = calibration_data(np.random.default_rng(7))
     header = ["q1", "q2", "q3", "x", "y", "alpha"]
-    # Angles in degrees: a fit that collapses the robot (issue 18) is refused, exit 1.
+    # Angles in degrees: a fit that collapses the robot is refused, exit 1.
     write_csv(tmp_path / "deg.csv", header, np.c_[np.degrees(q), P[:, :2], np.degrees(P[:, 2])])
     code, out, err = main_in_process(["calibrate", "deg.csv", "--out", "deg.toml"], capsys)
     assert one_line_error(code, err, status=1) and "implausible" in err and "degrees" in err, err
@@ -264,14 +267,14 @@ def _cal(robot, rms=1e-9, converged=True):
 
 
 def test_calibration_plausibility_checks_one_by_one():
-    from jaxik.cli import calibration_problems
+    from jaxik import calibration_problems
 
     nominal = jaxik.Manipulator.paper()
     g = {k: np.asarray(getattr(nominal, k), float) for k in ("base", "crank", "coupler", "platform")}
     geom = lambda **kw: SimpleNamespace(**{**g, **kw})
     q, pose = np.zeros((4, 3)), np.zeros((4, 3))
-    assert calibration_problems(nominal, _cal(geom(crank=g["crank"] * [1.9, 1, 0.6])), q, pose) == []
-    assert calibration_problems(nominal, _cal(geom(), rms=0.009), q, pose) == []
+    assert calibration_problems(nominal, _cal(geom(crank=g["crank"] * [1.9, 1, 0.6])), q, pose) == ()
+    assert calibration_problems(nominal, _cal(geom(), rms=0.009), q, pose) == ()
     cases = [(_cal(geom(), converged=False), "not converged after 7"),
              (_cal(geom(crank=g["crank"] * [1, 2.1, 1])), "crank lengths off the nominal by a factor of 2.1"),
              (_cal(geom(coupler=g["coupler"] * [1, 1, 0.4])), "coupler lengths off the nominal by a factor of 2.5"),
@@ -288,7 +291,7 @@ def test_calibration_plausibility_checks_one_by_one():
     assert "base points coincide" in problems and any("base sides" in p for p in problems)
     # Degrees are suspected only when something is wrong and an angle exceeds a turn.
     big = np.full((4, 3), 100.0)
-    assert calibration_problems(nominal, _cal(geom()), big, big) == []
+    assert calibration_problems(nominal, _cal(geom()), big, big) == ()
     assert "degrees" in calibration_problems(nominal, _cal(geom(), converged=False), big, big)[-1]
 
 

@@ -1,0 +1,67 @@
+"""The robot options of every subcommand (--robot, or the symmetric robot's lengths), loading
+the robot they name, robot files written back, and the JAX setup (float64 unless --float32)."""
+
+from __future__ import annotations
+
+from ._numbers import finite
+from ._usage import UsageError
+
+
+def add_robot_args(p):
+    """The robot options and --float32, on the sub-parser ``p``."""
+    g = p.add_argument_group("robot (default: the paper robot, s = l1 = l2 = 1, l3 = 0.3; lengths in any "
+                             "one unit, used for every position too)")
+    g.add_argument("--robot", metavar="TOML", help="geometry file (docs/robot-files.md; "
+                   "default: none)")
+    g.add_argument("--base-side", type=finite, metavar="S", help="symmetric robot: base side s, length (default 1)")
+    g.add_argument("--crank", type=finite, metavar="L1", help="symmetric robot: crank length l1 (default 1)")
+    g.add_argument("--coupler", type=finite, metavar="L2", help="symmetric robot: coupler length l2 (default 1)")
+    g.add_argument("--platform-radius", type=finite, metavar="L3",
+                   help="symmetric robot: platform circumradius l3, length (default 0.3)")
+    p.add_argument("--float32", action="store_true", help="compute in float32 (default: float64)")
+
+
+def load_robot(args):
+    """The Manipulator the robot options name; UsageError if they are bad."""
+    import jaxik
+
+    flags = {k: getattr(args, k) for k in ("base_side", "crank", "coupler", "platform_radius")}
+    given = {k: v for k, v in flags.items() if v is not None}
+    try:
+        if args.robot is not None:
+            if given:
+                raise UsageError("give either --robot or the symmetric-robot flags, not both")
+            return robot_from_toml(args.robot)
+        if given:
+            return jaxik.Manipulator.symmetric(**given)
+        return jaxik.Manipulator.paper()
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def robot_from_toml(path):
+    """A Manipulator from a robot file (see :meth:`jaxik.Manipulator.from_toml`); UsageError if bad."""
+    import jaxik
+
+    try:
+        return jaxik.Manipulator.from_toml(path)
+    except FileNotFoundError as err:
+        raise UsageError(f"{err.strerror}: {err.filename}") from None
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def robot_to_toml(robot, comments=()) -> str:
+    """The TOML text :func:`robot_from_toml` reads back (floats written to round-trip exactly)."""
+    return robot.to_toml(comments=comments)
+
+
+def setup_jax(args):
+    """float64 unless --float32."""
+    # One XLA device: its fused loops already use every core. Two forced host devices made the
+    # 10^8-pose sweeps 8-22% faster on 2 cores but the figures job 56 -> 73 s slower
+    # (benchmarks/README.md). XLA_FLAGS from the user still apply.
+    import jax
+
+    if not getattr(args, "float32", False):
+        jax.config.update("jax_enable_x64", True)
