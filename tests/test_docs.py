@@ -77,3 +77,12 @@ def test_relative_links_exist(page):
             continue
         path = (page.parent / target.split("#")[0]).resolve()
         assert path.exists(), f"{page.name}: broken link {target}"
+
+
+def test_site_builds_strict(tmp_path):
+    """``mkdocs build --strict``: a broken link, a missing page or an unresolvable API reference fails."""
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    run = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-6000:]
+    assert (tmp_path / "site" / "index.html").is_file()

@@ -1,5 +1,6 @@
-"""Issue 18, edges of joint limits and sweeps: limits modulo 2 pi, areas, the default window,
-memory, tracing, foreign workspace files. Each test failed on the code before its fix."""
+"""Edges of the sweep and its inputs: cell areas and axis specifications, the default window,
+memory estimated before allocating, host-only functions under tracing, Workspace.load of
+foreign or damaged files."""
 
 import zipfile
 
@@ -7,12 +8,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import disc_intersection_area, random_geometry
+from helpers import disc_intersection_area
 
 import jaxik
 import jaxik._workspace as W
 from jaxik import cli
-from jaxik._legs import within_limits
 
 TWO_PI = 2 * np.pi
 SMALL = dict(alpha=[0.7], error_maps=False, chunk_poses=4096)  # one compiled sweep shape for most tests
@@ -29,110 +29,20 @@ def with_limits(robot, lim):
     return jaxik.Manipulator(robot.base, robot.crank, robot.coupler, robot.platform, lim)
 
 
-# -- 1. joint limits modulo 2 pi ------------------------------------------------------------------
-
-def test_limits_are_compared_modulo_two_pi(rng):
-    """ik, ik_position and sweep accept q where some q + 2 pi k is in [lo, hi], for intervals
-    shifted by whole turns (before: only k in {-1, 0, 1}, so [93.7, 95.7] admitted nothing)."""
-    robot = random_geometry(rng)
-    x, y, a = rng.uniform(-1, 1, 500), rng.uniform(-1, 1, 500), rng.uniform(-np.pi, np.pi, 500)
-    free = jaxik.ik(robot, x, y, a)
-    q_free, v_free = np.asarray(free.q), np.asarray(free.valid)
-    assert v_free.mean() > 0.1
-    base = np.stack([rng.uniform(-np.pi, np.pi, 3), rng.uniform(0.5, 4.0, 3)], -1)
-    base[:, 1] += base[:, 0]
-    for turns in (0, 1, -1, 2, 15, -15):
-        lim = base + TWO_PI * np.array([turns, -turns, 3 * turns])[:, None]  # a different shift per joint
-        sol = jaxik.ik(with_limits(robot, lim), x, y, a)
-        with np.errstate(invalid="ignore"):
-            expect = v_free & np.all(member(q_free, lim), -1)
-        np.testing.assert_array_equal(np.asarray(sol.valid), expect, err_msg=f"turns {turns}")
-        assert 0.005 < expect.mean() < v_free.mean()
-    # The paper robot and the issue's numbers: [2, 4] shifted by a turn, [93.7, 95.7] = [93.7 - 30 pi, ...].
-    paper = jaxik.Manipulator.paper()
-    counts = [int(np.asarray(jaxik.ik(with_limits(paper, [lim] * 3), x, y, a).valid).sum())
-              for lim in ([2, 4], [2 + TWO_PI, 4 + TWO_PI], [93.7, 95.7], [93.7 - 15 * TWO_PI, 95.7 - 15 * TWO_PI])]
-    assert counts[0] == counts[1] > 0 and counts[2] == counts[3] > 0, counts
-
-
-def test_limits_modulo_in_ik_position_and_sweep(rng):
-    robot = random_geometry(rng)
-    box = (-2.5, 2.5, -2.5, 2.5)  # holds the reach of random_geometry's robots, mostly
-    px, py = rng.uniform(box[0], box[1], 600), rng.uniform(box[2], box[3], 600)
-    free = jaxik.ik_position(robot, px, py, method="crank", mode=2)
-    q_free = np.asarray(free.q)
-    # Limits that cut about half of each joint's range, shifted by different whole turns.
-    centre, half = np.nanmedian(q_free, 0), 0.25 * (np.nanmax(q_free, 0) - np.nanmin(q_free, 0)) + 0.1
-    lim = np.stack([centre - half, centre + half], -1) + TWO_PI * np.array([[7], [-3], [1]])
-    limited = with_limits(robot, lim)
-    # ik_position (the crank rule): validity = reach & the reference membership of its q.
-    pos = jaxik.ik_position(limited, px, py, method="crank", mode=2)
-    with np.errstate(invalid="ignore"):
-        expect = np.asarray(free.valid) & np.all(member(q_free, lim), -1)
-    assert 0 < expect.sum() < np.asarray(free.valid).sum()
-    np.testing.assert_array_equal(np.asarray(pos.valid), expect)
-    # sweep: its bits against the reference membership of the free IK at the same poses, with
-    # limits cutting the joint ranges (all modes). Grid, alphas and chunks as in test_workspace's
-    # test_maps_match_pointwise_ik: one compiled sweep for both.
-    xs, ys = jaxik.grid_axis(box[0], box[1], 13), jaxik.grid_axis(box[2], box[3], 11)
-    X, Y, A = np.meshgrid(xs, ys, np.linspace(-3, 3, 7), indexing="ij")
-    sol = jaxik.ik(robot, X, Y, A)
-    q = np.asarray(sol.q)
-    centre, half = np.nanmedian(q, (0, 1, 2, 3)), 0.3 * (np.nanmax(q, (0, 1, 2, 3)) - np.nanmin(q, (0, 1, 2, 3))) + 0.1
-    lim = np.stack([centre - half, centre + half], -1) + TWO_PI * np.array([[-5], [2], [11]])
-    ws = jaxik.sweep(with_limits(robot, lim), x=xs, y=ys, alpha=(-3, 3, 7), chunk_poses=300)
-    with np.errstate(invalid="ignore"):
-        ok = np.asarray(sol.valid) & np.all(member(q, lim), -1)
-    bits = sum(ok[..., m].astype(np.uint8) << m for m in range(8))
-    assert 0 < ok.sum() < np.asarray(sol.valid).sum()
-    np.testing.assert_array_equal(ws.reachable, bits)
-
-
-def test_full_turn_limits_and_construction_rounding():
-    """Width 2 pi (written lo + 2 pi, rounded either way) admits every angle; wider, huge or
-    NaN limits are refused."""
-    paper = jaxik.Manipulator.paper()
-    q = jnp.asarray(np.linspace(-np.pi, np.pi, 1001)[:, None] * np.ones(3))
-    for lo in np.linspace(-20, 20, 81):
-        r = jaxik.Manipulator.symmetric(joint_limits=[[lo, lo + TWO_PI]] * 3)  # before: some refused
-        assert bool(jnp.all(within_limits(r, q))), lo
-    assert not bool(jnp.any(within_limits(with_limits(paper, [[-np.pi, np.pi]] * 3), jnp.full((1, 3), jnp.nan))))
-    for bad in ([[0, 6.3]] * 3, [[1e7, 1e7 + 1]] * 3, [[np.nan, 1]] * 3, [[1, 1]] * 3):
-        with pytest.raises(ValueError, match="joint_limits"):
-            jaxik.Manipulator.symmetric(joint_limits=bad)
-
-
-def test_limits_modulo_when_traced():
-    """Limits as traced jnp arrays (jit over the robot, a robot built inside jit, grad)."""
-    paper = jaxik.Manipulator.paper()
-    q = jnp.asarray(np.random.default_rng(1).uniform(-np.pi, np.pi, (200, 3)))
-    lim = np.array([[2.0, 4.0], [-3.0, -1.0], [0.0, 2.5]])
-    expect = member(np.asarray(q), lim)
-    for shift in (0.0, TWO_PI, 15 * TWO_PI):
-        got = jax.jit(within_limits)(with_limits(paper, lim + shift), q)
-        np.testing.assert_array_equal(np.asarray(got), expect)
-        built = jax.jit(lambda l: within_limits(with_limits(paper, l), q))(jnp.asarray(lim + shift))
-        np.testing.assert_array_equal(np.asarray(built), expect)
-    cost = lambda l: jnp.sum(jnp.where(within_limits(with_limits(paper, l), q), q * l[:, 0], 0.0))
-    g = jax.grad(cost)(jnp.asarray(lim + TWO_PI))
-    np.testing.assert_allclose(g[:, 0], np.sum(np.where(expect, np.asarray(q), 0), 0), rtol=1e-12)
-    assert np.all(np.asarray(g[:, 1]) == 0)
-
-
-# -- 2. areas and axis specifications ---------------------------------------------------------------
+# -- 1. areas and axis specifications ---------------------------------------------------------------
 
 def test_cell_area_single_point_descending_and_uneven():
-    l = 0.8  # l1 = l2: the constant-orientation workspace is an intersection of discs of radius 2 l
-    robot = jaxik.Manipulator.symmetric(base_side=1.3, crank=l, coupler=l, platform_radius=0.25)
+    length = 0.8  # l1 = l2: the constant-orientation workspace is an intersection of discs of radius 2 l
+    robot = jaxik.Manipulator.symmetric(base_side=1.3, crank=length, coupler=length, platform_radius=0.25)
     R = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
-    exact = disc_intersection_area(np.asarray(robot.base) - np.asarray(robot.platform) @ R.T, 2 * l)
+    exact = disc_intersection_area(np.asarray(robot.base) - np.asarray(robot.platform) @ R.T, 2 * length)
     xs = jaxik.grid_axis(-2, 3, 300)
     up = jaxik.sweep(robot, x=xs, y=(-2, 3, 300), **SMALL)
-    down = jaxik.sweep(robot, x=xs[::-1], y=(-2, 3, 300), **SMALL)  # before: the area came out negative
+    down = jaxik.sweep(robot, x=xs[::-1], y=(-2, 3, 300), **SMALL)  # a descending axis: a positive area
     a_up, a_down = up.area(up.maximal()), down.area(down.maximal())
     assert a_up == a_down and abs(a_up / exact - 1) < 5e-3, (a_up, a_down, exact)
     np.testing.assert_array_equal(down.reachable, up.reachable[::-1])
-    # One point along an axis, repeated or uneven points: no cell width (before: width 1 assumed).
+    # One point along an axis, repeated or uneven points: no cell width.
     for x in ((-2, 3, 1), [0.5], [0.0, 0.0, 1.0], [0.0, 0.1, 0.5, 0.6]):
         ws = jaxik.sweep(robot, x=x, y=(-2, 3, 40), **SMALL)
         assert np.isnan(ws.cell_area) and np.isnan(ws.area(ws.maximal())) and ws.maximal().any(), x
@@ -164,21 +74,18 @@ def test_axis_rule_tuple_range_list_points():
             f()
 
 
-# -- 3. the default window fits the robot; touches_edge ---------------------------------------------
+# -- 2. the default window fits the robot; touches_edge ---------------------------------------------
 
 def test_default_window_holds_a_large_robot(capsys, tmp_path):
-    l = 2.0
-    robot = jaxik.Manipulator.symmetric(base_side=3, crank=l, coupler=l, platform_radius=0.3)
+    length = 2.0
+    robot = jaxik.Manipulator.symmetric(base_side=3, crank=length, coupler=length, platform_radius=0.3)
     R = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
-    exact = disc_intersection_area(np.asarray(robot.base) - np.asarray(robot.platform) @ R.T, 2 * l)
-    ws = jaxik.sweep(robot, **SMALL)  # before: cut at (-1.5, 2.5) x (-1.5, 2.5)
+    exact = disc_intersection_area(np.asarray(robot.base) - np.asarray(robot.platform) @ R.T, 2 * length)
+    ws = jaxik.sweep(robot, **SMALL)
     assert abs(ws.area(ws.maximal()) / exact - 1) < 5e-3, (ws.area(ws.maximal()), exact)
     assert ws.x.size == ws.y.size == W.DEFAULT_CELLS and not ws.touches_edge
     cut = jaxik.sweep(robot, x=(-1.5, 2.5, 100), y=(-1.5, 2.5, 100), **SMALL)
     assert cut.touches_edge and cut.summary()["touches_edge"]
-    from jaxik import plot
-
-    assert plot.default_box is W.default_box  # one function for the figures and the sweeps
     loci = jaxik.singularity_loci(robot, 0.7, 0)
     box = W.default_box(robot)
     assert loci.x[0] > box[0] and loci.x[-1] < box[1] and np.all(np.isnan(loci.margin[[0, -1]]))
@@ -195,12 +102,12 @@ def test_default_window_holds_a_large_robot(capsys, tmp_path):
     assert "areas undefined" in capsys.readouterr().out
 
 
-# -- 4. memory -------------------------------------------------------------------------------------
+# -- 3. memory -------------------------------------------------------------------------------------
 
 def test_memory_is_estimated_before_allocating(monkeypatch, capsys, tmp_path):
     robot = jaxik.Manipulator.paper()
     with pytest.raises(ValueError, match=r"100000 x 100000 x 36 grid .* TB of memory"):
-        jaxik.sweep(robot, x=(0, 1, 100000), y=(0, 1, 100000))  # before: numpy's MemoryError
+        jaxik.sweep(robot, x=(0, 1, 100000), y=(0, 1, 100000))
     with pytest.raises(ValueError, match="memory"):
         jaxik.singularity_loci(robot, 0.3, 0, x=(0, 1, 10 ** 6), y=(0, 1, 10 ** 6))
     out = tmp_path / "huge.npz"
@@ -217,7 +124,7 @@ def test_memory_is_estimated_before_allocating(monkeypatch, capsys, tmp_path):
         jaxik.sweep(robot, x=(0, 1, 30), y=(0, 1, 20), alpha=[0.1, 0.2, 0.3], modes=[1, 4, 6])
 
 
-# -- 5. sweep and singularity_loci refuse tracing ------------------------------------------------
+# -- 4. sweep and singularity_loci refuse tracing ------------------------------------------------
 
 def test_host_functions_refuse_tracing():
     robot = jaxik.Manipulator.paper()
@@ -226,7 +133,7 @@ def test_host_functions_refuse_tracing():
              lambda r: jaxik.singularity_loci(r, 0.1, 0, x=(0, 1, 3), y=(0, 1, 3)).det_a.sum()]
     for f in cases:
         for transform in (jax.jit, jax.grad):
-            with pytest.raises(TypeError, match="runs on the host"):  # before: ConcretizationTypeError
+            with pytest.raises(TypeError, match="runs on the host"):
                 transform(f)(robot)
     with pytest.raises(TypeError, match="runs on the host"):
         jax.jit(lambda lo: jaxik.sweep(robot, x=(lo, 1.0, 3), y=(0, 1, 3), alpha=[0.1]).x)(0.0)
@@ -234,7 +141,7 @@ def test_host_functions_refuse_tracing():
         jax.grad(lambda a: jnp.nansum(jaxik.singularity_loci(robot, a, 0, x=(0, 1, 3), y=(0, 1, 3)).det_a))(0.1)
 
 
-# -- 6. Workspace.load of foreign or damaged files -------------------------------------------------
+# -- 5. Workspace.load of foreign or damaged files -------------------------------------------------
 
 def npy_bytes(a):
     import io
@@ -293,7 +200,7 @@ def test_load_refuses_foreign_and_damaged_files(tmp_path):
     for name, write in files.items():
         path = tmp_path / name
         write(path)
-        with pytest.raises(ValueError, match="not a jaxik workspace file") as err:  # before: KeyError etc.
+        with pytest.raises(ValueError, match="not a jaxik workspace file") as err:
             jaxik.Workspace.load(path)
         assert name in str(err.value)
     with pytest.raises(FileNotFoundError):

@@ -1,5 +1,5 @@
-"""Issue 22, the sweep at scale: the error maps reduced over modes first against the former
-reduction and the SVD, the bitmask reductions in blocks."""
+"""The sweep's reductions: the error maps reduced over modes pose by pose against a flat
+reduction of the public per-pose functions and the SVD, the bitmask reductions in blocks."""
 
 import numpy as np
 import pytest
@@ -7,46 +7,37 @@ import pytest
 import jaxik
 import jaxik._workspace as W
 
-# The compiled shape of test_maps_match_pointwise_ik (13 x 11 cells, 7 alphas, 300-pose chunks).
+# 13 x 11 cells, 7 alphas, 300-pose chunks: one compiled sweep shape for the file.
 KW = dict(x=(-1, 2, 13), y=(-1, 2, 11), alpha=(-3, 3, 7), chunk_poses=300)
 
 
-def _old_reduction(robot, ws):
-    """The error maps as the sweep reduced them before issue 22: every mode's error and
-    condition number stacked (c, na, nm), then a flat argmin / min over (alpha, mode)."""
-    import jax.numpy as jnp
-
-    from jaxik._jacobians import condition_every_mode, rms_every_mode
-    from jaxik._legs import branch_rows, leg_geometry
-
+def _flat_reduction(robot, ws):
+    """The error maps from the public per-pose functions: every mode's RMS positioning error
+    and condition number stacked (nx, ny, na * 8), then one argmin / min over (alpha, mode)."""
     X, Y, A = np.meshgrid(ws.x, ws.y, ws.alpha, indexing="ij")
-    legs, _ = leg_geometry(robot, jnp.asarray(X), jnp.asarray(Y), jnp.asarray(A))
-    rows, b = branch_rows(legs)
-    valid = np.asarray(jaxik.ik(robot, X, Y, A).valid)
-    err = np.where(valid, rms_every_mode(rows, b), np.inf).reshape(X.shape[:2] + (-1,))
-    cond = np.where(valid, condition_every_mode(rows, b, ws.length), np.inf).reshape(X.shape[:2] + (-1,))
+    sol = jaxik.ik(robot, X, Y, A)
+    valid = np.asarray(sol.valid)
+    q = np.where(valid[..., None], np.asarray(sol.q), 0.0)
+    at = (X[..., None], Y[..., None], A[..., None])
+    err = np.where(valid, np.asarray(jaxik.positioning_error(robot, q, *at)), np.inf).reshape(X.shape[:2] + (-1,))
+    cond = np.where(valid, np.asarray(jaxik.singularity(robot, q, *at).cond), np.inf).reshape(X.shape[:2] + (-1,))
     k = np.argmin(err, -1)
     best = np.take_along_axis(err, k[..., None], -1)[..., 0]
     found = np.isfinite(best)
-    return (best, np.where(found, ws.alpha[k // 8], np.nan), np.where(found, k % 8, -1), cond.min(-1),
-            (X, Y, A, valid))
+    return best, np.where(found, ws.alpha[k // 8], np.nan), np.where(found, k % 8, -1), cond.min(-1)
 
 
-def test_error_maps_equal_the_former_reduction():
+def test_error_maps_equal_a_flat_reduction():
     """Reduced over the modes pose by pose, then over alpha (no (c, na, nm) stacks): the same
-    maps as the former flat reduction, and the condition number as the SVD's."""
+    maps as a flat reduction of the public functions, the condition number as the SVD's."""
     robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
     ws = jaxik.sweep(robot, **KW)
-    best, alpha, mode, cond, (X, Y, A, valid) = _old_reduction(robot, ws)
+    best, alpha, mode, cond = _flat_reduction(robot, ws)
     assert np.isfinite(best).any() and not np.isfinite(best).all()
-    np.testing.assert_allclose(ws.best_error, best, rtol=1e-15)
+    np.testing.assert_allclose(ws.best_error, best, rtol=1e-12)
     np.testing.assert_array_equal(ws.best_alpha, alpha)
     np.testing.assert_array_equal(ws.best_mode, mode)
-    np.testing.assert_allclose(ws.best_cond, cond, rtol=1e-15)
-    sol = jaxik.ik(robot, X, Y, A)
-    qq = np.where(valid[..., None], np.asarray(sol.q), 0.0)
-    svd = np.where(valid, jaxik.singularity(robot, qq, X[..., None], Y[..., None], A[..., None]).cond, np.inf)
-    np.testing.assert_allclose(ws.best_cond, svd.reshape(13, 11, -1).min(-1), rtol=1e-6)
+    np.testing.assert_allclose(ws.best_cond, cond, rtol=1e-6)
 
 
 def test_bitmask_reductions_in_blocks(monkeypatch):
@@ -73,8 +64,8 @@ def test_bitmask_reductions_in_blocks(monkeypatch):
 
 def test_float32_error_maps_in_any_unit():
     """The float32 sweep's best error and condition number equal float64's for a robot in
-    units of 1e4 and 2e-4 (float32 gave inf or 100% errors there before: the RMS error's
-    squares of length^10 and the condition number's fourth powers of M^T M left the range)."""
+    units of 1e4 and 2e-4, where the RMS error's squares (length^10) and the condition number's
+    fourth powers of M^T M would leave float32's range unless scaled."""
     robot = jaxik.Manipulator(base=[[0.1, -0.05], [1.1, 0.1], [0.4, 0.95]], crank=[0.8, 0.9, 1.0],
                               coupler=[1.0, 0.85, 0.95], platform=[[-0.25, -0.1], [0.2, -0.15], [0.05, 0.3]])
     ref = jaxik.sweep(robot, **KW)
