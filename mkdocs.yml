@@ -28,6 +28,10 @@ markdown_extensions:
 
 plugins:
   - search
+  - mkdocs-jupyter:
+      include: ["notebooks/*.ipynb"]
+      execute: false
+      include_source: true
   - mkdocstrings:
       handlers:
         python:
@@ -63,6 +67,11 @@ nav:
   - Robot files: robot-files.md
   - Command line: command-line.md
   - Figures: figures.md
+  - Notebooks:
+      - Quickstart: notebooks/01_quickstart.ipynb
+      - Workspace and figures: notebooks/02_workspace_and_figures.ipynb
+      - Redundancy and optimisation: notebooks/03_redundancy_and_optimisation.ipynb
+      - Trajectories, calibration, design: notebooks/04_trajectories_calibration_design.ipynb
   - Accuracy: accuracy.md
   - Performance: performance.md
   - API:
