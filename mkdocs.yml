@@ -32,6 +32,7 @@ plugins:
       include: ["notebooks/*.ipynb"]
       execute: false
       include_source: true
+      cache: false
   - mkdocstrings:
       handlers:
         python:
