@@ -54,6 +54,11 @@ _EXPORTS = {
     "fk_path": ("_trajectory", "fk_path"),
     "ik_path": ("_trajectory", "ik_path"),
     "position_path": ("_trajectory", "position_path"),
+    "FixedQ1Branch": ("_solutions", "FixedQ1Branch"),
+    "distinct_solutions": ("_solutions", "distinct_solutions"),
+    "fixed_q1_branches": ("_solutions", "fixed_q1_branches"),
+    "inner_pose": ("_solutions", "inner_pose"),
+    "leg_chain_error": ("_solutions", "leg_chain_error"),
     "CALIBRATION_PARAMETERS": ("_calibration", "PARAMETERS"),
     "Calibration": ("_calibration", "Calibration"),
     "calibrate": ("_calibration", "calibrate"),
@@ -140,6 +145,11 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._position import PositionSolution as PositionSolution
     from ._position import ik_position as ik_position
     from ._position import position_failure_reason as position_failure_reason
+    from ._solutions import FixedQ1Branch as FixedQ1Branch
+    from ._solutions import distinct_solutions as distinct_solutions
+    from ._solutions import fixed_q1_branches as fixed_q1_branches
+    from ._solutions import inner_pose as inner_pose
+    from ._solutions import leg_chain_error as leg_chain_error
     from ._statics import ActuatorMaps as ActuatorMaps
     from ._statics import ActuatorUsage as ActuatorUsage
     from ._statics import Ellipses as Ellipses

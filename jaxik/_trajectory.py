@@ -15,7 +15,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Bool, Float, Int8, UInt8
 
 from ._closure import default_closure_tol, elbow_lists, max_closure, newton
 from ._constraints import configuration_failures, configuration_ok
@@ -51,13 +51,16 @@ class JointPath(NamedTuple):
             crosses a parallel singularity there and the robot cannot follow it. The joint
             path ``q`` of such a pose path touches the fold of the direct kinematics and turns
             back, so :func:`fk_path` of ``q`` does not flag these samples (see there why).
+    pose:   (*batch, T, 3) the pose path (x, y, alpha) the joint path was computed from, as
+            given (every sample, valid or not).
     """
 
-    q: jax.Array
-    valid: jax.Array
-    q_dot: jax.Array | None
-    q_ddot: jax.Array | None
-    type2_crossing: jax.Array
+    q: Float[Array, "*batch T 3"]
+    valid: Bool[Array, "*batch T"]
+    q_dot: Float[Array, "*batch T 3"] | None
+    q_ddot: Float[Array, "*batch T 3"] | None
+    type2_crossing: Bool[Array, "*batch T"]
+    pose: Float[Array, "*batch T 3"]
 
     __repr__ = result_repr
 
@@ -75,13 +78,16 @@ class PosePath(NamedTuple):
     failed:    (*batch, T, 3) uint8 :class:`~jaxik.Failure` bits per leg of each converged
             sample (joint limits, ...; 0 where not converged): a converged sample may
             violate a constraint.
+    q:         (*batch, T, 3) the joint path (joint readings) the pose path was computed from,
+            as given.
     """
 
-    pose: jax.Array
-    converged: jax.Array
-    residual: jax.Array
-    type2_crossing: jax.Array
-    failed: jax.Array = None
+    pose: Float[Array, "*batch T 3"]
+    converged: Bool[Array, "*batch T"]
+    residual: Float[Array, "*batch T"]
+    type2_crossing: Bool[Array, "*batch T"]
+    failed: UInt8[Array, "*batch T 3"]
+    q: Float[Array, "*batch T 3"]
 
     __repr__ = result_repr
 
@@ -100,15 +106,18 @@ class PositionPath(NamedTuple):
            anew; 0 ("optimal") with method="optimal".
     restart: (*batch, T) the configuration was found anew instead of followed from the
            previous sample (the crank rule, or the global optimum): q may jump there.
+    pose:  (*batch, T, 3) the path as poses: (x, y) the points it was computed from (broadcast,
+           every sample) and ``alpha``.
     """
 
-    q: jax.Array
-    alpha: jax.Array
-    mode: jax.Array
-    valid: jax.Array
-    cost: jax.Array
-    rule: jax.Array
-    restart: jax.Array
+    q: Float[Array, "*batch T 3"]
+    alpha: Float[Array, "*batch T"]
+    mode: Int8[Array, "*batch T"]
+    valid: Bool[Array, "*batch T"]
+    cost: Float[Array, "*batch T"]
+    rule: Int8[Array, "*batch T"]
+    restart: Bool[Array, "*batch T"]
+    pose: Float[Array, "*batch T 3"]
 
     __repr__ = result_repr
 
@@ -189,7 +198,7 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
     nan = lambda v: None if v is None else jnp.where(valid[..., None], v, jnp.nan)
     order = _last_valid(valid)
     return JointPath(_unwrap(joint_readings(robot, q), valid, order), valid, nan(q_dot), nan(q_ddot),
-                     _crossings(det, valid, order))
+                     _crossings(det, valid, order), pose)
 
 
 def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: ArrayLike | None = None,
@@ -209,7 +218,7 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
     joint path touches the fold of the direct kinematics there, where two assembly modes meet,
     so :func:`fk_path` of the returned ``q`` follows one of them, stays on one side of
     det A = 0 and does not flag these samples (its docstring says why).
-    Returns a :class:`JointPath`.
+    Returns a :class:`JointPath`, which carries ``pose`` as given.
     """
     mode = normalize_mode(mode, "ik_path")
     if mode is None:
@@ -228,7 +237,8 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
 
 
 @functools.partial(jax.jit, static_argnames=("iters",))
-def _fk_path(robot, q, start, iters, tol):
+def _fk_path(robot, readings, start, iters, tol):
+    q = crank_angles(robot, readings)
     qt = jnp.moveaxis(q, -2, 0)                                           # (T, *b, 3)
     length = characteristic_length(robot)
     scale = jnp.stack([jnp.ones_like(length), jnp.ones_like(length), length])  # alpha in length units
@@ -265,7 +275,7 @@ def _fk_path(robot, q, start, iters, tol):
     stand_in = [jnp.where(ok, pose[..., k], 0.0) for k in range(3)]
     bits = configuration_failures(robot, jnp.where(ok[..., None], q, 0.0), *stand_in)
     failed = jnp.where(ok[..., None], bits, jnp.zeros_like(bits))
-    return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)), failed)
+    return PosePath(pose, ok, res, _crossings(det, ok, _last_valid(ok)), failed, readings)
 
 
 def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[ArrayLike, "*batch 3"], *,
@@ -273,14 +283,15 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     """Pose path of a joint path by continuation: Newton at each sample from the last accepted
     pose (from ``start`` at the first sample).
 
-    q: (*batch, T, 3) joint readings (the robot's ``joint_offsets`` added); start: (*batch, 3) a pose near that of q[..., 0, :] (it
-    picks the assembly mode). A sample is accepted where Newton closes every loop to ``tol``
-    (default 1e4 eps x robot size) and the step from the last accepted sample agrees with the
-    trapezoidal rule on pose' = J q' to within STEP_MISMATCH of its size (a jump to another
-    branch does not; nor do samples too coarse for the curvature, as near a parallel
-    singularity); otherwise it is NaN with ``converged=False``, and the next sample is compared
-    with the last accepted one. ``failed`` flags the constraints (joint limits, ...) a converged
-    sample violates. Returns a :class:`PosePath`.
+    q: (*batch, T, 3) joint readings (the robot's ``joint_offsets`` added); start: (*batch, 3) a
+    pose near that of q[..., 0, :] (it picks the assembly mode). A sample is accepted where Newton
+    closes every loop to ``tol`` (default 1e4 eps x robot size) and the step from the last
+    accepted sample agrees with the trapezoidal rule on pose' = J q' to within STEP_MISMATCH of
+    its size (a jump to another branch does not; nor do samples too coarse for the curvature, as
+    near a parallel singularity); otherwise it is NaN with ``converged=False``, and the next
+    sample is compared with the last accepted one. ``failed`` flags the constraints (joint limits,
+    ...) a converged sample violates. Returns a :class:`PosePath`, which carries the joint path
+    ``q`` as given.
 
     ``type2_crossing`` flags samples where det A changed sign along the pose path returned here
     (between converged samples). It does not flag, and cannot, the samples where :func:`ik_path`
@@ -306,7 +317,7 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     if tol is None:
         tol = default_closure_tol(robot, q.dtype)
     robot = robot.astype(q.dtype)
-    return _fk_path(robot, crank_angles(robot, q), start, int(iters), jnp.asarray(tol, q.dtype))
+    return _fk_path(robot, q, start, int(iters), jnp.asarray(tol, q.dtype))
 
 
 #: Tracking the optimal orientation: Newton steps per sample, the largest step (rad), and the
@@ -367,7 +378,7 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
         fresh = jax.lax.cond(jnp.all(tracked), lambda *_: mine,
                              lambda x, y, ref: solve("optimal", x, y, jnp.zeros_like(x), ref), x, y, ref)
         pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
-        q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh))  # both masked
+        q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh, strict=True))  # both masked
         carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
         return carry, (q, alpha, m, valid, cost, rule, valid & ~tracked)
 
@@ -380,8 +391,9 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
     back = lambda v: jnp.moveaxis(v, 0, 1)                                # (T, B, ...) -> (B, T, ...)
     q, alpha, m, valid, cost, rule, restart = (back(v) for v in out)
     order = _last_valid(valid)
-    return PositionPath(_unwrap(joint_readings(robot, q), valid, order), _unwrap(alpha, valid, order), m, valid,
-                        cost, rule, restart)
+    alpha = _unwrap(alpha, valid, order)
+    pose = jnp.stack([back(x), back(y), alpha], -1)
+    return PositionPath(_unwrap(joint_readings(robot, q), valid, order), alpha, m, valid, cost, rule, restart, pose)
 
 
 PATH_METHODS = ("hold", "optimal")
@@ -409,7 +421,8 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
 
     x, y: (*batch, T) broadcast. With ``mode=None`` the hold rule may change the working
     mode between samples, which the robot cannot follow continuously: fix ``mode`` for a
-    motion. Returns a :class:`PositionPath`.
+    motion. Returns a :class:`PositionPath`, which carries the points with the orientation found
+    as ``pose``.
     """
     check_robot(robot, "position_path")
     if method not in PATH_METHODS:

@@ -8,6 +8,7 @@ from matplotlib.text import Text
 
 import jaxik
 from jaxik import plot
+from jaxik.plot._common import figure
 
 DPI = 100  # the dpi the figures are saved at (constrained layout's pads snap to pixels)
 UNITS = ("(rad)", "(length)", "(length²)", "(length per rad)", "count")
@@ -56,7 +57,7 @@ def layout_problems(fig, tol=0.5):
 
 
 def test_detector_sees_overlap_and_clipping():
-    fig = plot._figure(3, 2)
+    fig = figure(3, 2)
     ax = fig.add_subplot(1, 1, 1)
     ax.text(0.5, 0.5, "first text", transform=ax.transAxes)
     ax.text(0.52, 0.5, "second text", transform=ax.transAxes)
@@ -68,7 +69,7 @@ def test_detector_sees_overlap_and_clipping():
     assert any("overlap: 'first text' / 'second text'" in p for p in problems), problems
     assert any("outside the canvas: 'far beyond" in p for p in problems), problems
     assert any("under another axes: 'hidden' under 'inset'" in p for p in problems), problems
-    fig = plot._figure(3, 2)
+    fig = figure(3, 2)
     fig.add_subplot(1, 1, 1).set(xlabel="x (length)", ylabel="y (length)")
     assert layout_problems(fig) == []
 

@@ -3,6 +3,9 @@ import pytest
 
 import jaxik
 from jaxik import plot
+from jaxik.plot import _paper
+from jaxik.plot._common import figure
+from jaxik.plot._joints import _break_wraps
 
 
 def test_write_all_writes_every_builder(tmp_path, monkeypatch):
@@ -11,11 +14,11 @@ def test_write_all_writes_every_builder(tmp_path, monkeypatch):
     robot = jaxik.Manipulator.paper()
 
     def tiny():
-        fig = plot._figure(2, 2)
+        fig = figure(2, 2)
         fig.add_subplot(1, 1, 1).plot([0, 1], [0, 1])
         return fig
 
-    monkeypatch.setattr(plot, "paper_figures", lambda robot, resolution: [("a.png", tiny), ("b.png", tiny)])
+    monkeypatch.setattr(_paper, "paper_figures", lambda robot, resolution: [("a.png", tiny), ("b.png", tiny)])
     written = plot.write_all(robot, tmp_path / "figs", resolution=21)
     assert [p.name for p in written] == ["a.png", "b.png"]
     for p in written:
@@ -25,7 +28,7 @@ def test_write_all_writes_every_builder(tmp_path, monkeypatch):
 
 def test_break_wraps_cuts_only_jumps():
     z = np.array([[3.0, 3.1, -3.1, -3.0], [2.9, 3.0, 3.1, -3.1]])
-    out = plot._break_wraps(z)
+    out = _break_wraps(z)
     assert np.isnan(out[0, 1]) and np.isnan(out[0, 2]) and out[0, 0] == 3.0
 
 
@@ -40,7 +43,7 @@ def test_figures_display_as_png_in_ipython():
     """A jaxik.plot figure ending a notebook cell is shown as a picture, without pyplot or
     %matplotlib inline (IPython's formatter finds _repr_png_)."""
     formatters = pytest.importorskip("IPython.core.formatters")
-    fig = plot._figure(2, 1.5)
+    fig = figure(2, 1.5)
     fig.add_subplot(1, 1, 1).plot([0, 1], [1, 0])
     data, _ = formatters.DisplayFormatter().format(fig)
     assert data["image/png"][:8] == b"\x89PNG\r\n\x1a\n"
@@ -70,7 +73,7 @@ def test_fixed_q1_branches_are_continuous_closed_and_hold_q1():
     q1 = np.pi / 4
     jumps = []
     for tau in (1, -1):
-        q, alpha, valid = plot.fixed_q1_branches(robot, xs, ys, q1, tau, (1, 1))
+        q, alpha, valid = (np.asarray(v) for v in plot.fixed_q1_branches(robot, xs, ys, q1, tau, (1, 1)))
         assert valid.sum() > 100
         assert np.allclose(q[valid][:, 0], q1, atol=1e-9)
         X, Y = np.meshgrid(xs, ys, indexing="ij")
@@ -130,7 +133,7 @@ def test_explore_draws_reachable_and_unreachable_poses():
 
     robot = jaxik.Manipulator.paper()
     for x, n_modes in ((0.5, 8), (3.5, 0)):
-        fig = plot.explore(robot, x, 0.3, 0.2, mode=1, n=31)
+        fig = plot.explore(robot, x, 0.3, 0.2, mode=1, n=24)  # the grid of test_plot_constrained: one compile
         assert len(fig.axes) == 3 and f"{n_modes} of 8 modes valid" in fig.axes[2].get_title()
         assert layout.layout_problems(fig) == []
     assert "unreachable" in fig.axes[1].get_title()
@@ -152,8 +155,8 @@ def test_animate_path_writes_a_gif_atomically(tmp_path):
     with Image.open(out) as im:
         assert im.format == "GIF" and im.n_frames == 12
     assert sorted(p.name for p in tmp_path.iterdir()) == ["circle.gif"]
-    with pytest.raises(ValueError, match="pose="):
-        plot.animate_path(robot, jp, tmp_path / "b.gif")
+    with pytest.raises(ValueError, match="pose="):  # the path carries its poses: another pose path is refused
+        plot.animate_path(robot, jp, tmp_path / "b.gif", pose=pose[::-1])
     with pytest.raises(ValueError, match="gif"):
         plot.animate_path(robot, jp, tmp_path / "b.png", pose=pose)
     with pytest.raises(ValueError, match="one path"):
@@ -185,3 +188,30 @@ def test_sweep_maps_from_a_saved_sweep(tmp_path):
     with pytest.raises(ValueError, match="not a jaxik workspace"):
         np.savez(tmp_path / "bad.npz", meta=np.array('{"format": "other"}'))
         plot.write_sweep_figures(tmp_path / "bad.npz", tmp_path / "figs")
+
+
+def test_path_frames_come_from_the_path_results_own_poses(tmp_path):
+    """The data step of animate_path reads the poses and joints a path result carries: an
+    ik_path (type-II crossings marked), an fk_path of its joints (converged samples) and a
+    position_path (restarts marked); the mechanism's points close the legs."""
+    from jaxik.plot._animation import path_frames
+
+    robot = jaxik.Manipulator.paper()
+    t = np.linspace(0, 2 * np.pi, 24)
+    pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
+    jp = jaxik.ik_path(robot, pose, 7)
+    fr = path_frames(robot, jp)
+    assert np.array_equal(fr.pose, pose) and fr.ok.all() and fr.word == "reachable"
+    assert [name for _, name in fr.marks] == ["type-II crossing"]
+    reach = np.linalg.norm(fr.vertices - fr.elbows, axis=-1)
+    assert np.allclose(reach, np.asarray(robot.coupler), atol=1e-12)
+    pp = jaxik.fk_path(robot, jp.q, pose[0])
+    fr = path_frames(robot, pp, q=jp.q)
+    assert fr.word == "converged" and np.array_equal(fr.q, np.asarray(jp.q)) and fr.beyond is not None
+    pos = jaxik.position_path(robot, pose[:, 0], pose[:, 1], method="optimal")
+    fr = path_frames(robot, pos, pose=pose[:, :2])
+    assert np.array_equal(fr.pose[:, :2], pose[:, :2])
+    with pytest.raises(TypeError, match="path must come from"):
+        path_frames(robot, (jp.q, jp.valid))
+    out = plot.animate_path(robot, pp, tmp_path / "fk.gif", stride=6, dpi=20)  # no q=: the path carries it
+    assert out.read_bytes()[:3] == b"GIF"

@@ -10,6 +10,9 @@ from matplotlib.colors import to_rgba
 
 import jaxik
 from jaxik import plot
+from jaxik.plot import _animation
+from jaxik.plot._common import alpha_label, boundary_failures, draw_type2, figure, grid
+from jaxik.plot._mechanism import _statics_units
 
 N = 24
 LIMITS = np.array([[-1.39, 2.68], [-2.12, 2.91], [-2.09, 2.80]])  # mode 0 at alpha 0: stops and reach edges
@@ -49,7 +52,7 @@ def test_boundary_cells_are_classified_by_the_constraint_that_fails_outside(limi
     xlo, xhi, ylo, yhi = jaxik.default_box(limited)
     xs, ys = np.linspace(xlo, xhi, 61), np.linspace(ylo, yhi, 61)
     sol = jaxik.ik(limited, xs[:, None], ys[None, :], 0.0, mode=0, reasons=True)
-    outer = plot._boundary_failures(np.asarray(sol.valid), np.asarray(sol.failed))
+    outer = boundary_failures(np.asarray(sol.valid), np.asarray(sol.failed))
     stops = (outer & int(jaxik.Failure.JOINT_LIMIT)) != 0
     reach = (outer & int(jaxik.Failure.REACH)) != 0
     assert stops.sum() > 20 and reach.sum() > 20, (stops.sum(), reach.sum())
@@ -86,12 +89,12 @@ def test_singularity_maps_draw_and_label_joint_stops_apart_from_reach_edges(limi
 def test_type2_curve_is_named_only_where_drawn():
     import matplotlib
 
-    fig = plot._figure(2, 2)
+    fig = figure(2, 2)
     ax = fig.add_subplot(1, 1, 1)
     x = np.linspace(0, 1, 8)
-    assert plot._draw_type2(ax, x, x, np.ones((8, 8))) == []
-    assert plot._draw_type2(ax, x, x, np.full((8, 8), np.nan)) == []
-    assert plot._draw_type2(ax, x, x, x[:, None] - 0.5 + 0 * x) == ["black: type II"]
+    assert draw_type2(ax, x, x, np.ones((8, 8))) == []
+    assert draw_type2(ax, x, x, np.full((8, 8), np.nan)) == []
+    assert draw_type2(ax, x, x, x[:, None] - 0.5 + 0 * x) == ["black: type II"]
     assert isinstance(ax.collections[-1], matplotlib.contour.ContourSet)
 
 
@@ -114,7 +117,7 @@ def test_uniqueness_title_and_colours_come_from_the_map(limited):
     title lists the counts that occur, and every count 0..8 has a colour of its own."""
     fig = plot.solution_count(limited, np.pi / 4, n=N)
     title = fig.get_suptitle()
-    xs, ys = plot._grid(limited, N)
+    xs, ys = grid(limited, N)
     sol = jaxik.ik(limited, xs[:, None], ys[None, :], np.pi / 4)
     counts = sorted(set(plot.distinct_solutions(sol.q, sol.valid).ravel().tolist()) - {0})
     assert len(counts) > 1 and "every reachable pose has 8" not in title, title
@@ -166,8 +169,8 @@ def test_animate_path_counts_reachable_samples_and_spans_the_whole_path(tmp_path
     k = int(np.asarray(jp.valid).sum())
     assert 0 < k < T and not np.asarray(jp.valid)[-1]
     figs = []
-    orig = plot._figure
-    monkeypatch.setattr(plot, "_figure", lambda *a, **kw: figs.append(orig(*a, **kw)) or figs[-1])
+    orig = _animation.figure
+    monkeypatch.setattr(_animation, "figure", lambda *a, **kw: figs.append(orig(*a, **kw)) or figs[-1])
     plot.animate_path(robot, jp, tmp_path / "p.gif", pose=pose, stride=6, dpi=20)
     bx = figs[0].axes[1]
     assert f"{k} of {T} samples reachable" in bx.get_title()
@@ -182,14 +185,14 @@ def test_length_unit_labels_the_length_axes(limited):
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "y (m)")
     fig = plot.singularity_maps(robot, modes=(0,), n=N)
     assert (fig.axes[0].get_xlabel(), fig.axes[0].get_ylabel()) == ("xS (m)", "yS (m)")
-    assert plot._statics_units(robot, False) == ("m per rad", "1/m")
+    assert _statics_units(robot, False) == ("m per rad", "1/m")
     ax = plot.draw(jaxik.Manipulator.paper(), sol.q, 0.5, 0.3, 0.2).axes[0]
     assert ax.get_xlabel() == "x (length)"
 
 
 def test_orientations_in_titles_carry_their_unit():
-    assert plot._alpha_label(0.3) == "0.3 rad"
-    assert [plot._alpha_label(v) for v in (0.0, np.pi / 4, -np.pi / 4, 2 * np.pi / 3, np.pi)] == [
+    assert alpha_label(0.3) == "0.3 rad"
+    assert [alpha_label(v) for v in (0.0, np.pi / 4, -np.pi / 4, 2 * np.pi / 3, np.pi)] == [
         "0", "π/4", "-π/4", "2π/3", "π"]
 
 
@@ -200,13 +203,13 @@ def test_fig14_forward_check_along_leg_1_adds_the_joint_offsets():
     xs = np.linspace(0.2, 0.8, 7)
     sol = jaxik.ik(robot, xs, 0.3, 0.2, mode=0, elbow=True)
     assert np.asarray(sol.valid).all()
-    err = plot._leg1_forward_error(robot, np.asarray(sol.q), np.asarray(sol.elbow), xs, 0.3, 0.2)
+    err = np.asarray(jaxik.leg_chain_error(robot, sol.q, sol.elbow, xs, 0.3, 0.2))[:, 0]
     assert err.max() < 1e-12
 
 
 def test_every_public_plot_function_documents_args_and_returns():
     public = {n for n, f in vars(plot).items()
-              if not n.startswith("_") and callable(f) and getattr(f, "__module__", "") == "jaxik.plot"}
+              if not n.startswith("_") and callable(f) and getattr(f, "__module__", "").startswith("jaxik.")}
     assert set(plot.__all__) == public
     for name in plot.__all__:
         obj = getattr(plot, name)

@@ -31,15 +31,15 @@ def test_joint_path_rates_against_finite_differences_and_autodiff(rng):
         assert np.all(np.abs(np.diff(np.asarray(jp.q), axis=0)) < 0.5)
         assert_close(angle_diff(jp.q[0], q0), np.zeros(3), 1e-10, what="q0")
         # Central differences of the IK along the analytic path (independent of the formula).
-        qa = lambda s: np.asarray(jaxik.ik(robot, *loop_path(pose0, s)[0].T, mode=m).q)
+        qa = lambda s, robot=robot, pose0=pose0, m=m: np.asarray(jaxik.ik(robot, *loop_path(pose0, s)[0].T, mode=m).q)
         fd1 = angle_diff(qa(t + h), qa(t - h)) / (2 * h)
         fd2 = (angle_diff(qa(t + h), qa(t)) - angle_diff(qa(t), qa(t - h))) / h**2
         scale = np.abs(fd1).max() + np.abs(fd2).max()
         assert_close(jp.q_dot, fd1, 1e-7 * scale, what="q_dot vs differences")
         assert_close(jp.q_ddot, fd2, 2e-5 * scale, what="q_ddot vs differences")
         # Forward-mode autodiff through the closed-form IK itself.
-        f = lambda p: jaxik.ik(robot, p[:, 0], p[:, 1], p[:, 2], mode=m).q
-        g = lambda p: jax.jvp(f, (p,), (jnp.asarray(dot),))[1]
+        f = lambda p, robot=robot, m=m: jaxik.ik(robot, p[:, 0], p[:, 1], p[:, 2], mode=m).q
+        g = lambda p, f=f, dot=dot: jax.jvp(f, (p,), (jnp.asarray(dot),))[1]
         P = jnp.asarray(pose)
         ad2 = jax.jvp(g, (P,), (jnp.asarray(dot),))[1] + jax.jvp(f, (P,), (jnp.asarray(ddot),))[1]
         assert_close(jp.q_dot, g(P), 1e-12 * scale, what="q_dot vs jvp")
@@ -332,7 +332,7 @@ def test_batched_paths_equal_single_paths():
                          np.stack([ddot, ddot[::-1]]))
     for k, (p, d, dd) in enumerate(((pose, dot, ddot), (pose[::-1], -dot[::-1], ddot[::-1]))):
         one = jaxik.ik_path(robot, p, 1, d, dd)
-        for a, b in zip(both, one):
+        for a, b in zip(both, one, strict=True):
             assert_close(np.asarray(a)[k], b, 1e-13)
     s = np.linspace(0, 1, 30)
     q1 = np.arctan2(0.15, 1.75)
@@ -340,5 +340,24 @@ def test_batched_paths_equal_single_paths():
     x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
     both = jaxik.position_path(robot, np.stack([x, x[::-1]]), np.stack([y, y[::-1]]), np.array([np.nan, 0.3]))
     for k, one in enumerate((jaxik.position_path(robot, x, y), jaxik.position_path(robot, x[::-1], y[::-1], 0.3))):
-        for a, b in zip(both, one):
+        for a, b in zip(both, one, strict=True):
             np.testing.assert_allclose(np.asarray(a)[k], np.asarray(b), atol=1e-13, rtol=0)
+
+
+def test_path_results_carry_what_they_were_computed_from():
+    """A JointPath carries its pose path, a PosePath its joint path, a PositionPath its points
+    with the orientation found (batched like the other fields)."""
+    robot = jaxik.Manipulator.paper().replace(joint_offsets=[0.1, 0.0, -0.2])
+    t = np.linspace(0, 2 * np.pi, 20)
+    pose, _, _ = loop_path((0.5, 0.3, 0.0), t, r=0.1, turn=0.2)
+    poses = np.stack([pose, pose[::-1]])
+    jp = jaxik.ik_path(robot, poses, 1)
+    assert np.array_equal(np.asarray(jp.pose), poses)
+    pp = jaxik.fk_path(robot, jp.q, poses[:, 0])
+    assert np.array_equal(np.asarray(pp.q), np.asarray(jp.q))
+    assert_close(pp.pose, poses, 1e-9, what="fk_path of ik_path")
+    x, y = poses[..., 0], poses[..., 1]
+    pos = jaxik.position_path(robot, x, y, mode=1)
+    assert pos.pose.shape == (2, 20, 3)
+    assert np.array_equal(np.asarray(pos.pose)[..., :2], np.stack([x, y], -1))
+    assert np.array_equal(np.asarray(pos.pose)[..., 2], np.asarray(pos.alpha), equal_nan=True)
