@@ -46,8 +46,8 @@ import numpy as np
 
 from ._legs import angle_in_interval, branch_angles, elbow_magnitude, signed_elbow, within_limits
 from ._manipulator import Manipulator, rotated_platform
-from ._numerics import eps, float_dtype, reach_tol, safe_atan2, safe_norm, safe_sqrt
-from ._validation import as_real, check_robot, is_traced
+from ._numerics import eps, float_dtype, is_traced, reach_tol, safe_atan2, safe_norm, safe_sqrt, wrap_angle
+from ._validation import as_real, check_robot
 
 #: Optional fields that change where a robot can go and that the exact areas cannot model
 #: (their boundaries are not circles).
@@ -73,11 +73,6 @@ def annulus_circles(robot: Manipulator, alpha):
     base, l1, l2 = (jnp.asarray(v, dt) for v in (robot.base, robot.crank, robot.coupler))
     centre = base - rotated_platform(robot, alpha)
     return jnp.concatenate([centre, centre]), jnp.concatenate([l1 + l2, jnp.abs(l1 - l2)])
-
-
-def _wrap(t):
-    """Angles to [-pi, pi)."""
-    return jnp.remainder(t + jnp.pi, 2 * jnp.pi) - jnp.pi
 
 
 def _merge_coincident(centres, radii, tol):
@@ -124,7 +119,7 @@ def _arcs(ck, rk, cj, rj, cross, extra):
     h2 = (rk - a) * (rk + a)
     cross = cross & (d > 0) & (h2 >= 0)
     phi, off = safe_atan2(v[..., 1], v[..., 0]), safe_atan2(safe_sqrt(h2), a)
-    cuts = jnp.concatenate([_wrap(jnp.stack([phi - off, phi + off], -1)).reshape(n, -1), _wrap(extra)], -1)
+    cuts = jnp.concatenate([wrap_angle(jnp.stack([phi - off, phi + off], -1)).reshape(n, -1), wrap_angle(extra)], -1)
     real = jnp.concatenate([jnp.repeat(cross, 2, axis=-1), ~jnp.isnan(extra)], -1)
     # Unused slots repeat a real cut (zero-length arcs), so that no artificial cut splits an arc
     # (a sliver beside a crossing of nearly coincident circles would be misjudged); a circle
@@ -168,7 +163,7 @@ def _kinds(robot) -> list:
     """The circle kinds of the limited workspace, three circles (one per leg) each: outer,
     inner, then two per angle-limit field the robot carries."""
     kinds = ["outer", "inner"]
-    for name, kind in zip(ANGLE_LIMITS, ("crank", "elbow", "platform")):
+    for name, kind in zip(ANGLE_LIMITS, ("crank", "elbow", "platform"), strict=True):
         if getattr(robot, name) is not None:
             kinds += [kind, kind]
     return kinds
@@ -246,7 +241,7 @@ def _member(robot, leg_centre, alpha, pts):
     passive = robot.elbow_limits is not None or robot.platform_joint_limits is not None
     magnitude = elbow_magnitude(robot, r2, h) if passive else None
     ok = []
-    for q, plus in zip(branch_angles(dx, dy, l1 * l1 - l2 * l2 + r2, h), (True, False)):
+    for q, plus in zip(branch_angles(dx, dy, l1 * l1 - l2 * l2 + r2, h), (True, False), strict=True):
         good = within_limits(robot, q)
         if passive:
             elbow = signed_elbow(magnitude, plus)
@@ -444,7 +439,7 @@ def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: 
         raise ValueError(f"{fn}: alpha_range must be (lo, hi), got {alpha_range!r}")
     lo, hi = (jnp.asarray(v if isinstance(v, (int, float)) else as_real(v, fn, "alpha_range"), robot.dtype)
               for v in alpha_range)
-    traced = any(isinstance(v, jax.core.Tracer) for v in (lo, hi))
+    traced = is_traced(lo, hi)
     if not traced and not (float(lo) < float(hi) <= float(lo) + 2 * np.pi):
         raise ValueError(f"{fn}: alpha_range needs lo < hi <= lo + 2 pi (radians; a longer range counts "
                          f"orientations twice; degrees? use jaxik.deg), got {alpha_range!r}")

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._manipulator import Manipulator, elbows, platform_vertices
+from ._manipulator import Manipulator, elbows, platform_vertices, rotate
 from ._matrix3 import solve3
 from ._numerics import closure_tol, safe_norm, sincos_cephes, sincos_xla, wrap_angle
 
@@ -40,7 +40,7 @@ def closure_legs(robot: Manipulator, Ax, Ay, x, y, alpha, sincos=sincos_xla) -> 
     p = robot.platform
     legs = []
     for i in range(3):
-        rx, ry = c * p[i, 0] - s * p[i, 1], s * p[i, 0] + c * p[i, 1]
+        rx, ry = rotate(p[i, 0], p[i, 1], s, c)
         legs.append(ClosureLeg(x + rx - Ax[i], y + ry - Ay[i], rx, ry))
     return legs
 
@@ -78,10 +78,10 @@ def newton(robot: Manipulator, Ax, Ay, pose, iters: int):
 
     def body(pose, _):
         legs = closure_legs(robot, Ax, Ay, *pose, sincos=sincos_cephes)
-        new = [v - d for v, d in zip(pose, solve3(closure_rows(legs), squared_closure(robot, legs)))]
+        new = [v - d for v, d in zip(pose, solve3(closure_rows(legs), squared_closure(robot, legs)), strict=True)]
         new[2] = wrap_angle(new[2])
         ok = jnp.isfinite(new[0]) & jnp.isfinite(new[1]) & jnp.isfinite(new[2])
-        return tuple(jnp.where(ok, n, v) for n, v in zip(new, pose)), None
+        return tuple(jnp.where(ok, n, v) for n, v in zip(new, pose, strict=True)), None
 
     pose = tuple(pose[:2]) + (wrap_angle(pose[2]),)
     return jax.lax.scan(body, pose, None, length=iters)[0]

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from . import _interference
 from ._failure import FAILURE_NAMES as FAILURE_NAMES
 from ._failure import Failure as Failure
 from ._failure import describe_failures as describe_failures
 from ._failure import failure_names as failure_names
-from . import _interference
 from ._legs import within_limits
 
 

@@ -58,7 +58,7 @@ def contour_lines(x, y, field, level: float = 0.0) -> list:
 
     links: dict = {}
     where: dict = {}
-    for i, j in zip(*np.nonzero((case != 0) & (case != 15))):
+    for i, j in zip(*np.nonzero((case != 0) & (case != 15)), strict=True):
         c = int(case[i, j])
         pairs = _SADDLE[c] if c in _SADDLE and centre_above[i, j] else _SEGMENTS[c]
         for e0, e1 in pairs:

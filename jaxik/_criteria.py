@@ -46,7 +46,7 @@ def _type2_r(rows, b, length):
     for r in rows:
         u = jnp.sqrt(r[0] ** 2 + r[1] ** 2)
         scaled.append((r[0] / u, r[1] / u, (r[2] / length) / u))
-    return -jnp.abs(sum(a * c for a, c in zip(scaled[0], cross(scaled[1], scaled[2]))))
+    return -jnp.abs(sum(a * c for a, c in zip(scaled[0], cross(scaled[1], scaled[2]), strict=True)))
 
 
 #: The criteria that depend on the configuration only through A and diag(B):

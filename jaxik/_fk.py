@@ -42,7 +42,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import (
     closure_legs,
@@ -56,7 +56,7 @@ from ._closure import (
 )
 from ._constraints import configuration_failures
 from ._display import result_repr
-from ._manipulator import OPTIONAL, Manipulator, crank_angles
+from ._manipulator import OPTIONAL, Manipulator, crank_angles, rotate
 from ._matrix3 import adjugate_det_rows, solve3
 from ._numerics import (
     AMBIGUOUS_ROW,
@@ -117,11 +117,11 @@ class FKSolution(NamedTuple):
                  constraint, and in the NaN padding, which is no assembly mode).
     """
 
-    pose: jax.Array
-    valid: jax.Array
-    uncertain: jax.Array
-    self_motion: jax.Array
-    failed: jax.Array = None
+    pose: Float[Array, "*batch 6 3"]
+    valid: Bool[Array, "*batch 6"]
+    uncertain: Bool[Array, "*batch 6"]
+    self_motion: Bool[Array, "*batch"]
+    failed: UInt8[Array, "*batch 6 3"] | None = None
 
     __repr__ = result_repr
 
@@ -144,7 +144,7 @@ def _linear_rows(robot, Ax, Ay, c, s):
     for i in (1, 2):
         ex, ey = p[i, 0] - p[0, 0], p[i, 1] - p[0, 1]
         gx, gy = Ax[i] - Ax[0], Ay[i] - Ay[0]
-        rx, ry = c * ex - s * ey, s * ex + c * ey                     # R e_i
+        rx, ry = rotate(ex, ey, s, c)                                 # R e_i
         b = l2[i] ** 2 - l2[0] ** 2 - (ex * ex + ey * ey) - (gx * gx + gy * gy) + 2 * (gx * rx + gy * ry)
         rows.append((2 * (rx - gx), 2 * (ry - gy), b))
     return rows
@@ -255,7 +255,8 @@ def _starts(robot, Ax, Ay, c, s):
     reach = 1 - t * t * nn / l2[0] ** 2
     h = jnp.sqrt(jnp.maximum(reach, 0.0)) * l2[0] * inv                # half chord / |m|
     p1 = robot.platform[0]
-    sx, sy = Ax[0] - (c * p1[0] - s * p1[1]), Ay[0] - (s * p1[0] + c * p1[1])  # S = u + these
+    rx, ry = rotate(p1[0], p1[1], s, c)
+    sx, sy = Ax[0] - rx, Ay[0] - ry                                   # S = u + these
     inv_det = 1 / jnp.where(det == 0, 1.0, det)
     return _Starts((sx + nx * inv_det, sy + ny * inv_det), (sx + t * mx, sy + t * my), (-h * my, h * mx),
                    det, n0 + n1, t * (ox * mx + oy * my) - bo, h * (oy * mx - ox * my),
@@ -291,7 +292,7 @@ def _translational_self_motion(robot, Ax, Ay, alpha):
     g = [(Ax[i] - Ax[0], Ay[i] - Ay[0]) for i in (1, 2)]
     # w_i = g_i / e_i as complex numbers: equal and of modulus 1 at such a configuration.
     w = []
-    for (ex, ey), (gx, gy) in zip(e, g):
+    for (ex, ey), (gx, gy) in zip(e, g, strict=True):
         ee = ex * ex + ey * ey
         inv = 1 / jnp.where(ee > 0, ee, 1.0)
         w.append(((gx * ex + gy * ey) * inv, (gy * ex - gx * ey) * inv))
@@ -306,9 +307,8 @@ def _translational_self_motion(robot, Ax, Ay, alpha):
         gx, gy = g0
         gn = jnp.sqrt(gx * gx + gy * gy)
         gn = jnp.where(gn > 0, gn, 1.0)
-        c, s = jnp.cos(a0), jnp.sin(a0)
-        pose = (Ax0 + l2[0] * gx / gn - (c * p[0, 0] - s * p[0, 1]),
-                Ay0 + l2[0] * gy / gn - (s * p[0, 0] + c * p[0, 1]), a0)
+        rx, ry = rotate(p[0, 0], p[0, 1], jnp.sin(a0), jnp.cos(a0))
+        pose = (Ax0 + l2[0] * gx / gn - rx, Ay0 + l2[0] * gy / gn - ry, a0)
         cluster = flag & (jnp.abs(wrap_angle(alpha - a0)) < 1e-2)
         return pose, cluster, cluster & (jnp.cumsum(cluster, 0) == 1)
 
@@ -382,7 +382,8 @@ def _fk_flat(robot, q):
     slot = jnp.arange(6)[:, None]
     sign = jnp.where(vanishing, jnp.where(slot == 1, 1.0, -1.0), sign)
     line = jnp.where(vanishing, slot > 0, line)
-    start = tuple(jnp.where(line, f + sign * h, cr) for f, h, cr in zip(st.foot, st.chord, st.cramer)) + (alpha,)
+    start = tuple(jnp.where(line, f + sign * h, cr)
+                  for f, h, cr in zip(st.foot, st.chord, st.cramer, strict=True)) + (alpha,)
     # Lengths spanning decades (the robot's size over its shortest coupler above WIDE_RATIO):
     # the roots come less accurately and Newton needs more steps.
     wide = size > WIDE_RATIO * jnp.min(robot.coupler)
@@ -393,7 +394,8 @@ def _fk_flat(robot, q):
     # (Under a cond: elsewhere XLA would recompute the starts here.)
     x, y, alpha = jax.lax.cond(
         jnp.any(vanishing | trans),
-        lambda v, s: tuple(jnp.where(first, r, jnp.where(vanishing, s0, s1)) for r, s0, s1 in zip(rep, s, v)),
+        lambda v, s: tuple(jnp.where(first, r, jnp.where(vanishing, s0, s1))
+                           for r, s0, s1 in zip(rep, s, v, strict=True)),
         lambda v, s: v, (x, y, alpha), start)
     alpha = wrap_angle(alpha)
     tol = default_closure_tol(robot, dt)
@@ -439,7 +441,7 @@ def _fk_pose_jvp(primals, tangents):
     x, y, alpha = (jnp.where(ok, pose[..., k].T, 0.0) for k in range(3))
     rows = closure_rows(closure_legs(robot, *elbow_lists(robot, q), x, y, alpha))
     eye = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
-    rows = [[jnp.where(ok, v, e) for v, e in zip(row, er)] for row, er in zip(rows, eye)]
+    rows = [[jnp.where(ok, v, e) for v, e in zip(row, er, strict=True)] for row, er in zip(rows, eye, strict=True)]
     _, dF = jax.jvp(lambda q, r: closure_sq(r, *elbow_lists(r, q), x, y, alpha), (q, robot), (dq, d_robot))
     d_pose = jnp.stack([jnp.where(ok, -v, 0.0) for v in solve3(rows, dF)], -1).swapaxes(0, 1)
     return (pose, status), (d_pose, jnp.zeros_like(status))
@@ -498,15 +500,20 @@ def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
 
 
 class TrackResult(NamedTuple):
-    """Result of :func:`fk_track`: pose (*batch, 3) (NaN where not converged), converged
-    (*batch,), residual (*batch,): the largest |closure| in length units, failed (*batch, 3)
-    uint8 :class:`~jaxik.Failure` bits per leg of the converged configuration (joint limits,
-    ...; 0 where not converged): a converged pose may violate a constraint."""
+    """Result of :func:`fk_track`.
 
-    pose: jax.Array
-    converged: jax.Array
-    residual: jax.Array
-    failed: jax.Array = None
+    pose:      (*batch, 3) the pose (x, y, alpha) reached from the guess, NaN where not converged.
+    converged: (*batch,) bool: Newton's method closed every loop.
+    residual:  (*batch,) the largest |closure| in length units.
+    failed:    (*batch, 3) uint8 :class:`~jaxik.Failure` bits per leg of the converged
+               configuration (joint limits, ...; 0 where not converged): a converged pose may
+               violate a constraint.
+    """
+
+    pose: Float[Array, "*batch 3"]
+    converged: Bool[Array, "*batch"]
+    residual: Float[Array, "*batch"]
+    failed: UInt8[Array, "*batch 3"] | None = None
 
     __repr__ = result_repr
 
@@ -526,10 +533,11 @@ def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[A
              iters: int = 8, tol=None) -> TrackResult:
     """Direct kinematics by Newton from a nearby pose (trajectory following, control).
 
-    q (*batch, 3) joint readings (offsets added as in :func:`fk`), guess (*batch, 3) as (x, y, alpha). Quadratic convergence near a regular
-    solution; where it does not close the loops to ``tol`` (default 1e4 eps x robot size)
-    it reports ``converged=False`` and NaN instead of a wrong pose (for example across a
-    type-II singularity, where the assembly mode cannot be followed).
+    q (*batch, 3) joint readings (offsets added as in :func:`fk`), guess (*batch, 3) as
+    (x, y, alpha). Quadratic convergence near a regular solution; where it does not close the
+    loops to ``tol`` (default 1e4 eps x robot size) it reports ``converged=False`` and NaN
+    instead of a wrong pose (for example across a type-II singularity, where the assembly mode
+    cannot be followed).
     """
     robot, q = prepare_joints(robot, q, "fk_track")
     guess = jnp.asarray(as_real(guess, "fk_track", "guess"), q.dtype)

@@ -12,8 +12,8 @@ from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
 from ._closure import loop_residuals
 from ._constraints import has_configuration_constraints
-from ._failure import Failure
 from ._display import result_repr
+from ._failure import Failure
 from ._interference import mode_failures
 from ._legs import branch_angles, elbow_magnitude, leg_geometry, signed_elbow, within_limits
 from ._manipulator import MODES, Manipulator, crank_angles, joint_readings

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._failure import Failure
+from ._manipulator import crank_angles, rotate
 from ._numerics import safe_sqrt
 
 
@@ -108,12 +109,6 @@ def segment_distance(p0, p1, q0, q1):
     return safe_sqrt(plane.segment2(("p0", "p1"), ("q0", "q1")))
 
 
-def segment_triangle_distance(p0, p1, tri):
-    """Distance from the segment p0 -> p1 to the filled triangle ``tri`` (three points)."""
-    plane = _Plane(dict(p0=p0, p1=p1, t0=tri[0], t1=tri[1], t2=tri[2]))
-    return safe_sqrt(plane.segment_triangle2(("p0", "p1"), ("t0", "t1", "t2")))
-
-
 def _angle(ux, uy, vx, vy):
     """Signed angle from u to v in (-pi, pi]."""
     from ._legs import half_open_atan2
@@ -132,7 +127,7 @@ class Points:
         cq, sq = jnp.cos(q), jnp.sin(q)
         self.B = [(base[i, 0], base[i, 1]) for i in range(3)]
         self.A = [(base[i, 0] + l1[i] * cq[..., i], base[i, 1] + l1[i] * sq[..., i]) for i in range(3)]
-        self.rp = [(c * p[i, 0] - s * p[i, 1], s * p[i, 0] + c * p[i, 1]) for i in range(3)]
+        self.rp = [rotate(p[i, 0], p[i, 1], s, c) for i in range(3)]
         self.a = [(x + rx, y + ry) for rx, ry in self.rp]
         self.ex = (c, s)
         self.p = p
@@ -152,7 +147,6 @@ def passive_joint_angles(robot, q, x, y, alpha):
     >>> bool(jnp.allclose(e, sol.elbow))
     True
     """
-    from ._manipulator import crank_angles
     from ._validation import prepare_configuration
 
     robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "passive_joint_angles")
@@ -162,7 +156,7 @@ def passive_joint_angles(robot, q, x, y, alpha):
 @jax.jit
 def _passive_jit(robot, q, x, y, alpha):
     pts = Points(robot, q, x, y, alpha)
-    return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3))))
+    return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3)), strict=True))
 
 
 def passive_angles(robot, q, x, y, alpha):
@@ -173,7 +167,7 @@ def passive_angles(robot, q, x, y, alpha):
     where p_i = 0), so q_i + q_i1 + q_i2 = alpha + angle(-p_i) modulo 2 pi."""
     q, x, y, alpha = _prepared(q, x, y, alpha)
     pts = Points(robot, q, x, y, alpha)
-    return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3))))
+    return tuple(jnp.stack(v, -1) for v in zip(*(_passive(pts, i) for i in range(3)), strict=True))
 
 
 def _passive(pts, i, A=None):
@@ -235,7 +229,8 @@ def _leg_limit_bits(robot, pts, i, A):
         return None
     angles = _passive(pts, i, A)
     bits = None
-    for name, k, f in (("elbow_limits", 0, Failure.ELBOW_LIMIT), ("platform_joint_limits", 1, Failure.PLATFORM_JOINT_LIMIT)):
+    for name, k, f in (("elbow_limits", 0, Failure.ELBOW_LIMIT),
+                       ("platform_joint_limits", 1, Failure.PLATFORM_JOINT_LIMIT)):
         lim = getattr(robot, name)
         if lim is not None:
             lim = jax.lax.stop_gradient(jnp.asarray(lim, pts.ex[0].dtype))[i]
@@ -310,7 +305,8 @@ def mode_failures(robot, q_plus, q_minus, x, y, alpha, plus):
         two = _Expanded(pts, 2)
         for i, j in ((0, 1), (0, 2), (1, 2)):
             plane = _Plane({**names, **{f"a{k}": two.a[k] for k in range(3)},
-                            f"A{i}": tuple(v[..., :, None] for v in A[i]), f"A{j}": tuple(v[..., None, :] for v in A[j])})
+                            f"A{i}": tuple(v[..., :, None] for v in A[i]),
+                            f"A{j}": tuple(v[..., None, :] for v in A[j])})
             pairs[(i, j)] = _pair_hits(plane, w, i, j, "", "")                 # (*b, 2, 2): branch of i, of j
     rows = []
     for row in np.asarray(plus, bool).reshape(-1, 3):

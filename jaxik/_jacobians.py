@@ -13,7 +13,7 @@ from jaxtyping import Array, ArrayLike, Float
 from ._display import result_repr
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, rotated_platform
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
-from ._numerics import horner, pow2_scale, safe_sqrt
+from ._numerics import horner, is_traced, pow2_scale, safe_sqrt
 from ._validation import prepare_configuration
 
 
@@ -51,7 +51,7 @@ def rms_every_mode(rows, b):
     """|J_S|_F of all 8 working modes (..., 8) in :data:`jaxik.MODES` order, from
     :func:`jaxik._legs.branch_rows` (the shared terms of :func:`rms_terms_every_mode`)."""
     num, dets, scale = rms_terms_every_mode(rows, b)
-    return jnp.stack([jnp.sqrt(n) / jnp.abs(d) / scale for n, d in zip(num, dets)], -1)
+    return jnp.stack([jnp.sqrt(n) / jnp.abs(d) / scale for n, d in zip(num, dets, strict=True)], -1)
 
 
 def _length_scale(rows, b):
@@ -320,7 +320,7 @@ def _condition_from_gram(terms):
     u3 = [mi[0] * w3[0] + mi[1] * w3[1] + mi[2] * w3[2] for mi in m]
     p22 = sum(v * v for v in u2)
     p33 = sum(v * v for v in u3)
-    p23 = sum(v * w for v, w in zip(u2, u3))
+    p23 = sum(v * w for v, w in zip(u2, u3, strict=True))
     e2 = (p22 + p33) / 2 + safe_sqrt(((p22 - p33) / 2) ** 2 + p23 * p23)
     _, det = adjugate_det_rows(m)
     # cond = sqrt(e1 / e3) = e1 sqrt(e2) / |det M|.
@@ -352,14 +352,6 @@ def condition_of_mode(rows, b, length, mode):
     return condition_from_rows([rows[i][br[i]] for i in range(3)], [b[i][br[i]] for i in range(3)], length)
 
 
-def condition_every_mode(rows, b, length):
-    """:func:`condition_closed_form` of all 8 modes (..., 8) in :data:`jaxik.MODES` order, from
-    :func:`jaxik._legs.branch_rows`: the modes share the 6 legs' divisions and Gram terms."""
-    terms = [[_gram_terms(rows[i][s], b[i][s], length) for s in (0, 1)] for i in range(3)]
-    return jnp.stack([_condition_from_gram([terms[i][m[i]] for i in range(3)])
-                      for m in itertools.product((0, 1), repeat=3)], -1)
-
-
 @jax.jit
 def _singularity(robot, q, x, y, alpha, length):
     mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
@@ -376,6 +368,6 @@ def singularity(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLik
     """
     robot_c, q, x, y, alpha = _configuration(robot, q, x, y, alpha, "singularity")
     length = characteristic_length(robot_c) if length is None else jnp.asarray(length, x.dtype)
-    if not isinstance(length, jax.core.Tracer) and not float(length) > 0:
+    if not is_traced(length) and not float(length) > 0:
         raise ValueError(f"singularity: length must be positive, got {float(length)}")
     return _singularity(robot_c, q, x, y, alpha, length)

@@ -8,8 +8,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ._manipulator import Manipulator
-from ._numerics import fast_sincos, reach_tol, safe_atan2, safe_sqrt
+from ._manipulator import Manipulator, rotate
+from ._numerics import fast_sincos, reach_margin, reach_tol, safe_atan2, safe_sqrt
 
 
 class LegTerms(NamedTuple):
@@ -59,7 +59,7 @@ def leg_terms(robot: Manipulator, x, y, s, c, leg=slice(None)) -> LegTerms:
     default; x, y, s = sin alpha, c = cos alpha then end in an axis of 1)."""
     dt = x.dtype
     base, l1, l2, p = (jnp.asarray(v, dt)[leg] for v in (robot.base, robot.crank, robot.coupler, robot.platform))
-    rpx, rpy = c * p[..., 0] - s * p[..., 1], s * p[..., 0] + c * p[..., 1]
+    rpx, rpy = rotate(p[..., 0], p[..., 1], s, c)
     dx = (x - base[..., 0]) + rpx
     dy = (y - base[..., 1]) + rpy
     r2 = dx * dx + dy * dy
@@ -79,7 +79,7 @@ def leg_geometry(robot: Manipulator, x, y, alpha, sincos=fast_sincos):
     legs = leg_terms(robot, x[..., None], y[..., None], s, c)
     l1, l2 = (jnp.asarray(v, x.dtype) for v in (robot.crank, robot.coupler))
     r = safe_sqrt(legs.r2)
-    return legs, jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r)
+    return legs, reach_margin(r, l1, l2)
 
 
 def branch_vectors(dx, dy, K, h):

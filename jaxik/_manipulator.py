@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._display import robot_repr
-from ._numerics import JOINT_LIMIT_MAX, float_dtype, wrap_angle
+from ._numerics import JOINT_LIMIT_MAX, float_dtype, is_traced, wrap_angle
 from ._robot_file import read_toml, robot_from_dict, write_toml
 
 _GEOMETRY = ("base", "crank", "coupler", "platform")
@@ -29,10 +29,6 @@ _OPTIONAL_SHAPES = {"joint_limits": (3, 2), "joint_offsets": (3,), "elbow_limits
 #: in ``itertools.product((+1, -1), repeat=3)`` order: mode 0 = (+,+,+) ... mode 7 = (-,-,-).
 MODES = np.array(list(itertools.product((1, -1), repeat=3)), dtype=np.int8)
 MODES.setflags(write=False)
-
-
-def _is_traced(v) -> bool:
-    return isinstance(v, jax.core.Tracer)
 
 
 def _as_geometry(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
@@ -162,7 +158,7 @@ class Manipulator:
                         platform_joint_limits=platform_joint_limits, link_width=link_width,
                         torque_limits=torque_limits, speed_limits=speed_limits)
         values = (base, crank, coupler, platform) + tuple(optional.values())
-        if any(_is_traced(v) for v in values):
+        if any(is_traced(v) for v in values):
             # Built inside a transformation (e.g. a user's jitted design loop):
             # shapes are checked, values cannot be.
             base, crank, coupler, platform = (jnp.asarray(v) for v in values[:4])
@@ -189,11 +185,11 @@ class Manipulator:
             pairs = ((0, 1), (0, 2), (1, 2))
             dist = [float(np.linalg.norm(base[i] - base[j])) for i, j in pairs]
             tol = 1e-12 * max(dist) + 4 * np.finfo(np.float64).eps * float(np.abs(base).max())
-            for (i, j), d in zip(pairs, dist):
+            for (i, j), d in zip(pairs, dist, strict=True):
                 if d <= tol:
                     raise ValueError(f"Manipulator: base points {i} and {j} coincide ({base[i].tolist()})")
             optional = {name: None if v is None else _check_optional(name, v) for name, v in optional.items()}
-        for name, v in zip(_LEAVES, (base, crank, coupler, platform) + tuple(optional.values())):
+        for name, v in zip(_LEAVES, (base, crank, coupler, platform) + tuple(optional.values()), strict=True):
             object.__setattr__(self, name, v)
 
     # -- pytree protocol: leaves in _LEAVES order, the length unit static; unflatten skips validation.
@@ -203,7 +199,7 @@ class Manipulator:
     @classmethod
     def tree_unflatten(cls, aux, children):
         obj = object.__new__(cls)
-        for name, v in zip(_LEAVES, children):
+        for name, v in zip(_LEAVES, children, strict=True):
             object.__setattr__(obj, name, v)
         object.__setattr__(obj, "length_unit", aux)
         return obj
@@ -230,11 +226,11 @@ class Manipulator:
         if unknown:
             raise TypeError(f"Manipulator.symmetric: unknown options {sorted(unknown)}; the optional fields "
                             f"are {list(OPTIONAL)}")
-        if any(_is_traced(v) for v in args + (joint_limits,) + tuple(v for k, v in optional.items() if k != "length_unit")):
+        if is_traced(args, joint_limits, optional):  # (length_unit, a str, is never traced)
             for name, v in (("base_side", base_side), ("platform_radius", platform_radius)):
                 if jnp.ndim(v) != 0:
                     raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
-                if not _is_traced(v) and not (np.isfinite(float(v)) and float(v) > 0):
+                if not is_traced(v) and not (np.isfinite(float(v)) and float(v) > 0):
                     raise ValueError(f"Manipulator.symmetric: {name} must be positive, got {v}")
             dt = jnp.result_type(*(jnp.asarray(v) for v in args), float)
             s, l3 = jnp.asarray(base_side, dt), jnp.asarray(platform_radius, dt)
@@ -243,7 +239,7 @@ class Manipulator:
                 if jnp.ndim(v) not in (0, 1) or (jnp.ndim(v) == 1 and jnp.shape(v) != (3,)):
                     raise ValueError(f"Manipulator.symmetric: {name} must be a scalar or have shape (3,), "
                                      f"got {jnp.shape(v)}")
-                if not _is_traced(v) and np.any(~(np.asarray(v, float) > 0)):
+                if not is_traced(v) and np.any(~(np.asarray(v, float) > 0)):
                     raise ValueError(f"Manipulator.symmetric: {name} lengths must be positive, got {v}")
                 lengths.append(jnp.broadcast_to(jnp.asarray(v, dt), (3,)))
             unit = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(3) / 2]], dt)
@@ -378,4 +374,16 @@ def rotated_platform(robot: Manipulator, alpha):
     dtype. Computed directly, not as a_i - S, which loses a small platform's digits."""
     p = jnp.asarray(robot.platform, alpha.dtype)
     c, s = jnp.cos(alpha)[..., None], jnp.sin(alpha)[..., None]
-    return jnp.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]], -1)
+    return jnp.stack(rotate(p[:, 0], p[:, 1], s, c), -1)
+
+
+def rotate(vx, vy, s, c):
+    """R(alpha) v: the components (c vx - s vy, s vx + c vy) of the vector v = (vx, vy) turned
+    by alpha, from s = sin alpha and c = cos alpha (all broadcast). The one copy of the
+    platform's rotation: callers pick their sin/cos (exact polynomial or XLA's) and their layout
+    (component lists, trailing leg axes).
+
+    >>> [round(float(v), 12) for v in rotate(1.0, 0.0, 1.0, 0.0)]
+    [0.0, 1.0]
+    """
+    return c * vx - s * vy, s * vx + c * vy

@@ -265,3 +265,31 @@ def wrap_angle(q):
     """Wrap angles to (-pi, pi] (exactly pi stays pi; -pi becomes pi)."""
     w = jnp.remainder(q + jnp.pi, 2 * jnp.pi) - jnp.pi
     return jnp.where(w <= -jnp.pi, w + 2 * jnp.pi, w)
+
+
+def is_traced(*values) -> bool:
+    """True where any leaf of ``values`` (arrays, robots, tuples, None) is a JAX tracer: the
+    value is only known by shape (inside ``jit``, ``grad`` or ``vmap``), so checks on the values
+    themselves must wait."""
+    return any(isinstance(v, jax.core.Tracer) for v in jax.tree_util.tree_leaves(values))
+
+
+def reach_margin(r, l1, l2):
+    """The reach margin of a leg: min(r - |l1 - l2|, l1 + l2 - r) for the distance r = |d| from
+    the base joint to the platform vertex; positive inside the annulus the leg reaches, 0 on its
+    boundary. Broadcasts."""
+    return jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r)
+
+
+def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
+    """n cell centres of [lo, hi]: lo + (k + 1/2) (hi - lo) / n. Cell area = product of widths.
+
+    >>> grid_axis(0.0, 1.0, 4).tolist()
+    [0.125, 0.375, 0.625, 0.875]
+    """
+    lo, hi, n = float(lo), float(hi), int(n)
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise ValueError(f"grid axis needs finite lo < hi, got [{lo}, {hi}]")
+    if n < 1:
+        raise ValueError(f"grid axis needs n >= 1 points, got {n}")
+    return lo + (np.arange(n) + 0.5) * (hi - lo) / n

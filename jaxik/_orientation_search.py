@@ -215,16 +215,17 @@ def position_costs(robot: Manipulator, crit: Criterion, mode_mask, lo, hi, perio
         valid = legs[0].reach & legs[1].reach & legs[2].reach & mode_ok & inside(alpha)
         if need_q:
             q = jnp.stack([jnp.where(pl, *branch_angles(leg.dx, leg.dy, leg.K, leg.h))
-                           for leg, pl in zip(legs, plus)], -1)
+                           for leg, pl in zip(legs, plus, strict=True)], -1)
             valid = valid & jnp.all(within_limits(robot, q), -1) & configuration_ok(robot, q, x, y, alpha)
         if crit.from_rows is None:
             return _cost(robot, crit, q, x, y, alpha, valid, ref)
-        rows = [leg_row(leg, pl) for leg, pl in zip(legs, plus)]
+        rows = [leg_row(leg, pl) for leg, pl in zip(legs, plus, strict=True)]
         return _finite_where(valid, crit.from_rows([r.a for r in rows], [r.b for r in rows], length))
 
     def every_mode(x, y, ref, alpha):
         if need_q or crit.every_mode is None:
-            return cost_from(x, y, ref, alpha[:, None], [LegTerms(*(v[:, None] for v in leg)) for leg in legs_at(x, y, alpha)],
+            legs = [LegTerms(*(v[:, None] for v in leg)) for leg in legs_at(x, y, alpha)]
+            return cost_from(x, y, ref, alpha[:, None], legs,
                              [_PLUS[:, i] for i in range(3)], mode_mask)
         sin, cos = (v[:, None] for v in sincos(alpha))
         legs = leg_terms(robot, x, y, sin, cos)
@@ -284,7 +285,7 @@ def _newton_on_bracket(costs, runs, u0, c0, n_newton):
         sub_runs = Runs(*map(flat, runs))
         sub = jax.lax.fori_loop(0, jnp.where(first, n_all, n_newton - N_STEPS_ALL),
                                 lambda _, s: step(sub_runs, s), tuple(map(flat, state)))
-        return tuple(v.at[points, rows].set(w.reshape(rows.shape)) for v, w in zip(state, sub)), rows
+        return tuple(v.at[points, rows].set(w.reshape(rows.shape)) for v, w in zip(state, sub, strict=True)), rows
 
     rows = jnp.broadcast_to(jnp.arange(n), (n_points, n))
     if n_all:
@@ -434,7 +435,8 @@ def solve_block(robot: Manipulator, points: Points, lo, hi, config: SearchConfig
                 return crank + (jnp.int8(1),)
             held = _rule_choice(robot, costs, x, y, q1, ref)
             use = held[2]
-            return tuple(jnp.where(use, a, b) for a, b in zip(held, crank)) + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
+            chosen = tuple(jnp.where(use, a, b) for a, b in zip(held, crank, strict=True))
+            return chosen + (jnp.where(use, jnp.int8(2), jnp.int8(1)),)
 
         alpha, m, valid, rule = jax.vmap(point)(x, y, q1, ref)
     return configuration_at(robot, crit, x, y, ref, alpha, m, valid, rule)

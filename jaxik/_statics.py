@@ -412,7 +412,8 @@ def actuator_usage(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mod
     """
     mode = normalize_mode(mode, "actuator_usage")
     if mode is None:
-        raise ValueError("actuator_usage: give one working mode (an int 0..7 or a sign triple); a path follows one mode")
+        raise ValueError("actuator_usage: give one working mode (an int 0..7 or a sign triple); "
+                         "a path follows one mode")
     pose = prepare_path(robot, "pose", pose, "actuator_usage")
     if pose_dot is None and wrench is None:
         raise ValueError("actuator_usage: give pose_dot (speeds), wrench (torques) or both")

@@ -3,11 +3,11 @@ shapes of poses, joint vectors and paths. Each raises before any tracing, naming
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._manipulator import MODES, Manipulator
+from ._numerics import is_traced as is_traced
 from ._numerics import pose_dtype
 
 #: Float dtypes jaxik computes in; anything else (float16, bfloat16, complex) is refused.
@@ -128,6 +128,3 @@ def point_dtype(robot: Manipulator, x, y, fn: str):
     check_dtype(dt, fn, "the points")
     return dt
 
-
-def is_traced(*values) -> bool:
-    return any(isinstance(v, jax.core.Tracer) for v in jax.tree_util.tree_leaves(values))

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jaxtyping import Float
 
 from . import _memory
 from ._constraints import has_configuration_constraints, modes_ok
@@ -34,21 +35,12 @@ from ._legs import (
     pseudo_angle,
     select_mode,
 )
-from ._manipulator import MODES, Manipulator, crank_angles, joint_readings
+from ._manipulator import MODES, Manipulator, crank_angles, joint_readings, rotate
 from ._matrix3 import adjugate_det
 from ._memory import format_bytes
-from ._numerics import GRID_STEP_RTOL, with_fast_sincos
-from ._validation import check_robot, is_traced, normalize_mode
-
-
-def grid_axis(lo: float, hi: float, n: int) -> np.ndarray:
-    """n cell centres of [lo, hi]: lo + (k + 1/2) (hi - lo) / n. Cell area = product of widths."""
-    lo, hi, n = float(lo), float(hi), int(n)
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-        raise ValueError(f"grid axis needs finite lo < hi, got [{lo}, {hi}]")
-    if n < 1:
-        raise ValueError(f"grid axis needs n >= 1 points, got {n}")
-    return lo + (np.arange(n) + 0.5) * (hi - lo) / n
+from ._numerics import GRID_STEP_RTOL, is_traced, with_fast_sincos
+from ._numerics import grid_axis as grid_axis
+from ._validation import check_robot, normalize_mode
 
 
 def default_box(robot: Manipulator, margin=0.05):
@@ -504,7 +496,7 @@ def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps):
     chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps)
     shapes = jax.eval_shape(chunk, cells_xy[0])
     init = tuple(jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for v in shapes)
-    body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k])))
+    body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k]), strict=True))
     return jax.lax.fori_loop(0, n, body, init)
 
 
@@ -546,7 +538,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     dx, dy, r2, K, h = legs[3:]
     p = jnp.asarray(robot.platform, dt)
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
-    rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]   # (na, 3)
+    rpx, rpy = rotate(p[:, 0], p[:, 1], s, c)                        # (na, 3)
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
     # The least error over the modes first, pose by pose (the first mode of a tie, as a
     # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
@@ -739,7 +731,7 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
 
     def collect(k0, g, res):  # g chunks of cells from k0
         n = min(cells * g, n_cells - k0)
-        for key, val in zip(out, res):
+        for key, val in zip(out, res, strict=False):  # res lacks the error maps without error_maps
             val = np.asarray(val)
             out[key][k0:k0 + n] = val.reshape((-1,) + val.shape[2:])[:n]
 
@@ -776,18 +768,24 @@ def _release_freed_memory() -> None:
 class SingularityLoci(NamedTuple):
     """Fields on an (x, y) grid whose zero level sets are the singularity curves.
 
-    x (nx,), y (ny,): cell centres. det_a (nx, ny): det A (type II where it crosses 0).
-    b_min (nx, ny): min_i |B_ii| (type I, a leg stretched or folded, where it reaches 0; it is
-    also the reach boundary). margin (nx, ny): least per-leg reach margin (0 on the boundary).
-    All NaN where the pose is unreachable in the mode. Contour det_a at 0 to draw the type-II
-    curve, e.g. ``plt.contour(loci.x, loci.y, loci.det_a.T, [0])``.
+    x:      (nx,) cell centres of the grid's x axis.
+    y:      (ny,) cell centres of the grid's y axis.
+    det_a:  (nx, ny) det A (type II where it crosses 0), length^3.
+    b_min:  (nx, ny) min_i |B_ii| (type I, a leg stretched or folded, where it reaches 0; it
+            is also the reach boundary), length^2.
+    margin: (nx, ny) least per-leg reach margin (0 on the boundary), length.
+
+    NumPy arrays (the grid is computed once, for plotting and contouring); det_a, b_min and
+    margin are NaN where the pose is unreachable in the mode. Contour det_a at 0 to draw the
+    type-II curve, e.g. ``plt.contour(loci.x, loci.y, loci.det_a.T, [0])``.
     """
 
-    x: np.ndarray
-    y: np.ndarray
-    det_a: np.ndarray
-    b_min: np.ndarray
-    margin: np.ndarray
+    # ruff reads a one-word jaxtyping shape as a quoted forward reference to a name (F821, UP037).
+    x: Float[np.ndarray, "nx"]  # noqa: F821, UP037
+    y: Float[np.ndarray, "ny"]  # noqa: F821, UP037
+    det_a: Float[np.ndarray, "nx ny"]
+    b_min: Float[np.ndarray, "nx ny"]
+    margin: Float[np.ndarray, "nx ny"]
 
     __repr__ = result_repr
 
@@ -841,7 +839,7 @@ def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None
     specs = [_axis_spec(n, v) for n, v in (("x", x), ("y", y))]
     nx, ny = (_axis_size(p) for p in specs)
     _memory.check_memory("singularity_loci", nx * ny * LOCI_BYTES_PER_CELL, f"a {nx} x {ny} grid")
-    xs, ys = (_axis_values(n, p, True) for n, p in zip("xy", specs))
+    xs, ys = (_axis_values(n, p, True) for n, p in zip("xy", specs, strict=True))
     sol = ik(robot.astype(jnp.result_type(float)), jnp.asarray(xs)[:, None], jnp.asarray(ys)[None, :],
              jnp.asarray(alpha), mode)
     q = jnp.where(sol.valid[..., None], sol.q, 0.0)
