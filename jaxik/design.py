@@ -514,6 +514,50 @@ def _compiled_run(objective, fam, maximize, steps, lo_j, hi_j, u0, lr):
     return compiled
 
 
+def _checked_options(objective, family, bounds, maximize, starts, steps, learning_rate, seed, init):
+    """:func:`optimize`'s options checked before any work: (family, lo, hi, starts, steps, init)
+    with lo, hi (P,) float64 and init None or (starts, P) float64 within the bounds."""
+    if not callable(objective):
+        raise TypeError(f"optimize: objective must be a callable Manipulator -> scalar, got {objective!r}")
+    fam, default = _resolve_family(family)
+    if bounds is None:
+        if default is None:
+            raise ValueError("optimize: bounds (lo, hi) are required for a custom family")
+        bounds = default
+    try:
+        lo, hi = (np.asarray(b, np.float64) for b in bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"optimize: bounds must be (lo, hi) arrays, got {bounds!r}") from None
+    if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
+        raise ValueError(f"optimize: lo and hi must have one shape (P,), got {lo.shape}, {hi.shape}")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+        raise ValueError(f"optimize: bounds need finite lo < hi, got {lo.tolist()}, {hi.tolist()}")
+    starts = _positive_int("optimize", "starts", starts)
+    steps = _positive_int("optimize", "steps", steps)
+    _positive_real("optimize", "learning_rate", learning_rate, allow_traced=False)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"optimize: seed must be an int, got {seed!r}")
+    if not isinstance(maximize, (bool, np.bool_)):
+        raise ValueError(f"optimize: maximize must be True or False, got {maximize!r}")
+    return fam, lo, hi, starts, steps, _checked_init(init, starts, lo, hi)
+
+
+def _checked_init(init, starts, lo, hi):
+    """``init`` as a finite (starts, P) float64 array within [lo, hi], or None."""
+    if init is not None:
+        try:
+            init = np.asarray(init, np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"optimize: init must be a real (starts, P) array, got {init!r}") from None
+        if init.shape != (starts, lo.size):
+            raise ValueError(f"optimize: init must have shape {(starts, lo.size)}, got {init.shape}")
+        if not np.all(np.isfinite(init)):
+            raise ValueError("optimize: init must be finite")
+        if np.any(init < lo) or np.any(init > hi):
+            raise ValueError("optimize: init must lie within the bounds")
+    return init
+
+
 def optimize(objective: Callable[[Manipulator], jax.Array], family: str | Callable = "symmetric",
              bounds=None, *, maximize: bool = True, starts: int = 16, steps: int = 200,
              learning_rate: float = 0.05, seed: int = 0, init=None) -> DesignResult:
@@ -559,40 +603,9 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: str | Callab
     >>> round(float(res.theta[1]), 3)
     0.7
     """
-    if not callable(objective):
-        raise TypeError(f"optimize: objective must be a callable Manipulator -> scalar, got {objective!r}")
-    fam, default = _resolve_family(family)
-    if bounds is None:
-        if default is None:
-            raise ValueError("optimize: bounds (lo, hi) are required for a custom family")
-        bounds = default
-    try:
-        lo, hi = (np.asarray(b, np.float64) for b in bounds)
-    except (TypeError, ValueError):
-        raise ValueError(f"optimize: bounds must be (lo, hi) arrays, got {bounds!r}") from None
-    if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
-        raise ValueError(f"optimize: lo and hi must have one shape (P,), got {lo.shape}, {hi.shape}")
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
-        raise ValueError(f"optimize: bounds need finite lo < hi, got {lo.tolist()}, {hi.tolist()}")
-    starts = _positive_int("optimize", "starts", starts)
-    steps = _positive_int("optimize", "steps", steps)
-    _positive_real("optimize", "learning_rate", learning_rate, allow_traced=False)
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"optimize: seed must be an int, got {seed!r}")
-    if not isinstance(maximize, (bool, np.bool_)):
-        raise ValueError(f"optimize: maximize must be True or False, got {maximize!r}")
+    fam, lo, hi, starts, steps, init = _checked_options(objective, family, bounds, maximize, starts, steps,
+                                                        learning_rate, seed, init)
     dt = jnp.result_type(float)
-    if init is not None:
-        try:
-            init = np.asarray(init, np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"optimize: init must be a real (starts, P) array, got {init!r}") from None
-        if init.shape != (starts, lo.size):
-            raise ValueError(f"optimize: init must have shape {(starts, lo.size)}, got {init.shape}")
-        if not np.all(np.isfinite(init)):
-            raise ValueError("optimize: init must be finite")
-        if np.any(init < lo) or np.any(init > hi):
-            raise ValueError("optimize: init must lie within the bounds")
     _check_family(fam, lo, hi, dt, init)
     mid = jnp.asarray((lo + hi) / 2, dt)
     out = jax.eval_shape(lambda t: objective(fam(t)), mid)
