@@ -192,8 +192,9 @@ def test_sweep_maps_from_a_saved_sweep(tmp_path):
 
 def test_path_frames_come_from_the_path_results_own_poses(tmp_path):
     """The data step of animate_path reads the poses and joints a path result carries: an
-    ik_path (type-II crossings marked), an fk_path of its joints (converged samples) and a
-    position_path (restarts marked); the mechanism's points close the legs."""
+    ik_path (type-II crossings marked; the mechanism's points close the legs), a PosePath
+    (converged samples, constraints beyond) and a PositionPath (restarts marked). The last two
+    are built from the ik_path's fields: what is checked is the reading, not fk_path."""
     from jaxik.plot._animation import path_frames
 
     robot = jaxik.Manipulator.paper()
@@ -203,15 +204,22 @@ def test_path_frames_come_from_the_path_results_own_poses(tmp_path):
     fr = path_frames(robot, jp)
     assert np.array_equal(fr.pose, pose) and fr.ok.all() and fr.word == "reachable"
     assert [name for _, name in fr.marks] == ["type-II crossing"]
-    reach = np.linalg.norm(fr.vertices - fr.elbows, axis=-1)
-    assert np.allclose(reach, np.asarray(robot.coupler), atol=1e-12)
-    pp = jaxik.fk_path(robot, jp.q, pose[0])
+    assert np.allclose(np.linalg.norm(fr.vertices - fr.elbows, axis=-1), np.asarray(robot.coupler), atol=1e-12)
+    no, lost = np.zeros(24, bool), np.arange(24) >= 20
+    failed = np.zeros((24, 3), np.uint8)
+    failed[3, 1] = int(jaxik.Failure.JOINT_LIMIT)
+    pp = jaxik.PosePath(jp.pose, ~lost, np.zeros(24), no, failed, jp.q)
     fr = path_frames(robot, pp, q=jp.q)
-    assert fr.word == "converged" and np.array_equal(fr.q, np.asarray(jp.q)) and fr.beyond is not None
-    pos = jaxik.position_path(robot, pose[:, 0], pose[:, 1], method="optimal")
+    assert fr.word == "converged" and fr.ok.sum() == 20 and fr.beyond.tolist() == (np.arange(24) == 3).tolist()
+    assert fr.marks == [] and not fr.ok[lost].any()
+    restart = np.arange(24) == 5
+    pos = jaxik.PositionPath(jp.q, pose[:, 2], np.full(24, 7, np.int8), ~no, np.zeros(24), np.zeros(24, np.int8),
+                             restart, pose)
     fr = path_frames(robot, pos, pose=pose[:, :2])
-    assert np.array_equal(fr.pose[:, :2], pose[:, :2])
+    assert [name for _, name in fr.marks] == ["restart"] and fr.marks[0][0].tolist() == restart.tolist()
     with pytest.raises(TypeError, match="path must come from"):
         path_frames(robot, (jp.q, jp.valid))
+    with pytest.raises(ValueError, match="q= differs"):
+        path_frames(robot, pp, q=np.asarray(jp.q) + 0.1)
     out = plot.animate_path(robot, pp, tmp_path / "fk.gif", stride=6, dpi=20)  # no q=: the path carries it
     assert out.read_bytes()[:3] == b"GIF"

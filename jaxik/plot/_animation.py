@@ -19,8 +19,8 @@ class PathFrames(NamedTuple):
 
     pose:      (T, 3) the poses (x, y, alpha) of the path.
     q:         (T, 3) the joint readings.
-    elbows:    (T, 3, 2) the elbow points A_i (0 where not ok).
-    vertices:  (T, 3, 2) the platform vertices a_i (0 where not ok).
+    elbows:    (T, 3, 2) the elbow points A_i (of a stand-in where not ok: not drawn).
+    vertices:  (T, 3, 2) the platform vertices a_i (likewise).
     ok:        (T,) bool, the samples drawn (valid, or converged for an ``fk_path``).
     marks:     [(flags (T,) bool, name)]: type-II crossings and restarts, those that occur.
     beyond:    (T,) bool, converged samples beyond the robot's constraints (an ``fk_path``), or
