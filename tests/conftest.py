@@ -29,3 +29,36 @@ settings.load_profile("jaxik")
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+
+# JAXIK_COMPILE_REPORT=folder: per test, the number of XLA compiles and the seconds spent
+# tracing, lowering and compiling, written as one JSON file per worker (see docs/development.md).
+_REPORT = os.environ.get("JAXIK_COMPILE_REPORT")
+if _REPORT:
+    import json
+    from collections import defaultdict
+
+    import jax.monitoring
+
+    _current = ["(collection)"]
+    _compiles = defaultdict(lambda: [0, 0.0])
+
+    def _on_duration(name, seconds, **kwargs):
+        if name.startswith("/jax/core/compile/"):
+            entry = _compiles[_current[0]]
+            entry[0] += name.endswith("backend_compile_duration")
+            entry[1] += seconds
+
+    jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _current[0] = item.nodeid
+        yield
+        _current[0] = "(between tests)"
+
+    def pytest_sessionfinish(session):
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        os.makedirs(_REPORT, exist_ok=True)
+        with open(os.path.join(_REPORT, f"compiles-{worker}.json"), "w") as f:
+            json.dump(dict(_compiles), f, indent=0)

@@ -45,11 +45,18 @@ def python_blocks(path: Path) -> list:
     return _BLOCK.findall(path.read_text())
 
 
-def test_python_blocks_run_as_written(tmp_path):
+#: The pages with Python blocks run in this many processes, so that the test workers share them.
+GROUPS = 4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("group", range(GROUPS))
+def test_python_blocks_run_as_written(tmp_path, group):
     """Every page's Python blocks, in order, in one fresh namespace and an empty working folder
-    per page (one process for all pages, so that compiled kernels are shared)."""
+    per page (the pages of a group in one process, so that compiled kernels are shared)."""
     pages = [(str(p.relative_to(ROOT)), "\n".join(blocks)) for p in PAGES if (blocks := python_blocks(p))]
-    assert any(name == "README.md" for name, _ in pages)
+    assert len(pages) >= 2 * GROUPS and any(name == "README.md" for name, _ in pages)
+    pages = pages[group::GROUPS]
     env = {**os.environ, "MPLBACKEND": "Agg"}
     run = subprocess.run([sys.executable, "-c", RUNNER], input=json.dumps(pages), capture_output=True, text=True,
                          cwd=tmp_path, env=env, timeout=900)
