@@ -420,7 +420,7 @@ def _fk_flat(robot, q):
     outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
     uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
                       | motion | outside)
-    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain, 0.0)])
+    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain.astype(dt), 0.0)])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
     status = jnp.concatenate([(code > 1.5).T, motion[:, None]], 1).astype(dt)
     return jnp.where((code > 0.5).T[..., None], pose, jnp.nan), status

@@ -13,10 +13,16 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
 # Cache every compile over 0.1 s, not only those over JAX's default 1 s: the suite's many ik
 # and sweep shapes compile in 0.3-1 s each, again in every process that uses them.
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+# Strict dtype promotion: an implicit mix (float with bool or int array, float32 with float64)
+# is a TypePromotionError, here and in every subprocess the tests start (CLI, notebooks, docs
+# blocks), which read JAX_NUMPY_DTYPE_PROMOTION. JAX_NUMPY_DTYPE_PROMOTION=standard runs the
+# tests as users without the setting see them.
+os.environ.setdefault("JAX_NUMPY_DTYPE_PROMOTION", "strict")
 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_dtype_promotion", os.environ.get("JAX_NUMPY_DTYPE_PROMOTION", "strict"))
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
