@@ -370,7 +370,7 @@ def _fk_flat(robot, q):
     plus = st.r_foot * st.r_chord <= 0                                 # |r_foot + r_chord| <= |r_foot - r_chord|
     ambiguous = 4 * st.r_chord * st.r_chord <= AMBIGUOUS_ROW ** 2 * st.row_scale2
     pair = line & ambiguous & near
-    cos_gap = np.cos(PAIR_GAP)
+    cos_gap = float(np.cos(PAIR_GAP))                                # weak: compared in the poses dtype
     flip = [jnp.zeros_like(near[0])] * 6
     for j in range(6):
         for k in range(j):   # |alpha_j - alpha_k| < PAIR_GAP, as cos(alpha_j - alpha_k) > cos(PAIR_GAP)
@@ -418,9 +418,10 @@ def _fk_flat(robot, q):
     diam = functools.reduce(jnp.maximum, [jnp.hypot(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1])
                                           for i, j in ((0, 1), (0, 2), (1, 2))])
     outside = diam > RANGE_RATIO * jnp.min(robot.coupler)
-    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs)) < UNCERTAIN_SQRT_EPS * np.sqrt(eps(dt)))
+    uncertain = ok & ((jnp.abs(_scaled_det_a(robot, legs)) < UNCERTAIN_SQRT_EPS * float(np.sqrt(eps(dt))))
                       | motion | outside)
-    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, jnp.where(ok, 1.0 + uncertain.astype(dt), 0.0)])
+    code = jnp.where(ok, 1.0 + uncertain.astype(dt), 0.0)              # 0 none, 1 root, 2 uncertain
+    x, y, alpha, code = _sorted_by(jnp.where(ok, alpha, jnp.inf), [x, y, alpha, code])
     pose = jnp.stack([x, y, alpha], -1).swapaxes(0, 1)                 # (n, 6, 3)
     status = jnp.concatenate([(code > 1.5).T, motion[:, None]], 1).astype(dt)
     return jnp.where((code > 0.5).T[..., None], pose, jnp.nan), status
