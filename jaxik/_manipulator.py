@@ -232,7 +232,7 @@ class Manipulator:
                     raise ValueError(f"Manipulator.symmetric: {name} must be a scalar, got shape {jnp.shape(v)}")
                 if not is_traced(v) and not (np.isfinite(float(v)) and float(v) > 0):
                     raise ValueError(f"Manipulator.symmetric: {name} must be positive, got {v}")
-            dt = jnp.result_type(*(jnp.asarray(v) for v in args), float)
+            dt = float_dtype(*(jnp.asarray(v) for v in args))
             s, l3 = jnp.asarray(base_side, dt), jnp.asarray(platform_radius, dt)
             lengths = []
             for name, v in (("crank", crank), ("coupler", coupler)):

@@ -58,11 +58,14 @@ def float_dtype(*arrays):
     """The floating dtype a computation on ``arrays`` runs in (float32 or float64).
 
     Python scalars are weakly typed and follow the arrays; integers become the
-    default float dtype.
+    default float dtype. Decided by JAX's standard promotion whatever
+    ``jax_numpy_dtype_promotion`` says (the inputs are then cast to it explicitly), so an
+    integer or mixed-precision input gives the same dtype under strict promotion.
     """
-    dt = jnp.result_type(*arrays)
-    if not jnp.issubdtype(dt, jnp.floating):
-        dt = jnp.result_type(dt, float)
+    with jax.numpy_dtype_promotion("standard"):
+        dt = jnp.result_type(*arrays)
+        if not jnp.issubdtype(dt, jnp.floating):
+            dt = jnp.result_type(dt, float)
     return jnp.dtype(dt)
 
 
