@@ -15,7 +15,12 @@ import jaxik.design
 import jaxik.plot
 
 #: (result type, field) -> why the field is not an array: static metadata only.
-STATIC_FIELDS: dict[tuple[str, str], str] = {}
+STATIC_FIELDS: dict[tuple[str, str], str] = {
+    ("Calibration", "rank"): "a Python int: the numerical rank, counted on the host from the singular values",
+    ("Calibration", "iterations"): "a Python int: the solver's step count, read back to the host after the solve",
+    ("Calibration", "converged"): "a Python bool: the solver's stopping test, read back to the host after the solve",
+    ("DesignResult", "evaluations"): "a Python int: starts * (steps + 1), known before the optimiser runs",
+}
 
 _MODULES = (jaxik, jaxik.design, jaxik.plot)
 
