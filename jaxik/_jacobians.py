@@ -277,7 +277,7 @@ def _gram_terms(row, b_ii, length):
     share m m^T of M^T M (6 entries), and whether B_ii = 0 (type I)."""
     serial = b_ii == 0
     safe_b = jnp.where(serial, 1.0, b_ii)
-    m = (row[0] / safe_b, row[1] / safe_b, row[2] / (safe_b * length))
+    m = (row[0] / safe_b, row[1] / safe_b, row[2] / (safe_b * jnp.asarray(length, safe_b.dtype)))  # in the rows' dtype
     return (m[0] * m[0], m[1] * m[1], m[2] * m[2], m[0] * m[1], m[0] * m[2], m[1] * m[2]), serial, m
 
 
