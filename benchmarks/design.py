@@ -59,7 +59,7 @@ def family15(theta):
 
 
 def volume(robot):
-    return jaxik.orientation_volume(robot, ALPHA, panels=8)
+    return jaxik.orientation_volume(robot, alpha_range=ALPHA, panels=8)
 
 
 def grid_volume_fn(family, n_xy=48, n_alpha=8):
@@ -106,25 +106,33 @@ def bench(name, family, lo, hi, starts, steps, de_maxiter, grid_maxiter, seed=0)
     vg = jax.jit(jax.vmap(jax.value_and_grad(lambda t: volume(family(t)))))
     probe = jnp.asarray(lo + (hi - lo) * np.random.default_rng(1).uniform(size=(64, lo.size)))
     jax.block_until_ready(exact(probe)), jax.block_until_ready(vg(probe))
-    t0 = time.perf_counter(); jax.block_until_ready(exact(probe)); t_val = time.perf_counter() - t0
-    t0 = time.perf_counter(); jax.block_until_ready(vg(probe)); t_vg = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(exact(probe))
+    t_val = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(vg(probe))
+    t_vg = time.perf_counter() - t0
 
     # Gradient: one run; history[k] is the best value after k + 1 evaluations per start, and
     # every step costs the same, so the time to reach it is the run's time * (k + 1) / steps.
     run = lambda: jaxik.design.optimize(volume, family, (lo, hi), starts=starts, steps=steps, seed=seed)
-    t0 = time.perf_counter(); jax.block_until_ready(run().value); compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(run().value)
+    compile_s = time.perf_counter() - t0
     times = []
     for _ in range(3):
-        t0 = time.perf_counter(); res = run(); jax.block_until_ready(res.value)
+        t0 = time.perf_counter()
+        res = run()
+        jax.block_until_ready(res.value)
         times.append(time.perf_counter() - t0)
     t_grad = float(np.median(times))
     hist_g = np.asarray(res.history)
 
-    run_de(exact, list(zip(lo, hi)), seed, 1)                 # compiles the population's batch shape
-    de, hist_de, t_de = run_de(exact, list(zip(lo, hi)), seed, de_maxiter)
+    run_de(exact, list(zip(lo, hi, strict=True)), seed, 1)                 # compiles the population's batch shape
+    de, hist_de, t_de = run_de(exact, list(zip(lo, hi, strict=True)), seed, de_maxiter)
     gridf = jax.jit(jax.vmap(grid_volume_fn(family)))
-    run_de(gridf, list(zip(lo, hi)), seed, 1)
-    deg, hist_dg, t_dg = run_de(gridf, list(zip(lo, hi)), seed, grid_maxiter)
+    run_de(gridf, list(zip(lo, hi, strict=True)), seed, 1)
+    deg, hist_dg, t_dg = run_de(gridf, list(zip(lo, hi, strict=True)), seed, grid_maxiter)
     grid_opt_exact = float(exact(jnp.asarray(deg.x)[None])[0])
 
     best = max(float(res.value), -float(de.fun), grid_opt_exact)
@@ -143,8 +151,8 @@ def bench(name, family, lo, hi, starts, steps, de_maxiter, grid_maxiter, seed=0)
           f"{np.round(de.x, 5).tolist()} ({hist_de[-1][0]} evaluations, {t_de:.3f} s); DE on the grid-counted "
           f"volume: exact value {grid_opt_exact:.6f} at {np.round(deg.x, 5).tolist()} ({hist_dg[-1][0]} "
           f"evaluations, {t_dg:.3f} s)")
-    print(f"one value+gradient costs {t_vg / t_val:.2f} values (64-design batch); gradient compile and first run {compile_s:.1f} s "
-          "(excluded)")
+    print(f"one value+gradient costs {t_vg / t_val:.2f} values (64-design batch); "
+          f"gradient compile and first run {compile_s:.1f} s (excluded)")
     print(table(rows, ["within", "gradient evaluations", "gradient s", "DE evaluations", "DE s",
                        "DE / gradient wall time"]))
 

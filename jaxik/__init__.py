@@ -34,7 +34,7 @@ _EXPORTS = {
     "positioning_error": ("_jacobians", "positioning_error"),
     "singularity": ("_jacobians", "singularity"),
     "Workspace": ("_workspace", "Workspace"),
-    "grid_axis": ("_workspace", "grid_axis"),
+    "grid_axis": ("_numerics", "grid_axis"),
     "SingularityLoci": ("_workspace", "SingularityLoci"),
     "singularity_loci": ("_workspace", "singularity_loci"),
     "sweep": ("_workspace", "sweep"),
@@ -113,7 +113,7 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._area import constant_orientation_area as constant_orientation_area
     from ._area import orientation_volume as orientation_volume
     from ._area import workspace_perimeter as workspace_perimeter
-    from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS
+    from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS  # noqa: F401 (public: in __all__ via _EXPORTS)
     from ._calibration import Calibration as Calibration
     from ._calibration import calibrate as calibrate
     from ._calibration import calibration_problems as calibration_problems
@@ -140,6 +140,7 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._manipulator import Manipulator as Manipulator
     from ._manipulator import elbows as elbows
     from ._manipulator import platform_vertices as platform_vertices
+    from ._numerics import grid_axis as grid_axis
     from ._orientation_search import chain_orientations as chain_orientations
     from ._position import RULES as RULES
     from ._position import PositionSolution as PositionSolution
@@ -169,7 +170,6 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._workspace import SingularityLoci as SingularityLoci
     from ._workspace import Workspace as Workspace
     from ._workspace import default_box as default_box
-    from ._workspace import grid_axis as grid_axis
     from ._workspace import singularity_loci as singularity_loci
     from ._workspace import sweep as sweep
     from ._workspace import sweep_memory as sweep_memory

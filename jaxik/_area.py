@@ -401,7 +401,7 @@ def _volume(robot, lo, hi, panels, order):
 MAX_VOLUME_NODES = 65536
 
 
-def orientation_volume(robot: Manipulator, alpha_range=(-np.pi, np.pi), panels: int = 64, order: int = 4):
+def orientation_volume(robot: Manipulator, *, alpha_range=(-np.pi, np.pi), panels: int = 64, order: int = 4):
     """Volume of the (x, y, alpha) workspace over an orientation range: the integral of the
     exact :func:`constant_orientation_area` over alpha, by composite Gauss-Legendre
     quadrature (``panels`` equal panels of ``order`` nodes; panels * order area evaluations).

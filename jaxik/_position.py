@@ -11,13 +11,12 @@ from jaxtyping import Array, ArrayLike, Bool, Float, Int8
 from ._criteria import resolve_criterion
 from ._display import result_repr
 from ._manipulator import Manipulator, joint_readings
-from ._numerics import HOST_REACH_MARGIN_ULPS, SINCOS_LIMIT, sincos_cephes, sincos_xla
+from ._numerics import HOST_REACH_MARGIN_ULPS, SINCOS_LIMIT, is_traced, sincos_cephes, sincos_xla
 from ._orientation_search import N_NEWTON, N_SCAN, Points, SearchConfig, solve_block
-from ._validation import check_robot, is_traced, normalize_mode, point_dtype
+from ._validation import check_robot, normalize_mode, point_dtype
 
 #: Which rule produced a configuration (``PositionSolution.rule`` indexes this).
 RULES = ("optimal", "crank", "hold")
-METHODS = RULES
 
 
 class PositionSolution(NamedTuple):
@@ -113,8 +112,8 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
 def _check_options(robot, mode, method, q1, criterion, alpha_bounds, n_scan, n_newton, batch_size):
     """The static search configuration and the orientation bounds (lo, hi), checked."""
     check_robot(robot, "ik_position")
-    if method not in METHODS:
-        raise ValueError(f"ik_position: method must be one of {METHODS}, got {method!r}")
+    if method not in RULES:
+        raise ValueError(f"ik_position: method must be one of {RULES}, got {method!r}")
     mode = normalize_mode(mode, "ik_position")
     crit = resolve_criterion(criterion, robot)
     if method == "hold" and q1 is None:
@@ -200,8 +199,8 @@ def position_failure_reason(robot: Manipulator, x: float, y: float, *, method: s
     >>> position_failure_reason(Manipulator.paper(), 0.5, 0.3, method="crank")[:56]
     'the crank rule (crank 1 pointed at S) needs |S - B_1| in'
     """
-    if method not in METHODS:
-        raise ValueError(f"position_failure_reason: method must be one of {METHODS}, got {method!r}")
+    if method not in RULES:
+        raise ValueError(f"position_failure_reason: method must be one of {RULES}, got {method!r}")
     if method == "hold" and q1 is None:
         raise ValueError("position_failure_reason: method='hold' needs q1")
     in_mode = "" if mode is None else f" in mode {mode}"

@@ -17,10 +17,10 @@ from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from ._ik import ik
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, rotated_platform
-from ._numerics import wrap_angle
+from ._numerics import grid_axis, wrap_angle
 from ._orientation_search import chain_orientations
 from ._validation import check_robot
-from ._workspace import default_box, grid_axis
+from ._workspace import default_box
 
 #: Two joint readings within this many radians (wrapped) are the same configuration.
 SAME_CONFIGURATION_TOL = 1e-6
@@ -33,7 +33,7 @@ def _distinct(q, valid, tol):
     return jnp.sum(valid & ~jnp.any(same_earlier, -1), -1)
 
 
-def distinct_solutions(q: Float[ArrayLike, "*batch 8 3"], valid: Bool[ArrayLike, "*batch 8"],
+def distinct_solutions(q: Float[ArrayLike, "*batch 8 3"], valid: Bool[ArrayLike, "*batch 8"], *,
                        tol: float = SAME_CONFIGURATION_TOL) -> Int[Array, "*batch"]:
     """Number of distinct configurations among the working modes of each pose.
 
@@ -134,7 +134,7 @@ def fixed_q1_branches(robot: Manipulator, xs: Float[ArrayLike, " nx"], ys: Float
     return FixedQ1Branch(jnp.where(valid[..., None], q, jnp.nan), jnp.where(valid, alpha, jnp.nan), valid)
 
 
-def inner_pose(robot: Manipulator, n: int = 31, n_alpha: int = 12) -> tuple[float, float, float]:
+def inner_pose(robot: Manipulator, *, n: int = 31, n_alpha: int = 12) -> tuple[float, float, float]:
     """A pose deep inside the workspace, to draw any robot at.
 
     Among the poses of a coarse grid over :func:`jaxik.default_box` and ``n_alpha``
@@ -212,7 +212,7 @@ def leg_chain_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], elbow: 
     q, elbow = jnp.asarray(q), jnp.asarray(elbow)
     if q.ndim < 1 or q.shape[-1] != 3 or elbow.shape != q.shape:
         raise ValueError(f"leg_chain_error: q and elbow must be (*batch, 3) alike, got {q.shape}, {elbow.shape}")
-    dt = jnp.result_type(q.dtype, jnp.float32) if not jnp.issubdtype(q.dtype, jnp.floating) else q.dtype
+    dt = q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else jnp.dtype(jnp.float32)  # as int + float32
     x, y, alpha = (jnp.asarray(v, dt) for v in (x, y, alpha))
     shape = jnp.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
     q, elbow = (jnp.broadcast_to(v.astype(dt), shape + (3,)) for v in (q, elbow))

@@ -574,7 +574,7 @@ GROUP_POSES = 1 << 20
 DEFAULT_CELLS = 200
 
 
-def sweep(robot: Manipulator, x=None, y=None, alpha=(-np.pi, np.pi, 36), *,
+def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
           modes: Sequence[int] | None = None, error_maps: bool = True, chunk_poses: int | None = None,
           devices=None, progress: bool = False, length=None, dtype=None, part=None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
@@ -814,7 +814,7 @@ class SingularityLoci(NamedTuple):
 LOCI_BYTES_PER_CELL = 448
 
 
-def singularity_loci(robot: Manipulator, alpha: float, mode: int, x=None, y=None) -> SingularityLoci:
+def singularity_loci(robot: Manipulator, alpha: float, mode: int, *, x=None, y=None) -> SingularityLoci:
     """Type-I and type-II singularity fields at a fixed orientation and working mode.
 
     x, y as in :func:`sweep` (a tuple (lo, hi, n) or explicit points); default 241 cells over

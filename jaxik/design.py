@@ -23,7 +23,7 @@ from ._legs import leg, leg_row, leg_terms
 from ._manipulator import MODES, OPTIONAL, Manipulator
 from ._matrix3 import adjugate_det_rows
 from ._memory import format_bytes
-from ._numerics import safe_sqrt
+from ._numerics import float_dtype, grid_axis, is_traced, reach_margin, safe_sqrt
 from ._validation import as_real, check_robot, normalize_mode
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "symmetric_family",
@@ -56,7 +56,7 @@ def _refuse_constraints(robot, fn: str) -> None:
 def _positive_real(fn: str, name: str, v, allow_traced: bool = True):
     """A positive finite real number (a Python or NumPy scalar, or a 0-d real array), or a
     tracer (checked by shape only); anything else is refused."""
-    if allow_traced and isinstance(v, jax.core.Tracer):
+    if allow_traced and is_traced(v):
         if jnp.ndim(v) != 0:
             raise ValueError(f"{fn}: {name} must be a scalar, got shape {jnp.shape(v)}")
         return v
@@ -80,7 +80,7 @@ def _orientations(fn: str, alpha):
     a = as_real(alpha, fn, "alpha")
     if a.ndim > 1 or a.size == 0:
         raise ValueError(f"{fn}: alpha must be a scalar or a non-empty (na,) array, got shape {a.shape}")
-    if not isinstance(a, jax.core.Tracer):
+    if not is_traced(a):
         if not bool(jnp.all(jnp.isfinite(a))):
             raise ValueError(f"{fn}: alpha must be finite, got {np.asarray(a).tolist()}")
         span = float(jnp.max(a) - jnp.min(a))
@@ -100,8 +100,7 @@ def _leg_quantities(robot, X, Y, alpha):
     s, c = jnp.sin(alpha)[..., None], jnp.cos(alpha)[..., None]
     legs = leg_terms(robot, X[..., None], Y[..., None], s, c)
     l1, l2 = (jnp.asarray(v, dt) for v in (robot.crank, robot.coupler))
-    r = safe_sqrt(legs.r2)
-    margin = jnp.min(jnp.minimum(r - jnp.abs(l1 - l2), (l1 + l2) - r), axis=-1)
+    margin = jnp.min(reach_margin(safe_sqrt(legs.r2), l1, l2), axis=-1)
     return legs, margin
 
 
@@ -130,8 +129,8 @@ def inverse_condition(legs, plus, length):
 
 
 def _grid(box, n, dt):
-    x = jnp.asarray(np.linspace(box[0], box[1], n + 1)[:-1] + (box[1] - box[0]) / (2 * n), dt)
-    y = jnp.asarray(np.linspace(box[2], box[3], n + 1)[:-1] + (box[3] - box[2]) / (2 * n), dt)
+    x = jnp.asarray(grid_axis(box[0], box[1], n), dt)
+    y = jnp.asarray(grid_axis(box[2], box[3], n), dt)
     return jnp.meshgrid(x, y, indexing="ij")
 
 
@@ -155,7 +154,7 @@ def _check_grid(fn, robot, alpha, box, n, width, mode, length=None, memory_key=N
     key = memory_key or fn
     if key == "conditioning_index" and mode is None:
         key = "conditioning_index_all_modes"
-    scale = np.dtype(jnp.result_type(alpha.dtype, float)).itemsize / 8
+    scale = np.dtype(float_dtype(alpha.dtype)).itemsize / 8
     na = int(np.size(alpha))
     _memory.check_memory(fn, CELL_BYTES[key] * scale * n * n * na,
                   f"n={n} ({n} x {n} cells) at {na} orientation{'s' * (na > 1)} (value and gradient)",
@@ -165,7 +164,7 @@ def _check_grid(fn, robot, alpha, box, n, width, mode, length=None, memory_key=N
 
 @functools.partial(jax.jit, static_argnames=("box", "n", "mode"))
 def _smooth_maps(robot, alpha, box, n, width, mode, length):
-    dt = jnp.result_type(alpha, float)
+    dt = float_dtype(alpha)
     X, Y = _grid(box, n, dt)
     alpha = jnp.asarray(alpha, dt).reshape(-1)[:, None, None]                 # (na, 1, 1)
     legs, margin = _leg_quantities(robot.astype(dt), X, Y, alpha)
@@ -180,7 +179,7 @@ def _smooth_maps(robot, alpha, box, n, width, mode, length):
     return weight, inv, cell
 
 
-def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
+def smooth_area(robot: Manipulator, alpha, *, box, n: int = 128, width=None):
     """Smoothed grid area of the constant-orientation workspace, averaged over the
     orientations ``alpha`` (scalar or (na,), rad, spanning at most one turn): sum over the n x n cell centres of
     ``box`` = (x_lo, x_hi, y_lo, y_hi) of sigmoid(reach margin / width) * cell area.
@@ -196,7 +195,7 @@ def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
 
     >>> import jaxik
     >>> robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
-    >>> a = jaxik.design.smooth_area(robot, 0.0, (-2.0, 3.0, -2.0, 3.0), n=128)
+    >>> a = jaxik.design.smooth_area(robot, 0.0, box=(-2.0, 3.0, -2.0, 3.0), n=128)
     >>> abs(float(a) - float(jaxik.constant_orientation_area(robot, 0.0))) < 0.05
     True
     """
@@ -205,7 +204,7 @@ def smooth_area(robot: Manipulator, alpha, box, n: int = 128, width=None):
     return jnp.sum(weight) * cell / weight.shape[0]
 
 
-def conditioning_index(robot: Manipulator, alpha, box, n: int = 128, mode=0, width=None, length=None):
+def conditioning_index(robot: Manipulator, alpha, mode=0, *, box, n: int = 128, width=None, length=None):
     """Global conditioning index (Gosselin and Angeles 1991): the mean of 1 / kappa_F
     (:func:`inverse_condition`) over the workspace, in working mode ``mode`` (an int, a sign
     triple, or None for the best mode at each point), on the smoothed grid of
@@ -219,7 +218,7 @@ def conditioning_index(robot: Manipulator, alpha, box, n: int = 128, mode=0, wid
     honour them); sizes are checked against the free memory first.
 
     >>> import jaxik
-    >>> g = jaxik.design.conditioning_index(jaxik.Manipulator.paper(), 0.0, (-2.0, 3.0, -2.0, 3.0), n=32)
+    >>> g = jaxik.design.conditioning_index(jaxik.Manipulator.paper(), 0.0, box=(-2.0, 3.0, -2.0, 3.0), n=32)
     >>> 0 < float(g) < 1
     True
     """
@@ -241,7 +240,7 @@ def _feasibility(robot, poses, mode, width, kappa, tau, length):
     return jnp.mean(score)
 
 
-def task_feasibility(robot: Manipulator, poses, mode=0, kappa=None, width=0.01, tau=0.05, length=None):
+def task_feasibility(robot: Manipulator, poses, mode=0, *, kappa=None, width=0.01, tau=0.05, length=None):
     """Smooth share of a task reached in one working mode: the mean over poses (N, 3) of
     sigmoid(reach margin / width), times sigmoid((log kappa - log kappa_F) / tau) when a
     condition bound ``kappa`` is given (kappa_F: :func:`inverse_condition`). In [0, 1]; 1 when
@@ -267,13 +266,13 @@ def task_feasibility(robot: Manipulator, poses, mode=0, kappa=None, width=0.01, 
     poses = as_real(poses, fn, "poses")
     if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] == 0:
         raise ValueError(f"{fn}: poses must have shape (N, 3), got {poses.shape}")
-    if not isinstance(poses, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(poses))):
+    if not is_traced(poses) and not bool(jnp.all(jnp.isfinite(poses))):
         raise ValueError(f"{fn}: poses must be finite")
     _positive_real(fn, "width", width)
     _positive_real(fn, "tau", tau)
     if kappa is not None:
         _positive_real(fn, "kappa", kappa)
-        if not isinstance(kappa, jax.core.Tracer) and not float(kappa) > 1:
+        if not is_traced(kappa) and not float(kappa) > 1:
             raise ValueError(f"{fn}: kappa must be a condition number bound > 1, got {kappa!r}")
     if length is not None:
         _positive_real(fn, "length", length)
@@ -313,7 +312,7 @@ def budget_family(budget: float) -> Callable:
     """
     ok = isinstance(budget, numbers.Real) and not isinstance(budget, (bool, np.bool_))
     if not ok and isinstance(budget, (np.ndarray, jax.Array)) and budget.ndim == 0 and budget.dtype.kind in "iuf":
-        ok = not isinstance(budget, jax.core.Tracer)
+        ok = not is_traced(budget)
     if not ok:
         raise ValueError(f"budget_family: budget must be a real number (a length), got {budget!r}")
     value = float(budget)

@@ -36,7 +36,7 @@ def _central_differences(cases, h=1e-5):
     grads = np.asarray(jax.jit(jax.vmap(jax.grad(f)))(jnp.asarray(V)))
     n = V.shape[1]
     pts = np.concatenate([V[:, None] + h * np.eye(n), V[:, None] - h * np.eye(n)], 1).reshape(-1, n)
-    robots, alphas = zip(*(unravel(jnp.asarray(p)) for p in pts))
+    robots, alphas = zip(*(unravel(jnp.asarray(p)) for p in pts), strict=True)
     vals = _areas(robots, [float(a) for a in alphas]).reshape(len(cases), 2 * n)
     return grads, (vals[:, :n] - vals[:, n:]) / (2 * h)
 
@@ -46,7 +46,7 @@ def test_matches_slice_integration_on_random_robots(rng):
     robots = [random_geometry(rng) for _ in range(16)]
     alphas = rng.uniform(-np.pi, np.pi, 16)
     got = _areas(robots, alphas)
-    want = np.array([slice_area(r, a) for r, a in zip(robots, alphas)])
+    want = np.array([slice_area(r, a) for r, a in zip(robots, alphas, strict=True)])
     assert np.count_nonzero(want > 0.05) >= 8          # most cases have a real workspace
     assert_close(got, want, atol=1e-11, rtol=1e-11, what="area vs slices")
 
@@ -55,13 +55,13 @@ def test_disc_closed_forms():
     """l1 = l2 (inner radius 0): two discs and a third containing their lens; three equal
     discs on an equilateral triangle (every symmetric robot's centres C_i are one)."""
     base = np.array([[0.0, 0.0], [0.9, 0.1], [0.4, 0.3]])
-    l = np.array([0.6, 0.45, 2.5])
-    lens = M(base, l, l, np.zeros((3, 2)))
-    s3 = [M.symmetric(base_side=1.0, crank=l, coupler=l, platform_radius=0.1) for l in (0.35, 0.38, 0.41)]
+    links = np.array([0.6, 0.45, 2.5])
+    lens = M(base, links, links, np.zeros((3, 2)))
+    s3 = [M.symmetric(base_side=1.0, crank=c, coupler=c, platform_radius=0.1) for c in (0.35, 0.38, 0.41)]
     alphas = [0.0, 0.0, np.pi / 6, 1.0]
     got = _areas([lens] + s3, alphas)
     want = [lens_area(1.2, 0.9, np.hypot(0.9, 0.1))]
-    for r, a in zip(s3, alphas[1:]):
+    for r, a in zip(s3, alphas[1:], strict=True):
         C = jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))[0][:3]
         side = float(np.linalg.norm(C[0] - C[1]))
         assert side / np.sqrt(3) <= 2 * float(r.crank[0]) <= side
@@ -95,7 +95,7 @@ def test_degenerate_configurations_and_finite_gradients():
     robots = list(cases.values())
     got = _areas(robots, np.zeros(len(robots)))
     want = np.array([slice_area(r, 0.0) for r in robots])
-    for name, g, w in zip(cases, got, want):
+    for name, g, w in zip(cases, got, want, strict=True):
         assert_close(g, w, atol=1e-12, rtol=1e-12, what=name)
     assert got[list(cases).index("outer 1 = inner 0")] == 0 and got[list(cases).index("empty")] == 0
     grads = jax.jit(jax.vmap(jax.grad(jaxik.constant_orientation_area, argnums=(0, 1))))(
@@ -114,8 +114,8 @@ def test_converges_to_grid_counted_ik_validity(rng):
         if float(jaxik.constant_orientation_area(r, a)) > 0.05:
             robots.append(r), alphas.append(a)
     exact = _areas(robots, alphas)
-    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas)]   # compiled once
-    for r, a, area, P in zip(robots, alphas, exact, perim):
+    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas, strict=True)]   # compiled once
+    for r, a, area, P in zip(robots, alphas, exact, perim, strict=True):
         C, ro = jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))
         C, ro = np.asarray(C[:3]), np.asarray(ro[:3])
         lo, hi = np.max(C - ro[:, None], 0), np.min(C + ro[:, None], 0)
@@ -136,7 +136,7 @@ def test_gradient_matches_central_differences(rng):
         r, a = random_geometry(rng), rng.uniform(-np.pi, np.pi)
         if float(jaxik.constant_orientation_area(r, a)) > 0.05:
             robots.append(r), alphas.append(a)
-    grads, fd = _central_differences(list(zip(robots, alphas)))
+    grads, fd = _central_differences(list(zip(robots, alphas, strict=True)))
     scale = np.max(np.abs(fd), axis=1, keepdims=True)
     assert np.max(np.abs(grads - fd) / scale) <= 1e-6, np.max(np.abs(grads - fd) / scale)
 
@@ -177,20 +177,20 @@ def test_orientation_volume_converges_to_adaptive_quadrature(rng):
     area = jax.jit(jaxik.constant_orientation_area)
     robots = [random_geometry(rng) for _ in range(2)]
     ranges = [(-np.pi, np.pi), (-0.7, 1.9)]
-    for r, (lo, hi) in zip(robots, ranges):
-        ref = integrate.quad(lambda a: float(area(r, a)), lo, hi, epsabs=1e-13, epsrel=1e-13, limit=2000)[0]
+    for r, (lo, hi) in zip(robots, ranges, strict=True):
+        ref = integrate.quad(lambda a, r=r: float(area(r, a)), lo, hi, epsabs=1e-13, epsrel=1e-13, limit=2000)[0]
         assert ref > 0.1
         for panels, tol in ((64, 5e-6), (256, 2e-7)):
-            v = float(jaxik.orientation_volume(r, (lo, hi), panels=panels))
+            v = float(jaxik.orientation_volume(r, alpha_range=(lo, hi), panels=panels))
             assert abs(v - ref) <= tol * ref, (panels, v, ref)
     v0, unravel = ravel_pytree(robots[0])
-    vol = lambda v: jaxik.orientation_volume(unravel(v), (-0.7, 1.9), panels=64)
+    vol = lambda v: jaxik.orientation_volume(unravel(v), alpha_range=(-0.7, 1.9), panels=64)
     g = np.asarray(jax.grad(vol)(v0))
     h = 1e-5
     fd = np.array([(float(vol(v0 + h * e)) - float(vol(v0 - h * e))) / (2 * h) for e in np.eye(v0.size)])
     assert np.max(np.abs(g - fd)) <= 1e-6 * np.max(np.abs(fd))
     with pytest.raises(ValueError, match="lo < hi"):
-        jaxik.orientation_volume(robots[0], (1.0, 0.0))
+        jaxik.orientation_volume(robots[0], alpha_range=(1.0, 0.0))
     with pytest.raises(ValueError, match="panels"):
         jaxik.orientation_volume(robots[0], panels=0)
 
@@ -297,8 +297,9 @@ def test_joint_offsets_shift_the_crank_limits():
     assert abs(float(jaxik.constant_orientation_area(robot, 0.4)) - 2.6003) < 1e-3
     err, bound = _grid_error(robot, 0.4, float(jaxik.constant_orientation_area(robot, 0.4)))
     assert err <= bound
-    assert_close(jaxik.orientation_volume(robot, (0.0, 1.0), panels=4, order=2),
-                 jaxik.orientation_volume(shifted, (0.0, 1.0), panels=4, order=2), atol=1e-12, what="volume")
+    assert_close(jaxik.orientation_volume(robot, alpha_range=(0.0, 1.0), panels=4, order=2),
+                 jaxik.orientation_volume(shifted, alpha_range=(0.0, 1.0), panels=4, order=2),
+                 atol=1e-12, what="volume")
     g = jax.grad(lambda r: jaxik.constant_orientation_area(r, 0.4))(robot)
     assert_close(g.joint_offsets, g.joint_limits.sum(axis=1), atol=1e-12, what="offset gradient")
     assert np.all(np.abs(np.asarray(g.joint_offsets)) > 1e-3)
@@ -368,8 +369,8 @@ def test_joint_limits_against_numpy_grid_and_full_range(rng):
     robots = [r for r, _ in cases]
     alphas = np.array([a for _, a in cases])
     exact = _areas(robots, alphas)
-    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas)]   # compiled once
-    for r, a, area, P in zip(robots, alphas, exact, perim):
+    perim = [float(jaxik.workspace_perimeter(r, a)) for r, a in zip(robots, alphas, strict=True)]   # compiled once
+    for r, a, area, P in zip(robots, alphas, exact, perim, strict=True):
         single = float(jaxik.constant_orientation_area(r, a))
         assert abs(single - area) <= 1e-12 * area
         C = np.asarray(jaxik.annulus_circles(r.astype(jnp.float64), jnp.float64(a))[0][:3])
@@ -413,3 +414,13 @@ def test_float32_follows_float64(rng):
                                                                  jnp.asarray(alphas, jnp.float32))
         assert got.dtype == jnp.float32
         assert_close(got, want, atol=1e-6, rtol=rtol, what="float32")
+
+
+def test_orientation_volume_takes_its_range_by_keyword():
+    """orientation_volume(robot, *, alpha_range, panels, order): a positional range is refused
+    by Python before any work."""
+    robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
+    v = jaxik.orientation_volume(robot, alpha_range=(-0.5, 0.5), panels=1, order=2)
+    assert float(v) > 0
+    with pytest.raises(TypeError):
+        jaxik.orientation_volume(robot, (-0.5, 0.5))

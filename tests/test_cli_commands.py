@@ -415,7 +415,7 @@ def test_design_writes_a_loadable_robot_with_a_larger_volume(tmp_path, capsys):
     before, after = (float(line.split("volume")[1].split()[0]) for line in text.splitlines()
                      if line.strip().startswith(("before:", "after:")))
     robot = robot_from_toml(out)
-    exact = float(jaxik.orientation_volume(robot, (-np.pi / 4, np.pi / 4)))
+    exact = float(jaxik.orientation_volume(robot, alpha_range=(-np.pi / 4, np.pi / 4)))
     assert after > before and abs(exact - after) <= 1e-5 * after  # printed to 6 digits
     assert np.allclose(np.asarray(robot.crank) + np.asarray(robot.coupler), 2.0)
     for bad in (["--alpha", "1", "0"], ["--budget", "-1"], ["--out", str(tmp_path)], ["--base-side-range", "2", "1"]):

@@ -17,12 +17,13 @@ def _leaves(robot):
 
 def test_symmetric_traced_scalars_match_concrete_and_differentiate():
     """symmetric under grad / vmap / jit gives the concrete robot; its gradient matches central
-    differences of a function of the IK (before: 'crank must have shape (3,)')."""
+    differences of a function of the IK (traced scalar lengths are broadcast to the three legs,
+    not refused as a wrong shape)."""
     args = dict(base_side=1.1, crank=0.9, coupler=1.05, platform_radius=0.27)
     concrete = M.symmetric(**args)
     for name in args:
         traced = jax.jit(lambda v, name=name: M.symmetric(**{**args, name: v}))(args[name])
-        for a, b in zip(_leaves(traced), _leaves(concrete)):
+        for a, b in zip(_leaves(traced), _leaves(concrete), strict=True):
             assert_close(a, b, atol=1e-15, what=name)
     per_leg = jax.jit(lambda c: M.symmetric(crank=c, coupler=jnp.array([1.0, 1.1, 1.2])))(
         jnp.array([0.8, 0.9, 1.0]))
@@ -59,7 +60,7 @@ def _family2(theta):
 
 
 def _volume(robot):
-    return jaxik.orientation_volume(robot, ALPHA, panels=4)
+    return jaxik.orientation_volume(robot, alpha_range=ALPHA, panels=4)
 
 
 def test_optimize_matches_exhaustive_scan_on_two_parameters():
@@ -140,7 +141,7 @@ def test_smooth_area_and_its_gradient_converge_to_the_exact_area():
     g_exact = np.asarray(jax.grad(lambda v: jaxik.constant_orientation_area(unravel(v), alpha))(v0))
     errs = []
     for n in (64, 512):
-        val, g = jax.value_and_grad(lambda v: jaxik.design.smooth_area(unravel(v), alpha, box, n=n))(v0)
+        val, g = jax.value_and_grad(lambda v, n=n: jaxik.design.smooth_area(unravel(v), alpha, box=box, n=n))(v0)
         errs.append((abs(float(val) - exact), np.max(np.abs(np.asarray(g) - g_exact)) / np.max(np.abs(g_exact))))
     assert errs[1][0] < errs[0][0] / 10 and errs[1][0] < 5e-3 * exact, errs
     assert errs[1][1] < errs[0][1] / 2.5 and errs[1][1] < 1.5e-2, errs
@@ -184,7 +185,7 @@ def test_conditioning_index_and_task_feasibility():
     range; poses far outside score 0, well inside 1."""
     robot = M.symmetric(crank=0.9, coupler=1.1)
     box, n = (-1.5, 2.5, -1.5, 2.5), 48
-    gci = float(jaxik.design.conditioning_index(robot, 0.2, box, n=n))
+    gci = float(jaxik.design.conditioning_index(robot, 0.2, box=box, n=n))
     x = np.linspace(box[0], box[1], n + 1)[:-1] + (box[1] - box[0]) / (2 * n)
     X, Y = np.meshgrid(x, x, indexing="ij")
     sol = jaxik.ik(robot, X.ravel(), Y.ravel(), 0.2, mode=0)
@@ -195,7 +196,7 @@ def test_conditioning_index_and_task_feasibility():
     inv = 3 / (np.linalg.norm(DJ, axis=(1, 2)) * np.linalg.norm(np.linalg.inv(DJ), axis=(1, 2)))
     assert 0 < gci < 1 and abs(gci - inv.mean()) < 2e-2, (gci, inv.mean())
 
-    f = lambda c: jaxik.design.conditioning_index(M.symmetric(crank=c, coupler=1.1), 0.2, box, n=n)
+    f = lambda c: jaxik.design.conditioning_index(M.symmetric(crank=c, coupler=1.1), 0.2, box=box, n=n)
     g, h = float(jax.grad(f)(0.9)), 1e-6     # 1/kappa_F ~ sqrt(margin) at the edge: a small step
     assert np.isfinite(g) and abs(g - (f(0.9 + h) - f(0.9 - h)) / (2 * h)) <= 1e-5 * max(abs(g), 1e-3)
 
@@ -208,7 +209,7 @@ def test_conditioning_index_and_task_feasibility():
     g = float(jax.grad(fk)(0.9))
     assert np.isfinite(g) and abs(g - (fk(0.9 + h) - fk(0.9 - h)) / (2 * h)) <= 1e-5 * max(abs(g), 1e-3)
     with pytest.raises(ValueError, match="box"):
-        jaxik.design.conditioning_index(robot, 0.0, (1.0, 0.0, 0.0, 1.0))
+        jaxik.design.conditioning_index(robot, 0.0, box=(1.0, 0.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="poses"):
         feas(robot, jnp.zeros((3, 2)))
 

@@ -102,8 +102,8 @@ CONSTRAINTS = {"joint_limits": [[-2.0, 2.0]] * 3, "elbow_limits": [[0.1, 3.0]] *
 def test_grid_measures_refuse_a_constraint_they_ignore(field):
     robot = M.paper().replace(**{field: CONSTRAINTS[field]})
     poses = jnp.array([[0.5, 0.3, 0.1]])
-    calls = {"smooth_area": lambda: design.smooth_area(robot, 0.0, BOX, n=4),
-             "conditioning_index": lambda: design.conditioning_index(robot, 0.0, BOX, n=4),
+    calls = {"smooth_area": lambda: design.smooth_area(robot, 0.0, box=BOX, n=4),
+             "conditioning_index": lambda: design.conditioning_index(robot, 0.0, box=BOX, n=4),
              "task_feasibility": lambda: design.task_feasibility(robot, poses)}
     for fn, call in calls.items():
         with pytest.raises(ValueError, match=rf"{fn}: the robot has {field}, which this measure ignores.*jaxik.sweep"):
@@ -114,19 +114,20 @@ def test_grid_measures_refuse_a_constraint_they_ignore(field):
 
 
 @pytest.mark.parametrize("call, match", [
-    (lambda r: design.smooth_area(r, 0.0, BOX, n=True), "smooth_area: n must be an int >= 2"),
-    (lambda r: design.smooth_area(r, 0.0, BOX, n=8.0), "n must be an int"),
-    (lambda r: design.smooth_area(r, 0.0, BOX, n=8, width=np.inf), "width must be a positive finite number"),
-    (lambda r: design.smooth_area(r, 0.0, BOX, n=8, width="0.1"), "width must be a positive finite number"),
-    (lambda r: design.smooth_area(r, 0.0, BOX, n=8, width=np.nan), "width"),
-    (lambda r: design.smooth_area(r, np.nan, BOX, n=8), "smooth_area: alpha must be finite"),
-    (lambda r: design.smooth_area(r, np.zeros((2, 2)), BOX, n=8), "alpha must be a scalar or"),
-    (lambda r: design.smooth_area(r, "0", BOX, n=8), "alpha must be a real"),
-    (lambda r: design.smooth_area(r, np.linspace(-30, 30, 7), BOX, n=8), r"span 60 rad, more than one turn.*degrees"),
-    (lambda r: design.conditioning_index(r, [0.0, 7.0], BOX, n=8), "more than one turn"),
-    (lambda r: design.smooth_area(r, 0.0, (0, 1, 0, np.inf), n=8), "box must be finite"),
-    (lambda r: design.conditioning_index(r, 0.0, BOX, n=8, mode=9), "conditioning_index: mode"),
-    (lambda r: design.conditioning_index(r, 0.0, BOX, n=8, length=-1.0), "length must be a positive"),
+    (lambda r: design.smooth_area(r, 0.0, box=BOX, n=True), "smooth_area: n must be an int >= 2"),
+    (lambda r: design.smooth_area(r, 0.0, box=BOX, n=8.0), "n must be an int"),
+    (lambda r: design.smooth_area(r, 0.0, box=BOX, n=8, width=np.inf), "width must be a positive finite number"),
+    (lambda r: design.smooth_area(r, 0.0, box=BOX, n=8, width="0.1"), "width must be a positive finite number"),
+    (lambda r: design.smooth_area(r, 0.0, box=BOX, n=8, width=np.nan), "width"),
+    (lambda r: design.smooth_area(r, np.nan, box=BOX, n=8), "smooth_area: alpha must be finite"),
+    (lambda r: design.smooth_area(r, np.zeros((2, 2)), box=BOX, n=8), "alpha must be a scalar or"),
+    (lambda r: design.smooth_area(r, "0", box=BOX, n=8), "alpha must be a real"),
+    (lambda r: design.smooth_area(r, np.linspace(-30, 30, 7), box=BOX, n=8),
+     r"span 60 rad, more than one turn.*degrees"),
+    (lambda r: design.conditioning_index(r, [0.0, 7.0], box=BOX, n=8), "more than one turn"),
+    (lambda r: design.smooth_area(r, 0.0, box=(0, 1, 0, np.inf), n=8), "box must be finite"),
+    (lambda r: design.conditioning_index(r, 0.0, box=BOX, n=8, mode=9), "conditioning_index: mode"),
+    (lambda r: design.conditioning_index(r, 0.0, box=BOX, n=8, length=-1.0), "length must be a positive"),
     (lambda r: design.task_feasibility(r, [[0.5, 0.3, 0.1]], mode=None), "task_feasibility: mode must be one"),
     (lambda r: design.task_feasibility(r, [[0.5, np.nan, 0.1]]), "poses must be finite"),
     (lambda r: design.task_feasibility(r, [[0.5, 0.3, 0.1]], kappa="5"), "kappa must be a positive finite"),
@@ -143,13 +144,13 @@ def test_grid_measures_refuse_sizes_beyond_the_free_memory(monkeypatch):
     robot = M.paper()
     with pytest.raises(ValueError, match=r"smooth_area: n=1000000 \(1000000 x 1000000 cells\) at 1 orientation "
                                          r"\(value and gradient\) needs about 256 TB"):
-        design.smooth_area(robot, 0.0, BOX, n=10 ** 6)
+        design.smooth_area(robot, 0.0, box=BOX, n=10 ** 6)
     monkeypatch.setattr(jaxik._memory, "device_available", lambda: 1_000_000)
     with pytest.raises(ValueError, match=r"smooth_area: n=256 .* at 2 orientations .* needs about 33.6 MB .* "
                                          r"than the 1 MB available; use a smaller n"):
-        design.smooth_area(robot, jnp.array([0.0, 0.1]), BOX, n=256)
+        design.smooth_area(robot, jnp.array([0.0, 0.1]), box=BOX, n=256)
     with pytest.raises(ValueError, match=r"conditioning_index: n=64 .* needs about 20.3 MB"):   # all 8 modes
-        design.conditioning_index(robot, 0.0, BOX, n=64, mode=None)
+        design.conditioning_index(robot, 0.0, box=BOX, n=64, mode=None)
     with pytest.raises(ValueError, match=r"task_feasibility: 1000 poses .* needs about 1.15 MB"):
         design.task_feasibility(robot, jnp.full((1000, 3), 0.3))
 
@@ -171,3 +172,25 @@ def test_help_lists_the_public_names_only():
     assert set(design.__all__) <= set(dir(design))
     for name in ("optimize", "smooth_area", "conditioning_index", "task_feasibility", "budget_family"):
         assert name in design.__all__ and name in text
+
+
+@pytest.mark.parametrize("measure", ["smooth_area", "conditioning_index"])
+def test_grid_measures_take_their_box_by_keyword(measure):
+    """The grid measures take (robot, alpha[, mode]) positionally and the box and its
+    resolution by keyword: the old positional box is refused by Python before any work."""
+    robot = M.symmetric(crank=0.9, coupler=1.1)
+    f = getattr(design, measure)
+    assert np.isfinite(float(f(robot, 0.0, box=BOX, n=4)))
+    with pytest.raises(TypeError):
+        f(robot, 0.0, BOX, 4)
+    with pytest.raises(TypeError):
+        f(robot, 0.0, BOX) if measure == "smooth_area" else f(robot, 0.0, 0, BOX)
+
+
+def test_task_feasibility_takes_its_options_by_keyword():
+    """task_feasibility(robot, poses, mode, *, kappa, width, tau, length)."""
+    robot = M.symmetric(crank=0.9, coupler=1.1)
+    poses = np.array([[0.5, 0.4, 0.0], [0.6, 0.5, 0.1]])
+    assert 0 <= float(design.task_feasibility(robot, poses, 0, kappa=50.0, width=0.02)) <= 1
+    with pytest.raises(TypeError):
+        design.task_feasibility(robot, poses, 0, 50.0)

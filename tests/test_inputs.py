@@ -77,7 +77,7 @@ def test_complex_geometry_guesses_and_strings_are_refused():
 
 def test_volume_ranges_longer_than_a_turn_are_refused():
     with pytest.raises(ValueError, match="lo < hi <= lo \\+ 2 pi"):
-        jaxik.orientation_volume(ROBOT, (-4.0, 4.0))
+        jaxik.orientation_volume(ROBOT, alpha_range=(-4.0, 4.0))
 
 
 def test_deg_converts_degrees_to_radians():

@@ -14,7 +14,8 @@ FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspac
 #: The front-ends: they may use any public function of the library.
 FRONT_ENDS = {"cli", "plot", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
-ALLOWED = {("_workspace", "_ik", "ik"), ("design", "_area", None)}
+ALLOWED = {("_workspace", "_ik", "ik"), ("design", "_area", None), ("_solutions", "_ik", "ik"),
+           ("_solutions", "_workspace", "default_box")}
 
 
 def _modules():

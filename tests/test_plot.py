@@ -223,3 +223,57 @@ def test_path_frames_come_from_the_path_results_own_poses(tmp_path):
         path_frames(robot, pp, q=np.asarray(jp.q) + 0.1)
     out = plot.animate_path(robot, pp, tmp_path / "fk.gif", stride=6, dpi=20)  # no q=: the path carries it
     assert out.read_bytes()[:3] == b"GIF"
+
+
+#: name -> (old positional arguments after the robot, the same given by keyword): grid sizes,
+#: orientation grids, mode lists and resolutions are keyword-only in every figure builder.
+_KEYWORD_ONLY = {
+    "joint_surfaces": ((0.2, 0, 11), dict(n=11)),
+    "joint_maps": ((0.2, 0, 11), dict(n=11)),
+    "joint_scatter": (((0, 1, 2), 0, 5, 4), dict(n=5, n_alpha=4)),
+    "solution_count": ((0.2, 11), dict(n=11)),
+    "draw": ((np.zeros(3), 0.5, 0.3, 0.2, None), dict(ax=None)),
+    "explore": ((0.5, 0.3, 0.2, 0, 11), dict(n=11)),
+    "ellipses": ((None, 0, None), dict(ax=None)),
+    "actuator_maps": ((0.2, 0, 11), dict(n=11)),
+    "paper_figures": ((21,), dict(resolution=21)),
+    "fixed_q1_maps": ((0.5, 0, 11), dict(n=11)),
+    "feasibility_q1": ((11, 4), dict(n=11, n_q1=4)),
+    "position_only_maps": ((11,), dict(n=11)),
+    "positioning_error_line": ((None, None, 0, 50), dict(n=50)),
+    "singularity_maps": ((0.2, (0, 1), 11), dict(modes=(0, 1), n=11)),
+    "workspace_maps": ((11, 4), dict(n=11, n_alpha=4)),
+    "mode_workspaces": ((0.2, 11, 4), dict(n=11, n_alpha=4)),
+    "inner_pose": ((5, 2), dict(n=5, n_alpha=2)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_KEYWORD_ONLY))
+def test_figure_options_are_keyword_only(name):
+    """The robot and the data go positionally, the options by keyword: the keyword form binds
+    (the figure tests build each figure that way) and the old positional form is refused by
+    Python before any work."""
+    import inspect
+
+    f = getattr(plot, name)
+    robot = jaxik.Manipulator.paper()
+    args, kwargs = _KEYWORD_ONLY[name]
+    n_data = len(args) - len(kwargs)
+    inspect.signature(f).bind(robot, *args[:n_data], **kwargs)
+    with pytest.raises(TypeError):
+        f(robot, *args)
+
+
+def test_design_maps_takes_its_range_by_keyword():
+    """design_maps(before, after, *, alpha_range, n, n_alpha)."""
+    import inspect
+
+    robot = jaxik.Manipulator.paper()
+    inspect.signature(plot.design_maps).bind(robot, robot, alpha_range=(-0.5, 0.5), n=11)
+    with pytest.raises(TypeError):
+        plot.design_maps(robot, robot, (-0.5, 0.5), 11)
+
+
+def test_write_all_takes_its_resolution_by_keyword(tmp_path):
+    with pytest.raises(TypeError):
+        plot.write_all(jaxik.Manipulator.paper(), tmp_path, 21)

@@ -147,3 +147,16 @@ def test_leg_chain_error_is_the_chord_of_a_turned_joint():
 def test_docstring_examples_run():
     result = doctest.testmod(jaxik._solutions, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_inner_pose_and_distinct_solutions_take_their_options_by_keyword():
+    """inner_pose(robot, *, n, n_alpha) and distinct_solutions(q, valid, *, tol): the grid
+    sizes and the tolerance are keyword-only."""
+    robot = jaxik.Manipulator.paper()
+    assert len(jaxik._solutions.inner_pose(robot, n=5, n_alpha=2)) == 3
+    with pytest.raises(TypeError):
+        jaxik._solutions.inner_pose(robot, 5, 2)
+    sol = jaxik.ik(robot, 0.5, 0.35, 0.5)
+    assert int(jaxik._solutions.distinct_solutions(sol.q, sol.valid, tol=1e-6)) >= 1
+    with pytest.raises(TypeError):
+        jaxik._solutions.distinct_solutions(sol.q, sol.valid, 1e-6)

@@ -45,11 +45,11 @@ def test_maps_match_pointwise_ik(limits):
 
 @pytest.mark.parametrize("alpha", [0.0, 0.7])
 def test_constant_orientation_area_converges_to_exact(alpha):
-    l = 0.8  # l1 = l2: each leg reaches a full disc of radius 2 l around B_i - R(alpha) p_i
-    robot = jaxik.Manipulator.symmetric(base_side=1.3, crank=l, coupler=l, platform_radius=0.25)
+    link = 0.8  # l1 = l2: each leg reaches a full disc of radius 2 l around B_i - R(alpha) p_i
+    robot = jaxik.Manipulator.symmetric(base_side=1.3, crank=link, coupler=link, platform_radius=0.25)
     R = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
     centres = np.asarray(robot.base) - np.asarray(robot.platform) @ R.T
-    exact = disc_intersection_area(centres, 2 * l)
+    exact = disc_intersection_area(centres, 2 * link)
     errors = []
     for n in (50, 200, 800):
         ws = jaxik.sweep(robot, x=(-2, 3, n), y=(-2, 3, n), alpha=[alpha], error_maps=False)
@@ -200,3 +200,22 @@ def test_singularity_loci_fields():
     assert np.nanmin(loci.det_a) < 0 < np.nanmax(loci.det_a), "mode 2 has a type-II curve here"
     with pytest.raises(ValueError, match="one working mode"):
         jaxik.singularity_loci(robot, 0.4, None)
+
+
+def test_sweep_takes_its_grid_axes_by_keyword():
+    """The robot is sweep's only positional argument: x, y and alpha are keyword-only, so a
+    positional grid is refused by Python before any work."""
+    robot = jaxik.Manipulator.paper()
+    ws = jaxik.sweep(robot, x=(0, 1, 2), y=(0, 1, 2), alpha=[0.0], error_maps=False)
+    assert ws.reachable.shape[:2] == (2, 2)
+    with pytest.raises(TypeError):
+        jaxik.sweep(robot, (0, 1, 2), (0, 1, 2), [0.0])
+
+
+def test_singularity_loci_takes_its_grid_axes_by_keyword():
+    """singularity_loci(robot, alpha, mode, *, x, y): the grid axes are keyword-only."""
+    robot = jaxik.Manipulator.paper()
+    loci = jaxik.singularity_loci(robot, 0.2, 0, x=(0, 1, 3), y=(0, 1, 3))
+    assert np.shape(loci.x) == (3,)
+    with pytest.raises(TypeError):
+        jaxik.singularity_loci(robot, 0.2, 0, (0, 1, 3), (0, 1, 3))

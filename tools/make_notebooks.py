@@ -53,7 +53,8 @@ def sources():
             md("## Checking and drawing them\n"
                "The loop-closure residual of the solution is at rounding level. Every `jaxik.plot` "
                "function returns a figure that Jupyter shows when it ends a cell."),
-            code("print('loop closure:', np.abs(np.asarray(jaxik.closure_residual(robot, sol.q, 0.5, 0.35, np.pi / 6))).max())\n"
+            code("print('loop closure:', "
+                 "np.abs(np.asarray(jaxik.closure_residual(robot, sol.q, 0.5, 0.35, np.pi / 6))).max())\n"
                  "plot.mechanism_modes(robot)", figure=True),
             md("## A grid of poses\n"
                "Arrays broadcast: a 100 x 100 grid of positions at one orientation is one call. Unreachable "
@@ -121,7 +122,8 @@ def sources():
             code("x, y = np.linspace(-0.5, 1.5, 9), np.full(9, 0.4)\n"
                  "for method, kw in [('crank', {}), ('hold', {'q1': 0.9}), ('optimal', {})]:\n"
                  "    p = jaxik.ik_position(robot, x, y, method=method, **kw)\n"
-                 "    print(method, 'valid', np.asarray(p.valid).astype(int), 'cost', np.round(np.asarray(p.cost), 4))"),
+                 "    print(method, 'valid', np.asarray(p.valid).astype(int), "
+                 "'cost', np.round(np.asarray(p.cost), 4))"),
             md("## Staying away from singularities\n"
                "The `rms_safe` criterion penalises the condition number of the Jacobian, trading a "
                "little accuracy for a well-conditioned configuration."),
@@ -159,7 +161,8 @@ dot = np.stack([-0.15 * np.sin(t), 0.15 * np.cos(t), 0.6 * np.cos(2 * t)], -1)
 ddot = np.stack([-0.15 * np.cos(t), -0.15 * np.sin(t), -1.2 * np.sin(2 * t)], -1)
 for m in range(8):
     jp = jaxik.ik_path(robot, pose, m, dot, ddot)
-    print(m, jaxik.MODES[m], 'reachable', bool(jp.valid.all()), 'parallel-singularity crossings', int(jp.type2_crossing.sum()))
+    print(m, jaxik.MODES[m], 'reachable', bool(jp.valid.all()),
+          'parallel-singularity crossings', int(jp.type2_crossing.sum()))
 jp = jaxik.ik_path(robot, pose, 1, dot, ddot)
 fig, ax = plt.subplots(1, 2, figsize=(9, 3), layout='constrained')
 ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
@@ -197,8 +200,10 @@ print('crank 1 held at', np.unique(np.round(np.asarray(path.q[:, 0]), 12)))"""),
                "pose measurements and joint offsets: `calibrate` recovers the geometry within its "
                "estimated standard deviations."),
             code("""rng = np.random.default_rng(0)
-true = jaxik.Manipulator(base=robot.base + rng.normal(0, 0.01, (3, 2)), crank=robot.crank + rng.normal(0, 0.01, 3),
-                         coupler=robot.coupler + rng.normal(0, 0.01, 3), platform=robot.platform + rng.normal(0, 0.01, (3, 2)))
+true = jaxik.Manipulator(base=robot.base + rng.normal(0, 0.01, (3, 2)),
+                         crank=robot.crank + rng.normal(0, 0.01, 3),
+                         coupler=robot.coupler + rng.normal(0, 0.01, 3),
+                         platform=robot.platform + rng.normal(0, 0.01, (3, 2)))
 offsets = rng.normal(0, 0.02, 3)
 P = np.stack([rng.uniform(0.2, 0.8, 400), rng.uniform(0.1, 0.6, 400), rng.uniform(-0.6, 0.6, 400)], -1)
 sol = jaxik.ik(true, *P.T, mode=0)
@@ -229,13 +234,14 @@ for k in range(5):
                "on the annulus arcs, integrated over alpha: no grid), maximised by `jaxik.design.optimize` "
                "over a symmetric layout with the crank + coupler length fixed at 2: 8 starts of projected "
                "Adam in one jitted, vmapped call. Then the maximal and dexterous workspaces before and after."),
-            code("""family = jaxik.design.budget_family(2.0)  # theta: base side, crank share of the budget, platform radius
-volume = lambda r: jaxik.orientation_volume(r, (-np.pi / 4, np.pi / 4))
+            code("""# theta: base side, crank share of the budget, platform radius
+family = jaxik.design.budget_family(2.0)
+volume = lambda r: jaxik.orientation_volume(r, alpha_range=(-np.pi / 4, np.pi / 4))
 res = jaxik.design.optimize(volume, family, (np.array([0.3, 0.05, 0.05]), np.array([3.0, 0.95, 1.0])),
                             starts=8, steps=100)
 print('volume before', float(volume(robot)), 'after', float(res.value))
 print('base side, crank share, platform radius:', np.round(np.asarray(res.theta), 4))"""),
-            code("plot.design_maps(robot, res.robot, (-np.pi / 4, np.pi / 4), n=61)", figure=True),
+            code("plot.design_maps(robot, res.robot, alpha_range=(-np.pi / 4, np.pi / 4), n=61)", figure=True),
         ],
     }
 

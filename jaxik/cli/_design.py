@@ -106,7 +106,7 @@ def _optimise(args, robot, budget, kept):
         family = base_family  # cached per budget: its compiled code is reused
     for corner in np.array(np.meshgrid(*zip(*bounds, strict=True))).reshape(3, -1).T:  # every design is a robot
         family(corner)
-    objective = lambda r: jaxik.orientation_volume(r, (lo, hi))
+    objective = lambda r: jaxik.orientation_volume(r, alpha_range=(lo, hi))
     start = np.clip(jaxik.design.budget_parameters(robot, budget), bounds[0], bounds[1])
     before = float(objective(family(jnp.asarray(start))))
     init = np.vstack([start, np.random.default_rng(args.seed).uniform(bounds[0], bounds[1], (args.starts - 1, 3))])

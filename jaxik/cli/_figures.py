@@ -57,7 +57,7 @@ def cmd_figures(args):
     with contextlib.ExitStack() as stack:  # a failed run leaves no folder it created
         try:
             folder = stack.enter_context(output_folder(args.out))
-            for name, _ in plot.paper_figures(robot, args.resolution):
+            for name, _ in plot.paper_figures(robot, resolution=args.resolution):
                 output_target(folder / name)
         except ValueError as err:
             raise UsageError(f"--out: {err}") from None

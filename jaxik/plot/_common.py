@@ -15,7 +15,8 @@ from .._constraints import Failure
 from .._ik import ik
 from .._jacobians import jacobians
 from .._manipulator import MODES, crank_angles, elbows
-from .._workspace import default_box, grid_axis
+from .._numerics import grid_axis
+from .._workspace import default_box
 
 _PI_DENOMINATORS = (1, 2, 3, 4, 6, 8, 12)
 

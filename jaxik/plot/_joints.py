@@ -46,7 +46,7 @@ def _joint_grid(robot, alpha, mode, n, fn):
     return xs, ys, q, normalize_mode(mode, fn)
 
 
-def joint_surfaces(robot, alpha, mode=0, n=121, title=None):
+def joint_surfaces(robot, alpha, mode=0, *, n=121, title=None):
     """Figs. 5-7: q1, q2, q3 over (xS, yS) at a fixed orientation as 3-D surfaces.
 
     Args:
@@ -71,7 +71,7 @@ def joint_surfaces(robot, alpha, mode=0, n=121, title=None):
     return fig
 
 
-def joint_maps(robot, alpha, mode=0, n=121, title=None):
+def joint_maps(robot, alpha, mode=0, *, n=121, title=None):
     """Fig. 10: q1, q2, q3 over (xS, yS) at a fixed orientation as colour maps.
 
     Args:
@@ -106,7 +106,7 @@ def _scatter_joints(fig, robot, joints, mode, n, n_alpha, cols, titles):
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label=f"q{i + 1} (rad)")
 
 
-def joint_scatter(robot, joints=(0, 1, 2), mode=0, n=25, n_alpha=24, title=None):
+def joint_scatter(robot, joints=(0, 1, 2), mode=0, *, n=25, n_alpha=24, title=None):
     """Figs. 9 and 13: joint angles over (xS, yS, alpha) as 3-D scatter plots coloured by the angle.
 
     Args:
@@ -158,7 +158,7 @@ def _count_summary(robot, count, n_valid, alpha):
     return f"Uniqueness at α = {alpha_label(alpha)}: {head}\n" + "; ".join(why + [tail])
 
 
-def solution_count(robot, alpha=np.pi / 4, n=121, title=None):
+def solution_count(robot, alpha=np.pi / 4, *, n=121, title=None):
     """Fig. 8: where the solution is unique and where several exist at a fixed orientation.
 
     Args:

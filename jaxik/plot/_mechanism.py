@@ -31,7 +31,7 @@ from ._common import (
 )
 
 
-def draw(robot, q, x, y, alpha, ax=None, title=None):
+def draw(robot, q, x, y, alpha, *, ax=None, title=None):
     """Draw the mechanism (base, cranks, couplers, platform) in one configuration.
 
     Args:
@@ -142,7 +142,7 @@ def _explore_mechanism(ax, robot, sol, x, y, alpha, mode):
     draw(robot, q[mode], x, y, alpha, ax=ax, title=f"mode {mode} ({mode_signs(mode)}): cond J = {cond:.3g}")
 
 
-def explore(robot, x, y, alpha, mode=0, n=61):
+def explore(robot, x, y, alpha, mode=0, *, n=61):
     """One view of a pose for interactive exploration (what a slider callback redraws).
 
     Left: the constant-orientation workspace of ``mode`` at alpha with its type-II curve and
@@ -194,7 +194,7 @@ def _statics_units(robot, limits):
     return speed, force
 
 
-def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
+def ellipses(robot, pose=None, mode=0, *, ax=None, limits=False, title=None):
     """The mechanism at a pose with the translational velocity and force ellipses at S.
 
     Velocity with alpha held, force with zero moment (:func:`jaxik.ellipses`). Each ellipse is
@@ -242,7 +242,7 @@ def ellipses(robot, pose=None, mode=0, ax=None, *, limits=False, title=None):
     return fig
 
 
-def actuator_maps(robot, alpha=np.pi / 6, mode=0, n=121):
+def actuator_maps(robot, alpha=np.pi / 6, mode=0, *, n=121):
     """Maps over (xS, yS) of what the actuators can do (:func:`jaxik.actuator_maps`).
 
     The largest force at S the actuators exert or resist in every direction (torque_limits;

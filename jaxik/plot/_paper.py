@@ -46,7 +46,7 @@ def write_sweep_figures(sweep_file, folder):
     return [save(sweep_maps(ws), folder / "sweep_maps.png")]
 
 
-def paper_figures(robot, resolution=121):
+def paper_figures(robot, *, resolution=121):
     """The figures :func:`write_all` writes: Figs. 5-14 and the extra ones.
 
     Args:
@@ -77,7 +77,7 @@ def paper_figures(robot, resolution=121):
     ]
 
 
-def write_all(robot, folder, resolution=121, progress=False):
+def write_all(robot, folder, *, resolution=121, progress=False):
     """Write every figure of :func:`paper_figures` as PNG.
 
     Args:
@@ -90,7 +90,7 @@ def write_all(robot, folder, resolution=121, progress=False):
       [``pathlib.Path``] of the written files, in :func:`paper_figures`' order.
     """
     folder = check_writable_dir(folder)
-    items = paper_figures(robot, resolution)
+    items = paper_figures(robot, resolution=resolution)
     if progress:
         from tqdm.auto import tqdm
 

@@ -16,7 +16,7 @@ from .._workspace import default_box
 from ._common import alpha_label, axes3d, constraints, figure, grid, join, map_axes, unit, xy_labels
 
 
-def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
+def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, *, n=121):
     """Fig. 11: q2, q3 and the implied alpha over (xS, yS) with crank 1 held at q1.
 
     Args:
@@ -48,7 +48,7 @@ def fixed_q1_maps(robot, q1=np.pi / 4, mode=0, n=121):
     return fig
 
 
-def feasibility_q1(robot, n=31, n_q1=24):
+def feasibility_q1(robot, *, n=31, n_q1=24):
     """Fig. 12: which (xS, yS, q1) admit a valid configuration with crank 1 held at q1 (any mode).
 
     Args:
@@ -72,7 +72,7 @@ def feasibility_q1(robot, n=31, n_q1=24):
     return fig
 
 
-def position_only_maps(robot, n=61, criterion="rms"):
+def position_only_maps(robot, *, n=61, criterion="rms"):
     """Fig. 13 / extra: the optimal orientation, its joint angles and error over (xS, yS).
 
     Args:
@@ -118,7 +118,7 @@ def _error_line(robot, y, alpha, mode, n):
     return xs, v, np.asarray(sol.q).dtype, err, res, rms, worst, pos
 
 
-def positioning_error_line(robot, y=None, alpha=None, mode=0, n=400):
+def positioning_error_line(robot, y=None, alpha=None, mode=0, *, n=400):
     """Fig. 14: the closed form's error and the joint-error sensitivity along xS.
 
     Left: the closed form's forward check (S found again along each leg,

@@ -30,7 +30,7 @@ def _panel_grid(modes, cols):
     return modes, cols, -(-len(modes) // cols)
 
 
-def singularity_maps(robot, alpha=np.pi / 4, modes=(0, 1, 2, 3), n=241, *, cols=None):
+def singularity_maps(robot, alpha=np.pi / 4, *, modes=(0, 1, 2, 3), n=241, cols=None):
     """Singularity loci and workspace edges at a fixed orientation, one map per working mode.
 
     Colour: the sign of det A over the cells valid in the mode. Lines: type II (det A = 0,

@@ -7,7 +7,8 @@ import numpy as np
 
 from .._area import orientation_volume
 from .._ik import ik
-from .._workspace import default_box, grid_axis, sweep
+from .._numerics import grid_axis
+from .._workspace import default_box, sweep
 from ._common import (
     alpha_label,
     constraints,
@@ -50,7 +51,7 @@ def _mode_note(robot, ws, ks):
     return "the modes' workspaces differ (plot.mode_workspaces draws each)"
 
 
-def workspace_maps(robot, n=161, n_alpha=72, alphas=None, *, alpha_range=None):
+def workspace_maps(robot, *, n=161, n_alpha=72, alphas=None, alpha_range=None):
     """Constant-orientation workspaces at a few orientations, and the maximal and dexterous ones.
 
     Args:
@@ -159,7 +160,7 @@ def sweep_maps(ws):
     return fig
 
 
-def design_maps(before, after, alpha_range, n=101, n_alpha=13):
+def design_maps(before, after, *, alpha_range, n=101, n_alpha=13):
     """Before/after maps of a design over an orientation range.
 
     The maximal and dexterous workspaces of two robots (grids of the IK's validity on one
@@ -184,7 +185,7 @@ def design_maps(before, after, alpha_range, n=101, n_alpha=13):
     fig = figure(8.5, 8.0, "compressed")
     for row, (name, robot) in enumerate((("before", before), ("after", after))):
         valid = np.asarray(ik(robot, xs[:, None, None], ys[None, :, None], al).valid).any(-1)  # (n, n, na)
-        volume = float(orientation_volume(robot, (lo, hi)))
+        volume = float(orientation_volume(robot, alpha_range=(lo, hi)))
         masks = ((valid.any(-1), "maximal (some α)"), (valid.all(-1), "dexterous (every α)"))
         for col, (mask, what) in enumerate(masks):
             ax = map_axes(fig, robot, 2, 2, 2 * row + col + 1, f"{name}: {what}")
@@ -208,7 +209,7 @@ def _constraint_free_references(robot, ws, a_k):
     return [ref_ws.constant_orientation(0, m) for m in range(8)]
 
 
-def mode_workspaces(robot, alpha=np.pi / 6, n=121, n_alpha=24, ws=None):
+def mode_workspaces(robot, alpha=np.pi / 6, *, n=121, n_alpha=24, ws=None):
     """The workspace of each of the 8 working modes, one panel each.
 
     Dark: the constant-orientation workspace at ``alpha``; light: the maximal one (some swept
