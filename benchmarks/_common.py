@@ -26,7 +26,8 @@ def machine() -> str:
     dev = jax.devices()[0]
     kind = "" if dev.platform == "cpu" else f" ({dev.device_kind})"
     return (f"{cpu}; {os.cpu_count()} cores; {dev.platform}{kind} x{len(jax.devices())}; "
-            f"Python {sys.version.split()[0]}, jax {jax.__version__}, numpy {np.__version__}, scipy {scipy.__version__}")
+            f"Python {sys.version.split()[0]}, jax {jax.__version__}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}")
 
 
 PLATFORMS = ("cpu", "gpu", "cuda", "rocm", "tpu")
@@ -122,7 +123,7 @@ def alternate(fns: dict, repeat=5):
 def ratio_rounds(times: dict, num: str, den: str):
     """Median, min and max over rounds of times[num][r] / times[den][r] (from :func:`alternate_rounds`):
     each round's ratio comes from runs seconds apart, so a slow phase of a shared machine cancels."""
-    r = [a / b for a, b in zip(times[num], times[den])]
+    r = [a / b for a, b in zip(times[num], times[den], strict=True)]
     return statistics.median(r), min(r), max(r)
 
 
@@ -141,7 +142,7 @@ def alternate_rounds(fns: dict, repeat=5):
 
 def table(rows, headers):
     widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
-    line = lambda r: "| " + " | ".join(str(v).ljust(w) for v, w in zip(r, widths)) + " |"
+    line = lambda r: "| " + " | ".join(str(v).ljust(w) for v, w in zip(r, widths, strict=True)) + " |"
     out = [line(headers), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
     return "\n".join(out + [line(r) for r in rows])
 

@@ -37,7 +37,8 @@ def _geometry(robot, q):
 def _linear(robot, e, g, c, s):
     """M (n, m, 2, 2) and b (n, m, 2) of the two linear equations at cos/sin c, s (n, m)."""
     l2 = np.asarray(robot.coupler)
-    Re = np.stack([c[..., None] * e[:, 0] - s[..., None] * e[:, 1], s[..., None] * e[:, 0] + c[..., None] * e[:, 1]], -1)
+    Re = np.stack([c[..., None] * e[:, 0] - s[..., None] * e[:, 1],
+                   s[..., None] * e[:, 0] + c[..., None] * e[:, 1]], -1)
     M = 2 * (Re - g[:, None])
     b = l2[1:] ** 2 - l2[0] ** 2 - np.sum(e * e, -1) - np.sum(g * g, -1)[:, None] + 2 * np.sum(g[:, None] * Re, -1)
     return M, b
@@ -181,7 +182,8 @@ def main():
     err[:, 2] = np.abs(np.remainder(err[:, 2] + np.pi, 2 * np.pi) - np.pi)  # alpha modulo 2 pi
     t = alternate({"jaxik": lambda: jaxik.fk_track(robot, qk, gk).pose,
                    "numpy": lambda: track_numpy(robot, q[:k], guess)}, repeat=args.rounds)
-    print(table([("jaxik.fk_track (8 Newton steps, residual check)", f"{t['jaxik']:.4f}", f"{k / t['jaxik']:.0f}", "1x"),
+    print(table([("jaxik.fk_track (8 Newton steps, residual check)", f"{t['jaxik']:.4f}",
+                  f"{k / t['jaxik']:.0f}", "1x"),
                  ("NumPy Newton, batched np.linalg.solve (8 steps)", f"{t['numpy']:.4f}", f"{k / t['numpy']:.0f}",
                   f"{t['numpy'] / t['jaxik']:.1f}x")], ["tracking", "seconds", "solves/s", "time vs jaxik"]))
     print(f"# {k} joint vectors, guesses 0.01 from the pose; {np.mean(np.asarray(tracked.converged)):.2%} converged, "

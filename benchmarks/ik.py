@@ -65,7 +65,8 @@ def batch_scaling(robot, rng):
         t0 = time.perf_counter()
         jax.block_until_ready(jaxik.ik(robot, xs, ys, als))
         c = time.perf_counter() - t0
-        tt = alternate({"x": lambda: jaxik.ik(robot, xs, ys, als).q}, repeat=5 if k < 7 else 3)["x"]
+        run = lambda xs=xs, ys=ys, als=als: jaxik.ik(robot, xs, ys, als).q
+        tt = alternate({"x": run}, repeat=5 if k < 7 else 3)["x"]
         rows.append((nb, c, tt))
     return rows
 
@@ -176,7 +177,8 @@ def main():
     if args.scaling:
         brows = batch_scaling(robot, rng)
         print("# scaling with batch size, all 8 modes, float64, 1 device")
-        print(table([(f"1e{len(str(nb)) - 1}", f"{c:.2f}", f"{tt * 1e3:.3f}", f"{nb / tt / 1e6:.2f}") for nb, c, tt in brows],
+        print(table([(f"1e{len(str(nb)) - 1}", f"{c:.2f}", f"{tt * 1e3:.3f}", f"{nb / tt / 1e6:.2f}")
+                     for nb, c, tt in brows],
                     ["poses", "compile+first s", "run ms", "Mposes/s"]))
         drows = device_scaling()  # on the CPU whatever --device says
         print("# scaling with forced host devices (jax_num_cpu_devices), 10^6 poses sharded, float64")

@@ -99,7 +99,8 @@ def rules(robot, rng, n):
     """The paper's rules on n points: compile apart, then the best of 3 runs."""
     x, y = rng.uniform(-1.2, 2.2, n), rng.uniform(-1.2, 2.0, n)
     rows = []
-    for name, kw in [("crank rule, rms", dict(method="crank")), ("hold rule (q1 = 0.9), rms", dict(method="hold", q1=0.9)),
+    for name, kw in [("crank rule, rms", dict(method="crank")),
+                     ("hold rule (q1 = 0.9), rms", dict(method="hold", q1=0.9)),
                      ("crank rule, cond", dict(method="crank", criterion="cond"))]:
         t0 = time.perf_counter()
         jax.block_until_ready(jaxik.ik_position(robot, x[:512], y[:512], **kw))

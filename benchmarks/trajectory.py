@@ -88,7 +88,8 @@ def main():
     t0 = time.perf_counter()
     cal = jaxik.calibrate(robot, qm, Pm)
     c_cal = time.perf_counter() - t0
-    theta0 = np.concatenate([np.ravel(getattr(robot, g)) for g in ("base", "crank", "coupler", "platform")] + [np.zeros(3)])
+    groups = ("base", "crank", "coupler", "platform")
+    theta0 = np.concatenate([np.ravel(getattr(robot, g)) for g in groups] + [np.zeros(3)])
     ls = least_squares(closure_residuals_numpy, theta0, args=(qm, Pm))
     est = np.concatenate([np.ravel(getattr(cal.robot, g)) for g in ("base", "crank", "coupler", "platform")]
                          + [np.asarray(cal.offsets)])

@@ -53,11 +53,11 @@ def slice_area(robot, alpha):
         return 0.0
     knots = [lo] + sorted(k for k in set(knots) if lo < k < hi) + [hi]
     total = 0.0
-    for a, b in zip(knots[:-1], knots[1:]):
+    for a, b in zip(knots[:-1], knots[1:], strict=True):
         if b - a < 1e-15:
             continue
         # x = a + (b - a)(1 - cos u)/2 removes the square-root endpoint singularities.
-        f = lambda u: _slice_length(a + (b - a) * (1 - np.cos(u)) / 2, C, ro, ri) * (b - a) * np.sin(u) / 2
+        f = lambda u, a=a, b=b: _slice_length(a + (b - a) * (1 - np.cos(u)) / 2, C, ro, ri) * (b - a) * np.sin(u) / 2
         total += integrate.quad(f, 0, np.pi, epsabs=1e-14, epsrel=1e-13, limit=200)[0]
     return total
 

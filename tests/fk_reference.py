@@ -49,7 +49,7 @@ def scan_solutions(base, crank, coupler, platform, q, n=20000):
     grid = np.linspace(start, start + 2 * np.pi, n + 1)
     out = []
     for sign in (1.0, -1.0):
-        f = lambda a: float(_h(a, A, coupler, platform, sign)[0])
+        f = lambda a, sign=sign: float(_h(a, A, coupler, platform, sign)[0])
         vals = _h(grid, A, coupler, platform, sign)[0]
         fin = np.isfinite(vals)
         edges = np.flatnonzero(fin[:-1] != fin[1:])

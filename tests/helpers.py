@@ -70,7 +70,7 @@ def disc_intersection_area(centres, radius):
                 half = np.arccos(d / (2 * radius))
                 angles += [np.mod(base + half, 2 * np.pi), np.mod(base - half, 2 * np.pi)]
         angles = np.sort(angles)
-        for t1, t2 in zip(angles[:-1], angles[1:]):
+        for t1, t2 in zip(angles[:-1], angles[1:], strict=True):
             mid = 0.5 * (t1 + t2)
             p = c + radius * np.array([np.cos(mid), np.sin(mid)])
             if all(np.linalg.norm(p - o) <= radius for j, o in enumerate(centres) if j != k):

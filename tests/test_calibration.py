@@ -93,7 +93,8 @@ def test_a_subset_of_the_parameters(rng):
     for g in GROUPS:
         assert np.array_equal(np.asarray(getattr(c.robot, g)), np.asarray(getattr(true, g)))
     # Lengths only, offsets given.
-    wrong = jaxik.Manipulator(base=true.base, crank=true.crank * 1.01, coupler=true.coupler * 0.99, platform=true.platform)
+    wrong = jaxik.Manipulator(base=true.base, crank=true.crank * 1.01, coupler=true.coupler * 0.99,
+                              platform=true.platform)
     c = jaxik.calibrate(wrong, q, P, params=("crank", "coupler"), offsets=offsets)
     assert_close(c.robot.crank, true.crank, 1e-12)
     assert_close(c.robot.coupler, true.coupler, 1e-12)

@@ -46,7 +46,7 @@ def test_two_processes_merge_to_the_one_process_sweep(tmp_path):
     finally:
         for p in procs:
             p.kill()
-    for p, (stdout, stderr) in zip(procs, results):
+    for p, (_stdout, stderr) in zip(procs, results, strict=True):
         assert p.returncode == 0, stderr[-3000:]
     parts = [tmp_path / f"all.part{k}of2.npz" for k in (0, 1)]
     assert "jaxik merge" in results[0][0] and all(p.is_file() for p in parts)

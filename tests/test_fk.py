@@ -139,7 +139,7 @@ def test_fk_track_converges_quadratically_and_reports_failure():
     guess = pose + np.array([0.02, -0.015, 0.03])
     res = [float(jaxik.fk_track(robot, q, guess, iters=k).residual) for k in (1, 2, 3, 4)]
     assert res[0] > 1e-6, res
-    for r0, r1 in zip(res[:-1], res[1:]):
+    for r0, r1 in zip(res[:-1], res[1:], strict=True):
         assert r1 <= max(100 * r0**2, 1e-14), res  # quadratic convergence
     assert res[3] < 1e-13
     out = jaxik.fk_track(robot, q, guess)
@@ -206,7 +206,7 @@ def test_aberth_finds_known_roots_and_stops_early():
     zr, zi, iters = _aberth(list(jnp.asarray(coef.real)), list(jnp.asarray(coef.imag)), ABERTH_MAX_ITERS)
     z = (np.asarray(zr) + 1j * np.asarray(zi)).T                           # (n, 6)
     assert int(iters) < ABERTH_MAX_ITERS
-    for found, true in zip(z, roots):
+    for found, true in zip(z, roots, strict=True):
         d = np.abs(found[:, None] - true[None, :])
         tol = np.where(np.arange(6) == 3, 1e-6, 1e-9) * np.maximum(np.abs(true), 1)
         assert np.all(d.min(0) <= tol), (found, true)                      # every true root is found
@@ -218,7 +218,8 @@ def test_solve3_and_sort_against_numpy():
     rng = np.random.default_rng(4)
     M, r = rng.normal(size=(3, 3, 50)), rng.normal(size=(3, 50))
     v = np.stack(_solve3([[jnp.asarray(M[i, j]) for j in range(3)] for i in range(3)], list(jnp.asarray(r))))
-    np.testing.assert_allclose(v, np.linalg.solve(M.transpose(2, 0, 1), r.T[..., None])[..., 0].T, rtol=1e-9, atol=1e-12)
+    want = np.linalg.solve(M.transpose(2, 0, 1), r.T[..., None])[..., 0].T
+    np.testing.assert_allclose(v, want, rtol=1e-9, atol=1e-12)
     key = rng.integers(0, 4, (6, 200)).astype(float)
     key[key == 3] = np.inf                                                 # ties and infinities
     vals = rng.normal(size=(6, 200))

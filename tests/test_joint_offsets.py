@@ -43,7 +43,7 @@ def test_jacobians_take_readings():
     readings = q_crank - OFFSETS
     for f in (jaxik.jacobians, jaxik.forward_jacobian, jaxik.positioning_error, jaxik.singularity):
         a, b = f(with_off, readings, *pose), f(robot, q_crank, *pose)
-        for u, v in zip(*(x if isinstance(x, tuple) else (x,) for x in (a, b))):
+        for u, v in zip(*(x if isinstance(x, tuple) else (x,) for x in (a, b)), strict=True):
             np.testing.assert_allclose(u, v, rtol=1e-12, atol=1e-12)
         # and differ from the readings taken as crank angles: the offsets are really applied
         wrong = f(robot, readings, *pose)
@@ -142,7 +142,7 @@ def test_singularity_loci_independent_of_offsets():
     plain = jaxik.Manipulator.paper()
     shifted = plain.replace(joint_offsets=[0.3, -0.2, 0.1])
     a, b = (jaxik.singularity_loci(r, 0.3, 0, x=(0, 1, 12), y=(0, 1, 12)) for r in (plain, shifted))
-    for u, v in zip(a, b):
+    for u, v in zip(a, b, strict=True):
         u, v = np.asarray(u), np.asarray(v)
         if u.dtype.kind == "f":
             np.testing.assert_allclose(u, v, atol=1e-12, rtol=1e-12)

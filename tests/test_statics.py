@@ -65,7 +65,8 @@ def test_torques_satisfy_virtual_work_with_finite_displacements(rng):
         dX = _romberg(d / (2 * steps[:, None, None]))                                # (joint, pose): dX / dq_j
         work = dX @ w                                                                # w . dX per unit dq_j
         worst = max(worst, np.abs(tau - work).max() / np.abs(tau).max())
-        J = np.asarray(jax.jacfwd(lambda v: jaxik.fk_track(robot, v, pose).pose)(jnp.asarray(q)))
+        track = lambda v, robot=robot, pose=pose: jaxik.fk_track(robot, v, pose).pose
+        J = np.asarray(jax.jacfwd(track)(jnp.asarray(q)))
         worst_ad = max(worst_ad, np.abs(tau - J.T @ w).max() / np.abs(tau).max())
     assert len(modes) >= 4, modes
     print(f"virtual work: worst relative disagreement {worst:.1e} (finite displacements), {worst_ad:.1e} (jacfwd)")
@@ -138,7 +139,8 @@ def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
 
     def det_at(x):
         sol = jaxik.ik(robot, x, 0.2, np.pi / 4, 0)
-        return np.where(sol.valid, np.linalg.det(np.asarray(jaxik.jacobians(robot, sol.q, x, 0.2, np.pi / 4)[0])), np.nan)
+        A = np.asarray(jaxik.jacobians(robot, sol.q, x, 0.2, np.pi / 4)[0])
+        return np.where(sol.valid, np.linalg.det(A), np.nan)
 
     det = det_at(xs)
     cross = np.flatnonzero(np.isfinite(det[:-1]) & (det[:-1] * det[1:] < 0))
@@ -171,7 +173,7 @@ def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
     h = 1e-6
     for k, g in enumerate(grads):
         assert np.all(np.isfinite(g))
-        moved = lambda step: float(value_and_grad(*[a + step if i == k else a for i, a in enumerate(args)])[0])
+        moved = lambda step, k=k: float(value_and_grad(*[a + step if i == k else a for i, a in enumerate(args)])[0])
         fd = [(moved(h * e) - moved(-h * e)) / (2 * h) for e in np.eye(3)]
         assert_close(g, np.array(fd), atol=0, rtol=1e-6, what="gradient")
 
