@@ -36,7 +36,7 @@ def jacobian_parts(robot: Manipulator, q, x, y, alpha):
     """A (*b, 3, 3) and diag(B) (*b, 3) of configurations of one batch shape (no checks)."""
     x, y, alpha = jnp.broadcast_arrays(*(jnp.asarray(v) for v in (x, y, alpha)))
     # R(alpha) p_i itself, not a_i - S: that difference lost the digits of a small platform
-    # (float32 off by 0.14-2.4 at platform / leg = 1e-5, found in review).
+    # (float32 off by 0.14-2.4 at platform / leg = 1e-5).
     Rp = rotated_platform(robot, alpha)                 # (*b, 3, 2)
     a = jnp.stack([x, y], -1)[..., None, :] + Rp        # platform vertices a_i
     A = elbows(robot, q)                                # (*b, 3, 2)
@@ -226,7 +226,7 @@ def condition_from_jacobian(mat_a, b_diag, length):
 
 # cos(acos(h) / 3) = C((2 u - 1)) for u = sqrt((1 + h) / 2) in [0, 1]: Chebyshev fit (mpmath,
 # 60 digits) of cos(2/3 acos((t + 1) / 2)) on t in [-1, 1], degree 19, max error 4.2e-18
-# (3.8e-17 with the coefficients rounded to float64, found in review);
+# (3.8e-17 with the coefficients rounded to float64);
 # highest power first. The function is analytic there (its singularity is at t = -3).
 _THIRD_ANGLE = (
     4.954138756490871e-12, -1.6078973170545497e-11, 2.7645763560028206e-11, -9.132784713576347e-11,
@@ -333,7 +333,7 @@ def condition_closed_form(mat_a, b_diag, length):
     form, M = (D J)^-1 (fast for sweeps). Relative error within 1e-12 on random robots'
     configurations of cond < 1e4 (tested), except about sqrt(eps) where the two smallest
     singular values of D J nearly coincide, as they do at symmetric robots' symmetric poses
-    (1.1e-9 at the paper robot's centre, alpha = 2, found in review); in general at most about
+    (1.1e-9 at the paper robot's centre, alpha = 2); in general at most about
     eps cond^2 (the determinant of M). Any unit and float32 work (exact power-of-two scalings)."""
     return condition_from_rows(rows_of(mat_a), diag_of(b_diag), length)
 

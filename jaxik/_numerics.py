@@ -48,9 +48,9 @@ UNCERTAIN_SQRT_EPS = 10.0
 # Robots larger than WIDE_RATIO x their shortest coupler get more Newton steps in fk.
 WIDE_RATIO = 100.0
 # fk's supported range: platform diameter <= RANGE_RATIO x shortest coupler. Up to 1e3 no mode
-# was missed in 482 random robots with lengths over 1e-3..1e3 (14 of 118 beyond), but an
-# independent review found one robot at 990 missing a well-conditioned mode (roots within 1e-3
-# rad of each other): the flag starts at 1e2, with that margin.
+# was missed in 482 random robots with lengths over 1e-3..1e3 (14 of 118 beyond), but one
+# robot at 990 misses a well-conditioned mode (roots within 1e-3 rad of each other:
+# tests/test_fk_degenerate.py): the flag starts at 1e2, with that margin.
 RANGE_RATIO = 1e2
 
 

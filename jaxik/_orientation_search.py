@@ -157,7 +157,7 @@ def _leg_reach(robot, x, y):
 SEEDS_PER_MODE = 2
 #: Newton runs: from the N_SEEDS best scan minima (16: with 8, a narrow interior minimum of one
 #: mode whose scan sample ranked below 8 other modes' minima was missed, 42% worse, at 1 of 600
-#: reviewed points; 1.3-1.4x the time), and on the feasible side of each of the
+#: random points; 1.3-1.4x the time), and on the feasible side of each of the
 #: N_TOP_ENDS best reach ends (24 runs: XLA CPU vectorises the run axis best at a multiple of 8).
 N_SEEDS, N_TOP_ENDS = 16, 8
 #: Seeds from the ladders about the leg-length extremes, used where they beat the scan.

@@ -1,4 +1,4 @@
-"""Direct kinematics on degenerate configurations (issue 17): parallelogram leg pairs, lengths
+"""Direct kinematics on degenerate configurations: parallelogram leg pairs, lengths
 spanning decades, type-II singular poses (double roots), alpha = pi, similar elbow and
 platform triangles, self-motions. Each case is built around a known pose on a random robot;
 the pose must come back (and, where the independent scan applies, every mode it finds)."""
@@ -93,7 +93,7 @@ def test_parallelogram_leg_pairs_on_random_robots():
         assert same_set(robot, q, found, order), (k, found)
 
 
-def test_parallelogram_on_the_issue_robot_and_the_paper_robot():
+def test_parallelogram_on_an_equal_base_and_platform_side_and_on_the_paper_robot():
     base = [[0, 0], [3, 0], [1.5, 3]]
     robot = jaxik.Manipulator(base=base, crank=[1, 1, 1], coupler=[2, 2, 2],
                               platform=[[0, 0], [3, 0], [1.5, 2.598076211353316]])
@@ -158,7 +158,7 @@ def test_lengths_spanning_decades():
 
 
 def test_a_wide_robot_that_misses_a_mode_is_flagged():
-    # Found by an independent review: platform diameter 990 x the shortest coupler; fk finds 3
+    # Platform diameter 990 x the shortest coupler, beyond RANGE_RATIO; fk finds 3
     # of the 4 modes (the fourth, (-0.037651, -0.255249, 0.7860949), closes to 1e-14 with
     # det A = 2.4, its root within 1e-3 rad of another). Outside RANGE_RATIO: all flagged.
     robot = jaxik.Manipulator(
@@ -256,6 +256,6 @@ def test_monte_carlo_counts_and_uncertain_flags():
         dk, found, unc = solve(robot, q)
         assert same_set(robot, q, found), (k, found)
         assert not bool(dk.self_motion)
-        for f, u in zip(found, unc):
+        for f, u in zip(found, unc, strict=True):
             if abs(scaled_det_a(robot, q, f)) > 1e-4:
                 assert not u, (k, f)

@@ -1,4 +1,4 @@
-"""Issue 23: passive-joint limits and link interference in every validity mask, checked against
+"""Passive-joint limits and link interference in every validity mask, checked against
 independent references (dense sampling with scipy's cdist, matplotlib's polygon test,
 parametric segment intersection, angles of configurations built from known joint angles)."""
 
@@ -62,7 +62,6 @@ def intersect_param(p0, p1, q0, q1):
 def brute_interference(robot, q, pose, width):
     """Per leg: True (hit), False (clear) or None (within the sampling error of touching)."""
     B, A, a = points_np(robot, q, pose)
-    l2 = np.asarray(robot.coupler, float)
     links = [[(B[i], A[i]), (A[i], a[i])] for i in range(3)]
     verdict = [[] for _ in range(3)]  # (distance, radius sum, error) per pair touching each leg
 
@@ -116,7 +115,7 @@ def random_configurations(rng, n_robots, n_poses, **fields):
         x, y, al = rng.uniform(-1, 1, n_poses), rng.uniform(-1, 1, n_poses), rng.uniform(-np.pi, np.pi, n_poses)
         sol = jaxik.ik(robot, x, y, al)
         robot = robot.replace(**{k: f(rng) for k, f in fields.items()})
-        for n, m in zip(*np.nonzero(np.asarray(sol.valid))):
+        for n, m in zip(*np.nonzero(np.asarray(sol.valid)), strict=True):
             found.append((robot, np.asarray(sol.q[n, m]), np.array([x[n], y[n], al[n]]), m))
     return found
 
@@ -140,7 +139,7 @@ def test_interference_matches_brute_force(rng, zero_width):
     assert len(configs) >= 100
     bits = _bits_grouped(configs)
     hits = clear = unclear = 0
-    for (robot, q, pose, _), b in zip(configs, bits):
+    for (robot, q, pose, _), b in zip(configs, bits, strict=True):
         expect = brute_interference(robot, q, pose, np.asarray(robot.link_width))
         for i in range(3):
             got = bool(b[i] & int(Failure.INTERFERENCE))
@@ -202,7 +201,7 @@ def test_passive_angles_of_constructed_configurations(rng):
     np.testing.assert_allclose(angle_diff(np.asarray(e), rel), 0, atol=1e-12)
     expect_p = angle_diff(poses[:, 2:] + np.arctan2(-pv[..., 1], -pv[..., 0]), qs + rel)
     np.testing.assert_allclose(angle_diff(np.asarray(p), expect_p), 0, atol=1e-12)
-    for (robot, pose, q, sigma), r in zip(made[:5], rel):
+    for (robot, pose, _q, sigma), r in zip(made[:5], rel[:5], strict=True):
         sol = jaxik.ik(robot, *pose, mode=mode_index(sigma), elbow=True)
         np.testing.assert_allclose(angle_diff(np.asarray(sol.elbow), r), 0, atol=1e-12)
 
@@ -235,7 +234,7 @@ def test_passive_limits_bits(rng):
     configs = random_configurations(rng, 4, 15, elbow_limits=lims, platform_joint_limits=lims)[:120]
     bits = _bits_grouped(configs)
     seen = set()
-    for (robot, q, pose, _), b in zip(configs, bits):
+    for (robot, q, pose, _), b in zip(configs, bits, strict=True):
         B, A, a = points_np(robot, q, pose)
         rel = _constructed_phi(robot, pose, q)
         pv = np.asarray(robot.platform)
@@ -244,7 +243,7 @@ def test_passive_limits_bits(rng):
         p_out = ~member(plat, np.asarray(robot.platform_joint_limits))
         np.testing.assert_array_equal((b & int(Failure.ELBOW_LIMIT)) != 0, e_out)
         np.testing.assert_array_equal((b & int(Failure.PLATFORM_JOINT_LIMIT)) != 0, p_out)
-        seen.update(zip(e_out.tolist(), p_out.tolist()))
+        seen.update(zip(e_out.tolist(), p_out.tolist(), strict=True))
     assert seen == {(False, False), (False, True), (True, False), (True, True)}
 
 
@@ -274,7 +273,8 @@ def _robots():
     r = np.random.default_rng(0)
     plain = jaxik.Manipulator(base=np.array([[0, 0], [1, 0], [0.5, 0.87]]) + r.uniform(-0.1, 0.1, (3, 2)),
                               crank=r.uniform(0.6, 0.9, 3), coupler=r.uniform(0.6, 0.9, 3),
-                              platform=np.array([[-0.25, 0.02], [0.15, -0.22], [0.12, 0.2]]) + r.uniform(-0.05, 0.05, (3, 2)))
+                              platform=(np.array([[-0.25, 0.02], [0.15, -0.22], [0.12, 0.2]])
+                                        + r.uniform(-0.05, 0.05, (3, 2))))
     return plain, plain.replace(link_width=[[0.04, 0.03], [0.05, 0.02], [0.03, 0.06]],
                                 elbow_limits=[[-2.8, 2.8], [0.2, 3.0], [-3.0, 3.0]])
 
@@ -283,7 +283,8 @@ def _robots():
 def constrained():
     """(plain robot, constrained robot, a sweep of the constrained one over all 8 modes)."""
     plain, robot = _robots()
-    return plain, robot, jaxik.sweep(robot, x=(-1.5, 1.5, 18), y=(-1.5, 1.5, 18), alpha=(-3.0, 3.0, 7), error_maps=False)
+    return plain, robot, jaxik.sweep(robot, x=(-1.5, 1.5, 18), y=(-1.5, 1.5, 18), alpha=(-3.0, 3.0, 7),
+                                     error_maps=False)
 
 
 def test_every_mask_agrees_with_configuration_failures(constrained):
@@ -341,7 +342,8 @@ def test_fast_path_unchanged_for_robots_without_the_fields(monkeypatch):
     with pytest.raises(AssertionError, match="constraints evaluated"):
         jaxik.ik(plain.replace(link_width=0.01), xs, 0.4, 0.1)
     with pytest.raises(AssertionError, match="constraints evaluated"):
-        jaxik.ik_path(plain.replace(elbow_limits=[[-3, 3]] * 3), np.stack(np.broadcast_arrays(xs, 0.4, 0.1), -1)[None], 3)
+        jaxik.ik_path(plain.replace(elbow_limits=[[-3, 3]] * 3),
+                      np.stack(np.broadcast_arrays(xs, 0.4, 0.1), -1)[None], 3)
 
 
 def test_gradients_finite_with_constraints():

@@ -142,8 +142,7 @@ def test_closed_form_condition_against_mpmath(dtype):
                 worst[case] = max(worst.get(case, 0.0), err)
     # Relative error per unit of eps x cond^2 (the determinant of M = (D J)^-1 from its rows),
     # and of sqrt(eps) where the two small singular values nearly coincide (the closed-form
-    # largest eigenvalue of M^T M). Before the seventh session the large pair gave 0.5 at cond
-    # 1e4 and inf at 1e6.
+    # largest eigenvalue of M^T M): below 1 in every case, up to cond 1e6.
     assert worst["separated"] < 1 and worst["small pair"] < 1 and worst["large pair"] < 1, worst
 
 
@@ -209,8 +208,8 @@ def _random_robot(rng, size=1.0):
 
 def test_float32_jacobian_measures_in_any_unit():
     """positioning_error (rms, worst), singularity's cond and the closed form in float32
-    equal float64 for the same robot expressed in units from 1e-6 to 1e6 (float32 overflowed
-    for 1e4 and lost 32-61% of cond beyond 1e5, found by an independent review); cond is
+    equal float64 for the same robot expressed in units from 1e-6 to 1e6 (without its
+    power-of-two scaling float32 overflows at 1e4 and loses 32-61% of cond beyond 1e5); cond is
     unitless and the error scales with the unit."""
     from jaxik._jacobians import characteristic_length, condition_closed_form, jacobian_parts
     rng = np.random.default_rng(5)
@@ -232,22 +231,24 @@ def test_float32_jacobian_measures_in_any_unit():
             got = np.asarray(jaxik.positioning_error(r, q32, *p, kind=k), np.float64)
             np.testing.assert_allclose(got / unit, want, rtol=2e-4, err_msg=f"{k} at unit {unit}")
         np.testing.assert_allclose(np.asarray(jaxik.singularity(r, q32, *p).cond, np.float64), want_c, rtol=2e-4)
-        closed = condition_closed_form(*jacobian_parts(r, q32, *p), characteristic_length(r))  # no offsets: q is the crank
+        # no offsets: q is the crank
+        closed = condition_closed_form(*jacobian_parts(r, q32, *p), characteristic_length(r))
         np.testing.assert_allclose(np.asarray(closed, np.float64), want_c, rtol=2e-4, err_msg=f"unit {unit}")
 
 
 def test_float32_closed_form_condition_near_type_one():
     """Near a serial singularity (B_00 -> 0) the float32 closed form follows the float64 SVD
     (it gave 7.3e8 for 3.69e4 at B_00 = 1e-5, and NaN below 1e-10) and is never NaN. Beyond
-    cond ~ 1/eps its error is of order eps cond^2 (documented; up to 700x at cond 1e10, found
-    in review), so there only its size is asserted."""
+    cond ~ 1/eps its error is of order eps cond^2 (documented; up to 700x at cond 1e10), so
+    there only its size is asserted."""
     from jaxik._jacobians import condition_closed_form, condition_from_jacobian
     rng = np.random.default_rng(9)
     A = rng.normal(size=(6, 3, 3))
     B = np.abs(rng.normal(size=(6, 3))) + 0.5
     B[:, 0] = [1e-2, 1e-5, 1e-10, 1e-20, 1e-30, 0.0]
     want = np.asarray(condition_from_jacobian(jnp.asarray(A), jnp.asarray(B), 0.7))
-    got = np.asarray(condition_closed_form(jnp.asarray(A, jnp.float32), jnp.asarray(B, jnp.float32), np.float32(0.7)), np.float64)
+    got = condition_closed_form(jnp.asarray(A, jnp.float32), jnp.asarray(B, jnp.float32), np.float32(0.7))
+    got = np.asarray(got, np.float64)
     assert not np.isnan(got).any(), got
     np.testing.assert_allclose(got[:2], want[:2], rtol=1e-3)
     assert np.all(got[2:5] > 1e9) and got[5] == np.inf and want[5] == np.inf
@@ -262,7 +263,8 @@ def test_largest_eigenvalue_beyond_the_squares_range():
     for dtype, scales in ((np.float64, (1e-160, 1e160, 1e-300, 1e300)), (np.float32, (1e-19, 1e19, 1e-35, 1e35))):
         for s in scales:
             Gs = (G * s).astype(dtype)
-            got = float(_largest_eigenvalue(*(jnp.asarray(Gs[i, j]) for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))))
+            pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+            got = float(_largest_eigenvalue(*(jnp.asarray(Gs[i, j]) for i, j in pairs)))
             assert abs(got / (want * s) - 1) < 50 * np.finfo(dtype).eps, (dtype, s, got)
 
 
@@ -276,7 +278,8 @@ def test_float32_jacobian_measures_for_small_and_large_platforms():
     for ratio in (1e-5, 1e-3, 3.0):  # a platform much larger than the legs reaches nothing
         base = _random_robot(rng)
         robot = jaxik.Manipulator(base=base.base, crank=base.crank, coupler=base.coupler,
-                                  platform=base.platform / np.sqrt(np.mean(np.sum(base.platform ** 2, -1))) * 0.3 * ratio)
+                                  platform=(base.platform / np.sqrt(np.mean(np.sum(base.platform ** 2, -1)))
+                                            * 0.3 * ratio))
         x, y, a = rng.uniform(0.2, 0.8, 60), rng.uniform(0.1, 0.6, 60), rng.uniform(-1, 1, 60)
         sol = jaxik.ik(robot, x, y, a, mode=2)
         keep = np.asarray(sol.valid)

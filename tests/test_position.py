@@ -86,7 +86,7 @@ def test_optimal_gradients_finite_and_equal_to_those_of_the_optimal_cost():
 
     np.testing.assert_allclose(np.asarray(g_x)[inside], central(lambda d: cost(crank, x + d), eps), rtol=1e-5)
     for i in range(3):
-        fd = central(lambda d: cost(crank + d * np.eye(3)[i], x), eps)
+        fd = central(lambda d, i=i: cost(crank + d * np.eye(3)[i], x), eps)
         np.testing.assert_allclose(g_crank[i], fd.sum(), rtol=1e-5)
 
 
@@ -254,18 +254,19 @@ def test_reach_interval_ends_and_their_feasible_side():
         l1, l2 = np.asarray(robot.crank), np.asarray(robot.coupler)
         centre = base.mean(0)
         x, y = centre[0] + rng.uniform(-1.5, 1.5, 200), centre[1] + rng.uniform(-1.5, 1.5, 200)
-        ends = np.asarray(jax.vmap(lambda x, y: reach_interval_ends(robot, x, y))(jnp.asarray(x), jnp.asarray(y)))
+        ends_of = jax.vmap(lambda x, y, robot=robot: reach_interval_ends(robot, x, y))
+        ends = np.asarray(ends_of(jnp.asarray(x), jnp.asarray(y)))
         for k in range(12):
             i, bound = k // 4, (l1[k // 4] + l2[k // 4]) ** 2 if k % 4 < 2 else (l1[k // 4] - l2[k // 4]) ** 2
             e = ends[:, k]
             f = np.isfinite(e)
 
-            def d2(a):  # |a_i - B_i|^2 at orientation a
+            def d2(a, x=x[f], y=y[f], p=p[i], b=base[i]):  # |a_i - B_i|^2 at orientation a
                 c, s = np.cos(a), np.sin(a)
-                return ((x[f] + c * p[i, 0] - s * p[i, 1] - base[i, 0]) ** 2
-                        + (y[f] + s * p[i, 0] + c * p[i, 1] - base[i, 1]) ** 2)
+                return (x + c * p[0] - s * p[1] - b[0]) ** 2 + (y + s * p[0] + c * p[1] - b[1]) ** 2
 
-            reach = lambda a: ((l1[i] - l2[i]) ** 2 <= d2(a)) & (d2(a) <= (l1[i] + l2[i]) ** 2)
+            def reach(a, lo=(l1[i] - l2[i]) ** 2, hi=(l1[i] + l2[i]) ** 2, d2=d2):
+                return (lo <= d2(a)) & (d2(a) <= hi)
             np.testing.assert_allclose(d2(e[f]), bound, rtol=1e-10)
             assert np.all(reach(e[f] + _END_SIDES[k] * 1e-6)) and not np.any(reach(e[f] - _END_SIDES[k] * 1e-6))
             checked += f.sum()
@@ -414,7 +415,8 @@ def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
     for p in range(n_points):
         ref = _newton_reference(left[p], span[p], w[p], t[p], yy[p], u0[p], c0[p], n_newton)
         np.testing.assert_array_equal(np.asarray(modes[p]) - ids[p, 0], ref[:, 2])
-        np.testing.assert_allclose(np.asarray(alpha[p]), ref[:, 0], rtol=0, atol=1e-7)  # flat minima: rounding picks the best step
+        # flat minima: rounding picks the best step
+        np.testing.assert_allclose(np.asarray(alpha[p]), ref[:, 0], rtol=0, atol=1e-7)
         np.testing.assert_allclose(np.asarray(cost[p]), ref[:, 1], rtol=1e-12, atol=1e-14)
 
 
@@ -435,9 +437,9 @@ def test_narrow_minima_near_a_folded_leg_are_found():
 
 
 def test_a_narrow_interior_minimum_of_another_mode_is_found():
-    # Found by an independent review (1 of 600 random points): mode 2's minimum (0.7517) lies in
-    # a dip between two steep walls, where the 72-sample scan sees 1.34, worse than 8 other
-    # modes' minima; with 8 seeds the default returned mode 3 at 1.0647 (42% worse).
+    # Mode 2's minimum (0.7517) lies in a dip between two steep walls, where the 72-sample scan
+    # sees 1.34, worse than 8 other modes' minima: a search seeded from only the 8 best scan
+    # minima returns mode 3 at 1.0647 (42% worse). The default must find mode 2's minimum.
     robot = jaxik.Manipulator(
         base=[[2.0409191213851825, -2.5556650313141818], [0.41809884672577885, -0.5677696061279298],
               [-0.45264929211044586, -0.2155971630897659]],
