@@ -500,7 +500,9 @@ def _check_family(fam, lo, hi, dt, init):
 def _compiled_run(objective, fam, maximize, steps, lo_j, hi_j, u0, lr):
     """_run compiled for these shapes (cached by JAX: a repeat costs nothing), after checking
     its buffers, as XLA assigns them, against the free memory."""
-    compiled = _run.lower(objective, fam, maximize, steps, lo_j, hi_j, u0, lr).compile()
+    # optax's schedules mix int32 step counts with floats, which strict dtype promotion refuses.
+    with jax.numpy_dtype_promotion("standard"):
+        compiled = _run.lower(objective, fam, maximize, steps, lo_j, hi_j, u0, lr).compile()
     try:
         m = compiled.memory_analysis()
         need = m.temp_size_in_bytes + m.argument_size_in_bytes + m.output_size_in_bytes
