@@ -196,6 +196,16 @@ def position_failure_reason(robot: Manipulator, x: float, y: float, *, method: s
     must be in [|l2 - l3|, l2 + l3], then the crank rule, its fallback, as above. ``mode``
     (the one asked for, if any) is named in the text.
 
+    Args:
+      robot: the mechanism (one robot).
+      x, y: the point S, finite Python or NumPy scalars.
+      method: the rule :func:`ik_position` ran: "optimal", "crank" or "hold".
+      q1: crank 1's joint reading, for method "hold" only.
+      mode: the working mode asked for, 0..7, or None.
+
+    Returns:
+      One sentence (no trailing period).
+
     >>> position_failure_reason(Manipulator.paper(), 0.5, 0.3, method="crank")[:56]
     'the crank rule (crank 1 pointed at S) needs |S - B_1| in'
     """
@@ -203,6 +213,13 @@ def position_failure_reason(robot: Manipulator, x: float, y: float, *, method: s
         raise ValueError(f"position_failure_reason: method must be one of {RULES}, got {method!r}")
     if method == "hold" and q1 is None:
         raise ValueError("position_failure_reason: method='hold' needs q1")
+    if method != "hold" and q1 is not None:
+        raise ValueError(f"position_failure_reason: q1 applies to method='hold' only, got method={method!r}")
+    if mode is not None:
+        mode = normalize_mode(mode, "position_failure_reason")
+    for name, v in (("x", x), ("y", y)) + ((("q1", q1),) if q1 is not None else ()):
+        if np.ndim(v) != 0 or not np.isfinite(float(v)):
+            raise ValueError(f"position_failure_reason: {name} must be one finite number, got {v!r}")
     in_mode = "" if mode is None else f" in mode {mode}"
     if method == "optimal":
         return f"no orientation reaches this point{in_mode} (within the joint limits, if any)"

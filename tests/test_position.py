@@ -475,3 +475,13 @@ def test_position_failure_reason_names_the_reach_leg_1_needs():
     assert "no orientation reaches this point in mode 3" in jaxik.position_failure_reason(robot, 5.0, 0.0, mode=3)
     with pytest.raises(ValueError, match="needs q1"):
         jaxik.position_failure_reason(robot, 0.9, 0.0, method="hold")
+
+
+@pytest.mark.parametrize("kw, msg", [(dict(mode=9), "mode"), (dict(x=np.nan), "x must be one finite"),
+                                     (dict(x=np.array([0.5, 0.6])), "x must be one finite"),
+                                     (dict(q1=1.0), "q1 applies to method='hold' only"),
+                                     (dict(method="hold"), "needs q1")])
+def test_position_failure_reason_refuses_bad_input(kw, msg):
+    args = {"x": 3.0, "y": 0.3, **kw}
+    with pytest.raises(ValueError, match=msg):
+        jaxik.position_failure_reason(jaxik.Manipulator.paper(), args.pop("x"), args.pop("y"), **args)

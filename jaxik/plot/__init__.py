@@ -21,7 +21,9 @@ they draw (:func:`jaxik.distinct_solutions`, :func:`jaxik.fixed_q1_branches`,
 from .._solutions import distinct_solutions as distinct_solutions
 from .._solutions import fixed_q1_branches as fixed_q1_branches
 from .._solutions import inner_pose as inner_pose
+from ._animation import PathFrames as PathFrames
 from ._animation import animate_path as animate_path
+from ._animation import path_frames as path_frames
 from ._common import JaxikFigure as JaxikFigure
 from ._joints import joint_maps as joint_maps
 from ._joints import joint_scatter as joint_scatter
@@ -50,6 +52,7 @@ __all__ = [
     "JaxikFigure", "inner_pose", "joint_surfaces", "joint_maps", "joint_scatter", "distinct_solutions",
     "solution_count", "fixed_q1_branches", "fixed_q1_maps", "feasibility_q1", "position_only_maps",
     "positioning_error_line", "workspace_maps", "singularity_maps", "draw", "mechanism_modes", "explore",
-    "animate_path", "sweep_maps", "design_maps", "write_sweep_figures", "save", "paper_figures", "write_all",
+    "animate_path", "path_frames", "PathFrames", "sweep_maps", "design_maps", "write_sweep_figures", "save",
+    "paper_figures", "write_all",
     "ellipses", "actuator_maps", "mode_workspaces",
 ]
