@@ -328,6 +328,15 @@ def calibration_problems(nominal: Manipulator, calibration: Calibration, q: Floa
     descending steps only; a worse fit relative to the robot's size needs its lengths to
     shrink, caught above.) Host code, on concrete results.
 
+    Args:
+      nominal: the Manipulator the fit started from.
+      calibration: the :class:`Calibration` that :func:`calibrate` returned.
+      q: (N, 3) the joint readings it was given.
+      pose: (N, 3) or (N, 2) the measured poses or positions it was given.
+
+    Returns:
+      A tuple of sentences, empty for a plausible robot.
+
     >>> import numpy as np
     >>> robot = Manipulator.paper()
     >>> q = np.array([[-1.1234781432, 0.9109618645, 3.0115624031]])

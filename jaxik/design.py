@@ -339,6 +339,12 @@ def symmetric_parameters(robot: Manipulator) -> np.ndarray:
     layout (:func:`is_symmetric`) they rebuild it; for another they are its nearest summary.
     Host code (NumPy, float64).
 
+    Args:
+      robot: one Manipulator.
+
+    Returns:
+      A (4,) float64 array.
+
     >>> symmetric_parameters(Manipulator.symmetric(base_side=2.0, crank=0.8)).round(12).tolist()
     [2.0, 0.8, 1.0, 0.3]
     """
@@ -354,9 +360,19 @@ def budget_parameters(robot: Manipulator, budget: float) -> np.ndarray:
     of a robot at the link budget ``budget`` (crank + coupler): the share is the mean crank
     length over ``budget`` (see :func:`symmetric_parameters`). Host code.
 
+    Args:
+      robot: one Manipulator.
+      budget: the link budget, a positive finite length.
+
+    Returns:
+      A (3,) float64 array.
+
     >>> budget_parameters(Manipulator.symmetric(crank=0.5, coupler=1.5), 2.0).round(12).tolist()
     [1.0, 0.25, 0.3]
     """
+    if isinstance(budget, (bool, np.bool_)) or not isinstance(budget, (int, float, np.integer, np.floating)) \
+            or not (np.isfinite(budget) and budget > 0):
+        raise ValueError(f"budget_parameters: budget must be a positive finite number, got {budget!r}")
     side, crank, _, radius = symmetric_parameters(robot)
     return np.array([side, crank / float(budget), radius])
 
@@ -365,6 +381,12 @@ def is_symmetric(robot: Manipulator) -> bool:
     """Whether ``robot`` is ``Manipulator.symmetric`` of its :func:`symmetric_parameters`
     (equilateral base with B_1 at the origin and B_2 on the x axis, equilateral platform about
     S, equal legs), to a relative 1e-9. The optional fields are not compared.
+
+    Args:
+      robot: one Manipulator.
+
+    Returns:
+      A Python bool.
 
     >>> is_symmetric(Manipulator.symmetric(crank=1.2)), is_symmetric(Manipulator.paper().replace(crank=[1, 1, 1.1]))
     (True, False)
@@ -383,6 +405,12 @@ def volume_fields(robot: Manipulator) -> tuple[dict, tuple[str, ...]]:
     volume honours (the joint, elbow and platform joint limits) or that do not depend on the
     lengths (joint offsets, actuator limits), to carry into a designed robot; ``refused``:
     those the volume does not model (``link_width``), which a design would silently ignore.
+
+    Args:
+      robot: one Manipulator.
+
+    Returns:
+      (kept, refused): a dict of field name to value, and a tuple of field names.
 
     >>> volume_fields(Manipulator.symmetric(link_width=0.05, joint_offsets=[0.1, 0.0, 0.0]))[1]
     ('link_width',)
