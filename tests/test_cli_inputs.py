@@ -400,3 +400,12 @@ def test_area_prints_the_exact_area_and_perimeter(tmp_path, capsys):
     (tmp_path / "w.toml").write_text("[symmetric]\nlink_width = 0.05\n")
     code, _, err = main_in_process(["area", "--alpha", "0", "--robot", str(tmp_path / "w.toml")], capsys)
     assert one_line_error(code, err) and "link_width" in err
+
+
+def test_an_angle_beyond_a_turn_without_deg_gets_a_hint(capsys):
+    from jaxik.cli._numbers import angle
+
+    assert angle("30") == 30.0
+    assert "degrees? write 30deg" in capsys.readouterr().err
+    assert abs(angle("30deg") - 30 * 3.141592653589793 / 180) < 1e-15 and angle("-7") == -7.0
+    assert capsys.readouterr().err.count("warning") == 1  # -7 rad is beyond a turn too; 30deg is not

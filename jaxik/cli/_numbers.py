@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 
 #: The help text of every angle argument.
 ANGLE_HELP = "radians, or degrees with the suffix deg: -3*pi/4, -135deg"
@@ -93,9 +94,18 @@ def finite(text, degrees=False):
     return v
 
 
+#: A single angle beyond this many radians is most likely degrees read as radians.
+SUSPECT_RADIANS = 2 * math.pi + 0.5
+
+
 def angle(text):
-    """An angle: radians, or degrees with the suffix deg (30deg); returned in radians."""
-    return finite(text, degrees=True)
+    """An angle: radians, or degrees with the suffix deg (30deg); returned in radians. One
+    beyond a turn without the suffix is computed as given, with a hint on stderr."""
+    v = finite(text, degrees=True)
+    if abs(v) > SUSPECT_RADIANS and "deg" not in str(text):
+        print(f"jaxik: warning: angle {text} read as radians (more than a turn): degrees? write {text}deg",
+              file=sys.stderr)
+    return v
 
 
 def seconds(text):
