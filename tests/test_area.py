@@ -104,6 +104,7 @@ def test_degenerate_configurations_and_finite_gradients():
         assert np.all(np.isfinite(np.asarray(leaf)))
 
 
+@pytest.mark.slow
 def test_converges_to_grid_counted_ik_validity(rng):
     """Cell-centre counts of jaxik.ik's validity (any mode) over the box of the outer discs:
     |grid - exact| <= 0.05 perimeter * h at every cell size h (measured: <= 0.01) and the
@@ -128,6 +129,7 @@ def test_converges_to_grid_counted_ik_validity(rng):
         assert err <= 2e-4 * area
 
 
+@pytest.mark.slow
 def test_gradient_matches_central_differences(rng):
     """d area / d (base, crank, coupler, platform, alpha) against central differences of the
     exact value (h = 1e-5), random robots away from tangencies: relative error <= 1e-6."""
@@ -167,6 +169,7 @@ def test_docstring_examples():
     assert result.attempted > 0 and result.failed == 0
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 def test_orientation_volume_converges_to_adaptive_quadrature(rng):
     """Composite Gauss-Legendre over alpha against SciPy's adaptive quad of the exact area
@@ -270,6 +273,7 @@ def _grid_error(robot, alpha, area, n=512):
     return err, 0.05 * float(jaxik.workspace_perimeter(robot, alpha)) * np.sqrt(cell)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fields", [("joint_limits", "joint_offsets"), ("elbow_limits",), ("platform_joint_limits",),
                                     ("joint_limits", "joint_offsets", "elbow_limits", "platform_joint_limits")])
 def test_every_angle_limit_against_numpy_grid(rng, fields):
@@ -283,6 +287,7 @@ def test_every_angle_limit_against_numpy_grid(rng, fields):
     assert err <= bound and err <= 2e-3 * area, (err, bound, area)
 
 
+@pytest.mark.slow
 def test_joint_offsets_shift_the_crank_limits():
     """Offsets move the limits on the crank's absolute angle: the area, perimeter, volume and
     gradient with offsets equal those of the limits shifted by them; d area / d offset_i is
@@ -305,6 +310,7 @@ def test_joint_offsets_shift_the_crank_limits():
     assert np.all(np.abs(np.asarray(g.joint_offsets)) > 1e-3)
 
 
+@pytest.mark.slow
 def test_one_sign_or_full_passive_limits_keep_the_reach_area(rng):
     """Elbow limits [0, pi] (or [-pi, 0]) admit one elbow branch, which reaches every point of
     the annulus; limits a full turn wide admit everything: the area is the limit-free one (the
@@ -317,6 +323,7 @@ def test_one_sign_or_full_passive_limits_keep_the_reach_area(rng):
         assert abs(got - free) <= 1e-10 * free, (name, lim, got, free)
 
 
+@pytest.mark.slow
 def test_constrained_gradient_matches_central_differences(rng):
     """d area / d (geometry, every limit, offsets, alpha) with all the angle limits, against
     central differences (h = 1e-5): relative error <= 1e-6; the passive limits matter."""
@@ -338,6 +345,7 @@ def test_link_width_is_refused():
             call()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delta", [0.0, 1e-15, 3e-14, 1e-12, 1e-10, 1e-8, 1e-4, -3e-14, -1e-12, -1e-10, -1e-8, -1e-4])
 @pytest.mark.parametrize("crank, coupler", [(1.0, 0.6), (0.7, 1.1)])
 def test_nearly_coincident_annuli(delta, crank, coupler):
@@ -360,6 +368,7 @@ def test_nearly_coincident_annuli(delta, crank, coupler):
     assert abs(float(p) - 2 * np.pi * (R + r)) <= 1e-13 * R + 10 * rho ** 2
 
 
+@pytest.mark.slow
 def test_joint_limits_against_numpy_grid_and_full_range(rng):
     """Crank limits: grid counts of an independent NumPy membership converge to the exact area
     (|err| <= 0.05 perimeter * h, finest within 1e-3 relative); limits a full turn wide give the
@@ -390,6 +399,7 @@ def test_joint_limits_against_numpy_grid_and_full_range(rng):
     assert np.all(exact <= _areas(free, alphas) + 1e-12)
 
 
+@pytest.mark.slow
 def test_joint_limits_gradient_matches_central_differences(rng):
     """d area / d (geometry, joint limits, alpha) with crank limits, against central
     differences (h = 1e-5): relative error <= 1e-6."""
@@ -401,6 +411,7 @@ def test_joint_limits_gradient_matches_central_differences(rng):
     assert np.any(np.abs(grads[:, 18:24]) > 1e-3)       # the limits matter
 
 
+@pytest.mark.slow
 def test_float32_follows_float64(rng):
     """float32 robots and orientations give float32 areas within 1e-5 relative of float64
     without limits; with crank limits within 1e-2 (measured up to 4.2e-3 on these cases; with
@@ -416,6 +427,7 @@ def test_float32_follows_float64(rng):
         assert_close(got, want, atol=1e-6, rtol=rtol, what="float32")
 
 
+@pytest.mark.slow
 def test_orientation_volume_takes_its_range_by_keyword():
     """orientation_volume(robot, *, alpha_range, panels, order): a positional range is refused
     by Python before any work."""

@@ -35,6 +35,7 @@ def flat(robot, offsets):
     return np.concatenate([np.ravel(getattr(robot, g)) for g in GROUPS] + [np.ravel(offsets)])
 
 
+@pytest.mark.slow
 def test_recovers_a_random_geometry_without_noise(rng):
     cases = [(jaxik.Manipulator.paper(), np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)]
     robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.6)
@@ -50,6 +51,7 @@ def test_recovers_a_random_geometry_without_noise(rng):
         assert_close(c.residuals, np.zeros((40, 3)), 1e-12)
 
 
+@pytest.mark.slow
 def test_noise_statistics_and_an_independent_solver(rng):
     true = jaxik.Manipulator.paper()
     offsets = rng.normal(0, 0.02, 3)
@@ -70,6 +72,7 @@ def test_noise_statistics_and_an_independent_solver(rng):
     assert_close(c.residuals.ravel(), closure_numpy(est, q, P), 1e-14, what="residuals")
 
 
+@pytest.mark.slow
 def test_one_orientation_leaves_base_and_platform_points_undetermined(rng):
     true = jaxik.Manipulator.paper()
     q, P = measurements(true, np.zeros(3), rng, 40, np.array([0.5, 0.35, 0.2]), np.array([0.3, 0.25, 0.0]), 0)
@@ -83,6 +86,7 @@ def test_one_orientation_leaves_base_and_platform_points_undetermined(rng):
     assert float(c.rms) < 1e-12
 
 
+@pytest.mark.slow
 def test_a_subset_of_the_parameters(rng):
     true = jaxik.Manipulator.paper()
     offsets = np.array([0.01, -0.02, 0.015])
@@ -135,6 +139,7 @@ def test_float32(rng):
     assert_close(flat(c.robot, c.offsets), flat(true, offsets), 1e-4, what="float32 parameters")
 
 
+@pytest.mark.slow
 def test_positions_only(rng):
     """A tracker on S and no orientation: the orientations are estimated with the geometry."""
     nominal = jaxik.Manipulator.paper()
@@ -162,6 +167,7 @@ def test_positions_only(rng):
     assert np.all(np.abs(est - ref) < 5 * std)
 
 
+@pytest.mark.slow
 def test_positions_only_from_a_far_nominal_design():
     """5% off (platform points by a sixth of its radius): some orientations start in another
     assembly mode's basin and are started again from the estimate."""

@@ -7,6 +7,9 @@ import pytest
 
 import jaxik
 
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
+
 
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "jaxik", *args], capture_output=True, text=True, cwd=cwd)

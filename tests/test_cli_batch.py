@@ -12,9 +12,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from test_cli import calibration_data, main_in_process
 
 import jaxik
+
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(REPO))

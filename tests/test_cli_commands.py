@@ -20,6 +20,9 @@ from test_cli import calibration_data, main_in_process
 
 import jaxik
 
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 
 

@@ -270,6 +270,7 @@ def free_port():
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_sweep_without_its_peers_times_out_in_one_line_and_honours_ctrl_c(tmp_path, capsys):
     for extra, msg in ((["--connect-timeout", "5"], "applies to --distributed"),
                        (["--connect-timeout", "0", "--distributed"], "must be positive"),
@@ -343,6 +344,7 @@ def test_failed_runs_leave_no_folders_and_link_loops_are_refused_first(tmp_path,
         assert time.perf_counter() - start < 5
 
 
+@pytest.mark.slow
 def test_position_table_columns_align_on_invalid_rows(tmp_path, capsys):
     (tmp_path / "p.csv").write_text("x,y\n0.5,0.3\n5,5\n")
     code, out, err = main_in_process(["position", "--input", str(tmp_path / "p.csv")], capsys)
@@ -357,6 +359,7 @@ def test_position_table_columns_align_on_invalid_rows(tmp_path, capsys):
 # ik: one mode, valid rows only -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_ik_mode_and_valid_only(tmp_path, capsys):
     robot = jaxik.Manipulator.paper().replace(joint_limits=[[-3, 0]] * 3)
     robot.to_toml(tmp_path / "r.toml")
@@ -403,9 +406,10 @@ def test_area_prints_the_exact_area_and_perimeter(tmp_path, capsys):
 
 
 def test_an_angle_beyond_a_turn_without_deg_gets_a_hint(capsys):
-    from jaxik.cli._numbers import angle
+    from jaxik.cli._numbers import angle, single_angle
 
-    assert angle("30") == 30.0
+    assert single_angle("30") == 30.0
     assert "degrees? write 30deg" in capsys.readouterr().err
-    assert abs(angle("30deg") - 30 * 3.141592653589793 / 180) < 1e-15 and angle("-7") == -7.0
+    assert angle("30") == 30.0 and not capsys.readouterr().err  # a range's end: the range is checked
+    assert abs(single_angle("30deg") - 30 * 3.141592653589793 / 180) < 1e-15 and single_angle("-7") == -7.0
     assert capsys.readouterr().err.count("warning") == 1  # -7 rad is beyond a turn too; 30deg is not

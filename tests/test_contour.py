@@ -45,6 +45,7 @@ def test_nan_cells_cut_curves_and_bad_input():
         contour_lines(g, g, f, np.nan)
 
 
+@pytest.mark.slow
 def test_loci_curves_lie_on_det_a_zero(tmp_path, capsys):
     """The type-II curve's points have |det A| at the interpolation's level (h^2 of the field's
     scale) by an independent IK and Jacobian at each point, on a robot whose det A is smooth in

@@ -15,6 +15,7 @@ def _leaves(robot):
     return [np.asarray(v) for v in jax.tree.leaves(robot)]
 
 
+@pytest.mark.slow
 def test_symmetric_traced_scalars_match_concrete_and_differentiate():
     """symmetric under grad / vmap / jit gives the concrete robot; its gradient matches central
     differences of a function of the IK (traced scalar lengths are broadcast to the three legs,
@@ -63,6 +64,7 @@ def _volume(robot):
     return jaxik.orientation_volume(robot, alpha_range=ALPHA, panels=4)
 
 
+@pytest.mark.slow
 def test_optimize_matches_exhaustive_scan_on_two_parameters():
     """Known answer: the multi-start optimum of the exact (x, y, alpha) volume over (s, f)
     lies within one cell of the best point of an exhaustive 53 x 25 scan and is at least as
@@ -128,6 +130,7 @@ def test_docstring_examples():
     assert result.attempted > 0 and result.failed == 0
 
 
+@pytest.mark.slow
 def test_smooth_area_and_its_gradient_converge_to_the_exact_area():
     """Smoothed grid area (width = cell) against the exact area: value and gradient errors
     shrink as the cell does (measured: value 4.0e-2 -> 1.9e-3, gradient 2.6e-2 -> 8.0e-3
@@ -154,6 +157,7 @@ def _kappa_frobenius_numpy(robot, q, pose, length):
     return np.linalg.norm(DJ) * np.linalg.norm(np.linalg.inv(DJ)) / 3
 
 
+@pytest.mark.slow
 def test_inverse_condition_matches_numpy_frobenius_condition(rng):
     """1 / kappa_F from the IK leg terms against |D J|_F |(D J)^-1|_F / 3 from jaxik.jacobians
     and NumPy, random robots, poses and modes."""
@@ -178,6 +182,7 @@ def test_inverse_condition_matches_numpy_frobenius_condition(rng):
         checked += 1
 
 
+@pytest.mark.slow
 def test_conditioning_index_and_task_feasibility():
     """GCI on the smoothed grid against the hard grid mean of 1 / kappa_F (NumPy, from IK and
     jaxik.jacobians) within 2e-2; both measures differentiable (central differences, which

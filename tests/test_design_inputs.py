@@ -65,6 +65,7 @@ def test_optimize_refuses_bad_options(kw, match):
         design.optimize(_cheap, _family2, ((0.5, 0.5), (2.0, 1.5)), **kw)
 
 
+@pytest.mark.slow
 def test_optimize_keeps_each_starts_finite_best_where_the_objective_is_infinite_elsewhere():
     """Every start climbs from the finite part of the box into a part where the objective is
     +inf (maximising; -inf minimising): +-inf is no optimum, so each start keeps the best
@@ -84,6 +85,7 @@ def test_optimize_keeps_each_starts_finite_best_where_the_objective_is_infinite_
         assert np.all(np.asarray(res.thetas)[:, 1] <= 1.4) and np.isfinite(float(res.value))
 
 
+@pytest.mark.slow
 def test_optimize_refuses_more_starts_than_fit_in_memory(monkeypatch):
     """The compiled run's buffers (all starts) are counted and compared with the free memory."""
     monkeypatch.setattr(jaxik._memory, "device_available", lambda: 100_000)

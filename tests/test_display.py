@@ -1,10 +1,12 @@
 """Results print as shapes and summaries, not whole arrays."""
 
 import numpy as np
+import pytest
 
 import jaxik
 
 
+@pytest.mark.slow
 def test_result_reprs_are_short_and_say_shapes():
     robot = jaxik.Manipulator.paper()
     sol = jaxik.ik(robot, np.linspace(0.3, 0.7, 300)[:, None], np.linspace(0.1, 0.5, 200)[None, :], 0.2)

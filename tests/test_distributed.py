@@ -13,6 +13,9 @@ import pytest
 import jaxik
 from jaxik import cli
 
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
+
 # Without the error maps: their kernel takes seconds to compile, and process 1 (device 2048)
 # cannot load process 0's from the persistent cache; test_parts_in_one_process_and_merge_errors
 # covers the error maps of strips.

@@ -86,6 +86,7 @@ def test_relative_links_exist(page):
         assert path.exists(), f"{page.name}: broken link {target}"
 
 
+@pytest.mark.slow
 def test_site_builds_strict(tmp_path):
     """``mkdocs build --strict``: a broken link, a missing page or an unresolvable API reference fails."""
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}

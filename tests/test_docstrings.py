@@ -10,6 +10,7 @@ import jaxik._manipulator
 MODULES = [jaxik._manipulator, jaxik._ik, jaxik._fk, jaxik._interference]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)

@@ -10,6 +10,9 @@ import jaxik
 from jaxik import plot
 from jaxik.plot._common import figure
 
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
+
 DPI = 100  # the dpi the figures are saved at (constrained layout's pads snap to pixels)
 UNITS = ("(rad)", "(length)", "(length²)", "(length per rad)", "count")
 

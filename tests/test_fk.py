@@ -40,6 +40,7 @@ def check_against_scan(robot, q):
     return len(found)
 
 
+@pytest.mark.slow
 @settings(max_examples=100)
 @given(seeds)
 def test_fk_recovers_the_pose_and_matches_an_independent_scan(seed):
@@ -50,6 +51,7 @@ def test_fk_recovers_the_pose_and_matches_an_independent_scan(seed):
     check_against_scan(robot, q)
 
 
+@pytest.mark.slow
 def test_random_joint_vectors_and_six_solutions():
     rng = np.random.default_rng(2024)
     counts = []
@@ -60,6 +62,7 @@ def test_random_joint_vectors_and_six_solutions():
     assert max(counts) >= 4 and min(counts) == 0, counts
 
 
+@pytest.mark.slow
 def test_six_real_assembly_modes():
     """Search random robots until the independent scan finds six solutions; fk must too."""
     rng = np.random.default_rng(6)
@@ -76,6 +79,7 @@ def test_six_real_assembly_modes():
     pytest.fail("no six-solution case found")
 
 
+@pytest.mark.slow
 def test_ik_fk_ik_round_trip():
     rng = np.random.default_rng(3)
     for _ in range(10):
@@ -91,6 +95,7 @@ def test_ik_fk_ik_round_trip():
         np.testing.assert_allclose(angle_diff(again.q, q), 0, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_fk_at_alpha_pi_and_batch_shapes():
     robot = jaxik.Manipulator.paper()
     sol = jaxik.ik(robot, 0.5, 0.4, np.pi)
@@ -104,6 +109,7 @@ def test_fk_at_alpha_pi_and_batch_shapes():
         jaxik.fk(robot, np.zeros(2))
 
 
+@pytest.mark.slow
 def test_fk_gradient_equals_forward_jacobian():
     rng = np.random.default_rng(8)
     robot, pose, q, sigma = constructed_configuration(rng, min_elbow=0.5)
@@ -174,6 +180,7 @@ def test_near_a_type_two_singularity():
     assert np.abs(res).max() <= 1e-10
 
 
+@pytest.mark.slow
 def test_float32_fk_recovers_the_pose():
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(0)
@@ -230,6 +237,7 @@ def test_solve3_and_sort_against_numpy():
     np.testing.assert_array_equal(out[2], np.take_along_axis(vals > 0, order, 0))
 
 
+@pytest.mark.slow
 def test_blocks_equal_one_call_and_carry_gradients():
     """Batches larger than a block run block after block (padded): the same modes and poses,
     and the Jacobian through the blocks is J = A^-1 B."""

@@ -23,6 +23,7 @@ def independent_leg_distances(robot, x, y, alpha):
     return np.hypot(ax - B[:, 0], ay - B[:, 1])
 
 
+@pytest.mark.slow
 @given(seeds)
 def test_constructed_configuration_is_recovered_in_its_mode(seed):
     robot, (x, y, alpha), q, sigma = constructed_configuration(np.random.default_rng(seed))
@@ -35,6 +36,7 @@ def test_constructed_configuration_is_recovered_in_its_mode(seed):
     assert_close(jaxik.ik(robot, x, y, alpha, mode=tuple(sigma)).q, sol.q[m], atol=0)
 
 
+@pytest.mark.slow
 @given(seeds)
 def test_every_valid_mode_closes_and_has_its_sign(seed):
     rng = np.random.default_rng(seed)
@@ -113,6 +115,7 @@ def test_paper_robot_default_pose_against_mpmath():
         assert abs(angle_diff(float(sol.q[0, i]), float(ref))) < 1e-13
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", [(), (1,), (3, 1, 2)])
 def test_batch_shapes(shape, rng):
     robot = jaxik.Manipulator.paper()
@@ -174,6 +177,7 @@ def reachable_pose(seed):
     return constructed_configuration(np.random.default_rng(seed), min_elbow=0.7)  # well inside the reach
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_check_grads_pose_and_geometry(seed):
     robot, (x, y, alpha), _, _ = reachable_pose(seed)
@@ -184,6 +188,7 @@ def test_check_grads_pose_and_geometry(seed):
                 order=1, modes=("fwd", "rev"))
 
 
+@pytest.mark.slow
 def test_second_order_gradients_paper_robot():
     robot = jaxik.Manipulator.paper()
     check_grads(lambda x, y, a: jaxik.ik(robot, x, y, a).q, (0.5, 0.3, 0.4), order=2, modes=("fwd", "rev"))
@@ -212,6 +217,7 @@ def test_finite_gradient_at_stretched_and_folded_leg(elbow):
         assert np.all(np.isfinite(g))
 
 
+@pytest.mark.slow
 def test_no_nan_gradient_leaks_from_invalid_points():
     robot = jaxik.Manipulator.paper()
     x = jnp.array([0.5, 5.0, 0.4, -3.0, 0.5 + 1e-300])

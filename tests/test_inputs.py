@@ -36,6 +36,7 @@ def test_modes_other_than_an_index_or_signs_are_refused(mode):
         jaxik.ik(ROBOT, 0.5, 0.3, 0.2, mode=mode)
 
 
+@pytest.mark.slow
 def test_sign_triples_of_any_numeric_type_select_their_mode():
     for m, signs in enumerate(jaxik.MODES):
         for form in (tuple(int(s) for s in signs), np.asarray(signs, float), list(signs)):

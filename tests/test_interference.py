@@ -130,6 +130,7 @@ def batch_bits(configs):
 
 # -- 1. link interference against brute force ----------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("zero_width", [False, True])
 def test_interference_matches_brute_force(rng, zero_width):
     """INTERFERENCE bits per leg agree with dense sampling (widths > 0) or with an exact
@@ -189,6 +190,7 @@ def test_segment_distance_exact_cases():
 
 # -- 2. passive joint angles and their limits ----------------------------------------------------
 
+@pytest.mark.slow
 def test_passive_angles_of_constructed_configurations(rng):
     """Configurations built from known elbow angles phi: the elbow angle is phi, the platform
     joint angle alpha + angle(-p_i) - (q_i + phi_i) (wrapped), and ik(elbow=True) agrees."""
@@ -287,6 +289,7 @@ def constrained():
                                      error_maps=False)
 
 
+@pytest.mark.slow
 def test_every_mask_agrees_with_configuration_failures(constrained):
     """ik (valid, failed), sweep, ik_path, ik_position and position_path use the same constraints:
     ik's masks are the plain robot's less configuration_failures; the sweep's bits are ik's; an
@@ -325,6 +328,7 @@ def test_every_mask_agrees_with_configuration_failures(constrained):
     assert np.all(v[scan.any((-1, -2))])
 
 
+@pytest.mark.slow
 def test_fast_path_unchanged_for_robots_without_the_fields(monkeypatch):
     """A robot without elbow/platform joint limits or link widths never evaluates the new
     constraints (ik, ik_path, sweep); one with them does (the probe is live)."""
@@ -346,6 +350,7 @@ def test_fast_path_unchanged_for_robots_without_the_fields(monkeypatch):
                       np.stack(np.broadcast_arrays(xs, 0.4, 0.1), -1)[None], 3)
 
 
+@pytest.mark.slow
 def test_gradients_finite_with_constraints():
     """Gradients of the valid joint angles with respect to the geometry and the pose stay finite
     with the new constraints on (the bits carry no gradient)."""
@@ -362,6 +367,7 @@ def test_gradients_finite_with_constraints():
         assert np.all(np.isfinite(np.asarray(leaf)))
 
 
+@pytest.mark.slow
 def test_mode_workspaces_figure(constrained):
     """plot.mode_workspaces: 8 panels whose titles carry each mode's areas (which differ), no
     overlapping or clipped text, every axis labelled with a unit."""
@@ -385,6 +391,7 @@ def test_mode_workspaces_figure(constrained):
                                                    error_maps=False))
 
 
+@pytest.mark.slow
 def test_public_passive_joint_angles_take_joint_readings_and_differentiate(rng):
     """jaxik.passive_joint_angles: joint readings (offsets added), broadcast poses, the angles of
     the base function, finite gradients; bad shapes raise before work."""

@@ -35,6 +35,7 @@ def test_formula_matches_autodiff_of_closure(seed):
     assert_close(J, -np.linalg.solve(dF_dp, dF_dq), atol=1e-9, rtol=1e-9, what="J implicit")
 
 
+@pytest.mark.slow
 @given(seeds)
 def test_forward_jacobian_matches_finite_differences_of_ik(seed):
     robot, pose, q, sigma = well_conditioned(seed)
@@ -173,6 +174,7 @@ def test_largest_eigenvalue_against_eigvalsh_over_scales(dtype):
     np.testing.assert_allclose(_largest_eigenvalue(z + 3, z + 3, z + 3, z, z, z), 3.0, rtol=4 * eps)
 
 
+@pytest.mark.slow
 def test_closed_form_condition_on_robot_configurations():
     """On the configurations the crank rule picks for cond (random robots): the closed form
     against singularity()'s SVD; the trigonometric eigenvalues alone gave up to 5e-8 here."""
@@ -206,6 +208,7 @@ def _random_robot(rng, size=1.0):
                              platform=rng.uniform(-0.3, 0.3, (3, 2)) * size)
 
 
+@pytest.mark.slow
 def test_float32_jacobian_measures_in_any_unit():
     """positioning_error (rms, worst), singularity's cond and the closed form in float32
     equal float64 for the same robot expressed in units from 1e-6 to 1e6 (without its
@@ -236,6 +239,7 @@ def test_float32_jacobian_measures_in_any_unit():
         np.testing.assert_allclose(np.asarray(closed, np.float64), want_c, rtol=2e-4, err_msg=f"unit {unit}")
 
 
+@pytest.mark.slow
 def test_float32_closed_form_condition_near_type_one():
     """Near a serial singularity (B_00 -> 0) the float32 closed form follows the float64 SVD
     (it gave 7.3e8 for 3.69e4 at B_00 = 1e-5, and NaN below 1e-10) and is never NaN. Beyond
@@ -268,6 +272,7 @@ def test_largest_eigenvalue_beyond_the_squares_range():
             assert abs(got / (want * s) - 1) < 50 * np.finfo(dtype).eps, (dtype, s, got)
 
 
+@pytest.mark.slow
 def test_float32_jacobian_measures_for_small_and_large_platforms():
     """float32 positioning error and cond equal float64's for platforms of 1e-5 to 3 of the
     legs (the scale once came from the platform: inf at 3e-5; and R p as a_i - S lost the

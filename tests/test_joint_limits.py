@@ -26,6 +26,7 @@ def with_limits(robot, lim):
     return jaxik.Manipulator(robot.base, robot.crank, robot.coupler, robot.platform, lim)
 
 
+@pytest.mark.slow
 def test_limits_are_compared_modulo_two_pi(rng):
     """ik, ik_position and sweep accept q where some q + 2 pi k is in [lo, hi], for intervals
     shifted by whole turns."""
@@ -50,6 +51,7 @@ def test_limits_are_compared_modulo_two_pi(rng):
     assert counts[0] == counts[1] > 0 and counts[2] == counts[3] > 0, counts
 
 
+@pytest.mark.slow
 def test_limits_modulo_in_ik_position_and_sweep(rng):
     robot = random_geometry(rng)
     box = (-2.5, 2.5, -2.5, 2.5)  # holds the reach of random_geometry's robots, mostly

@@ -3,6 +3,7 @@ constraint flags: random non-symmetric robots with offsets and limits."""
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from helpers import angle_diff, constructed_configuration
 
 import jaxik
@@ -16,6 +17,7 @@ def _robots(seed=3):
     return robot, robot.replace(joint_offsets=OFFSETS), pose, q_crank
 
 
+@pytest.mark.slow
 def test_ik_fk_round_trip_and_readings():
     robot, with_off, pose, q_crank = _robots()
     sol = jaxik.ik(with_off, *pose)
@@ -51,6 +53,7 @@ def test_jacobians_take_readings():
         assert not np.allclose(first(wrong), first(a))
 
 
+@pytest.mark.slow
 def test_paths_round_trip_with_offsets():
     robot, with_off, pose, q_crank = _robots(7)
     m = int(np.flatnonzero(np.asarray(jaxik.ik(robot, *pose).valid))[0])
@@ -67,6 +70,7 @@ def test_paths_round_trip_with_offsets():
     np.testing.assert_allclose(angle_diff(pp.pose[..., 2], path[..., 2]), 0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_fk_flags_joint_limits_and_keeps_the_pose():
     robot, _, pose, q_crank = _robots(11)
     # Limits on the readings that exclude leg 3's reading only (a 0.2 rad window away from it).
@@ -92,6 +96,7 @@ def test_fk_flags_joint_limits_and_keeps_the_pose():
     assert np.array_equal(np.asarray(ok.valid), exists) and not np.any(np.asarray(ok.failed))
 
 
+@pytest.mark.slow
 def test_position_returns_readings_and_holds_a_reading():
     with_off = jaxik.Manipulator.paper().replace(joint_offsets=OFFSETS)
     b = jaxik.ik_position(with_off, 0.5, 0.3)
@@ -118,6 +123,7 @@ def test_position_returns_readings_and_holds_a_reading():
     assert abs(float(d[0]) + np.min(3.0 - np.abs(reading))) < 1e-12
 
 
+@pytest.mark.slow
 def test_calibrated_robot_carries_its_offsets():
     rng = np.random.default_rng(0)
     truth = jaxik.Manipulator.paper().replace(joint_offsets=[0.02, -0.03, 0.01])
@@ -136,6 +142,7 @@ def test_calibrated_robot_carries_its_offsets():
     assert float(kept.rms) < 1e-10
 
 
+@pytest.mark.slow
 def test_singularity_loci_independent_of_offsets():
     """The loci are geometry: a robot with joint offsets has the same ones (ik's readings are
     turned back into crank angles before the Jacobians)."""

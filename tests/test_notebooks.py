@@ -7,6 +7,9 @@ from pathlib import Path
 import nbformat
 import pytest
 
+# Subprocesses, whole figure sets or command runs: outside the developer loop.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 _spec = importlib.util.spec_from_file_location("make_notebooks", ROOT / "tools" / "make_notebooks.py")

@@ -44,6 +44,7 @@ def test_wrap_angle_half_open():
     assert np.all((w > -np.pi) & (w <= np.pi)) and w[0] == np.pi and w[1] == np.pi
 
 
+@pytest.mark.slow
 def test_fast_atan2_higher_derivatives_finite_at_origin():
     f = lambda v: safe_atan2(v[0], v[1])
     for g in (jax.grad(f), jax.hessian(f)):

@@ -65,6 +65,7 @@ def test_distinct_solutions_counts_merged_and_wrapped_modes():
     assert plot.distinct_solutions(q, valid).tolist() == [8, 1, 4, 2]
 
 
+@pytest.mark.slow
 def test_fixed_q1_branches_are_continuous_closed_and_hold_q1():
     """Fig. 11: one chain branch and leg-2/3 branch pair over the map: the loops close, crank 1
     is q1, and alpha has no jump between neighbours (the hold rule's per-point choice jumps)."""
@@ -141,6 +142,7 @@ def test_explore_draws_reachable_and_unreachable_poses():
         plot.explore(robot, 0.5, 0.3, 0.2, mode=8)
 
 
+@pytest.mark.slow
 def test_animate_path_writes_a_gif_atomically(tmp_path):
     """A circle in mode 7 crosses a type-II singularity: a GIF of every other sample; bad
     input refused before anything is written."""
@@ -164,6 +166,7 @@ def test_animate_path_writes_a_gif_atomically(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["circle.gif"]
 
 
+@pytest.mark.slow
 def test_sweep_maps_from_a_saved_sweep(tmp_path):
     """jaxik plot SWEEP.npz: the maps come from the file (no recomputation), text laid out."""
     import test_figures_layout as layout

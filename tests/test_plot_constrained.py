@@ -112,6 +112,7 @@ def test_explore_and_mechanism_modes_say_which_constraint_a_mode_violates(limite
         assert "joint limit" in fig.axes[m].get_title() and "unreachable" not in fig.axes[m].get_title()
 
 
+@pytest.mark.slow
 def test_uniqueness_title_and_colours_come_from_the_map(limited):
     """Fig. 8 of a robot with limits: its map holds fewer than 8 configurations in places; the
     title lists the counts that occur, and every count 0..8 has a colour of its own."""
@@ -130,6 +131,7 @@ def test_uniqueness_title_and_colours_come_from_the_map(limited):
     assert "every reachable pose has 8 distinct configurations" in paper
 
 
+@pytest.mark.slow
 def test_workspace_maps_over_an_orientation_range_and_mode_note(limited):
     fig = plot.workspace_maps(limited, n=N, n_alpha=6, alpha_range=(-0.5, 1.0))
     titles = [ax.get_title() for ax in _map_axes(fig)]
@@ -147,6 +149,7 @@ def test_workspace_maps_over_an_orientation_range_and_mode_note(limited):
         plot.workspace_maps(limited, n=N, alphas=(2.0,), alpha_range=(-0.5, 1.0))
 
 
+@pytest.mark.slow
 def test_mode_workspaces_names_the_constraints_of_its_reference_line():
     """The black line of a robot with joint limits and passive-joint limits is the mode's
     workspace with reach and joint limits: the title says so (not 'reach alone'); a robot with

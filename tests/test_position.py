@@ -23,6 +23,7 @@ def closes(robot, pos, x, y):
     return np.abs(res[np.asarray(pos.valid)]).max(initial=0.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_optimal_reaches_the_global_optimum(seed):
     rng = np.random.default_rng(seed)
@@ -47,6 +48,7 @@ def test_optimal_reaches_the_global_optimum(seed):
     np.testing.assert_allclose(np.asarray(sol.q)[np.arange(v.sum()), modes], pos.q[v], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_more_newton_steps_never_cost_more():
     """Each run's best cost only falls, and the runs kept after N_STEPS_ALL steps include the
     best one: the optimum found cannot get worse with more steps."""
@@ -62,6 +64,7 @@ def test_more_newton_steps_never_cost_more():
     assert np.any(more[fin] < fewer[fin] * (1 - 1e-9)), "the kept runs' steps improve some points"
 
 
+@pytest.mark.slow
 def test_optimal_gradients_finite_and_equal_to_those_of_the_optimal_cost():
     """alpha and the mode are held at the optimum: where it lies inside the feasible
     interval, d cost / d(x, geometry) equals the central difference of the optimal cost.
@@ -90,6 +93,7 @@ def test_optimal_gradients_finite_and_equal_to_those_of_the_optimal_cost():
         np.testing.assert_allclose(g_crank[i], fd.sum(), rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_optimal_with_fixed_mode_and_worst_criterion():
     robot = jaxik.Manipulator.paper()
     rng = np.random.default_rng(5)
@@ -106,6 +110,7 @@ def test_optimal_with_fixed_mode_and_worst_criterion():
     assert np.mean(np.asarray(pos.cost)[v] <= e[v] * (1 + 1e-6)) >= 0.99
 
 
+@pytest.mark.slow
 def test_crank_rule_definition():
     rng = np.random.default_rng(9)
     for _ in range(3):
@@ -135,6 +140,7 @@ def test_crank_rule_definition():
     pytest.fail("no random geometry admitted the crank rule")
 
 
+@pytest.mark.slow
 def test_hold_rule_and_fallback():
     robot = jaxik.Manipulator.symmetric(crank=0.8, coupler=1.0, platform_radius=0.3)
     rng = np.random.default_rng(4)
@@ -159,6 +165,7 @@ def test_hold_rule_and_fallback():
     np.testing.assert_array_equal(per.q, pos.q)
 
 
+@pytest.mark.slow
 def test_named_and_user_criteria():
     robot = jaxik.Manipulator.paper()
     x, y = np.array([0.5, 0.2, 0.7]), np.array([0.3, 0.5, 0.4])
@@ -185,6 +192,7 @@ def test_named_and_user_criteria():
         jaxik.ik_position(robot, x, y, criterion="fastest")
 
 
+@pytest.mark.slow
 def test_alpha_bounds_and_shapes():
     robot = jaxik.Manipulator.paper()
     x, y = np.linspace(0.2, 0.8, 6)[:, None], np.linspace(0.2, 0.6, 2)[None, :]
@@ -196,6 +204,7 @@ def test_alpha_bounds_and_shapes():
     assert scalar.q.shape == (3,) and scalar.valid.shape == ()
 
 
+@pytest.mark.slow
 def test_alpha_bounds_across_pi_match_a_dense_scan():
     """Bounds that cross +-pi (closed-form interval ends come wrapped to (-pi, pi])."""
     robot = jaxik.Manipulator.paper()
@@ -232,6 +241,7 @@ def test_bad_options(kw, msg):
         jaxik.ik_position(jaxik.Manipulator.paper(), 0.5, 0.3, **kw)
 
 
+@pytest.mark.slow
 def test_float32_optimal():
     robot = jaxik.Manipulator.paper()
     x = np.linspace(0.1, 0.9, 20, dtype=np.float32)
@@ -241,6 +251,7 @@ def test_float32_optimal():
     np.testing.assert_allclose(pos.cost, ref.cost, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_reach_interval_ends_and_their_feasible_side():
     """Each closed-form end puts its leg exactly at a stretched or folded length, and the leg
     reaches on the side _END_SIDES says (checked 1e-6 rad either side), on random robots."""
@@ -273,6 +284,7 @@ def test_reach_interval_ends_and_their_feasible_side():
     assert checked > 500
 
 
+@pytest.mark.slow
 def test_unreachable_points_are_skipped_exactly():
     """The host-side reach filter is conservative (never drops a point that the dense sweep
     reaches), drops far points, and the assembled batch equals solving the kept points alone."""
@@ -302,6 +314,7 @@ def test_unreachable_points_are_skipped_exactly():
 
 
 
+@pytest.mark.slow
 def test_reach_filter_keeps_float32_borderline_points():
     """A point whose leg 1 is stretched by less than float32's reach tolerance is solved, not
     skipped: the filter's margin covers the kernel's tolerance in either dtype."""
@@ -320,6 +333,7 @@ def test_reach_filter_keeps_float32_borderline_points():
     assert bool(sol.valid[0])  # just inside: a configuration exists and is found
 
 
+@pytest.mark.slow
 def test_traced_inputs_match_eager():
     """Under jit the points are sliced on the device and none is skipped by the host filter:
     the same results as the eager call, unreachable points included."""
@@ -420,6 +434,7 @@ def test_grouped_newton_equals_the_two_phases_written_out(n_newton):
         np.testing.assert_allclose(np.asarray(cost[p]), ref[:, 1], rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_narrow_minima_near_a_folded_leg_are_found():
     # Points where a platform vertex passes within a few thousandths of a base point: the rms
     # error dips in a window of 0.003-0.01 rad that the 72-sample scan steps over (the default
@@ -436,6 +451,7 @@ def test_narrow_minima_near_a_folded_leg_are_found():
     assert np.all(np.asarray(pos.cost) <= scan * (1 + 1e-6)), (np.asarray(pos.cost), scan)
 
 
+@pytest.mark.slow
 def test_a_narrow_interior_minimum_of_another_mode_is_found():
     # Mode 2's minimum (0.7517) lies in a dip between two steep walls, where the 72-sample scan
     # sees 1.34, worse than 8 other modes' minima: a search seeded from only the 8 best scan
@@ -455,6 +471,7 @@ def test_a_narrow_interior_minimum_of_another_mode_is_found():
     assert float(jaxik.ik_position(robot, x, y).cost) <= scan.min() * (1 + 1e-6)
 
 
+@pytest.mark.slow
 def test_position_failure_reason_names_the_reach_leg_1_needs():
     # l1 = 1.2, l2 = 0.8, |p_1| = 0.25: crank 1 pointed at S leaves |S - A_1| = | |S - B_1| - 1.2 |,
     # which must lie in [0.55, 1.05]: |S - B_1| in [0.15, 0.65] or [1.75, 2.25]. At S = (0.9, 0),

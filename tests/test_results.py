@@ -20,6 +20,8 @@ STATIC_FIELDS: dict[tuple[str, str], str] = {
     ("Calibration", "iterations"): "a Python int: the solver's step count, read back to the host after the solve",
     ("Calibration", "converged"): "a Python bool: the solver's stopping test, read back to the host after the solve",
     ("DesignResult", "evaluations"): "a Python int: starts * (steps + 1), known before the optimiser runs",
+    ("PathFrames", "marks"): "a Python list of (flags, name) pairs for the figure's legend, only those that occur",
+    ("PathFrames", "word"): "a Python str for the figure's titles",
 }
 
 _MODULES = (jaxik, jaxik.design, jaxik.plot)

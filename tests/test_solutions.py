@@ -53,6 +53,7 @@ def test_distinct_solutions_of_the_paper_robot_merge_on_a_reach_edge():
         jaxik.distinct_solutions(np.zeros((4, 3)), np.ones(4, bool))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("offsets", [None, [0.3, -0.2, 0.1]])
 def test_fixed_q1_branches_close_the_chain_with_the_crank_held(offsets):
     """Every valid point: crank 1 reads q1, and the mechanism's points are rigid: |A_i - B_i| = l1,
@@ -144,6 +145,7 @@ def test_leg_chain_error_is_the_chord_of_a_turned_joint():
         jaxik.leg_chain_error(robot, q, phi[:2], S[0], S[1], alpha)
 
 
+@pytest.mark.slow
 def test_docstring_examples_run():
     result = doctest.testmod(jaxik._solutions, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0

@@ -45,6 +45,7 @@ def _romberg(d):
     return t[0]
 
 
+@pytest.mark.slow
 def test_torques_satisfy_virtual_work_with_finite_displacements(rng):
     """tau . dq = w . dX for finite joint displacements (the pose recomputed by fk_track's
     Newton), central differences with Romberg extrapolation, to 1e-9 relative in float64, on
@@ -95,6 +96,7 @@ def test_coupler_forces_hold_the_platform_and_the_cranks(rng):
         assert_close(np.asarray(res.tau), cross(crank, F), atol=1e-12 * np.abs(res.tau).max(), what="cranks")
 
 
+@pytest.mark.slow
 def test_pose_torques_every_mode_shapes_offsets_and_invalid_poses():
     robot = jaxik.Manipulator.paper()
     x = np.array([[0.5], [0.3], [5.0]])                                       # (3, 1): the last unreachable
@@ -125,6 +127,7 @@ def test_pose_torques_every_mode_shapes_offsets_and_invalid_poses():
     assert_close(t32, ref, atol=1e-4, what="float32")
 
 
+@pytest.mark.slow
 def test_singular_platform_is_data_and_gradients_are_finite_where_regular():
     """A platform shrunk to a point (det A = 0 exactly): torques inf/NaN, force map NaN (0/0),
     no exception; across a parallel singularity the force map goes to 0 with det A; at regular
@@ -217,6 +220,7 @@ def test_ellipses_and_maps_against_linear_algebra_and_brute_force(rng):
         assert_close(every, np.full(8, float(maps.speed)), atol=0, rtol=1e-12, what="speed in every mode")
 
 
+@pytest.mark.slow
 def test_actuator_maps_over_a_grid_match_the_pointwise_values_and_ik_validity():
     robot = jaxik.Manipulator.paper().replace(torque_limits=[2.0, 1.0, 1.5], speed_limits=1.5)
     xs, ys = np.linspace(-1.2, 2.2, 7), np.linspace(-1.2, 2.0, 6)
@@ -239,6 +243,7 @@ def test_actuator_maps_over_a_grid_match_the_pointwise_values_and_ik_validity():
     np.testing.assert_allclose(both[1], 2 * grid.force, rtol=1e-14)
 
 
+@pytest.mark.slow
 def test_actuator_usage_on_a_hand_built_line():
     """A line at constant velocity with a constant load: the rates against central differences
     of the IK in time, the torques against NumPy's J^T w, and the masks against those."""
@@ -305,6 +310,7 @@ def test_bad_input_raises_before_work():
         jaxik.ellipses(robot, 0.5, 0.3, 0.1, 9)
 
 
+@pytest.mark.slow
 def test_figures_draw_the_ellipses_and_the_maps_with_units():
     from test_figures_layout import _labelled, layout_problems
 

@@ -76,6 +76,7 @@ def test_axis_rule_tuple_range_list_points():
 
 # -- 2. the default window fits the robot; touches_edge ---------------------------------------------
 
+@pytest.mark.slow
 def test_default_window_holds_a_large_robot(capsys, tmp_path):
     length = 2.0
     robot = jaxik.Manipulator.symmetric(base_side=3, crank=length, coupler=length, platform_radius=0.3)

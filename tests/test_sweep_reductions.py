@@ -27,6 +27,7 @@ def _flat_reduction(robot, ws):
     return best, np.where(found, ws.alpha[k // 8], np.nan), np.where(found, k % 8, -1), cond.min(-1)
 
 
+@pytest.mark.slow
 def test_error_maps_equal_a_flat_reduction():
     """Reduced over the modes pose by pose, then over alpha (no (c, na, nm) stacks): the same
     maps as a flat reduction of the public functions, the condition number as the SVD's."""
@@ -62,6 +63,7 @@ def test_bitmask_reductions_in_blocks(monkeypatch):
     assert ws.summary()["reachable_any"] == pytest.approx((r != 0).mean(), abs=1e-15)
 
 
+@pytest.mark.slow
 def test_float32_error_maps_in_any_unit():
     """The float32 sweep's best error and condition number equal float64's for a robot in
     units of 1e4 and 2e-4, where the RMS error's squares (length^10) and the condition number's

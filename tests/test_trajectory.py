@@ -16,6 +16,7 @@ def loop_path(pose0, t, r=0.02, turn=0.1):
     return pose, dot, ddot
 
 
+@pytest.mark.slow
 def test_joint_path_rates_against_finite_differences_and_autodiff(rng):
     t = np.linspace(0, 2 * np.pi, 41)
     h = 1e-4
@@ -46,6 +47,7 @@ def test_joint_path_rates_against_finite_differences_and_autodiff(rng):
         assert_close(jp.q_ddot, ad2, 1e-11 * scale, what="q_ddot vs jvp")
 
 
+@pytest.mark.slow
 def test_unwrapping_over_several_turns_and_across_gaps():
     robot = jaxik.Manipulator.paper()
     # S circles twice around B_1 with the platform turning along: crank 1 winds twice (in
@@ -73,6 +75,7 @@ def test_unwrapping_over_several_turns_and_across_gaps():
     assert_close(pp.pose, pose[keep], 1e-10, what="fk_path over two turns")
 
 
+@pytest.mark.slow
 def test_type_two_crossings_match_the_sign_of_det_a(rng):
     robot = jaxik.Manipulator.paper()
     t = np.linspace(0, 2 * np.pi, 400)
@@ -93,6 +96,7 @@ def test_type_two_crossings_match_the_sign_of_det_a(rng):
     assert total > 0  # the circle crosses parallel singularities in some mode
 
 
+@pytest.mark.slow
 def test_fk_path_round_trip_on_random_robots(rng):
     t = np.linspace(0, 2 * np.pi, 200)
     done = 0
@@ -131,6 +135,7 @@ def test_fk_path_reports_a_lost_track_and_resumes():
     assert float(pp.residual[20]) < 1e-12
 
 
+@pytest.mark.slow
 def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
     robot = jaxik.Manipulator.paper()
     T = 40
@@ -171,6 +176,7 @@ def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
     assert np.asarray(pp.valid).all() or np.asarray(pp.rule)[0] == 2
 
 
+@pytest.mark.slow
 def test_gradients_through_paths(rng):
     robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.5)
     m = mode_index(sigma)
@@ -228,6 +234,7 @@ def test_bad_input():
         jaxik.position_path(robot, np.zeros(4), np.zeros(4), 0.3, method="optimal")
 
 
+@pytest.mark.slow
 def test_float32_paths():
     robot = jaxik.Manipulator.paper()
     t = np.linspace(0, 2 * np.pi, 300)
@@ -244,6 +251,7 @@ def test_float32_paths():
     assert_close(pp.pose, pose, 1e-4, what="float32 fk_path")
 
 
+@pytest.mark.slow
 def test_infeasible_samples_put_no_nan_into_gradients():
     robot = jaxik.Manipulator.paper()
     t = np.linspace(0, 1, 50)
@@ -288,6 +296,7 @@ def rms_safe_public(robot, x, y, alpha):
     return np.asarray(jaxik.positioning_error(robot, q, x, y, alpha)) * (1 + (cond / 10) ** 2)
 
 
+@pytest.mark.slow
 def test_tracked_optimal_orientation_is_a_continuous_local_optimum():
     robot = jaxik.Manipulator.paper()
     T = 40
@@ -324,6 +333,7 @@ def test_tracked_optimal_orientation_is_a_continuous_local_optimum():
 
 
 
+@pytest.mark.slow
 def test_batched_paths_equal_single_paths():
     robot = jaxik.Manipulator.paper()
     t = np.linspace(0, 2 * np.pi, 50)
@@ -344,6 +354,7 @@ def test_batched_paths_equal_single_paths():
             np.testing.assert_allclose(np.asarray(a)[k], np.asarray(b), atol=1e-13, rtol=0)
 
 
+@pytest.mark.slow
 def test_path_results_carry_what_they_were_computed_from():
     """A JointPath carries its pose path, a PosePath its joint path, a PositionPath its points
     with the orientation found (batched like the other fields)."""

@@ -4,6 +4,7 @@ one's type2_crossing says, and why fk_path's cannot flag the crossings of ik_pat
 import inspect
 
 import numpy as np
+import pytest
 
 import jaxik
 
@@ -16,6 +17,7 @@ def _crossing_path():
     return robot, pose, 7
 
 
+@pytest.mark.slow
 def test_fk_path_stays_on_its_side_of_the_fold_where_ik_path_crosses():
     """ik_path flags each sign change of det A along the poses (checked against
     jaxik.singularity); fk_path of its joint path returns a pose path whose det A never changes

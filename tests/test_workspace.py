@@ -12,6 +12,7 @@ from helpers import disc_intersection_area
 import jaxik
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [[[-3, 3], [-2, 2.5], [-3.1, 3.1]], None])  # per-mode / shared-branch paths
 def test_maps_match_pointwise_ik(limits):
     robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1, joint_limits=limits)
@@ -65,6 +66,7 @@ def test_disc_area_reference_against_monte_carlo():
     assert abs(inside.mean() * 16 / disc_intersection_area(centres, 1.2) - 1) < 0.01
 
 
+@pytest.mark.slow
 def test_workspace_kinds():
     robot = jaxik.Manipulator.paper()
     ws = jaxik.sweep(robot, x=(-1.5, 2.5, 40), y=(-1.5, 2.5, 40), alpha=(-np.pi, np.pi, 16), error_maps=False)
@@ -76,6 +78,7 @@ def test_workspace_kinds():
         jaxik.sweep(robot, x=(0, 1, 3), y=(0, 1, 3), alpha=[0.0], modes=[1, 2]).maximal(mode=5)
 
 
+@pytest.mark.slow
 def test_save_load_roundtrip_and_atomicity(tmp_path, monkeypatch):
     robot = jaxik.Manipulator.symmetric(crank=1.1)
     ws = jaxik.sweep(robot, x=(-1, 2, 9), y=(-1, 2, 8), alpha=(-1, 1, 5))
@@ -98,6 +101,7 @@ def test_save_load_roundtrip_and_atomicity(tmp_path, monkeypatch):
     assert sorted(os.listdir(tmp_path)) == ["ws.npz"], "no partial or temporary file left"
 
 
+@pytest.mark.slow
 def test_bad_sweep_arguments():
     robot = jaxik.Manipulator.paper()
     for kw, msg in [(dict(x=(1, 0, 5)), "lo < hi"), (dict(y=(0, 1, 0)), "n >= 1"), (dict(modes=[8]), "modes"),
@@ -141,6 +145,7 @@ MULTI = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("error_maps", [False, True])
 def test_grouped_calls_equal_one_chunk_per_call(monkeypatch, error_maps):
     """Chunks run G per compiled call, then one per call for the rest: the same maps as one
@@ -162,6 +167,7 @@ def test_grouped_calls_equal_one_chunk_per_call(monkeypatch, error_maps):
         assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
 
 
+@pytest.mark.slow
 def test_four_devices_equal_one_device():
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
     out = subprocess.run([sys.executable, "-c", MULTI], capture_output=True, text=True, env=env)
@@ -178,6 +184,7 @@ MEMORY = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_memory_is_bounded_by_the_maps():
     out = subprocess.run([sys.executable, "-c", MEMORY], capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
@@ -186,6 +193,7 @@ def test_memory_is_bounded_by_the_maps():
     assert res["rss_mb"] < 700, res
 
 
+@pytest.mark.slow
 def test_singularity_loci_fields():
     robot = jaxik.Manipulator.symmetric(crank=0.9, coupler=1.1)
     loci = jaxik.singularity_loci(robot, 0.4, 2, x=(-1, 2, 31), y=(-1, 2, 29))
@@ -212,6 +220,7 @@ def test_sweep_takes_its_grid_axes_by_keyword():
         jaxik.sweep(robot, (0, 1, 2), (0, 1, 2), [0.0])
 
 
+@pytest.mark.slow
 def test_singularity_loci_takes_its_grid_axes_by_keyword():
     """singularity_loci(robot, alpha, mode, *, x, y): the grid axes are keyword-only."""
     robot = jaxik.Manipulator.paper()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ._batch import add_batch_args, batch_args, inputs, is_batch, padded, reason_text, run_rows
-from ._numbers import ANGLE_HELP, angle, finite, table_number
+from ._numbers import ANGLE_HELP, finite, single_angle, table_number
 from ._robot import add_robot_args, load_robot
 from ._usage import UsageError
 
@@ -18,7 +18,7 @@ def add_parsers(sub, batch=False):
     s = sub.add_parser("ik", help="inverse kinematics of a pose (or a file of poses), all 8 working modes")
     s.add_argument("x", type=finite, nargs=opt, help=f"x of the {_POINT} (or --input)")
     s.add_argument("y", type=finite, nargs=opt, help=f"y of the {_POINT}")
-    s.add_argument("alpha", type=angle, nargs=opt, help=f"platform orientation, {ANGLE_HELP}")
+    s.add_argument("alpha", type=single_angle, nargs=opt, help=f"platform orientation, {ANGLE_HELP}")
     add_batch_args(s, "x, y, alpha (length, length, radians)")
     s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
                    help="only working mode M, 0..7 (CONVENTIONS.md: 0 = +++, 1 = ++-, ..., 7 = ---; "
@@ -28,7 +28,7 @@ def add_parsers(sub, batch=False):
 
     s = sub.add_parser("fk", help="direct kinematics: every assembly mode for joint angles q")
     for i in (1, 2, 3):
-        s.add_argument(f"q{i}", type=angle, nargs=opt, help=f"joint reading of leg {i} (the crank angle less "
+        s.add_argument(f"q{i}", type=single_angle, nargs=opt, help=f"joint reading of leg {i} (the crank angle less "
                        f"the robot's joint_offsets), {ANGLE_HELP}" + (" (or --input)" if i == 1 else ""))
     add_batch_args(s, "q1, q2, q3 (radians)")
     add_robot_args(s)
@@ -46,10 +46,11 @@ def _add_position_parser(sub, opt):
                    "aimed at S; hold: crank 1 held at --q1 (default: %(default)s)")
     s.add_argument("--mode", type=int, default=None, choices=range(8), metavar="M",
                    help="working mode 0..7 (default: the best under --criterion)")
-    s.add_argument("--q1", type=angle, help=f"held joint 1 reading for --method hold only, {ANGLE_HELP} (no default)")
+    s.add_argument("--q1", type=single_angle,
+                   help=f"held joint 1 reading for --method hold only, {ANGLE_HELP} (no default)")
     s.add_argument("--criterion", default="rms", help="what --method optimal minimises: rms, rms_safe, worst, "
                    "cond, type2, limits, reference (see jaxik.CRITERIA; default: %(default)s)")
-    s.add_argument("--reference", type=angle, metavar="ALPHA",
+    s.add_argument("--reference", type=single_angle, metavar="ALPHA",
                    help=f"the orientation --criterion reference stays close to, {ANGLE_HELP} (required there)")
     add_robot_args(s)
     s.set_defaults(func=cmd_position)

@@ -99,9 +99,15 @@ SUSPECT_RADIANS = 2 * math.pi + 0.5
 
 
 def angle(text):
-    """An angle: radians, or degrees with the suffix deg (30deg); returned in radians. One
-    beyond a turn without the suffix is computed as given, with a hint on stderr."""
-    v = finite(text, degrees=True)
+    """An angle: radians, or degrees with the suffix deg (30deg); returned in radians."""
+    return finite(text, degrees=True)
+
+
+def single_angle(text):
+    """:func:`angle`, for a pose's or joint's own angle (not a range's end, which is checked
+    as a range): one beyond a turn without the suffix is computed as given, with a hint on
+    stderr."""
+    v = angle(text)
     if abs(v) > SUSPECT_RADIANS and "deg" not in str(text):
         print(f"jaxik: warning: angle {text} read as radians (more than a turn): degrees? write {text}deg",
               file=sys.stderr)

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from jaxtyping import Bool, Float
 
 from .._io import atomic_path
 from .._manipulator import platform_vertices
@@ -28,13 +29,13 @@ class PathFrames(NamedTuple):
     word:      what ``ok`` means in titles: "reachable", "valid" or "converged".
     """
 
-    pose: np.ndarray
-    q: np.ndarray
-    elbows: np.ndarray
-    vertices: np.ndarray
-    ok: np.ndarray
+    pose: Float[np.ndarray, "T 3"]
+    q: Float[np.ndarray, "T 3"]
+    elbows: Float[np.ndarray, "T 3 2"]
+    vertices: Float[np.ndarray, "T 3 2"]
+    ok: Bool[np.ndarray, " T"]
     marks: list
-    beyond: np.ndarray | None
+    beyond: Bool[np.ndarray, " T"] | None
     word: str
 
 
