@@ -12,7 +12,6 @@ import jaxik
 from jaxik._legs import within_limits
 
 TWO_PI = 2 * np.pi
-SMALL = dict(alpha=[0.7], error_maps=False, chunk_poses=4096)  # one compiled sweep shape for most tests
 
 
 def member(q, lim):

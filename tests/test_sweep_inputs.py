@@ -18,15 +18,6 @@ TWO_PI = 2 * np.pi
 SMALL = dict(alpha=[0.7], error_maps=False, chunk_poses=4096)  # one compiled sweep shape for most tests
 
 
-def member(q, lim):
-    """Independent reference: some q + 2 pi k lies in [lo, hi] (k the least with q + 2 pi k >= lo)."""
-    lo, hi = lim[:, 0], lim[:, 1]
-    k = np.ceil((lo - q) / TWO_PI)
-    return q + TWO_PI * k <= hi
-
-
-def with_limits(robot, lim):
-    return jaxik.Manipulator(robot.base, robot.crank, robot.coupler, robot.platform, lim)
 
 
 # -- 1. areas and axis specifications ---------------------------------------------------------------
