@@ -16,6 +16,7 @@ from ._closure import loop_residuals
 from ._display import result_repr
 from ._manipulator import OPTIONAL, Manipulator
 from ._numerics import JOINT_LIMIT_MAX, calibration_xtol, float_dtype, wrap_angle
+from ._units import SUSPECT_RADIANS
 from ._validation import as_real, check_robot
 
 #: With positions only: rounds of starting the orientations again from the estimate.
@@ -374,6 +375,6 @@ def degrees_hint(q: Float[ArrayLike, "N 3"], pose: Float[ArrayLike, "N 3"] | Flo
     'angles up to 90 read: degrees? angles are radians'
     """
     angles = np.abs(np.concatenate([np.ravel(np.asarray(q, float)), np.ravel(np.asarray(pose, float)[:, 2:])]))
-    if np.max(angles, initial=0.0) > 2 * math.pi + 0.5:
+    if np.max(angles, initial=0.0) > SUSPECT_RADIANS:
         return f"angles up to {np.max(angles):.4g} read: degrees? angles are radians"
     return ""

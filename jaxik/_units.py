@@ -7,6 +7,10 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+#: A measured or given angle beyond this many radians (a turn and a bit) is most likely degrees
+#: read as radians; the command line and calibrate's plausibility check say so.
+SUSPECT_RADIANS = 2 * math.pi + 0.5
+
 
 def deg(value):
     """Degrees to radians: ``value * pi / 180``, for any function that takes angles.

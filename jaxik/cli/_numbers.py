@@ -9,6 +9,8 @@ import math
 import re
 import sys
 
+from .._units import SUSPECT_RADIANS
+
 #: The help text of every angle argument.
 ANGLE_HELP = "radians, or degrees with the suffix deg: -3*pi/4, -135deg"
 #: figures --resolution bounds: contours need a few points; 1001 is already ~70x the default's work.
@@ -92,10 +94,6 @@ def finite(text, degrees=False):
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return v
-
-
-#: A single angle beyond this many radians is most likely degrees read as radians.
-SUSPECT_RADIANS = 2 * math.pi + 0.5
 
 
 def angle(text):
