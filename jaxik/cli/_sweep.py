@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from ._numbers import ANGLE_HELP, angle, finite, positive_int, resolution, seconds
+from ._numbers import ANGLE_HELP, angle, finite, positive_int, resolution, seconds, single_angle
 from ._robot import add_robot_args, load_robot
 from ._usage import UsageError, check_orientation_range, output_file
 
@@ -58,13 +58,13 @@ def add_parsers(sub):
 def add_exact_parsers(sub):
     """The area and loci sub-parsers."""
     s = sub.add_parser("area", help="exact area and perimeter of the constant-orientation workspace")
-    s.add_argument("--alpha", type=angle, nargs="+", required=True, metavar="ALPHA",
+    s.add_argument("--alpha", type=single_angle, nargs="+", required=True, metavar="ALPHA",
                    help=f"one or more platform orientations, {ANGLE_HELP} (no default)")
     add_robot_args(s)
     s.set_defaults(func=cmd_area)
 
     s = sub.add_parser("loci", help="singularity loci of one working mode at one orientation, as polylines")
-    s.add_argument("--alpha", type=angle, required=True, help=f"platform orientation, {ANGLE_HELP} (no default)")
+    s.add_argument("--alpha", type=single_angle, required=True, help=f"platform orientation, {ANGLE_HELP} (no default)")
     s.add_argument("--mode", type=int, choices=range(8), required=True, metavar="M", help="working mode 0..7")
     s.add_argument("--resolution", type=resolution, default=241,
                    help="grid cells per side over the robot's reach (default: %(default)s)")
