@@ -345,6 +345,13 @@ def calibration_problems(nominal: Manipulator, calibration: Calibration, q: Floa
     >>> calibration_problems(robot, cal, q, np.array([[0.5, 0.3, np.pi / 4]]))
     ('not converged after 3 iterations',)
     """
+    if not isinstance(nominal, Manipulator) or not isinstance(calibration, Calibration):
+        raise ValueError(f"calibration_problems: takes the nominal Manipulator and the Calibration that calibrate "
+                         f"returned, got {type(nominal).__name__} and {type(calibration).__name__}")
+    q, pose = np.asarray(q, dtype=np.float64), np.asarray(pose, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 3 or pose.ndim != 2 or pose.shape[1] not in (2, 3) or len(q) != len(pose):
+        raise ValueError(f"calibration_problems: q must have shape (N, 3) and pose (N, 3) or (N, 2), got "
+                         f"{q.shape} and {pose.shape}")
     new = calibration.robot
     problems = [] if calibration.converged else [f"not converged after {calibration.iterations} iterations"]
     for name, old_v, new_v in (("crank lengths", nominal.crank, new.crank),
