@@ -84,6 +84,8 @@ _EXPORTS = {
     "passive_joint_angles": ("_interference", "passive_joint_angles"),
     "deg": ("_units", "deg"),
     "enable_x64": ("_config", "enable_x64"),
+    "FreeRegion": ("_free_region", "FreeRegion"),
+    "singularity_free_region": ("_free_region", "singularity_free_region"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -121,6 +123,8 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._constraints import Failure as Failure
     from ._constraints import failure_names as failure_names
     from ._criteria import CRITERIA as CRITERIA
+    from ._free_region import FreeRegion as FreeRegion
+    from ._free_region import singularity_free_region as singularity_free_region
     from ._fk import FKSolution as FKSolution
     from ._fk import TrackResult as TrackResult
     from ._fk import fk as fk

@@ -10,12 +10,15 @@ BASE = {"_numerics", "_validation", "_manipulator", "_robot_file", "_constraints
         "_closure", "_jacobians", "_criteria", "_orientation_search", "_io", "_display", "_memory", "_contour",
         "_units", "_config", "_failure"}
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_statics", "_area",
-            "_solutions", "design", "plot", "cli", "_entry"}
+            "_solutions", "design", "plot", "cli", "_entry",
+            "_free_region"}
 #: The front-ends: they may use any public function of the library.
 FRONT_ENDS = {"cli", "plot", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
 ALLOWED = {("_workspace", "_ik", "ik"), ("design", "_area", None), ("_solutions", "_ik", "ik"),
-           ("_solutions", "_workspace", "default_box")}
+           ("_solutions", "_workspace", "default_box"),
+           ("_free_region", "_ik", "ik"), ("_free_region", "_workspace", "default_box"),
+           ("_free_region", "_workspace", "singularity_loci")}
 
 
 def _modules():

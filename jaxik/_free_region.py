@@ -1,0 +1,270 @@
+"""The singularity-free region around a pose: the connected set of working points, at one
+orientation and in one working mode, that the platform reaches from the centre without a
+type-II singularity and without violating a constraint the robot models."""
+
+from __future__ import annotations
+
+import operator
+from typing import NamedTuple
+
+import numpy as np
+from jaxtyping import Bool, Float, Int, UInt8
+
+from ._display import result_repr
+from ._failure import describe_failures
+from ._ik import ik
+from ._manipulator import Manipulator
+from ._numerics import is_traced
+from ._validation import check_robot, normalize_mode
+from ._workspace import default_box, singularity_loci
+
+#: The least number of cells per axis of :func:`singularity_free_region`'s grid.
+MIN_CELLS = 8
+
+#: Why a region is empty, by :attr:`FreeRegion.status` (0: not empty).
+FREE_REGION_STATUS = ("ok", "the centre is not valid in the mode", "the centre is on a type-II singularity")
+
+
+class FreeRegion(NamedTuple):
+    """Result of :func:`singularity_free_region`, on a grid of cell centres.
+
+    x:          (nx,) cell centres of the grid's x axis (evenly spaced; the centre's x is one).
+    y:          (ny,) cell centres of the y axis (the centre's y is one).
+    mask:       (nx, ny) bool: the cells of the region (the connected component of the centre's
+                cell among the cells valid in the mode with det A of the centre's sign; cells
+                are 4-connected).
+    area:       () the region's area estimated by counting its cells, length^2.
+    area_low:   () a lower bound: the region's cells whose 8 neighbours are all in it.
+    area_high:  () an upper bound: the region's cells and every cell with an 8-neighbour on the
+                other side of its edge. The bounds hold where the grid resolves the edge (no
+                part of the region, nor of its complement, thinner than a cell); they are
+                the part inside the grid where :attr:`touches_edge`.
+    det_sign:   () the sign of det A at the centre (+1 or -1; 0 where the region is empty).
+    status:     () int: 0 for a region, else the index in :data:`FREE_REGION_STATUS` of why
+                it is empty (area 0, mask all False): 1, the centre is not valid in the mode
+                (:attr:`reason` names the constraint); 2, it lies on a type-II singularity.
+    pose:       (3,) the centre (x, y, alpha).
+    mode:       () the working mode.
+    failed:     (3,) uint8 :class:`~jaxik.Failure` bits of the centre's legs in the mode (0: the
+                leg meets every constraint).
+
+    :attr:`boundary` gives the region's edge as closed polylines; :meth:`to_csv` writes them.
+    """
+
+    x: Float[np.ndarray, "nx"]  # noqa: F821, UP037
+    y: Float[np.ndarray, "ny"]  # noqa: F821, UP037
+    mask: Bool[np.ndarray, "nx ny"]
+    area: Float[np.ndarray, ""]
+    area_low: Float[np.ndarray, ""]
+    area_high: Float[np.ndarray, ""]
+    det_sign: Float[np.ndarray, ""]
+    status: Int[np.ndarray, ""]
+    pose: Float[np.ndarray, "3"]  # noqa: F821, UP037
+    mode: Int[np.ndarray, ""]
+    failed: UInt8[np.ndarray, "3"]  # noqa: F821, UP037
+
+    __repr__ = result_repr
+
+    @property
+    def reason(self) -> str:
+        """Why the region is empty ("" for a region); for an invalid centre, with the
+        constraints its legs violate ("...: leg 2: joint limit")."""
+        status = int(self.status)
+        if status != 1:
+            return "" if status == 0 else FREE_REGION_STATUS[status]
+        legs = describe_failures(self.failed)
+        return f"{FREE_REGION_STATUS[1]}: {legs}" if legs else FREE_REGION_STATUS[1]
+
+    @property
+    def cell_area(self) -> float:
+        """|dx| |dy| of the grid's cells."""
+        return float(abs(self.x[1] - self.x[0]) * abs(self.y[1] - self.y[0]))
+
+    @property
+    def touches_edge(self) -> bool:
+        """Some cell of the region lies on the grid's border: the region may go on outside the
+        grid, and its area and boundary are those of the part inside."""
+        m = np.asarray(self.mask)
+        return bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
+
+    @property
+    def boundary(self) -> list:
+        """The region's edge as closed polylines, each a (k, 2) array of (x, y) ending at its
+        first point, longest first: the outer edge and the edges of any holes. The lines pass
+        half-way between the region's cell centres and the others' (marching squares on the
+        mask), so they are accurate to half a cell; a cell centre lies inside an odd number of
+        them exactly where it is in the mask. Empty for an empty region."""
+        from ._contour import contour_lines
+
+        m = np.asarray(self.mask)
+        if not m.any():
+            return []
+        pad = lambda v: np.concatenate([[2 * v[0] - v[1]], v, [2 * v[-1] - v[-2]]])
+        field = np.pad(m.astype(np.float64), 1)  # a ring of outside cells: every line closes
+        return contour_lines(pad(np.asarray(self.x)), pad(np.asarray(self.y)), field, 0.5)
+
+    def to_csv(self, path) -> None:
+        """Write :attr:`boundary` as CSV rows ``curve,x,y`` (curve 0, 1, ...: one polyline each,
+        its first point repeated at its end), atomically. The mask itself:
+        ``np.savez(path, x=r.x, y=r.y, mask=r.mask)``."""
+        from ._io import atomic_path
+
+        rows = ["curve,x,y"] + [f"{k},{px!r},{py!r}" for k, line in enumerate(self.boundary)
+                                for px, py in np.asarray(line, float).tolist()]
+        with atomic_path(path) as tmp:
+            tmp.write_text("\n".join(rows) + "\n")
+
+
+def _scalar(fn: str, name: str, v) -> float:
+    if isinstance(v, (bool, np.bool_)) or np.ndim(v) != 0:
+        raise ValueError(f"{fn}: {name} must be one real number, got {v!r}")
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: {name} must be one real number, got {v!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{fn}: {name} must be finite, got {v}")
+    return v
+
+
+def _check(robot, x, y, alpha, mode, n, box):
+    """The checked inputs: (x, y, alpha, mode, n, box)."""
+    fn = "singularity_free_region"
+    check_robot(robot, fn)
+    if is_traced((robot, x, y, alpha, box)):
+        raise TypeError(f"{fn} runs on the host (a grid, a flood fill and NumPy masks) and cannot be traced by "
+                        "jax.jit, grad or vmap: call it with concrete values")
+    if np.shape(robot.base) != (3, 2):
+        raise ValueError(f"{fn} takes one robot, got a stack of designs (base {np.shape(robot.base)})")
+    x, y, alpha = (_scalar(fn, k, v) for k, v in (("x", x), ("y", y), ("alpha", alpha)))
+    if mode is None:
+        raise ValueError(f"{fn}: give one working mode (0..7 or a sign triple), got None")
+    mode = normalize_mode(mode, fn)
+    if isinstance(n, (bool, np.bool_)):
+        raise ValueError(f"{fn}: n must be an int >= {MIN_CELLS}, got {n!r}")
+    try:
+        n = operator.index(n)
+    except TypeError:
+        raise ValueError(f"{fn}: n must be an int >= {MIN_CELLS}, got {n!r}") from None
+    if n < MIN_CELLS:
+        raise ValueError(f"{fn}: n must be an int >= {MIN_CELLS}, got {n}")
+    box = default_box(robot) if box is None else box
+    try:
+        box = tuple(float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"{fn}: box must be (xlo, xhi, ylo, yhi), got {box!r}") from None
+    if len(box) != 4 or not np.all(np.isfinite(box)) or not (box[0] < box[1] and box[2] < box[3]):
+        raise ValueError(f"{fn}: box must be four finite numbers (xlo, xhi, ylo, yhi) with xlo < xhi and "
+                         f"ylo < yhi, got {box!r}")
+    if not (box[0] <= x <= box[1] and box[2] <= y <= box[3]):
+        raise ValueError(f"{fn}: the centre ({x:g}, {y:g}) lies outside the box {box}")
+    return x, y, alpha, mode, n, box
+
+
+def centred_axis(c: float, lo: float, hi: float, n: int) -> tuple[np.ndarray, int]:
+    """n cell centres of width (hi - lo) / n, shifted by less than half a cell so that ``c``
+    (in [lo, hi]) is one of them: (axis, index of c)."""
+    h = (hi - lo) / n
+    k = min(n - 1, max(0, int(np.floor((c - lo) / h))))
+    return c + h * (np.arange(n) - k), k
+
+
+def _fill_runs(reached, allowed):
+    """Spread ``reached`` along the last axis through runs of ``allowed`` cells: every run of
+    allowed cells that holds a reached cell becomes reached."""
+    rows, cols = allowed.shape
+    a = np.concatenate([allowed, np.zeros((rows, 1), bool)], 1).ravel()  # a gap ends each row
+    r = np.concatenate([reached & allowed, np.zeros((rows, 1), bool)], 1).ravel()
+    start = a & ~np.concatenate([[False], a[:-1]])
+    run = np.cumsum(start) * a  # 0 outside, else the run's number
+    hit = np.zeros(int(run.max()) + 1, bool)
+    hit[run[r]] = True
+    hit[0] = False
+    return hit[run].reshape(rows, cols + 1)[:, :-1]
+
+
+def flood_fill(allowed, seed) -> np.ndarray:
+    """(nx, ny) bool: the 4-connected component of ``allowed`` (nx, ny) holding the cell
+    ``seed`` (i, j) (all False if the seed is not allowed). Alternate fills along the rows and
+    the columns, each a vectorised pass over the runs, until nothing changes: as many passes
+    as the component's paths take turns, not cells."""
+    allowed = np.asarray(allowed, bool)
+    reached = np.zeros_like(allowed)
+    reached[seed] = allowed[seed]
+    count = -1
+    while reached.sum() != count:
+        count = reached.sum()
+        reached = _fill_runs(reached, allowed)
+        reached = _fill_runs(reached.T, allowed.T).T
+    return reached
+
+
+def _grow(m):
+    """Cells of m or with an 8-neighbour in m."""
+    p = np.pad(m, 1)
+    out = np.zeros_like(m)
+    for di in (0, 1, 2):
+        for dj in (0, 1, 2):
+            out |= p[di:di + m.shape[0], dj:dj + m.shape[1]]
+    return out
+
+
+def area_bounds(mask, cell_area: float):
+    """(estimate, low, high) of a region's area from its cells (see :class:`FreeRegion`)."""
+    inner = mask & ~_grow(~mask)  # an outside cell at the border counts as a neighbour: pad with True
+    inner[[0, -1], :] = False
+    inner[:, [0, -1]] = False
+    edge = _grow(mask) & ~mask
+    return tuple(float(c) * cell_area for c in (mask.sum(), inner.sum(), mask.sum() + edge.sum()))
+
+
+def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 241, box=None) -> FreeRegion:
+    """The singularity-free region of a working mode around a pose, at constant orientation.
+
+    The connected set of working points S that contains (x, y), at orientation ``alpha``, where
+    working mode ``mode`` is valid (every leg reaches and meets every constraint the robot
+    models: joint limits, the passive joints' limits, link interference, as :func:`jaxik.ik`
+    says) and det A has the sign it has at the centre: the points the platform can reach from
+    the centre in that mode without crossing a type-II singularity or leaving the valid set
+    through a type-I one (a leg stretched or folded) or a constraint. Sampled on a grid of
+    about ``n`` x ``n`` cells (:func:`jaxik.singularity_loci`'s fields) and filled from the
+    centre's cell.
+
+    Args:
+      robot: the mechanism (one design).
+      x, y: the centre, a working point inside ``box``.
+      alpha: the orientation (radians).
+      mode: the working mode, an int 0..7 or a sign triple.
+      n: cells per axis (at least :data:`MIN_CELLS`); the area's bounds shrink like 1/n.
+      box: (xlo, xhi, ylo, yhi) of the grid, default :func:`jaxik.default_box` (the robot's
+        whole reach). The grid has n cells of width (xhi - xlo) / n per axis, shifted by less
+        than half a cell so that (x, y) is a cell centre.
+
+    Returns:
+      A :class:`FreeRegion`: the mask (nx, ny) on the grid's axes, the area with bounds, the
+      boundary polylines, and a status; a centre that is not valid, or singular, gives an
+      empty region (area 0) with its status. Runs on the host: under ``jit``, ``grad`` or
+      ``vmap`` it raises TypeError.
+
+    >>> import jaxik
+    >>> r = jaxik.singularity_free_region(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1, 0, n=61)
+    >>> int(r.status), bool(r.area_low <= r.area <= r.area_high)
+    (0, True)
+    """
+    x, y, alpha, mode, n, box = _check(robot, x, y, alpha, mode, n, box)
+    xs, i0 = centred_axis(x, box[0], box[1], n)
+    ys, j0 = centred_axis(y, box[2], box[3], n)
+    xs[i0], ys[j0] = x, y  # exactly
+    det = singularity_loci(robot, alpha, mode, x=xs, y=ys).det_a
+    centre = det[i0, j0]
+    sign = 0.0 if not np.isfinite(centre) else float(np.sign(centre))
+    status = 0 if sign != 0 else (1 if not np.isfinite(centre) else 2)
+    allowed = np.isfinite(det) & (np.sign(det) == sign) if sign else np.zeros(det.shape, bool)
+    mask = flood_fill(allowed, (i0, j0))
+    cell = float(abs(xs[1] - xs[0]) * abs(ys[1] - ys[0]))
+    area, low, high = area_bounds(mask, cell)
+    failed = np.zeros(3, np.uint8)
+    if status == 1:  # which constraint the centre violates, for the reason
+        failed = np.asarray(ik(robot, x, y, alpha, mode, reasons=True).failed, np.uint8)
+    return FreeRegion(xs, ys, mask, np.asarray(area), np.asarray(low), np.asarray(high), np.asarray(sign),
+                      np.asarray(status), np.array([x, y, alpha]), np.asarray(mode), failed)
