@@ -7,7 +7,7 @@ import os
 import signal
 import sys
 
-from . import _calibrate, _design, _figures, _kinematics, _sweep
+from . import _cache, _calibrate, _design, _figures, _kinematics, _sweep
 from ._robot import setup_jax
 from ._usage import Parser, UsageError, VersionAction
 
@@ -31,6 +31,7 @@ def build_parser(batch=False):
     _design.add_parsers(sub)
     _sweep.add_exact_parsers(sub)
     _figures.add_parsers(sub)
+    _cache.add_parsers(sub)
     return p
 
 

@@ -3,6 +3,8 @@ the robot they name, robot files written back, and the JAX setup (float64 unless
 
 from __future__ import annotations
 
+import sys
+
 from ._numbers import finite
 from ._usage import UsageError
 
@@ -57,11 +59,18 @@ def robot_to_toml(robot, comments=()) -> str:
 
 
 def setup_jax(args):
-    """float64 unless --float32."""
+    """float64 unless --float32, and the persistent compilation cache (jaxik._cache: on unless
+    JAXIK_NO_CACHE; an unusable folder is one warning, then compiling as without it). The cache
+    commands themselves import no JAX."""
     # One XLA device: its fused loops already use every core. Two forced host devices made the
     # 10^8-pose sweeps 8-22% faster on 2 cores but the figures job 56 -> 73 s slower
     # (benchmarks/README.md). XLA_FLAGS from the user still apply.
+    if getattr(args, "command", None) == "cache":
+        return
     import jax
+
+    from .._cache import use_cache
 
     if not getattr(args, "float32", False):
         jax.config.update("jax_enable_x64", True)
+    use_cache(report=lambda text: print(f"jaxik: warning: {text}", file=sys.stderr))

@@ -1,0 +1,262 @@
+"""The persistent compilation cache: JAX's own (``jax_compilation_cache_dir``), kept in jaxik's
+folder of the user's cache directory, every entry checked before it is used.
+
+A compiled kernel is written once and read back by every later process, so a second run of a
+command compiles nothing. The command line always uses it (unless turned off); a Python program
+uses it after :func:`enable_cache`. Where it lives:
+
+- ``JAXIK_CACHE_DIR``, if set;
+- else ``$XDG_CACHE_HOME/jaxik`` (an absolute ``XDG_CACHE_HOME``), else ``~/.cache/jaxik``.
+
+``JAXIK_NO_CACHE=1`` (any value but empty or ``0``) turns it off: nothing is read or written.
+
+Each entry is stored with a SHA-256 digest of this machine's processor, the entry's key and its
+bytes, and checked when read: a truncated, garbled, renamed or other machine's entry is removed
+and the kernel compiled again, never loaded. A folder that cannot be created or written turns
+the cache off with one warning. jaxik marks the folders it creates (``CACHEDIR.TAG``, the cache
+directory tag that backup tools know); :func:`clear_cache` empties marked folders only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import tempfile
+import warnings
+from pathlib import Path
+from typing import NamedTuple
+
+#: The environment variable that moves the cache folder.
+ENV_DIR = "JAXIK_CACHE_DIR"
+#: The environment variable that turns the cache off (any value but empty or 0).
+ENV_OFF = "JAXIK_NO_CACHE"
+#: The marker of a folder jaxik created: the Cache Directory Tagging signature, then jaxik's line.
+MARKER = "CACHEDIR.TAG"
+MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
+               "# This folder is jaxik's compilation cache: compiled kernels, safe to delete\n"
+               "# ('jaxik cache clear'). See https://bford.info/cachedir/\n")
+#: Entry files: JAX's cache key, then this suffix (as JAX's own file cache names them).
+SUFFIX = "-cache"
+#: Compiles shorter than this are not written: 0, every kernel. The command line's kernels
+#: compile in 0.05-0.5 s each on 2 cores (below JAX's default of 1 s, so none was cached), and
+#: reading an entry back takes about 1 ms.
+MIN_COMPILE_SECS = 0.0
+_HEADER = b"jaxik-xla-1\n"
+_DIGEST = 32
+
+
+class CacheInfo(NamedTuple):
+    """What :func:`cache_info` reports about a cache folder."""
+
+    directory: Path
+    """The folder (from JAXIK_CACHE_DIR or the user's cache directory)."""
+    on: bool
+    """Whether the cache is used (False where JAXIK_NO_CACHE turns it off)."""
+    entries: int
+    """The number of compiled kernels stored."""
+    size: int
+    """Their size in bytes."""
+    marked: bool
+    """Whether the folder carries jaxik's marker (only then does :func:`clear_cache` empty it)."""
+
+
+def cache_dir(path=None) -> Path:
+    """The cache folder: ``path``, else JAXIK_CACHE_DIR, else ``$XDG_CACHE_HOME/jaxik`` or
+    ``~/.cache/jaxik`` (created only when used)."""
+    if path is None:
+        path = os.environ.get(ENV_DIR) or None
+    if path is not None:
+        return Path(path).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"  # a relative one is invalid (XDG)
+    return base / "jaxik"
+
+
+def cache_off() -> bool:
+    """Whether JAXIK_NO_CACHE turns the cache off."""
+    return os.environ.get(ENV_OFF, "").strip() not in ("", "0")
+
+
+def enable_cache(path=None) -> Path | None:
+    """Keep compiled kernels on disk, so that later processes load them instead of compiling.
+
+    JAX's persistent compilation cache, in jaxik's folder (``JAXIK_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/jaxik`` or ``~/.cache/jaxik``); every kernel is cached, and each entry is
+    checked before use (a damaged one is compiled again). The command line always uses it. It
+    applies to every JAX function of the process. ``JAXIK_NO_CACHE=1`` turns it off; a folder
+    that cannot be written turns it off with a warning.
+
+    Args:
+      path: the folder (default: as above); created if needed.
+
+    Returns:
+      The folder in use, or None where the cache is off.
+    """
+    return use_cache(path, report=lambda text: warnings.warn(text, RuntimeWarning, stacklevel=3))
+
+
+def use_cache(path=None, *, report) -> Path | None:
+    """:func:`enable_cache`, telling ``report(text)`` (at most once) why the cache is off or
+    stopped writing."""
+    if cache_off():
+        return None
+    folder = cache_dir(path)
+    try:
+        _prepare(folder)
+    except OSError as err:
+        report(f"compilation cache off: cannot use {folder}: {err.strerror or err}")
+        return None
+    try:
+        _install(folder, report)
+    except (ImportError, AttributeError, TypeError) as err:  # JAX's internals moved
+        report(f"compilation cache off: this JAX's cache is not one jaxik knows ({err})")
+        return None
+    return folder
+
+
+def _prepare(folder: Path) -> None:
+    """Create ``folder`` (marked as jaxik's when new or empty) and check it takes files."""
+    fresh = not folder.exists() or (folder.is_dir() and not any(folder.iterdir()))
+    folder.mkdir(parents=True, exist_ok=True)
+    if fresh:
+        _write_atomic(folder / MARKER, MARKER_TEXT.encode())
+    fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _install(folder: Path, report) -> None:
+    """Point JAX's persistent cache at ``folder``, through a file cache that checks entries."""
+    import jax
+    from jax._src import compilation_cache as cc
+    from jax._src.compilation_cache_interface import CacheInterface
+
+    class CheckedCache(CacheInterface):
+        """Entry files ``<key>-cache`` holding a digest of (machine, key, bytes) and the bytes;
+        written atomically, checked when read."""
+
+        def __init__(self, path):
+            self._path = Path(path)
+            self._machine = _machine()
+            self._writes = True
+
+        def _file(self, key):
+            return self._path / f"{key}{SUFFIX}"
+
+        def _digest(self, key, value):
+            return hashlib.sha256(self._machine + key.encode() + b"\0" + value).digest()
+
+        def get(self, key):
+            try:
+                blob = self._file(key).read_bytes()
+            except OSError:
+                return None
+            n = len(_HEADER)
+            value = blob[n + _DIGEST:]
+            if blob[:n] == _HEADER and blob[n:n + _DIGEST] == self._digest(key, value):
+                return value
+            try:  # damaged or foreign: removed, so that the kernel compiled now is written
+                self._file(key).unlink()
+            except OSError:
+                pass
+            return None
+
+        def put(self, key, value):
+            if not self._writes or self._file(key).exists():
+                return
+            try:
+                _write_atomic(self._file(key), _HEADER + self._digest(key, value) + value)
+            except OSError as err:
+                self._writes = False
+                report(f"compilation cache: stopped writing to {self._path}: {err.strerror or err}")
+
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECS)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    cache = CheckedCache(folder)
+    cc.reset_cache()
+    with cc._cache_initialized_mutex:
+        cc._cache = cache
+        cc._cache_initialized = True
+
+
+def _machine() -> bytes:
+    """This machine's processor (architecture, model and feature flags): compiled code is
+    specific to it."""
+    text = platform.machine() + platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    text += line
+                elif not line.strip():
+                    break  # the first processor is enough
+    except OSError:
+        pass
+    return hashlib.sha256(text.encode()).digest()
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _entries(folder: Path):
+    try:
+        return [p for p in folder.iterdir() if p.name.endswith(SUFFIX) and p.is_file()]
+    except OSError:
+        return []
+
+
+def is_marked(folder: Path) -> bool:
+    """Whether ``folder`` carries jaxik's marker."""
+    try:
+        return "jaxik" in (folder / MARKER).read_text(errors="replace")
+    except OSError:
+        return False
+
+
+def cache_info(path=None) -> CacheInfo:
+    """The cache folder, whether it is on, its entries and their size in bytes."""
+    folder = cache_dir(path)
+    entries = _entries(folder)
+    size = 0
+    for p in entries:
+        try:
+            size += p.stat().st_size
+        except OSError:
+            pass
+    return CacheInfo(folder, not cache_off(), len(entries), size, is_marked(folder))
+
+
+def clear_cache(path=None) -> tuple[int, int]:
+    """Remove the entries of a folder jaxik marked (the folder and its marker stay).
+
+    Returns:
+      (entries removed, their bytes). ValueError where the folder is not jaxik's.
+    """
+    folder = cache_dir(path)
+    if not folder.is_dir():
+        return 0, 0
+    if not is_marked(folder):
+        raise ValueError(f"{folder} has no jaxik {MARKER}: not a folder jaxik created, nothing removed")
+    count = size = 0
+    for p in _entries(folder) + [p for p in folder.iterdir() if p.name.startswith(".tmp-")]:
+        try:
+            n = p.stat().st_size
+            p.unlink()
+        except OSError:
+            continue
+        if p.name.endswith(SUFFIX):
+            count, size = count + 1, size + n
+    return count, size
