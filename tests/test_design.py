@@ -125,9 +125,10 @@ def test_optimize_validation():
 def test_docstring_examples():
     import doctest
 
-    import jaxik.design
-    result = doctest.testmod(jaxik.design, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0
+    from jaxik.design import _families, _measures, _optimize
+    for module in (_families, _measures, _optimize):
+        result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert result.attempted > 0 and result.failed == 0, module.__name__
 
 
 @pytest.mark.slow
@@ -163,7 +164,8 @@ def test_inverse_condition_matches_numpy_frobenius_condition(rng):
     and NumPy, random robots, poses and modes."""
     from helpers import random_geometry
 
-    from jaxik.design import _leg_quantities, inverse_condition
+    from jaxik._legs import leg_terms
+    from jaxik.design import inverse_condition
 
     checked = 0
     while checked < 12:
@@ -174,8 +176,9 @@ def test_inverse_condition_matches_numpy_frobenius_condition(rng):
         if not bool(sol.valid[m]):
             continue
         length = float(jaxik.characteristic_length(robot))
-        legs, _ = _leg_quantities(robot.astype(jnp.float64), jnp.float64(pose[0]), jnp.float64(pose[1]),
-                                  jnp.float64(pose[2]))
+        a = jnp.float64(pose[2])
+        legs = leg_terms(robot.astype(jnp.float64), jnp.float64(pose[0])[None], jnp.float64(pose[1])[None],
+                         jnp.sin(a)[None], jnp.cos(a)[None])
         got = float(inverse_condition(legs, jaxik.MODES[m] > 0, length))
         want = 1 / _kappa_frobenius_numpy(robot, np.asarray(sol.q[m]), pose, length)
         assert abs(got - want) <= 1e-10 * max(want, 1e-3), (got, want)

@@ -89,28 +89,26 @@ def test_optimize_keeps_each_starts_finite_best_where_the_objective_is_infinite_
 def test_optimize_refuses_more_starts_than_fit_in_memory(monkeypatch):
     """The compiled run's buffers (all starts) are counted and compared with the free memory."""
     monkeypatch.setattr(jaxik._memory, "device_available", lambda: 100_000)
-    with pytest.raises(ValueError, match=r"optimize: starts=8192 \(about .* per start\) needs about .* kB of "
+    with pytest.raises(ValueError, match=r"optimize: starts=8192 \(about .* per start\) needs about .* of "
                                          r"memory, more than the 100 kB available; use fewer starts"):
         design.optimize(_cheap, _family2, ((0.5, 0.5), (2.0, 1.5)), starts=8192, steps=1)
     res = design.optimize(_cheap, _family2, ((0.5, 0.5), (2.0, 1.5)), starts=2, steps=1)   # a small run fits
     assert res.thetas.shape == (2, 2)
 
 
-CONSTRAINTS = {"joint_limits": [[-2.0, 2.0]] * 3, "elbow_limits": [[0.1, 3.0]] * 3,
-               "platform_joint_limits": [[-3.0, 3.0]] * 3, "link_width": [[0.01, 0.01]] * 3}
-
-
-@pytest.mark.parametrize("field", sorted(CONSTRAINTS))
-def test_grid_measures_refuse_a_constraint_they_ignore(field):
-    robot = M.paper().replace(**{field: CONSTRAINTS[field]})
+def test_grid_measures_refuse_interference_which_they_do_not_model():
+    robot = M.paper().replace(link_width=[[0.01, 0.01]] * 3)
     poses = jnp.array([[0.5, 0.3, 0.1]])
     calls = {"smooth_area": lambda: design.smooth_area(robot, 0.0, box=BOX, n=4),
              "conditioning_index": lambda: design.conditioning_index(robot, 0.0, box=BOX, n=4),
-             "task_feasibility": lambda: design.task_feasibility(robot, poses)}
+             "dexterous_area": lambda: design.dexterous_area(robot, alpha_range=(0.0, 0.1), box=BOX, n=4),
+             "maximal_area": lambda: design.maximal_area(robot, alpha_range=(0.0, 0.1), box=BOX, n=4),
+             "task_feasibility": lambda: design.task_feasibility(robot, poses),
+             "worst_conditioning": lambda: design.worst_conditioning(robot, poses)}
     for fn, call in calls.items():
-        with pytest.raises(ValueError, match=rf"{fn}: the robot has {field}, which this measure ignores.*jaxik.sweep"):
+        with pytest.raises(ValueError, match=rf"{fn}: the robot has link_width, which this measure ignores.*sweep"):
             call()
-    # Offsets do not change the reach or the conditioning: accepted.
+    # Offsets alone do not change the reach or the conditioning: accepted, same value.
     offset = M.paper().replace(joint_offsets=[0.1, -0.2, 0.3])
     assert float(design.task_feasibility(offset, poses)) == float(design.task_feasibility(M.paper(), poses))
 
