@@ -86,6 +86,12 @@ _EXPORTS = {
     "enable_x64": ("_config", "enable_x64"),
     "FreeRegion": ("_free_region", "FreeRegion"),
     "singularity_free_region": ("_free_region", "singularity_free_region"),
+    "FreeRadius": ("_free_radius", "FreeRadius"),
+    "RADIUS_LIMITS": ("_free_radius", "RADIUS_LIMITS"),
+    "singularity_free_radius": ("_free_radius", "singularity_free_radius"),
+    "Type2Distance": ("_type2", "Type2Distance"),
+    "det_measure": ("_type2", "det_measure"),
+    "type2_distance": ("_type2", "type2_distance"),
 }
 #: Submodules loaded on first use as attributes (``jaxik.design.optimize``).
 _SUBMODULES = ("design", "plot")
@@ -125,6 +131,12 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._criteria import CRITERIA as CRITERIA
     from ._free_region import FreeRegion as FreeRegion
     from ._free_region import singularity_free_region as singularity_free_region
+    from ._free_radius import RADIUS_LIMITS as RADIUS_LIMITS
+    from ._free_radius import FreeRadius as FreeRadius
+    from ._free_radius import singularity_free_radius as singularity_free_radius
+    from ._type2 import Type2Distance as Type2Distance
+    from ._type2 import det_measure as det_measure
+    from ._type2 import type2_distance as type2_distance
     from ._fk import FKSolution as FKSolution
     from ._fk import TrackResult as TrackResult
     from ._fk import fk as fk

@@ -1,0 +1,392 @@
+"""The singularity-free radius: the largest disc around a working point, at a constant
+orientation (or for every orientation of a range), inside which one working mode reaches every
+point, det A keeps its sign and every constraint the robot models holds.
+
+At a constant orientation alpha leg i's configuration in mode sigma depends only on
+d_i = S - c_i, c_i = B_i - R(alpha) p_i, and each boundary is a curve in the (x, y) plane:
+
+- reach (type I): the circles |d_i| = |l1 - l2| and |d_i| = l1 + l2;
+- elbow limit e: the elbow angle sigma arccos((|d|^2 - l1^2 - l2^2) / (2 l1 l2)) depends only on
+  |d_i|, so the circle |d_i| = sqrt(l1^2 + l2^2 + 2 l1 l2 cos e), present where sign(e) = sigma;
+- actuated joint limit e (reading + offset): the crank is fixed, so the vertex lies on the circle
+  of radius l2 about the elbow: |d_i - l1 u(e)| = l2 (u(t) = (cos t, sin t)), only the half
+  where sigma cross(u(e), d_i - l1 u(e)) >= 0 belongs to the mode;
+- platform joint limit e: the coupler's direction is fixed in the world, theta = angle(-R p_i) - e
+  (angle(R e_x) = alpha where p_i = 0), so |d_i - l2 u(theta)| = l1, the half where
+  sigma cross(d_i - l2 u(theta), u(theta)) >= 0;
+- type II: the curve det A = 0 (:func:`jaxik.type2_distance`'s search);
+- interference: found along rays (see :func:`singularity_free_radius`).
+
+The distance to a circle is exact in closed form; to a half circle it is the distance to the
+circle where the point projects inside the half, else to the nearer end.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int8
+
+from ._display import result_repr
+from ._failure import Failure
+from ._interference import constraint_failures
+from ._legs import branch_angles, leg_terms, within_limits
+from ._manipulator import MODES, Manipulator
+from ._numerics import eps, safe_atan2, safe_sqrt, wrap_angle
+from ._type2 import RAYS, SAMPLES, measure_at, nearest_type2
+from ._validation import as_real, check_robot, normalize_mode, prepare_pose
+
+#: Names of the codes of :attr:`FreeRadius.limit`: code k is ``RADIUS_LIMITS[k]`` (-1: NaN input).
+RADIUS_LIMITS = ("reach", "type II", "joint limit", "elbow limit", "platform joint limit", "interference")
+REACH, TYPE_II, JOINT, ELBOW, PLATFORM, INTERFERENCE = range(6)
+#: Orientation samples and golden-section steps of the orientation-range variant.
+ORIENTATIONS, GOLDEN = 33, 24
+
+
+class FreeRadius(NamedTuple):
+    """Result of :func:`singularity_free_radius`.
+
+    radius: (*batch,) radius of the largest constraint-free, singularity-free disc, length
+            units; 0 where the centre itself fails, NaN for NaN input.
+    limit:  (*batch,) int8 code of the constraint that bounds it (``RADIUS_LIMITS[code]``:
+            0 reach / type I, 1 type II, 2 joint limit, 3 elbow limit, 4 platform joint
+            limit, 5 interference); where the radius is 0 the one that fails at the centre;
+            -1 for NaN input.
+    point:  (*batch, 2) the nearest boundary point (the centre where the radius is 0).
+    leg:    (*batch,) int8 leg (0..2) of the bounding constraint, -1 for type II (and NaN input).
+    alpha:  (*batch,) the orientation at which the bound is attained (alpha itself for a single
+            orientation; for a range, the orientation of the range that limits).
+    """
+
+    radius: Float[Array, "*batch"]
+    limit: Int8[Array, "*batch"]
+    point: Float[Array, "*batch 2"]
+    leg: Int8[Array, "*batch"]
+    alpha: Float[Array, "*batch"]
+
+    __repr__ = result_repr
+
+
+# -- closed-form distances (one pose; legs along a trailing axis of 3)
+
+
+def _unit(t):
+    return jnp.cos(t), jnp.sin(t)
+
+
+def _circle(cx, cy, rho, px, py):
+    """Distance from p to the circle (centre c, radius rho) and the nearest point on it."""
+    wx, wy = px - cx, py - cy
+    n = safe_sqrt(wx * wx + wy * wy)
+    inv = 1 / jnp.where(n > 0, n, 1.0)
+    ux, uy = jnp.where(n > 0, wx * inv, 1.0), jnp.where(n > 0, wy * inv, 0.0)
+    return jnp.abs(n - rho), (cx + rho * ux, cy + rho * uy)
+
+
+def _half_circle(cx, cy, rho, ex, ey, side, px, py):
+    """Distance from p to the half circle {c + rho v : |v| = 1, side cross(e, v) >= 0} with ends
+    c +- rho e (e a unit vector), and the nearest point."""
+    wx, wy = px - cx, py - cy
+    inside = side * (ex * wy - ey * wx) >= 0
+    d, (qx, qy) = _circle(cx, cy, rho, px, py)
+    ends = [(cx + k * rho * ex, cy + k * rho * ey) for k in (1.0, -1.0)]
+    de = [safe_sqrt((px - a) ** 2 + (py - b) ** 2) for a, b in ends]
+    near = de[0] <= de[1]
+    d_end = jnp.where(near, de[0], de[1])
+    end = (jnp.where(near, ends[0][0], ends[1][0]), jnp.where(near, ends[0][1], ends[1][1]))
+    return jnp.where(inside, d, d_end), (jnp.where(inside, qx, end[0]), jnp.where(inside, qy, end[1]))
+
+
+def _limits(lim, offset=None):
+    """(lo, hi) per leg of an interval field (with offsets added) and whether it bounds at all."""
+    lo, hi = lim[:, 0], lim[:, 1]
+    if offset is not None:
+        lo, hi = lo + offset, hi + offset
+    return (lo, hi), (hi - lo) < 2 * jnp.pi
+
+
+def closed_form_distances(robot: Manipulator, x, y, alpha, sigma):
+    """Candidate boundaries of one pose (x, y, alpha scalars) in the mode of signs sigma (3,):
+    (distance (n,), kind (n,) int, leg (n,) int, point (n, 2)) for every circle and half circle
+    of the module docstring. Distances are unsigned; differentiable."""
+    dt = x.dtype
+    f = lambda v: jnp.asarray(v, dt)
+    base, l1, l2, p = f(robot.base), f(robot.crank), f(robot.coupler), f(robot.platform)
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    rpx, rpy = c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]
+    cx, cy = base[:, 0] - rpx, base[:, 1] - rpy                     # c_i: d_i = S - c_i
+    legs = jnp.arange(3)
+    out = []
+
+    def add(d, q, kind, active=None):
+        d = d if active is None else jnp.where(active, d, jnp.inf)
+        out.append((d, jnp.full(d.shape, kind), legs if d.shape == (3,) else jnp.tile(legs, d.shape[0] // 3),
+                    jnp.stack(q, -1)))
+
+    for rho in (jnp.abs(l1 - l2), l1 + l2):
+        add(*_circle(cx, cy, rho, x, y), REACH)
+    if robot.elbow_limits is not None:
+        (lo, hi), bounded = _limits(f(robot.elbow_limits))
+        for e in (lo, hi):
+            e = wrap_angle(e)
+            active = bounded & (sigma * e > 0) & (sigma * e < jnp.pi)
+            rho = safe_sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * jnp.cos(e))
+            add(*_circle(cx, cy, rho, x, y), ELBOW, active)
+    if robot.joint_limits is not None:
+        off = None if robot.joint_offsets is None else f(robot.joint_offsets)
+        (lo, hi), bounded = _limits(f(robot.joint_limits), off)
+        for e in (lo, hi):
+            ex, ey = _unit(e)
+            add(*_half_circle(cx + l1 * ex, cy + l1 * ey, l2, ex, ey, sigma, x, y), JOINT, bounded)
+    if robot.platform_joint_limits is not None:
+        (lo, hi), bounded = _limits(f(robot.platform_joint_limits))
+        zero = (p[:, 0] == 0) & (p[:, 1] == 0)
+        omega = jnp.where(zero, alpha, safe_atan2(-rpy, -rpx))
+        for e in (lo, hi):
+            ex, ey = _unit(omega - e)
+            add(*_half_circle(cx + l2 * ex, cy + l2 * ey, l1, ex, ey, -sigma, x, y), PLATFORM, bounded)
+    d, kind, leg, q = (jnp.concatenate(v) for v in zip(*out, strict=True))
+    return d, kind, leg, q
+
+
+# -- the centre's own validity
+
+
+def centre_failure(robot: Manipulator, x, y, alpha, plus):
+    """(ok, kind, leg) of one pose: the mode is valid there (reach, every limit, no interference,
+    not singular), else the first failing kind in ``RADIUS_LIMITS`` order and its leg."""
+    dt = x.dtype
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    legs = leg_terms(robot, x[None], y[None], s[None], c[None])
+    q_p, q_m = branch_angles(legs.dx, legs.dy, legs.K, legs.h)
+    q = jnp.where(plus, q_p, q_m)
+    reach = legs.reach
+    limits = within_limits(robot, q)
+    bits = constraint_failures(robot, q, x, y, alpha) if _has_passive(robot) else jnp.zeros(3, jnp.uint8)
+    meas = measure_at(robot, x, y, s, c, plus)
+    fails = [~reach, jnp.zeros(3, bool).at[0].set(meas <= 16 * eps(dt)), ~limits,
+             (bits & int(Failure.ELBOW_LIMIT)) != 0, (bits & int(Failure.PLATFORM_JOINT_LIMIT)) != 0,
+             (bits & int(Failure.INTERFERENCE)) != 0]
+    fails[2:] = [v & jnp.all(reach) for v in fails[2:]]
+    fails[1] = fails[1] & jnp.all(reach)
+    table = jnp.stack(fails)                                                 # (6, 3)
+    anyk = jnp.any(table, axis=1)
+    kind = jnp.argmax(anyk)
+    leg = jnp.argmax(table[kind])
+    leg = jnp.where(kind == TYPE_II, -1, leg)
+    return ~jnp.any(anyk), kind, leg
+
+
+def _has_passive(robot):
+    return any(getattr(robot, n) is not None for n in ("elbow_limits", "platform_joint_limits", "link_width"))
+
+
+# -- interference along rays (boolean: no closed form)
+
+
+def _interferes(robot, xs, ys, alpha, plus):
+    """Interference of the mode at points xs, ys (same shape) at orientation alpha."""
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    legs = leg_terms(robot, xs[..., None], ys[..., None], s, c)
+    q_p, q_m = branch_angles(legs.dx, legs.dy, legs.K, legs.h)
+    q = jnp.where(plus, q_p, q_m)
+    bits = constraint_failures(robot, q, xs, ys, jnp.broadcast_to(alpha, xs.shape))
+    return jnp.any((bits & int(Failure.INTERFERENCE)) != 0, -1)
+
+
+def interference_distance(robot, x, y, alpha, plus, radius, rays, samples, bisections=30):
+    """Least distance along ``rays`` rays from (x, y) to a configuration where links touch, within
+    ``radius`` (inf if none): sampled, then bisected. An upper bound on the true distance, within
+    about radius (pi / rays)^2 / 2 of it for a smooth boundary; no gradient."""
+    sg = jax.lax.stop_gradient
+    rob, x0, y0, a0, R = (sg(v) for v in (robot, x, y, alpha, radius))
+    dt = x0.dtype
+    phi = (jnp.arange(rays, dtype=dt) + 0.25) * (2 * jnp.pi / rays)
+    ux, uy = jnp.cos(phi), jnp.sin(phi)
+    t = R * jnp.arange(1, samples + 1, dtype=dt) / samples
+    hit = _interferes(rob, x0 + t * ux[:, None], y0 + t * uy[:, None], a0, plus)  # (K, M)
+    found = jnp.any(hit, 1)
+    first = jnp.argmax(hit, 1)
+    hi = t[first]
+    lo = jnp.where(first > 0, hi - R / samples, jnp.zeros_like(hi))
+
+    def bisect(_, b):
+        lo, hi = b
+        mid = 0.5 * (lo + hi)
+        h = _interferes(rob, x0 + mid * ux, y0 + mid * uy, a0, plus)
+        return jnp.where(h, lo, mid), jnp.where(h, mid, hi)
+
+    _, hi = jax.lax.fori_loop(0, bisections, bisect, (lo, hi))
+    hi = jnp.where(found, hi, jnp.inf)
+    k = jnp.argmin(hi)
+    return hi[k], jnp.stack([x0 + hi[k] * ux[k], y0 + hi[k] * uy[k]])
+
+
+# -- one pose
+
+
+def radius_one(robot: Manipulator, x, y, alpha, mode: int, rays=RAYS, samples=SAMPLES):
+    """(radius, limit, point (2,), leg) of one pose (scalars) in mode ``mode`` (see
+    :class:`FreeRadius`); differentiable except where interference bounds it."""
+    dt = x.dtype
+    sigma = jnp.asarray(MODES[mode], dt)
+    plus = MODES[mode] > 0
+    ok, bad_kind, bad_leg = centre_failure(robot, x, y, alpha, plus)
+    d, kind, leg, pts = closed_form_distances(robot, x, y, alpha, sigma)
+    k = jnp.argmin(d)
+    r, lim, lg, pt = d[k], kind[k], leg[k], pts[k]
+    r_safe = jnp.where(ok & (r > 0) & jnp.isfinite(r), r, jnp.ones_like(r))
+    if robot.link_width is not None:
+        ri, pi_ = interference_distance(robot, x, y, alpha, plus, r_safe, rays, samples)
+        closer = ri < r
+        r, lim, lg, pt = (jnp.where(closer, ri, r), jnp.where(closer, INTERFERENCE, lim),
+                          jnp.where(closer, -1, lg), jnp.where(closer, pi_, pt))
+        # the interfering pair's first leg: recomputed at the point
+        r_safe = jnp.where(ok & (r > 0) & jnp.isfinite(r), r, jnp.ones_like(r))
+    rt, pt2 = nearest_type2(robot, x, y, alpha, plus, r_safe, rays=rays, samples=samples)
+    closer = rt < r
+    r, lim, lg, pt = (jnp.where(closer, rt, r), jnp.where(closer, TYPE_II, lim),
+                      jnp.where(closer, -1, lg), jnp.where(closer, pt2, pt))
+    if robot.link_width is not None:
+        lg = jnp.where(lim == INTERFERENCE, _interfering_leg(robot, pt, alpha, plus), lg)
+    centre = jnp.stack([x, y])
+    r = jnp.where(ok, r, jnp.zeros_like(r))
+    return (r, jnp.where(ok, lim, bad_kind).astype(jnp.int8), jnp.where(ok, pt, centre),
+            jnp.where(ok, lg, bad_leg).astype(jnp.int8))
+
+
+def _interfering_leg(robot, pt, alpha, plus):
+    """The first leg that interferes just beyond the boundary point ``pt`` (0 if none shows)."""
+    s, c = jnp.sin(alpha), jnp.cos(alpha)
+    p = jax.lax.stop_gradient(pt)
+    legs = leg_terms(robot, p[0][None], p[1][None], s[None], c[None])
+    q_p, q_m = branch_angles(legs.dx, legs.dy, legs.K, legs.h)
+    bits = constraint_failures(robot, jnp.where(plus, q_p, q_m), p[0], p[1], alpha)
+    return jnp.argmax((bits & int(Failure.INTERFERENCE)) != 0)
+
+
+def range_one(robot, x, y, a0, a1, mode, rays, samples, n_alpha, golden):
+    """The orientation-range variant for one pose: the least radius over alpha in [a0, a1]:
+    ``n_alpha`` samples, then golden-section search between the best sample's neighbours."""
+    dt = x.dtype
+    ts = jnp.linspace(0.0, 1.0, n_alpha, dtype=dt)
+    al = a0 + (a1 - a0) * ts
+    one = lambda a: radius_one(robot, x, y, a, mode, rays, samples)
+    r = jax.vmap(one)(al)[0]
+    k = jnp.argmin(r)
+    lo, hi = al[jnp.maximum(k - 1, 0)], al[jnp.minimum(k + 1, n_alpha - 1)]
+    lo, hi = jax.lax.stop_gradient(lo), jax.lax.stop_gradient(hi)
+    g = (np.sqrt(5.0) - 1) / 2
+    rad = lambda a: one(a)[0]
+
+    def step(_, st):
+        lo, hi, c, fc, d, fd = st
+        left = fc <= fd
+        nlo, nhi = jnp.where(left, lo, c), jnp.where(left, d, hi)
+        nc = jnp.where(left, nhi - g * (nhi - nlo), d)
+        nd = jnp.where(left, c, nlo + g * (nhi - nlo))
+        new = jnp.where(left, nc, nd)
+        fnew = rad(new)
+        return (nlo, nhi, nc, jnp.where(left, fnew, fd), nd, jnp.where(left, fc, fnew))
+
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    sg = jax.lax.stop_gradient
+    st = jax.lax.fori_loop(0, golden, step, (lo, hi, c, sg(rad(c)), d, sg(rad(d))))
+    a_best = jnp.where(st[3] <= st[5], st[2], st[4])
+    a_best = jnp.where(rad(a_best) < r[k], a_best, al[k])
+    res = one(jax.lax.stop_gradient(a_best))
+    return res + (jax.lax.stop_gradient(a_best),)
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "rays", "samples", "n_alpha", "golden"))
+def _free_radius(robot, x, y, a0, a1, mode, rays, samples, n_alpha, golden):
+    shape = x.shape
+    flat = [v.reshape(-1) for v in (x, y, a0)]
+    if a1 is None:
+        fn = lambda x, y, a: radius_one(robot, x, y, a, mode, rays, samples) + (a,)
+        out = jax.vmap(fn)(*flat)
+    else:
+        fn = lambda x, y, a, b: range_one(robot, x, y, a, b, mode, rays, samples, n_alpha, golden)
+        out = jax.vmap(fn)(*flat, a1.reshape(-1))
+    r, lim, pt, leg, al = out
+    nan = jnp.isnan(flat[0]) | jnp.isnan(flat[1]) | jnp.isnan(flat[2])
+    if a1 is not None:
+        nan = nan | jnp.isnan(a1.reshape(-1))
+    r = jnp.where(nan, jnp.nan, r)
+    pt = jnp.where(nan[:, None], jnp.nan, pt)
+    lim, leg = (jnp.where(nan, jnp.int8(-1), v) for v in (lim, leg))
+    return FreeRadius(r.reshape(shape), lim.reshape(shape), pt.reshape(shape + (2,)), leg.reshape(shape),
+                      al.reshape(shape))
+
+
+def singularity_free_radius(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha, mode, *,
+                            rays: int = RAYS, samples: int = SAMPLES, orientations: int = ORIENTATIONS,
+                            golden: int = GOLDEN) -> FreeRadius:
+    """Radius of the largest disc centred at (x, y) in which working mode ``mode`` reaches every
+    point at orientation alpha, det A keeps the sign it has at the centre (no type II), no leg
+    is stretched or folded (no type I), and every constraint the robot models holds (joint,
+    elbow and platform joint limits, interference).
+
+    Reach and joint-limit boundaries are circles and half circles, measured exactly in closed
+    form (module docstring); the type-II locus is searched as :func:`type2_distance` does
+    (rays, bisection, Newton on the minimum-distance conditions) inside the disc the other
+    constraints leave; interference (robots with ``link_width``) is found along the same rays
+    by bisection, an upper bound within about r (pi / rays)^2 / 2 of the true distance, without
+    gradient. Differentiable in the pose and the geometry elsewhere (exact first derivative
+    where the bounding constraint does not switch). float64: ~1e-12 relative; float32: ~1e-5
+    relative for circle-bounded radii, ~1e-4 for type II.
+
+    ``alpha=(a0, a1)``, a pair: the largest disc free for every orientation in [a0, a1], the
+    least radius over the range: ``orientations`` evenly spaced samples, then a golden-section
+    search of ``golden`` steps between the best sample's neighbours (exact to the bracket's
+    ~1e-5 of the spacing where the radius is unimodal there; otherwise the least sample, an
+    upper bound). The centre must be valid at every orientation sampled.
+
+    Args:
+      robot: the mechanism.
+      x, y: the centre, broadcast like numpy with alpha.
+      alpha: the orientation (array), or a pair (a0, a1) of orientations (scalars or arrays).
+      mode: the working mode, an int 0..7 or a sign triple.
+      rays, samples: the ray scan for type II and interference (rays, samples per ray).
+      orientations, golden: the orientation-range variant's samples and search steps.
+
+    Returns:
+      :class:`FreeRadius`: radius (*batch,), limit (*batch,) int8, point (*batch, 2),
+      leg (*batch,) int8, alpha (*batch,).
+
+    >>> import jaxik
+    >>> fr = jaxik.singularity_free_radius(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1, 0)
+    >>> jaxik.RADIUS_LIMITS[int(fr.limit)], bool(fr.radius > 0)
+    ('type II', True)
+    """
+    fn = "singularity_free_radius"
+    check_robot(robot, fn)
+    if mode is None:
+        raise ValueError(f"{fn}: mode must be an int 0..7 or a sign triple, got None")
+    mode = normalize_mode(mode, fn)
+    for name, v in (("rays", rays), ("samples", samples), ("orientations", orientations), ("golden", golden)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < (3 if name == "orientations" else 1):
+            raise ValueError(f"{fn}: {name} must be an int >= {3 if name == 'orientations' else 1}, got {v!r}")
+    a1 = None
+    if isinstance(alpha, tuple):
+        if len(alpha) != 2:
+            raise ValueError(f"{fn}: an orientation range must be a pair (a0, a1), got {len(alpha)} values")
+        alpha, a1 = alpha
+        a1 = as_real(a1, fn, "alpha[1]")
+    x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
+    if a1 is not None:
+        a1 = jnp.asarray(a1, x.dtype)
+        try:
+            shape = np.broadcast_shapes(x.shape, y.shape, alpha.shape, a1.shape)
+        except ValueError:
+            raise ValueError(f"{fn}: the orientation range's shape {a1.shape} does not broadcast "
+                             "with the pose") from None
+        a1 = jnp.broadcast_to(a1, shape)
+    x, y, alpha = jnp.broadcast_arrays(x, y, alpha) if a1 is None else (
+        jnp.broadcast_to(v, a1.shape) for v in (x, y, alpha))
+    return _free_radius(robot.astype(x.dtype), x, y, alpha, a1, mode, int(rays), int(samples),
+                        int(orientations), int(golden))
