@@ -84,6 +84,7 @@ _EXPORTS = {
     "passive_joint_angles": ("_interference", "passive_joint_angles"),
     "deg": ("_units", "deg"),
     "enable_x64": ("_config", "enable_x64"),
+    "enable_cache": ("_cache", "enable_cache"),
     "FreeRegion": ("_free_region", "FreeRegion"),
     "singularity_free_region": ("_free_region", "singularity_free_region"),
     "FreeRadius": ("_free_radius", "FreeRadius"),
@@ -124,6 +125,7 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS  # noqa: F401 (public: in __all__ via _EXPORTS)
     from ._calibration import Calibration as Calibration
     from ._calibration import calibrate as calibrate
+    from ._cache import enable_cache as enable_cache
     from ._calibration import calibration_problems as calibration_problems
     from ._config import enable_x64 as enable_x64
     from ._constraints import Failure as Failure

@@ -42,6 +42,8 @@ def add_batch_args(p, columns):
                    "nothing there unless complete) instead of standard output (default: standard output)")
     g.add_argument("--valid-only", action="store_true", help="write only the rows whose valid is true "
                    "(default: every row, with the reason where invalid)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar for --input (default: shown on a "
+                   "terminal's standard error, never when it is piped or a file)")
 
 
 def batch_args(args, command):
@@ -89,15 +91,17 @@ def inputs(args, command):
     return iter([np.array([[getattr(args, n) for n in INPUT_COLUMNS[command]]], float)])
 
 
-def run_rows(args, command, robot, chunks, rows, preamble=()):
+def run_rows(args, command, robot, chunks, rows, preamble=(), step=None):
     """Stream ``chunks`` (an iterator of chunks, see :func:`input_chunks`) through
     ``rows(robot, data, start, args)`` (-> dict column -> values) and write every row, to --out
-    (atomically: nothing there unless every row is written) or standard output."""
+    (atomically: nothing there unless every row is written) or standard output. ``step``: rows
+    per call of ``rows`` (default: a chunk), so that the progress bar moves within a chunk."""
     import contextlib
 
     import numpy as np
 
     from .._io import atomic_path
+    from .._progress import Progress
 
     fmt = output_format(args)
     f32 = bool(args.float32)
@@ -105,6 +109,8 @@ def run_rows(args, command, robot, chunks, rows, preamble=()):
     first = next(chunks)                            # header checked (None) or the single chunk
     chunks = chunks if first is None else iter([first])
     with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(Progress(desc=command, unit=" rows",
+                                           enabled=args.input is not None and not getattr(args, "quiet", False)))
         if args.out:
             tmp = stack.enter_context(atomic_path(Path(args.out)))
         if fmt == "npz":
@@ -115,12 +121,15 @@ def run_rows(args, command, robot, chunks, rows, preamble=()):
         start = 0
         for data in chunks:
             data = np.asarray(data, dtype)
-            try:
-                cols = rows(robot, data, start, args)
-            except ValueError as err:  # refused by the library (checked up front where knowable)
-                raise UsageError(str(err)) from None
-            writer.write(_kept_rows(cols, command, args))
-            start += len(data)
+            for k in range(0, max(len(data), 1), step or max(len(data), 1)):
+                part = data[k:k + step] if step else data
+                try:
+                    cols = rows(robot, part, start, args)
+                except ValueError as err:  # refused by the library (checked up front where knowable)
+                    raise UsageError(str(err)) from None
+                writer.write(_kept_rows(cols, command, args))
+                start += len(part)
+                bar.update(len(part))
         writer.close()
     if args.out:
         print(f"{command}: {start} input{'' if start == 1 else 's'}; wrote {args.out}", file=sys.stderr)

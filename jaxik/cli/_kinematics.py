@@ -144,7 +144,8 @@ def cmd_position(args):
     except ValueError as err:
         raise UsageError(str(err)) from None
     if is_batch(args):
-        return run_rows(args, "position", robot, inputs(args, "position"), position_rows)
+        # 1024 points a call (whole blocks of ik_position's one kernel): the bar moves every few seconds
+        return run_rows(args, "position", robot, inputs(args, "position"), position_rows, step=1024)
     try:
         pos = jaxik.ik_position(robot, args.x, args.y, **position_kwargs(args))
     except ValueError as err:

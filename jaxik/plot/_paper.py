@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_path, check_writable_dir
+from .._progress import Progress
 from .._workspace import Workspace
 from ._joints import joint_maps, joint_scatter, joint_surfaces, solution_count
 from ._mechanism import mechanism_modes
@@ -84,15 +85,17 @@ def write_all(robot, folder, *, resolution=121, progress=False):
       robot: the mechanism.
       folder: the output folder (created if needed).
       resolution: grid points per axis of the maps.
-      progress: show a progress bar (tqdm).
+      progress: show a progress bar (tqdm, on standard error where it is a terminal).
 
     Returns:
       [``pathlib.Path``] of the written files, in :func:`paper_figures`' order.
     """
     folder = check_writable_dir(folder)
     items = paper_figures(robot, resolution=resolution)
-    if progress:
-        from tqdm.auto import tqdm
-
-        items = tqdm(items, desc="figures", unit="fig")
-    return [save(build(), folder / name) for name, build in items]
+    written = []
+    with Progress(total=len(items), desc="figures", unit=" figures", enabled=progress) as bar:
+        for name, build in items:
+            bar.describe(name)
+            written.append(save(build(), folder / name))
+            bar.update()
+    return written
