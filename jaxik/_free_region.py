@@ -7,19 +7,26 @@ from __future__ import annotations
 import operator
 from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Bool, Float, Int, UInt8
 
 from ._display import result_repr
 from ._failure import describe_failures
 from ._ik import ik
+from ._jacobians import jacobians
 from ._manipulator import Manipulator
+from ._memory import check_memory
 from ._numerics import is_traced
 from ._validation import check_robot, normalize_mode
-from ._workspace import default_box, singularity_loci
+from ._workspace import default_box
 
 #: The least number of cells per axis of :func:`singularity_free_region`'s grid.
 MIN_CELLS = 8
+
+#: Bytes a grid cell takes at the peak (every mode's inverse kinematics with reasons, and the
+#: mode's Jacobian), rounded up.
+BYTES_PER_CELL = 2048
 
 #: Why a region is empty, by :attr:`FreeRegion.status` (0: not empty).
 FREE_REGION_STATUS = ("ok", "the centre is not valid in the mode", "the centre is on a type-II singularity")
@@ -34,11 +41,14 @@ class FreeRegion(NamedTuple):
                 cell among the cells valid in the mode with det A of the centre's sign; cells
                 are 4-connected).
     area:       () the region's area estimated by counting its cells, length^2.
-    area_low:   () a lower bound: the region's cells whose 8 neighbours are all in it.
-    area_high:  () an upper bound: the region's cells and every cell with an 8-neighbour on the
-                other side of its edge. The bounds hold where the grid resolves the edge (no
-                part of the region, nor of its complement, thinner than a cell); they are
-                the part inside the grid where :attr:`touches_edge`.
+    area_low:   () a lower bound: the region's cells less half of each that has an 8-neighbour
+                outside it.
+    area_high:  () an upper bound: the region's cells and half of each outside cell with an
+                8-neighbour in it. The bounds hold where the edge is straight at the scale of
+                a cell (a cell it crosses keeps at least half its area on its centre's side);
+                each corner of the edge, where two constraints meet, may add up to a cell, and
+                a part of the region or of its complement thinner than a cell may be missed.
+                Where :attr:`touches_edge`, they are those of the part inside the grid.
     det_sign:   () the sign of det A at the centre (+1 or -1; 0 where the region is empty).
     status:     () int: 0 for a region, else the index in :data:`FREE_REGION_STATUS` of why
                 it is empty (area 0, mask all False): 1, the centre is not valid in the mode
@@ -210,12 +220,22 @@ def _grow(m):
 
 
 def area_bounds(mask, cell_area: float):
-    """(estimate, low, high) of a region's area from its cells (see :class:`FreeRegion`)."""
-    inner = mask & ~_grow(~mask)  # an outside cell at the border counts as a neighbour: pad with True
-    inner[[0, -1], :] = False
-    inner[:, [0, -1]] = False
-    edge = _grow(mask) & ~mask
-    return tuple(float(c) * cell_area for c in (mask.sum(), inner.sum(), mask.sum() + edge.sum()))
+    """(estimate, low, high) of a region's area from its cells (see :class:`FreeRegion`).
+
+    A cell whose 8 neighbours are all on its side of the edge is wholly inside or outside (an
+    edge straight at the cell's scale that crossed it would leave a neighbour's centre on the
+    other side: the corner it cuts off is the mean of four cell centres). A cell the edge
+    crosses holds at least half its area on its centre's side (any line not through a square's
+    centre does). So the area lies in [whole cells inside + half the crossed cells inside,
+    cells inside + half the crossed cells outside]."""
+    near_out = _grow(~mask)
+    near_out[[0, -1], :] = True  # outside the grid: unknown, so the border cells count as crossed
+    near_out[:, [0, -1]] = True
+    crossed_in = mask & near_out
+    crossed_out = _grow(mask) & ~mask
+    count = mask.sum()
+    return tuple(float(c) * cell_area for c in (count, count - 0.5 * crossed_in.sum(),
+                                                 count + 0.5 * crossed_out.sum()))
 
 
 def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 241, box=None) -> FreeRegion:
@@ -227,8 +247,8 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 2
     says) and det A has the sign it has at the centre: the points the platform can reach from
     the centre in that mode without crossing a type-II singularity or leaving the valid set
     through a type-I one (a leg stretched or folded) or a constraint. Sampled on a grid of
-    about ``n`` x ``n`` cells (:func:`jaxik.singularity_loci`'s fields) and filled from the
-    centre's cell.
+    ``n`` x ``n`` cells (:func:`jaxik.ik` with reasons, det A of :func:`jaxik.jacobians`) and
+    filled from the centre's cell (4-connected).
 
     Args:
       robot: the mechanism (one design).
@@ -252,19 +272,32 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 2
     (0, True)
     """
     x, y, alpha, mode, n, box = _check(robot, x, y, alpha, mode, n, box)
+    check_memory("singularity_free_region", n * n * BYTES_PER_CELL, f"a {n} x {n} grid")
     xs, i0 = centred_axis(x, box[0], box[1], n)
     ys, j0 = centred_axis(y, box[2], box[3], n)
     xs[i0], ys[j0] = x, y  # exactly
-    det = singularity_loci(robot, alpha, mode, x=xs, y=ys).det_a
+    valid, failed, det = mode_grid(robot, xs, ys, alpha, mode)
     centre = det[i0, j0]
     sign = 0.0 if not np.isfinite(centre) else float(np.sign(centre))
     status = 0 if sign != 0 else (1 if not np.isfinite(centre) else 2)
-    allowed = np.isfinite(det) & (np.sign(det) == sign) if sign else np.zeros(det.shape, bool)
+    allowed = valid & (np.sign(det) == sign) if sign else np.zeros(det.shape, bool)
     mask = flood_fill(allowed, (i0, j0))
     cell = float(abs(xs[1] - xs[0]) * abs(ys[1] - ys[0]))
     area, low, high = area_bounds(mask, cell)
-    failed = np.zeros(3, np.uint8)
-    if status == 1:  # which constraint the centre violates, for the reason
-        failed = np.asarray(ik(robot, x, y, alpha, mode, reasons=True).failed, np.uint8)
     return FreeRegion(xs, ys, mask, np.asarray(area), np.asarray(low), np.asarray(high), np.asarray(sign),
-                      np.asarray(status), np.array([x, y, alpha]), np.asarray(mode), failed)
+                      np.asarray(status), np.array([x, y, alpha]), np.asarray(mode), failed[i0, j0].copy())
+
+
+def mode_grid(robot, xs, ys, alpha, mode):
+    """valid (nx, ny), failed (nx, ny, 3) :class:`~jaxik.Failure` bits and det A (nx, ny), NaN
+    where not valid, of one working mode on a grid at one orientation. One inverse kinematics
+    of every mode with reasons (compiled once per robot structure and grid, whichever the mode),
+    then the Jacobian of the mode."""
+    dtype = jnp.result_type(float)
+    gx, gy = jnp.asarray(xs, dtype)[:, None], jnp.asarray(ys, dtype)[None, :]
+    sol = ik(robot, gx, gy, jnp.asarray(alpha, dtype), reasons=True)
+    valid = np.asarray(sol.valid[..., mode])
+    q = jnp.where(sol.valid[..., mode, None], sol.q[..., mode, :], 0.0)
+    mat_a, _ = jacobians(robot, q, gx, gy, jnp.asarray(alpha, dtype))
+    det = np.linalg.det(np.asarray(mat_a, np.float64))
+    return valid, np.asarray(sol.failed[..., mode, :], np.uint8), np.where(valid, det, np.nan)

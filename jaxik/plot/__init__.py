@@ -25,6 +25,7 @@ from ._animation import PathFrames as PathFrames
 from ._animation import animate_path as animate_path
 from ._animation import path_frames as path_frames
 from ._common import JaxikFigure as JaxikFigure
+from ._free_region import singularity_free_region as singularity_free_region
 from ._joints import joint_maps as joint_maps
 from ._joints import joint_scatter as joint_scatter
 from ._joints import joint_surfaces as joint_surfaces
@@ -54,5 +55,5 @@ __all__ = [
     "positioning_error_line", "workspace_maps", "singularity_maps", "draw", "mechanism_modes", "explore",
     "animate_path", "path_frames", "PathFrames", "sweep_maps", "design_maps", "write_sweep_figures", "save",
     "paper_figures", "write_all",
-    "ellipses", "actuator_maps", "mode_workspaces",
+    "ellipses", "actuator_maps", "mode_workspaces", "singularity_free_region",
 ]
