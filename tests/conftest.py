@@ -10,6 +10,9 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     _cache = tempfile.mkdtemp(prefix="jaxik-tests-xla-")
     os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache
     atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+# The command line's own cache (jaxik._cache) in a folder of it, shared by the workers and their
+# subprocesses: never the user's cache directory, and apart from JAX's plain entries.
+os.environ.setdefault("JAXIK_CACHE_DIR", os.path.join(os.environ["JAX_COMPILATION_CACHE_DIR"], "jaxik"))
 # Cache every compile over 0.1 s, not only those over JAX's default 1 s: the suite's many ik
 # and sweep shapes compile in 0.3-1 s each, again in every process that uses them.
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
