@@ -60,6 +60,7 @@ nav:
       - Direct kinematics: guide/direct-kinematics.md
       - Jacobians and singularities: guide/jacobians.md
       - Workspace: guide/workspace.md
+      - Usable workspace: guide/usable-workspace.md
       - Constraints of a built robot: guide/constraints.md
       - Trajectories: guide/trajectories.md
       - Calibration: guide/calibration.md
