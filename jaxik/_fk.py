@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
+from ._buckets import call_bucketed
 from ._closure import (
     closure_legs,
     closure_rows,
@@ -497,7 +498,11 @@ def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
     True
     """
     robot, q = prepare_joints(robot, q, "fk")
-    return _fk(robot, crank_angles(robot, q))
+    return call_bucketed(_fk_of, (crank_angles(robot, q),), (1,), q.shape[:-1], robot)
+
+
+def _fk_of(q, robot):
+    return _fk(robot, q)
 
 
 class TrackResult(NamedTuple):
@@ -520,7 +525,7 @@ class TrackResult(NamedTuple):
 
 
 @functools.partial(jax.jit, static_argnames=("iters",))
-def _fk_track(robot, q, guess, iters, tol):
+def _fk_track(q, guess, robot, iters, tol):
     Ax, Ay = elbow_lists(robot, q)                                    # 3 x (*b,)
     x, y, alpha = newton(robot, Ax, Ay, [guess[..., k] for k in range(3)], iters)
     res = max_closure(robot, Ax, Ay, x, y, alpha)
@@ -552,5 +557,5 @@ def fk_track(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], guess: Float[A
         raise ValueError(f"fk_track: iters must be a positive int, got {iters!r}")
     if tol is None:
         tol = default_closure_tol(robot, q.dtype)
-    return _fk_track(robot, jnp.broadcast_to(crank_angles(robot, q), shape), jnp.broadcast_to(guess, shape), int(iters),
-                     jnp.asarray(tol, q.dtype))
+    return call_bucketed(_fk_track, (crank_angles(robot, q), guess), (1, 1), shape[:-1], robot, int(iters),
+                         jnp.asarray(tol, q.dtype), broadcast=True)

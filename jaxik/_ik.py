@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, UInt8
 
+from ._buckets import call_bucketed
 from ._closure import loop_residuals
 from ._constraints import has_configuration_constraints
 from ._display import result_repr
@@ -65,7 +66,7 @@ def _failures(reach, in_limits):
 
 
 @functools.partial(jax.jit, static_argnames=("mode", "elbow", "reasons"))
-def _ik(robot, x, y, alpha, mode, elbow=False, reasons=False):
+def _ik(x, y, alpha, robot, mode, elbow=False, reasons=False):
     q_p, q_m, reach, margin, size = with_fast_sincos(functools.partial(_legs, robot, elbow), alpha, x, y)
     plus = MODES > 0 if mode is None else MODES[mode] > 0
     bits = None
@@ -119,10 +120,13 @@ def ik(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, mode=No
     for name, flag in (("elbow", elbow), ("reasons", reasons)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"ik: {name} must be True or False, got {flag!r}")
-    return _ik(robot, x, y, alpha, mode, bool(elbow), bool(reasons))
+    shape = np.broadcast_shapes(x.shape, y.shape, alpha.shape)
+    return call_bucketed(_ik, (x, y, alpha), (0, 0, 0), shape, robot, mode, bool(elbow), bool(reasons))
 
 
-_closure_residual = jax.jit(loop_residuals)
+@jax.jit
+def _closure_residual(q, x, y, alpha, robot):
+    return loop_residuals(robot, q, x, y, alpha)
 
 
 def closure_residual(robot: Manipulator, q: ArrayLike, x: ArrayLike, y: ArrayLike,
@@ -134,4 +138,4 @@ def closure_residual(robot: Manipulator, q: ArrayLike, x: ArrayLike, y: ArrayLik
     Returns (*batch, 3); zero for a configuration that closes.
     """
     robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, "closure_residual")
-    return _closure_residual(robot, crank_angles(robot, q), x, y, alpha)
+    return call_bucketed(_closure_residual, (crank_angles(robot, q), x, y, alpha), (1, 0, 0, 0), x.shape, robot)

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._buckets import call_bucketed
 from ._display import result_repr
 from ._manipulator import MODES, Manipulator, crank_angles, elbows, rotated_platform
 from ._matrix3 import adjugate_det, adjugate_det_rows, cross, diag_of, rows_of
@@ -21,6 +22,12 @@ def _configuration(robot, q, x, y, alpha, fn):
     """prepare_configuration, with the joint readings q turned into crank angles."""
     robot, q, x, y, alpha = prepare_configuration(robot, q, x, y, alpha, fn)
     return robot, crank_angles(robot, q), x, y, alpha
+
+
+def _bucketed(kernel, robot, q, x, y, alpha, *rest):
+    """kernel(q, x, y, alpha, robot, *rest) of a prepared configuration, its batch padded to a
+    bucket size (see :mod:`jaxik._buckets`)."""
+    return call_bucketed(kernel, (q, x, y, alpha), (1, 0, 0, 0), x.shape, robot, *rest)
 
 POSITIONING_ERRORS = ("rms", "worst")
 # +-s give the same |J_S s|; Python floats, so that they do not promote float32 to float64.
@@ -118,7 +125,7 @@ class Singularity(NamedTuple):
 
 
 @jax.jit
-def _jacobians_jit(robot, q, x, y, alpha):
+def _jacobians_jit(q, x, y, alpha, robot):
     mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
     return mat_a, b_diag[..., None] * jnp.eye(3, dtype=q.dtype)
 
@@ -137,7 +144,7 @@ def jacobians(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLike,
     that does not close the matrices describe no mechanism (:func:`jaxik.closure_residual`
     says how far it is).
     """
-    return _jacobians_jit(*_configuration(robot, q, x, y, alpha, "jacobians"))
+    return _bucketed(_jacobians_jit, *_configuration(robot, q, x, y, alpha, "jacobians"))
 
 
 def forward_jacobian_det(robot, q, x, y, alpha):
@@ -148,7 +155,7 @@ def forward_jacobian_det(robot, q, x, y, alpha):
 
 
 @jax.jit
-def _forward_jacobian(robot, q, x, y, alpha):
+def _forward_jacobian(q, x, y, alpha, robot):
     return forward_jacobian_det(robot, q, x, y, alpha)[0]
 
 
@@ -156,7 +163,7 @@ def forward_jacobian(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: Arr
                      alpha: ArrayLike) -> Float[Array, "*batch 3 3"]:
     """J = A^-1 B: (xdot, ydot, alphadot) = J @ qdot, q joint readings (*batch, 3). Shape
     (*batch, 3, 3); inf/NaN at det A = 0."""
-    return _forward_jacobian(*_configuration(robot, q, x, y, alpha, "forward_jacobian"))
+    return _bucketed(_forward_jacobian, *_configuration(robot, q, x, y, alpha, "forward_jacobian"))
 
 
 def positioning_error_from_jacobian(mat_a, b_diag, kind="rms"):
@@ -189,7 +196,7 @@ def positioning_error_from_rows(r, b, kind="rms"):
 
 
 @functools.partial(jax.jit, static_argnames=("kind",))
-def _positioning_error(robot, q, x, y, alpha, kind):
+def _positioning_error(q, x, y, alpha, robot, kind):
     return positioning_error_from_jacobian(*jacobian_parts(robot, q, x, y, alpha), kind)
 
 
@@ -206,7 +213,7 @@ def positioning_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: Ar
     """
     if kind not in POSITIONING_ERRORS:
         raise ValueError(f"positioning_error: kind must be one of {POSITIONING_ERRORS}, got {kind!r}")
-    return _positioning_error(*_configuration(robot, q, x, y, alpha, "positioning_error"), kind)
+    return _bucketed(_positioning_error, *_configuration(robot, q, x, y, alpha, "positioning_error"), kind)
 
 
 def _scaled_inverse_jacobian(mat_a, b_diag, length):
@@ -353,7 +360,7 @@ def condition_of_mode(rows, b, length, mode):
 
 
 @jax.jit
-def _singularity(robot, q, x, y, alpha, length):
+def _singularity(q, x, y, alpha, robot, length):
     mat_a, b_diag = jacobian_parts(robot, q, x, y, alpha)
     _, det = adjugate_det(mat_a)
     return Singularity(det, b_diag, condition_from_jacobian(mat_a, b_diag, length))
@@ -370,4 +377,4 @@ def singularity(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayLik
     length = characteristic_length(robot_c) if length is None else jnp.asarray(length, x.dtype)
     if not is_traced(length) and not float(length) > 0:
         raise ValueError(f"singularity: length must be positive, got {float(length)}")
-    return _singularity(robot_c, q, x, y, alpha, length)
+    return _bucketed(_singularity, robot_c, q, x, y, alpha, length)

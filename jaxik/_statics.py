@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
+from ._buckets import call_bucketed
 from ._constraints import configuration_failures, has_configuration_constraints
 from ._display import result_repr
 from ._jacobians import jacobian_parts
@@ -230,7 +231,7 @@ def _nan_where(valid, v):
 
 
 @jax.jit
-def _joint_torques(robot, q, x, y, alpha, w):
+def _joint_torques(q, x, y, alpha, w, robot):
     mat_a, b_diag = jacobian_parts(robot, crank_angles(robot, q), x, y, alpha)
     tau, _ = _torques(rows_of(mat_a), diag_of(b_diag), [w[..., k] for k in range(3)])
     return jnp.stack(tau, -1)
@@ -260,13 +261,11 @@ def joint_torques(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], x: ArrayL
         shape = np.broadcast_shapes(x.shape, w.shape[:-1])
     except ValueError:
         raise ValueError(f"joint_torques: wrench {w.shape} does not broadcast with the batch {x.shape}") from None
-    q = jnp.broadcast_to(q, shape + (3,))
-    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
-    return _joint_torques(robot, q, x, y, alpha, jnp.broadcast_to(w, shape + (3,)))
+    return call_bucketed(_joint_torques, (q, x, y, alpha, w), (1, 0, 0, 0, 1), shape, robot, broadcast=True)
 
 
 @jax.jit
-def _pose_torques(robot, x, y, alpha, w, plus):
+def _pose_torques(x, y, alpha, w, robot, plus):
     r, b, valid = _mode_rows(robot, x, y, alpha, plus)
     if plus.ndim == 2:
         w = w[..., None, :]
@@ -292,8 +291,8 @@ def pose_torques(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLik
         shape = np.broadcast_shapes(x.shape, y.shape, alpha.shape, w.shape[:-1])
     except ValueError:
         raise ValueError(f"pose_torques: wrench {w.shape} does not broadcast with the pose") from None
-    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
-    return _pose_torques(robot.astype(x.dtype), x, y, alpha, jnp.broadcast_to(w, shape + (3,)), _plus(mode))
+    return call_bucketed(_pose_torques, (x, y, alpha, w), (0, 0, 0, 1), shape, robot.astype(x.dtype), _plus(mode),
+                         broadcast=True)
 
 
 def _required_limits(robot, fn, names):
@@ -303,7 +302,7 @@ def _required_limits(robot, fn, names):
 
 
 @functools.partial(jax.jit, static_argnames=("limits",))
-def _ellipses_jit(robot, x, y, alpha, plus, limits):
+def _ellipses_jit(x, y, alpha, robot, plus, limits):
     r, b, valid = _mode_rows(robot, x, y, alpha, plus)
     dt = x.dtype
     ones = jnp.ones(3, dt)
@@ -336,12 +335,13 @@ def ellipses(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, m
     if limits:
         _required_limits(robot, "ellipses", ("speed_limits", "torque_limits"))
     x, y, alpha = prepare_pose(robot, x, y, alpha, "ellipses")
-    x, y, alpha = jnp.broadcast_arrays(x, y, alpha)
-    return _ellipses_jit(robot.astype(x.dtype), x, y, alpha, _plus(mode), bool(limits))
+    shape = np.broadcast_shapes(x.shape, y.shape, alpha.shape)
+    return call_bucketed(_ellipses_jit, (x, y, alpha), (0, 0, 0), shape, robot.astype(x.dtype), _plus(mode),
+                         bool(limits), broadcast=True)
 
 
 @jax.jit
-def _actuator_maps(robot, x, y, alpha, plus):
+def _actuator_maps(x, y, alpha, robot, plus):
     r, b, valid = _mode_rows(robot, x, y, alpha, plus)
     dt = x.dtype
     force, speed = _maps(r, b, jnp.asarray(robot.coupler, dt), _limits(robot, "speed_limits", dt),
@@ -370,8 +370,9 @@ def actuator_maps(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLi
     if mode is None:
         raise ValueError("actuator_maps: give one working mode (an int 0..7 or a sign triple)")
     x, y, alpha = prepare_pose(robot, x, y, alpha, "actuator_maps")
-    x, y, alpha = jnp.broadcast_arrays(x, y, alpha)
-    return _actuator_maps(robot.astype(x.dtype), x, y, alpha, _plus(mode))
+    shape = np.broadcast_shapes(x.shape, y.shape, alpha.shape)
+    return call_bucketed(_actuator_maps, (x, y, alpha), (0, 0, 0), shape, robot.astype(x.dtype), _plus(mode),
+                         broadcast=True)
 
 
 @functools.partial(jax.jit, static_argnames=("rates", "loads"))

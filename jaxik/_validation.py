@@ -3,6 +3,7 @@ shapes of poses, joint vectors and paths. Each raises before any tracing, naming
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -46,8 +47,8 @@ def as_real(value, fn: str, name: str):
             raise ValueError(f"{fn}: {name} must be a real number or array, got a ragged or mixed sequence")
     if isinstance(value, (str, bytes)) or value is None:
         raise ValueError(f"{fn}: {name} must be a real number or array, got {value!r}")
-    try:
-        arr = jnp.asarray(value)
+    try:  # device_put: jnp.asarray compiles an XLA computation per NumPy array shape (about 30 ms)
+        arr = jax.device_put(value) if isinstance(value, np.ndarray) else jnp.asarray(value)
     except TypeError as err:
         raise ValueError(f"{fn}: {name} must be a real number or array: {err}") from None
     if arr.dtype == bool or jnp.issubdtype(arr.dtype, jnp.integer):
