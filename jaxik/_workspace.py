@@ -237,9 +237,12 @@ class Workspace:
 
     @property
     def has_error_maps(self) -> bool:
-        """The sweep computed the error maps (``error_maps=True``): they are NaN everywhere
-        otherwise (inf, not NaN, where a cell is unreachable)."""
-        return not (np.size(self.best_error) and bool(np.all(np.isnan(self.best_error))))
+        """The sweep computed an error map (``error_maps=True``, or best_error or best_cond in
+        ``maps``): a map not computed is NaN everywhere (inf, not NaN, where a cell is
+        unreachable)."""
+        if not np.size(self.best_error):
+            return True
+        return not all(bool(np.all(np.isnan(v))) for v in (self.best_error, self.best_cond))
 
     @property
     def n_poses(self) -> int:
@@ -476,50 +479,65 @@ def _check_shapes(a, bad) -> None:
             raise bad(f"its {k} axis has non-finite values")
 
 
-def _chunk_legs(robot, error_maps, sincos, alpha, x, y):
+def _plain(robot) -> bool:
+    """Every mode is valid where all legs reach: no joint limits, offsets or other constraints."""
+    return robot.joint_limits is None and robot.joint_offsets is None and not has_configuration_constraints(robot)
+
+
+def _chunk_legs(robot, error_maps, ranges, sincos, alpha, x, y):
     # Inside the sincos branch, so XLA materialises the branch angles once instead of
     # recomputing them for every mode. Without joint limits the ranges need only the order of
-    # the angles: a pseudo-angle per pose, and atan2 only for each cell's extremes.
+    # the angles: a pseudo-angle per pose, and atan2 only for each cell's extremes (and no
+    # angle at all without the joint ranges).
     (dx, dy, r2, K, h, reach, _, _), _ = leg_geometry(robot, x, y, alpha, sincos)
-    if robot.joint_limits is None and robot.joint_offsets is None and not has_configuration_constraints(robot):
+    if not _plain(robot):
+        branches = branch_angles(dx, dy, K, h)
+    elif ranges:
         branches = tuple(pseudo_angle(*v) for v in branch_vectors(dx, dy, K, h))
     else:
-        branches = branch_angles(dx, dy, K, h)
+        branches = (None, None)
     return branches + (reach,) + ((dx, dy, r2, K, h) if error_maps else ())
 
 
-@functools.partial(jax.jit, static_argnames=("modes", "error_maps"))
-def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, error_maps):
+@functools.partial(jax.jit, static_argnames=("modes", "maps"))
+def _reduce_chunks(robot, cells_xy, n, alphas, length, modes, maps):
     """Maps for the first n of G chunks of cells, cells_xy (G, 2, c), one after another in one
     call: each output gets a leading (G,) axis (rows from n on are zeros). One call per chunk
     cost host time on the cores that compute; a traced n keeps one compiled shape per sweep."""
-    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, error_maps)
+    chunk = lambda cxy: _reduce_chunk(robot, cxy, alphas, length, modes, maps)
     shapes = jax.eval_shape(chunk, cells_xy[0])
-    init = tuple(jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for v in shapes)
-    body = lambda k, outs: tuple(o.at[k].set(r) for o, r in zip(outs, chunk(cells_xy[k]), strict=True))
+    init = {k: jnp.zeros(cells_xy.shape[:1] + v.shape, v.dtype) for k, v in shapes.items()}
+
+    def body(k, outs):
+        res = chunk(cells_xy[k])
+        return {key: o.at[k].set(res[key]) for key, o in outs.items()}
+
     return jax.lax.fori_loop(0, n, body, init)
 
 
-def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
-    """Maps for a chunk of cells (x, y) = cells_xy[:, k], k < c, over all alphas (na,)."""
+def _reduce_chunk(robot, cells_xy, alphas, length, modes, maps):
+    """The maps named in ``maps`` (a dict by Workspace field) for a chunk of cells (x, y) =
+    cells_xy[:, k], k < c, over all alphas (na,)."""
     dt = cells_xy.dtype
+    error_maps = "best_error" in maps or "best_cond" in maps
     X, Y, AL = cells_xy[0][:, None], cells_xy[1][:, None], alphas[None, :]
-    legs = with_fast_sincos(functools.partial(_chunk_legs, robot, error_maps), AL, X, Y)  # (c, na, 3) each
+    legs = with_fast_sincos(functools.partial(_chunk_legs, robot, error_maps, "q_range" in maps), AL, X, Y)
     q_p, q_m, reach = legs[:3]
     sel = np.asarray(modes)
     plus = MODES[sel] > 0                                              # (nm, 3)
     expand = lambda v: v[..., None, :]
     weights = jnp.asarray(1 << np.arange(len(modes)), jnp.uint8)
     inf = jnp.asarray(jnp.inf, dt)
-    if robot.joint_limits is None and robot.joint_offsets is None and not has_configuration_constraints(robot):
+    if _plain(robot):
         # Every mode is valid where all legs reach: reduce the two branches (c, na, 3), not
         # each mode (c, na, nm, 3), then pick per mode.
         valid_any = jnp.all(reach, -1)                                 # (c, na)
         valid = jnp.broadcast_to(valid_any[..., None], valid_any.shape + (len(modes),))
         v = valid_any[..., None]
-        lo, hi = ([angle_of_pseudo(f(jnp.where(v, b, fill), axis=1)) for b in (q_p, q_m)]
-                  for f, fill in ((jnp.min, 3.0), (jnp.max, -3.0)))    # [(c, 3), (c, 3)] each; |pseudo| <= 2
-        q_min, q_max = (jnp.where(plus, e[0][:, None, :], e[1][:, None, :]) for e in (lo, hi))
+        if "q_range" in maps:
+            lo, hi = ([angle_of_pseudo(f(jnp.where(v, b, fill), axis=1)) for b in (q_p, q_m)]
+                      for f, fill in ((jnp.min, 3.0), (jnp.max, -3.0)))  # [(c, 3), (c, 3)] each; |pseudo| <= 2
+            q_min, q_max = (jnp.where(plus, e[0][:, None, :], e[1][:, None, :]) for e in (lo, hi))
         bits = jnp.where(valid_any, jnp.sum(weights, dtype=jnp.uint8), jnp.uint8(0))
     else:
         valid_any = None
@@ -530,20 +548,39 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
         q_min = jnp.min(jnp.where(vq, q, inf), axis=1)
         q_max = jnp.max(jnp.where(vq, q, -inf), axis=1)
         bits = jnp.sum(jnp.where(valid, weights, 0).astype(jnp.uint8), axis=-1, dtype=jnp.uint8)
-    share = jnp.mean(valid, axis=1, dtype=dt)
-    never = ~jnp.any(valid, axis=1)[..., None]
-    q_min, q_max = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
+    out = {"reachable": bits}
+    if "alpha_share" in maps:
+        out["alpha_share"] = jnp.mean(valid, axis=1, dtype=dt)
+    if "q_range" in maps:
+        never = ~jnp.any(valid, axis=1)[..., None]
+        out["q_min"], out["q_max"] = (jnp.where(never, jnp.nan, v).astype(jnp.float32) for v in (q_min, q_max))
     if not error_maps:
-        return bits, share, q_min, q_max  # the sweep fills the error maps with NaN / -1
+        return out  # the sweep fills the maps not computed with NaN / -1
     dx, dy, r2, K, h = legs[3:]
     p = jnp.asarray(robot.platform, dt)
     c, s = jnp.cos(alphas)[:, None], jnp.sin(alphas)[:, None]
     rpx, rpy = rotate(p[:, 0], p[:, 1], s, c)                        # (na, 3)
     rows, b = branch_rows(LegTerms(dx, dy, r2, K, h, None, rpx[None], rpy[None]))  # (c, na) each
-    # The least error over the modes first, pose by pose (the first mode of a tie, as a
-    # flat argmin over (alpha, mode) would take), then over alpha: no (c, na, nm) array.
-    num, det, scale = rms_terms_every_mode(rows, b)                   # 8 of (c, na) each
     ok = [valid_any if valid_any is not None else valid[..., j] for j in range(len(modes))]
+    if "best_error" in maps:
+        best = _least_error(rows, b, ok, alphas, modes)
+        out.update(zip(("best_error", "best_alpha", "best_mode"), best, strict=True))
+    if "best_cond" in maps:
+        # The least condition number likewise: over the modes pose by pose, then over alpha.
+        cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
+                                              for j, m in enumerate(modes)])
+        out["best_cond"] = jnp.min(cond, axis=1)
+    return out
+
+
+def _least_error(rows, b, ok, alphas, modes):
+    """The least RMS positioning error of each cell over alpha and the modes (c,), with its alpha
+    and mode (NaN / -1 where no mode reaches): over the modes first, pose by pose (the first
+    mode of a tie, as a flat argmin over (alpha, mode) would take), then over alpha: no
+    (c, na, nm) array."""
+    inf = jnp.asarray(jnp.inf, alphas.dtype)
+    sel = np.asarray(modes)
+    num, det, scale = rms_terms_every_mode(rows, b)                   # 8 of (c, na) each
     err, jbest = None, None
     for j, m in enumerate(modes):
         v = jnp.where(ok[j], jnp.sqrt(num[m]) / jnp.abs(det[m]), inf)   # the error times scale
@@ -559,11 +596,7 @@ def _reduce_chunk(robot, cells_xy, alphas, length, modes, error_maps):
     best_alpha = jnp.where(found, alphas[k], jnp.nan)
     jb = jnp.take_along_axis(jbest, k[:, None], 1)[:, 0]
     best_mode = jnp.where(found, jnp.asarray(sel, jnp.int8)[jb], -1).astype(jnp.int8)
-    # The least condition number likewise: over the modes pose by pose, then over alpha.
-    cond = functools.reduce(jnp.minimum, [jnp.where(ok[j], condition_of_mode(rows, b, length, m), inf)
-                                          for j, m in enumerate(modes)])
-    best_cond = jnp.min(cond, axis=1)
-    return bits, share, q_min, q_max, best, best_alpha, best_mode, best_cond
+    return best, best_alpha, best_mode
 
 
 #: Poses per compiled call of a sweep (whole chunks; see ``sweep``).
@@ -573,10 +606,36 @@ GROUP_POSES = 1 << 20
 #: Cells per axis of a sweep's default (x, y) window.
 DEFAULT_CELLS = 200
 
+#: The maps a sweep can compute (``sweep(..., maps=...)``), named by their :class:`Workspace`
+#: fields: "reachable" (always computed), "alpha_share", "q_range" (q_min and q_max),
+#: "best_error" (with best_alpha and best_mode) and "best_cond" (the last two: the error maps).
+MAPS = ("reachable", "alpha_share", "q_range", "best_error", "best_cond")
+#: The error maps among MAPS.
+ERROR_MAPS = ("best_error", "best_cond")
+
+
+def _check_maps(maps, error_maps):
+    """The sorted tuple of map names a sweep computes."""
+    if maps is None:
+        return tuple(m for m in MAPS if error_maps or m not in ERROR_MAPS)
+    if isinstance(maps, str):
+        maps = (maps,)
+    try:
+        names = set(maps)
+    except TypeError:
+        raise ValueError(f"sweep: maps must be names from {MAPS}, got {maps!r}") from None
+    unknown = sorted(str(m) for m in names - set(MAPS))
+    if unknown:
+        raise ValueError(f"sweep: unknown maps {unknown}; choose from {MAPS}")
+    if not error_maps and names & set(ERROR_MAPS):
+        raise ValueError(f"sweep: error_maps=False contradicts maps {sorted(names & set(ERROR_MAPS))}")
+    return tuple(m for m in MAPS if m in names or m == "reachable")
+
 
 def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
           modes: Sequence[int] | None = None, error_maps: bool = True, chunk_poses: int | None = None,
-          devices=None, progress: bool = False, length=None, dtype=None, part=None) -> Workspace:
+          devices=None, progress: bool = False, length=None, dtype=None, part=None,
+          maps: Sequence[str] | None = None) -> Workspace:
     """Sweep a regular (x, y, alpha) grid and reduce it to workspace maps as it goes.
 
     Args:
@@ -591,6 +650,12 @@ def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
       modes: working modes to sweep (default all 8, at most 8).
       error_maps: also compute the positioning-error and condition maps (6.4-6.6x the time on
         a 2-core CPU, alternating in one process at 2.25e6 poses).
+      maps: the maps to compute, names from :data:`MAPS`: "reachable" (always computed),
+        "alpha_share", "q_range" (q_min, q_max), "best_error" (best_error, best_alpha,
+        best_mode) and "best_cond". Default: all of them (less the last two with
+        ``error_maps=False``). A map not computed is NaN (best_mode -1) in the result; the
+        bitmask alone (constant-orientation, maximal and dexterous workspaces and their areas)
+        costs the least, and the error maps cost far less without "best_cond".
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
@@ -620,6 +685,8 @@ def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
     for name, flag in (("error_maps", error_maps), ("progress", progress)):
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"sweep: {name} must be True or False, got {flag!r}")
+    maps = _check_maps(maps, error_maps)
+    error_maps = any(m in ERROR_MAPS for m in maps)
     if chunk_poses is None:
         chunk_poses = 1 << 14 if error_maps else 1 << 16
     if isinstance(chunk_poses, (bool, np.bool_)) or not isinstance(chunk_poses, (int, np.integer)) or chunk_poses < 1:
@@ -628,7 +695,7 @@ def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
     grid, strip = _sweep_grid(robot, x, y, alpha, modes, dtype, length, part,
                               kernel=(int(chunk_poses), len(devices), bool(error_maps)))
     t0 = time.perf_counter()
-    out = _run_sweep(robot, grid, int(chunk_poses), devices, error_maps, progress)
+    out = _run_sweep(robot, grid, int(chunk_poses), devices, maps, progress)
     seconds = time.perf_counter() - t0
     return Workspace(robot, grid.xs, grid.ys, grid.alphas, np.asarray(grid.modes, np.int8), **out,
                      length=grid.length, seconds=seconds, part=None if strip is None else strip[:4])
@@ -699,7 +766,7 @@ def _sweep_grid(robot, x, y, alpha, modes, dtype, length, part=None, kernel=None
     return _Grid(xs, ys, alphas, modes, dtype, length), strip
 
 
-def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, progress: bool) -> dict:
+def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, maps: tuple, progress: bool) -> dict:
     """The maps of a grid (host arrays (nx, ny, ...)), chunk after chunk of cells sharded over
     ``devices``; each call's results are collected while the next one computes."""
     xs, ys, alphas, modes, dtype = grid.xs, grid.ys, grid.alphas, grid.modes, grid.dtype
@@ -729,9 +796,12 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
 
         calls = tqdm(calls, desc="sweep", unit="call")
 
-    def collect(k0, g, res):  # g chunks of cells from k0
+    for key in ("alpha_share",) * ("alpha_share" not in maps) + ("q_min", "q_max") * ("q_range" not in maps):
+        out[key].fill(np.nan)  # a map not computed is NaN (the error maps are NaN / -1 already)
+
+    def collect(k0, g, res):  # g chunks of cells from k0; res holds the maps computed
         n = min(cells * g, n_cells - k0)
-        for key, val in zip(out, res, strict=False):  # res lacks the error maps without error_maps
+        for key, val in res.items():
             val = np.asarray(val)
             out[key][k0:k0 + n] = val.reshape((-1,) + val.shape[2:])[:n]
 
@@ -740,7 +810,7 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, error_maps: bool, 
         # The last chunk repeats the last cell to fill it; the chunks past g are not computed.
         idx = np.minimum(np.arange(k0, k0 + cells * group), n_cells - 1)
         xy = np.stack([xs[idx // ny], ys[idx % ny]]).reshape(2, group, cells).transpose(1, 0, 2)   # (G, 2, c)
-        res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, error_maps)
+        res = _reduce_chunks(robot_d, put(xy, cell_sharding), g, al_d, len_d, modes, maps)
         if pending is None:
             _release_freed_memory()  # the compiler's, before the maps fill up
         if pending is not None:

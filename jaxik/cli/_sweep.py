@@ -33,6 +33,11 @@ def add_parsers(sub):
     s.add_argument("--modes", type=int, nargs="+", default=None, help="working modes 0..7 (default: all)")
     s.add_argument("--no-error-maps", action="store_true",
                    help="skip the positioning-error and condition maps (default: computed)")
+    s.add_argument("--maps", nargs="+", default=None, metavar="MAP",
+                   choices=("reachable", "alpha_share", "q_range", "best_error", "best_cond"),
+                   help="compute only these maps (reachable is always computed; the others are left NaN): "
+                   "reachable, alpha_share, q_range, best_error, best_cond (default: all, less the error "
+                   "maps best_error and best_cond with --no-error-maps)")
     s.add_argument("--out", default="sweep.npz", help="output .npz, written atomically (default: %(default)s)")
     s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     g = s.add_argument_group("several processes (jax.distributed; each writes OUT's stem.partKofN.npz, joined by "
@@ -90,7 +95,7 @@ def cmd_sweep(args):
     try:
         ws = jaxik.sweep(robot, x=(x[0], x[1], args.nx), y=(y[0], y[1], args.ny),
                          alpha=(args.alpha[0], args.alpha[1], args.nalpha), modes=args.modes,
-                         error_maps=not args.no_error_maps, progress=not args.quiet,
+                         error_maps=not args.no_error_maps, maps=args.maps, progress=not args.quiet,
                          dtype="float32" if args.float32 else "float64", part=part)
     except ValueError as err:
         raise UsageError(str(err)) from None
