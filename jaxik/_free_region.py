@@ -33,7 +33,8 @@ FREE_REGION_STATUS = ("ok", "the centre is not valid in the mode", "the centre i
 
 
 class FreeRegion(NamedTuple):
-    """Result of :func:`singularity_free_region`, on a grid of cell centres.
+    """Result of :func:`singularity_free_region`, on its fine grid of cell centres (``n refine``
+    per axis; the cells away from the region's edge were sampled ``refine`` times coarser).
 
     x:          (nx,) cell centres of the grid's x axis (evenly spaced; the centre's x is one).
     y:          (ny,) cell centres of the y axis (the centre's y is one).
@@ -238,7 +239,8 @@ def area_bounds(mask, cell_area: float):
                                                  count + 0.5 * crossed_out.sum()))
 
 
-def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 241, box=None) -> FreeRegion:
+def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 161, refine: int = 3,
+                            box=None) -> FreeRegion:
     """The singularity-free region of a working mode around a pose, at constant orientation.
 
     The connected set of working points S that contains (x, y), at orientation ``alpha``, where
@@ -248,56 +250,106 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 2
     the centre in that mode without crossing a type-II singularity or leaving the valid set
     through a type-I one (a leg stretched or folded) or a constraint. Sampled on a grid of
     ``n`` x ``n`` cells (:func:`jaxik.ik` with reasons, det A of :func:`jaxik.jacobians`) and
-    filled from the centre's cell (4-connected).
+    filled from the centre's cell (4-connected); then the cells along the region's edge are
+    split into ``refine`` x ``refine`` sub-cells, sampled, and filled again: the result lies on
+    the fine grid of ``n * refine`` cells per axis, at the cost of the coarse one and the edge.
 
     Args:
       robot: the mechanism (one design).
       x, y: the centre, a working point inside ``box``.
       alpha: the orientation (radians).
       mode: the working mode, an int 0..7 or a sign triple.
-      n: cells per axis (at least :data:`MIN_CELLS`); the area's bounds shrink like 1/n.
+      n: cells per axis (at least :data:`MIN_CELLS`).
+      refine: sub-cells per axis of a cell along the edge, an odd int (1: no refinement); the
+        area's bounds shrink like 1 / (n refine).
       box: (xlo, xhi, ylo, yhi) of the grid, default :func:`jaxik.default_box` (the robot's
         whole reach). The grid has n cells of width (xhi - xlo) / n per axis, shifted by less
         than half a cell so that (x, y) is a cell centre.
 
     Returns:
-      A :class:`FreeRegion`: the mask (nx, ny) on the grid's axes, the area with bounds, the
+      A :class:`FreeRegion`: the mask (n refine, n refine) on the fine grid's axes, the area
+      with bounds, the
       boundary polylines, and a status; a centre that is not valid, or singular, gives an
       empty region (area 0) with its status. Runs on the host: under ``jit``, ``grad`` or
       ``vmap`` it raises TypeError.
 
     >>> import jaxik
-    >>> r = jaxik.singularity_free_region(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1, 0, n=61)
+    >>> r = jaxik.singularity_free_region(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1, 0, n=41)
     >>> int(r.status), bool(r.area_low <= r.area <= r.area_high)
     (0, True)
     """
     x, y, alpha, mode, n, box = _check(robot, x, y, alpha, mode, n, box)
-    check_memory("singularity_free_region", n * n * BYTES_PER_CELL, f"a {n} x {n} grid")
+    refine = _check_refine(refine)
+    check_memory("singularity_free_region", n * n * (BYTES_PER_CELL + 4 * refine * refine),
+                 f"a {n} x {n} grid refined {refine} x {refine}")
     xs, i0 = centred_axis(x, box[0], box[1], n)
     ys, j0 = centred_axis(y, box[2], box[3], n)
     xs[i0], ys[j0] = x, y  # exactly
-    valid, failed, det = mode_grid(robot, xs, ys, alpha, mode)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    valid, failed, det = mode_fields(robot, gx, gy, alpha, mode)
     centre = det[i0, j0]
     sign = 0.0 if not np.isfinite(centre) else float(np.sign(centre))
     status = 0 if sign != 0 else (1 if not np.isfinite(centre) else 2)
     allowed = valid & (np.sign(det) == sign) if sign else np.zeros(det.shape, bool)
     mask = flood_fill(allowed, (i0, j0))
-    cell = float(abs(xs[1] - xs[0]) * abs(ys[1] - ys[0]))
+    fx, fy = (_fine_axis(v, refine) for v in (xs, ys))
+    if refine > 1:
+        mask = _refined(robot, mask, fx, fy, alpha, mode, sign, refine, (i0, j0))
+    cell = float(abs(fx[1] - fx[0]) * abs(fy[1] - fy[0]))
     area, low, high = area_bounds(mask, cell)
-    return FreeRegion(xs, ys, mask, np.asarray(area), np.asarray(low), np.asarray(high), np.asarray(sign),
+    return FreeRegion(fx, fy, mask, np.asarray(area), np.asarray(low), np.asarray(high), np.asarray(sign),
                       np.asarray(status), np.array([x, y, alpha]), np.asarray(mode), failed[i0, j0].copy())
 
 
-def mode_grid(robot, xs, ys, alpha, mode):
-    """valid (nx, ny), failed (nx, ny, 3) :class:`~jaxik.Failure` bits and det A (nx, ny), NaN
-    where not valid, of one working mode on a grid at one orientation. One inverse kinematics
-    of every mode with reasons (compiled once per robot structure and grid, whichever the mode),
-    then the Jacobian of the mode."""
+def _check_refine(refine) -> int:
+    ok = isinstance(refine, (int, np.integer)) and not isinstance(refine, (bool, np.bool_))
+    if not (ok and refine >= 1 and refine % 2 == 1):
+        raise ValueError(f"singularity_free_region: refine must be an odd int >= 1, got {refine!r}")
+    return int(refine)
+
+
+def _fine_axis(v, refine: int):
+    """The centres of the ``refine`` sub-cells of each cell of the axis v (refine odd: each
+    cell's centre is its middle sub-cell's)."""
+    h = v[1] - v[0]
+    return (v[:, None] + h * (np.arange(refine) - refine // 2)[None, :] / refine).ravel()
+
+
+def _refined(robot, mask, fx, fy, alpha, mode, sign, refine, seed):
+    """The region on the fine grid (fx, fy): each cell of the coarse region ``mask`` whose 8
+    neighbours are all in it is wholly in, each cell outside without a neighbour in it wholly
+    out, and the cells in between are sampled at their refine x refine sub-cell centres; then
+    the component of the centre's sub-cell."""
+    crossed = _grow(mask) & _grow(~mask)
+    fine = np.repeat(np.repeat(mask, refine, 0), refine, 1)
+    ci, cj = np.nonzero(crossed)
+    if ci.size:
+        sub = np.arange(refine)
+        fi = (ci[:, None, None] * refine + sub[None, :, None]) + 0 * sub[None, None, :]
+        fj = (cj[:, None, None] * refine + sub[None, None, :]) + 0 * sub[None, :, None]
+        fi, fj = fi.ravel(), fj.ravel()
+        px, py = fx[fi], fy[fj]
+        chunk = mask.size  # the coarse grid's compiled shape, reused chunk after chunk
+        ok = np.zeros(px.size, bool)
+        for k in range(0, px.size, chunk):
+            idx = np.minimum(np.arange(k, k + chunk), px.size - 1)
+            valid, _, det = mode_fields(robot, px[idx].reshape(mask.shape), py[idx].reshape(mask.shape), alpha, mode)
+            n_k = min(chunk, px.size - k)
+            ok[k:k + n_k] = (valid & (np.sign(det) == sign)).ravel()[:n_k]
+        fine[fi, fj] = ok
+    return flood_fill(fine, (seed[0] * refine + refine // 2, seed[1] * refine + refine // 2))
+
+
+def mode_fields(robot, x, y, alpha, mode):
+    """valid, failed (..., 3) :class:`~jaxik.Failure` bits and det A (NaN where not valid) of
+    one working mode at points x, y (NumPy arrays of one shape) at one orientation. One
+    inverse kinematics of every mode with reasons (compiled once per robot structure and
+    shape, whichever the mode), then the mode's Jacobian."""
     dtype = jnp.result_type(float)
-    gx, gy = jnp.asarray(xs, dtype)[:, None], jnp.asarray(ys, dtype)[None, :]
-    sol = ik(robot, gx, gy, jnp.asarray(alpha, dtype), reasons=True)
+    gx, gy, al = (jnp.asarray(v, dtype) for v in (x, y, alpha))
+    sol = ik(robot, gx, gy, al, reasons=True)
     valid = np.asarray(sol.valid[..., mode])
     q = jnp.where(sol.valid[..., mode, None], sol.q[..., mode, :], 0.0)
-    mat_a, _ = jacobians(robot, q, gx, gy, jnp.asarray(alpha, dtype))
+    mat_a, _ = jacobians(robot, q, gx, gy, al)
     det = np.linalg.det(np.asarray(mat_a, np.float64))
     return valid, np.asarray(sol.failed[..., mode, :], np.uint8), np.where(valid, det, np.nan)

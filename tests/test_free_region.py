@@ -10,8 +10,8 @@ from scipy import ndimage
 
 import jaxik
 
-N = 61          # cells per axis of the regions under test
-FINE = 3        # the reference grid is FINE times finer
+N = 61          # cells per axis of the regions under test (refined 3 x 3 along their edges)
+FINE = 9        # the reference grid is FINE times finer than the coarse one
 
 
 # -- The reference: NumPy from first principles -------------------------------------------------
@@ -93,9 +93,11 @@ def random_cases(rng, count):
 # -- Tests ----------------------------------------------------------------------------------------
 
 def test_area_lies_within_its_bounds_around_a_finer_grid_count(rng):
-    """On random robots (with and without joint limits) the area of the component, counted on
-    a grid 3 times finer by the NumPy reference, lies in [area_low, area_high], and so does
-    the estimate; the mask agrees with the reference at the coarse cells."""
+    """On random robots (with and without joint limits) the area of the component, counted by
+    the NumPy reference on a grid 3 times finer than the refined one, lies in [area_low,
+    area_high], and so does the estimate; the mask is the reference's component on the same
+    (fine) cell centres but for a cell or two at corners of the edge, although only the cells
+    along the edge were sampled finely."""
     for robot, pose, mode in random_cases(rng, 8):
         box = jaxik.default_box(robot)
         region = jaxik.singularity_free_region(robot, *pose, mode, n=N)
@@ -105,11 +107,15 @@ def test_area_lies_within_its_bounds_around_a_finer_grid_count(rng):
         assert 0 < low <= area <= high
         assert low <= ref <= high, (low, ref, high)
         assert abs(area - ref) < 0.5 * (high - low) + 1e-12
-        # The coarse mask is the reference's component at the same cell centres.
+        # The mask is the reference's component at the same cell centres.
         valid, det = reference_fields(robot, region.x[:, None], region.y[None, :], pose[2], mode)
         i0, j0 = int(np.argmin(np.abs(region.x - pose[0]))), int(np.argmin(np.abs(region.y - pose[1])))
         labels, _ = ndimage.label(valid & (np.sign(det) == np.sign(det[i0, j0])))
-        assert np.array_equal(region.mask, labels == labels[i0, j0])
+        ref_mask = labels == labels[i0, j0]
+        # A fine cell in a coarse cell wholly outside (all of whose 8 neighbours are out) is
+        # taken as out: it may differ at a corner of the edge, a cell or two at most.
+        assert (ref_mask ^ region.mask).sum() <= 2
+        assert not (region.mask & ~ref_mask).any()
         assert float(region.det_sign) == np.sign(det[i0, j0])
 
 
@@ -143,7 +149,8 @@ def test_only_the_centres_det_sign_component_is_returned():
     b = jaxik.singularity_free_region(robot, a.x[i], a.y[j], 0.1, 1, n=N)
     assert float(b.det_sign) == -float(a.det_sign) and int(b.status) == 0
     # b's grid is a's shifted by whole cells (both hold a cell centre at the same points)
-    assert np.allclose(b.x - b.x[0], a.x - a.x[0]) and np.isclose((b.x[0] - a.x[0]) / (a.x[1] - a.x[0]) % 1, 0)
+    shift = (b.x[0] - a.x[0]) / (a.x[1] - a.x[0])
+    assert np.allclose(b.x - b.x[0], a.x - a.x[0]) and abs(shift - round(shift)) < 1e-6
     ax = np.round(np.broadcast_to(a.x[:, None], a.mask.shape)[a.mask], 9)
     ay = np.round(np.broadcast_to(a.y[None, :], a.mask.shape)[a.mask], 9)
     bx = np.round(np.broadcast_to(b.x[:, None], b.mask.shape)[b.mask], 9)
