@@ -19,9 +19,7 @@ directory tag that backup tools know); :func:`clear_cache` empties marked folder
 
 from __future__ import annotations
 
-import hashlib
 import os
-import platform
 import tempfile
 import warnings
 from pathlib import Path
@@ -145,6 +143,8 @@ def _install(folder: Path, report) -> None:
             return self._path / f"{key}{SUFFIX}"
 
         def _digest(self, key, value):
+            import hashlib
+
             return hashlib.sha256(self._machine + key.encode() + b"\0" + value).digest()
 
         def get(self, key):
@@ -184,7 +184,10 @@ def _install(folder: Path, report) -> None:
 def _machine() -> bytes:
     """This machine's processor (architecture, model and feature flags): compiled code is
     specific to it."""
-    text = platform.machine() + platform.processor()
+    import hashlib
+    import platform
+
+    text = platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
