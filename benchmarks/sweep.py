@@ -1,13 +1,20 @@
 """Sweep throughput and peak memory: jaxik.sweep against a NumPy sweep reducing chunk by chunk.
 
-python benchmarks/sweep.py [--big] [--ratio-only] [--device gpu]
+python benchmarks/sweep.py [--big] [--ratio-only] [--against REV] [--device gpu]
     --big: the 10^8-pose sweep, 1000 x 1000 x 100; --ratio-only: only the error maps' cost,
-    sweeps with and without them alternating in this process (wall and CPU seconds).
+    sweeps with and without them, and with only some maps (sweep(..., maps=...)), alternating
+    in this process (wall and CPU seconds); --against REV also times jaxik.sweep as of git
+    revision REV (its jaxik/_workspace.py loaded as a module) in the same rounds.
 Peak memory of the command line: benchmarks/sweep_memory.py.
 """
 
 import argparse
+import importlib.util
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 
@@ -87,36 +94,66 @@ print(json.dumps(dict(poses=ws.n_poses, seconds=ws.seconds, compile=compile_s, r
 """
 
 
-def error_map_ratio(robot, n=150, na=100, repeat=5):
-    """Seconds of sweeps with and without the error maps, alternating (median of ``repeat``);
-    wall and process CPU time, which a machine shared with other work disturbs less."""
+def load_workspace_at(rev):
+    """jaxik/_workspace.py as of git revision rev, as the module jaxik._workspace_at_rev
+    (relative imports resolve against the current jaxik)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    src = subprocess.run(["git", "show", f"{rev}:jaxik/_workspace.py"], cwd=root, check=True, capture_output=True,
+                         text=True).stdout
+    path = os.path.join(tempfile.mkdtemp(), "_workspace_at_rev.py")
+    with open(path, "w") as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("jaxik._workspace_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+#: The variants of error_map_ratio: (label, sweep options); the first is the plain sweep.
+VARIANTS = [("plain (error_maps=False)", dict(error_maps=False)),
+            ("all maps (default)", dict()),
+            ("maps: best_error only", dict(maps=("best_error",))),
+            ("maps: all but best_cond", dict(maps=("alpha_share", "q_range", "best_error"))),
+            ("maps: reachable only", dict(maps=("reachable",)))]
+
+
+def error_map_ratio(robot, n=150, na=100, repeat=5, against=None):
+    """Seconds of sweeps with and without the error maps, and with only some maps, alternating
+    (median of ``repeat``); wall and process CPU time, which a machine shared with other work
+    disturbs less. ``against``: a git revision whose sweep runs in the same rounds."""
     kw = dict(x=(-1.5, 2.5, n), y=(-1.5, 2.5, n), alpha=(-np.pi, np.pi, na))
-    runs = {False: [], True: []}
-    for err in (False, True):
-        jaxik.sweep(robot, error_maps=err, **kw)  # compile
+    variants = [(label, jaxik.sweep, opts) for label, opts in VARIANTS]
+    if against:
+        old = load_workspace_at(against).sweep
+        variants[1:1] = [(f"{against}: plain", old, dict(error_maps=False)), (f"{against}: all maps", old, dict())]
+    runs = {label: [] for label, _, _ in variants}
+    for _, sweep, opts in variants:
+        sweep(robot, **opts, **kw)  # compile
     for _ in range(repeat):
-        for err in (False, True):
+        for label, sweep, opts in variants:
             c0, t0 = time.process_time(), time.perf_counter()
-            jaxik.sweep(robot, error_maps=err, **kw)
-            runs[err].append((time.perf_counter() - t0, time.process_time() - c0))
-    med = {err: [statistics.median(r[i] for r in v) for i in (0, 1)] for err, v in runs.items()}
-    rows = [(f"{n} x {n} x {na}", err, f"{med[err][0]:.3f}", f"{n * n * na / med[err][0] / 1e6:.2f}",
-             f"{med[err][1]:.3f}") for err in (False, True)]
-    print(f"# error maps' cost, alternating {repeat} times: {med[True][0] / med[False][0]:.1f}x wall, "
-          f"{med[True][1] / med[False][1]:.1f}x CPU")
-    print(table(rows, ["grid", "error maps", "wall s", "Mposes/s", "CPU s"]))
+            sweep(robot, **opts, **kw)
+            runs[label].append((time.perf_counter() - t0, time.process_time() - c0))
+    med = {label: [statistics.median(r[i] for r in v) for i in (0, 1)] for label, v in runs.items()}
+    plain = med[VARIANTS[0][0]]
+    rows = [(label, f"{m[0]:.3f}", f"{n * n * na / m[0] / 1e6:.2f}", f"{m[1]:.3f}", f"{m[0] / plain[0]:.2f}x",
+             f"{m[1] / plain[1]:.2f}x") for label, m in med.items()]
+    print(f"# the maps' cost, {n} x {n} x {na}, alternating {repeat} times (median); ratios to the plain sweep")
+    print(table(rows, ["sweep", "wall s", "Mposes/s", "CPU s", "wall / plain", "CPU / plain"]))
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--big", action="store_true", help="run the 10^8-pose sweep (minutes)")
     ap.add_argument("--ratio-only", action="store_true", help="only the error maps' cost")
+    ap.add_argument("--against", default=None, help="git revision whose jaxik.sweep is timed alongside")
     add_device_option(ap)
     args = ap.parse_args()
     use_device(args.device)
     robot = jaxik.Manipulator.paper()
     print(f"# machine: {machine()}")
-    error_map_ratio(robot)
+    error_map_ratio(robot, against=args.against)
     if args.ratio_only:
         return
     rows, numpy_rate = [], {}
