@@ -158,7 +158,9 @@ def test_smooth_areas_match_the_grid_count_of_ik_validity_with_the_same_limits()
     valid = np.asarray(jaxik.ik(robot, X, Y, np.full_like(X, alpha)).valid)               # (n, n, 8)
     unlimited = np.asarray(jaxik.ik(robot.replace(**{k: None for k in LIMITED}), X, Y, np.full_like(X, alpha)).valid)
     assert valid.any(-1).sum() < 0.9 * unlimited.any(-1).sum()                        # the limits bite
-    assert_close(design.smooth_area(robot, alpha, box=box, n=n), valid.any(-1).sum() * cell, atol=0, rtol=0.02)
+    width = (box[1] - box[0]) / n / 4          # a quarter cell: the value converges faster
+    assert_close(design.smooth_area(robot, alpha, box=box, n=n, width=width), valid.any(-1).sum() * cell, atol=0,
+                 rtol=0.01)
     alphas = np.linspace(-0.2, 0.3, 5)
     every = np.ones(X.shape, bool)
     some = np.zeros(X.shape, bool)
@@ -166,9 +168,9 @@ def test_smooth_areas_match_the_grid_count_of_ik_validity_with_the_same_limits()
         v = np.asarray(jaxik.ik(robot, X, Y, np.full_like(X, a)).valid).any(-1)
         every &= v
         some |= v
-    kw = dict(alpha_range=(-0.2, 0.3), box=box, n=n, n_alpha=5)
-    assert_close(design.dexterous_area(robot, **kw), every.sum() * cell, atol=0, rtol=0.03, what="dexterous")
-    assert_close(design.maximal_area(robot, **kw), some.sum() * cell, atol=0, rtol=0.02, what="maximal")
+    kw = dict(alpha_range=(-0.2, 0.3), box=box, n=n, n_alpha=5, width=width)
+    assert_close(design.dexterous_area(robot, **kw), every.sum() * cell, atol=0, rtol=0.02, what="dexterous")
+    assert_close(design.maximal_area(robot, **kw), some.sum() * cell, atol=0, rtol=0.01, what="maximal")
 
 
 def _inverse_kappa_numpy(robot, q, pose, length):
@@ -189,8 +191,8 @@ def test_conditioning_index_and_task_measures_count_only_valid_configurations():
     inv = [_inverse_kappa_numpy(robot, sol.q[i, j, mode], (X[i, j], Y[i, j], alpha), length)
            for i, j in zip(*np.nonzero(valid), strict=True)]
     want = np.mean(inv)
-    got = float(design.conditioning_index(robot, alpha, mode, box=box, n=n))
-    assert abs(got - want) <= 0.04 * want, (got, want)
+    got = float(design.conditioning_index(robot, alpha, mode, box=box, n=n, width=(box[1] - box[0]) / n / 4))
+    assert abs(got - want) <= 0.02 * want, (got, want)
     # task_feasibility with a narrow width is the share of poses valid in the mode.
     poses = np.stack([X.ravel(), Y.ravel(), np.full(X.size, alpha)], -1)[::7]
     share = float(design.task_feasibility(robot, poses, mode, width=1e-4))

@@ -28,9 +28,11 @@ from ._measures import task_feasibility as task_feasibility
 from ._measures import worst_conditioning as worst_conditioning
 from ._optimize import DesignResult as DesignResult
 from ._optimize import optimize as optimize
+from ._pareto import ParetoFront as ParetoFront
+from ._pareto import pareto as pareto
 
 __all__ = ["smooth_area", "conditioning_index", "task_feasibility", "inverse_condition", "dexterous_area",
            "maximal_area", "worst_conditioning", "symmetric_family", "budget_family", "per_leg_family",
-           "free_family", "FAMILIES", "DesignResult", "optimize", "BUDGET_RANGE", "CELL_BYTES",
+           "free_family", "FAMILIES", "DesignResult", "optimize", "ParetoFront", "pareto", "BUDGET_RANGE", "CELL_BYTES",
            "IGNORED_CONSTRAINTS", "HONOURED_CONSTRAINTS", "symmetric_parameters", "budget_parameters",
            "per_leg_parameters", "free_parameters", "family_parameters", "is_symmetric", "volume_fields"]

@@ -41,9 +41,10 @@ def orientations(fn: str, alpha):
     if a.ndim > 1 or a.size == 0:
         raise ValueError(f"{fn}: alpha must be a scalar or a non-empty (na,) array, got shape {a.shape}")
     if not is_traced(a):
-        if not bool(jnp.all(jnp.isfinite(a))):
-            raise ValueError(f"{fn}: alpha must be finite, got {np.asarray(a).tolist()}")
-        span = float(jnp.max(a) - jnp.min(a))
+        host = np.asarray(a)                  # host arithmetic: no staging inside a caller's jit
+        if not np.all(np.isfinite(host)):
+            raise ValueError(f"{fn}: alpha must be finite, got {host.tolist()}")
+        span = float(np.max(host) - np.min(host))
         if span > 2 * np.pi * (1 + 1e-12):
             raise ValueError(f"{fn}: the orientations alpha span {span:.6g} rad, more than one turn; angles are in "
                              f"radians (degrees? convert with jaxik.deg)")

@@ -13,9 +13,8 @@ import numpy as np
 
 from .. import _memory
 from .._jacobians import characteristic_length
-from .._legs import branch_angles, elbow_magnitude, leg, leg_row, leg_terms
+from .._legs import branch_angles, elbow_magnitude, leg_row, leg_terms
 from .._manipulator import MODES, Manipulator
-from .._matrix3 import adjugate_det_rows
 from .._numerics import float_dtype, grid_axis, is_traced, reach_margin, safe_atan2, safe_sqrt, wrap_angle
 from .._validation import as_real, check_robot, normalize_mode
 from ._checks import check_box, orientations, positive_int, positive_real
@@ -110,9 +109,10 @@ class _Margins:
         self.plus, self.minus = branches
 
     def mode(self, m):
-        """(...) the margin of working mode m: the smallest over its legs."""
-        plus = MODES[m] > 0
-        return jnp.min(jnp.where(jnp.asarray(plus), self.plus, self.minus), axis=-1)
+        """(...) the margin of working mode m (an int, or its (3,) bool signs, possibly
+        traced): the smallest over its legs."""
+        plus = MODES[m] > 0 if isinstance(m, (int, np.integer)) else m
+        return jnp.min(jnp.where(plus, self.plus, self.minus), axis=-1)
 
     def any_mode(self):
         """(...) the largest margin over the 8 modes: min over legs of the better branch."""
@@ -125,22 +125,22 @@ def inverse_condition(legs, plus, length):
     and Angeles (1991) integrate; in [0, 1], 1 where isotropic, 0 at type-I and type-II
     singularities, a polynomial ratio (smooth) in between.
 
-    legs: :class:`jaxik._legs.LegTerms` (..., 3); plus: (3,) bool, sigma_i = +1. Returns (...).
+    legs: :class:`jaxik._legs.LegTerms` (..., 3); plus: (3,) bool (a NumPy or a traced array:
+    the modes can be vmapped), sigma_i = +1. Returns (...).
     With M = B^-1 A D^-1 (rows m_i = a_i D^-1 / B_ii): 1 / kappa_F = 3 |det(A D^-1)| |prod B_ii|
     / sqrt(sum_i |a_i D^-1|^2 prod_{j != i} B_jj^2 * sum_rc adj(A D^-1)_rc^2 B_cc^2).
     """
-    rows, b = [], []
-    for i in range(3):
-        row = leg_row(leg(legs, i), bool(plus[i]))
-        rows.append((row.ax, row.ay, row.arot / length))
-        b.append(row.b)
-    adj, det = adjugate_det_rows(rows)
-    b2 = [v * v for v in b]
-    n2 = [sum(x * x for x in row) for row in rows]
-    s1 = n2[0] * b2[1] * b2[2] + n2[1] * b2[0] * b2[2] + n2[2] * b2[0] * b2[1]
-    s2 = sum(adj[r][c] * adj[r][c] * b2[c] for r in range(3) for c in range(3))
+    # Vectorised over a trailing (leg, column) pair of axes rather than written entry by entry:
+    # the gradient's program is a few dozen operations, which keeps its compile time short.
+    row = leg_row(legs, jnp.asarray(plus))                                     # each (..., 3)
+    a = jnp.stack([row.ax, row.ay, row.arot / length], -1)                    # (..., 3, 3) rows a_i D^-1
+    b2 = row.b * row.b
+    cof = jnp.cross(jnp.roll(a, -1, axis=-2), jnp.roll(a, -2, axis=-2))       # row i: a_{i+1} x a_{i+2}
+    det = jnp.sum(a[..., 0, :] * cof[..., 0, :], -1)
+    s1 = jnp.sum(jnp.sum(a * a, -1) * jnp.roll(b2, -1, -1) * jnp.roll(b2, -2, -1), -1)
+    s2 = jnp.sum(b2 * jnp.sum(cof * cof, -1), -1)
     tiny = jnp.finfo(det.dtype).tiny
-    return 3 * jnp.abs(det * b[0] * b[1] * b[2]) / safe_sqrt(jnp.maximum(s1 * s2, tiny))
+    return 3 * jnp.abs(det * jnp.prod(row.b, -1)) / safe_sqrt(jnp.maximum(s1 * s2, tiny))
 
 
 def _grid(box, n, dt):
@@ -174,9 +174,14 @@ def _check_grid(fn, robot, alpha, box, n, width, mode, length=None, memory_key=N
 
 def _inverse_conditions(margins, modes, length):
     """(len(modes), ...) 1 / kappa_F in each mode, 0 where the mode's leg is out of reach (the
-    B_ii there are rounding noise, 0 / 0; continuous since a leg at its reach limit has B_ii = 0)."""
+    B_ii there are rounding noise, 0 / 0; continuous since a leg at its reach limit has B_ii = 0).
+    The modes are vmapped, not unrolled: one copy of the kernel whatever their number (the
+    compile time of a gradient over all 8 modes is that of one)."""
     reach = jnp.min(margins.reach, axis=-1) > 0
-    return jnp.stack([jnp.where(reach, inverse_condition(margins.legs, MODES[m] > 0, length), 0.0) for m in modes])
+    if len(modes) == 1:
+        return jnp.where(reach, inverse_condition(margins.legs, MODES[modes[0]] > 0, length), 0.0)[None]
+    plus = jnp.asarray(MODES[list(modes)] > 0)
+    return jax.vmap(lambda p: jnp.where(reach, inverse_condition(margins.legs, p, length), 0.0))(plus)
 
 
 @functools.partial(jax.jit, static_argnames=("box", "n"))
@@ -200,7 +205,7 @@ def _gci(robot, alpha, box, n, width, mode, length):
     length = characteristic_length(robot) if length is None else length
     modes = tuple(range(8)) if mode is None else (mode,)
     inv = _inverse_conditions(margins, modes, length)                          # (nm, na, n, n)
-    weights = jnp.stack([jax.nn.sigmoid(margins.mode(m) / width) for m in modes])
+    weights = jax.vmap(lambda p: jax.nn.sigmoid(margins.mode(p) / width))(jnp.asarray(MODES[list(modes)] > 0))
     weight = jax.nn.sigmoid((margins.any_mode() if mode is None else margins.mode(mode)) / width)
     return jnp.sum(jnp.max(weights * inv, axis=0)) / jnp.sum(weight)
 
@@ -345,7 +350,7 @@ def _check_poses(fn, robot, poses, mode, length):
     poses = as_real(poses, fn, "poses")
     if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] == 0:
         raise ValueError(f"{fn}: poses must have shape (N, 3), got {poses.shape}")
-    if not is_traced(poses) and not bool(jnp.all(jnp.isfinite(poses))):
+    if not is_traced(poses) and not np.all(np.isfinite(np.asarray(poses))):
         raise ValueError(f"{fn}: poses must be finite")
     if length is not None:
         positive_real(fn, "length", length)
