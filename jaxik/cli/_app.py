@@ -7,7 +7,7 @@ import os
 import signal
 import sys
 
-from . import _cache, _calibrate, _design, _figures, _kinematics, _sweep
+from . import _cache, _calibrate, _design, _figures, _free, _kinematics, _sweep
 from ._robot import setup_jax
 from ._usage import Parser, UsageError, VersionAction
 
@@ -26,6 +26,7 @@ def build_parser(batch=False):
     p.add_argument("--version", action=VersionAction, help="print the version and exit")
     sub = p.add_subparsers(dest="command", parser_class=Parser, required=True)
     _kinematics.add_parsers(sub, batch)
+    _free.add_parsers(sub, batch)
     _sweep.add_parsers(sub)
     _calibrate.add_parsers(sub)
     _design.add_parsers(sub)

@@ -12,7 +12,8 @@ from ._readers import BATCH_CHUNK, MAX_LINE_CHARS, input_chunks
 from ._usage import UsageError, output_file
 
 #: Input columns (CSV header names, .npz array names) of each command.
-INPUT_COLUMNS = {"ik": ("x", "y", "alpha"), "fk": ("q1", "q2", "q3"), "position": ("x", "y")}
+INPUT_COLUMNS = {"ik": ("x", "y", "alpha"), "fk": ("q1", "q2", "q3"), "position": ("x", "y"),
+                 "singularity-free": ("x", "y", "alpha")}
 #: Output columns of each command, with their kinds (see docs/command-line.md).
 OUTPUT_COLUMNS = {
     "ik": (("row", "int"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("mode", "int"), ("signs", "str"),
@@ -22,6 +23,9 @@ OUTPUT_COLUMNS = {
     "position": (("row", "int"), ("x", "float"), ("y", "float"), ("valid", "bool"), ("alpha", "float"),
                  ("mode", "int"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("cost", "float"),
                  ("rule", "str"), ("reason", "str")),
+    "singularity-free": (("row", "int"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("mode", "int"),
+                         ("valid", "bool"), ("radius", "float"), ("limit", "str"), ("leg", "int"), ("px", "float"), ("py", "float"),
+                         ("at_alpha", "float")),
 }
 FORMATS = ("table", "csv", "json", "npz")
 
