@@ -12,6 +12,7 @@ import jaxik
 
 N = 61          # cells per axis of the regions under test (refined 3 x 3 along their edges)
 FINE = 9        # the reference grid is FINE times finer than the coarse one
+LIMITS = np.array([[-1.39, 2.68], [-2.12, 2.91], [-2.09, 2.80]])  # the paper robot's: stops and reach edges
 
 
 # -- The reference: NumPy from first principles -------------------------------------------------
@@ -166,7 +167,7 @@ def test_a_failing_centre_gives_an_empty_region_with_its_reason():
     assert int(far.status) == 1 and float(far.area) == float(far.area_high) == 0.0
     assert not far.mask.any() and far.boundary == [] and float(far.det_sign) == 0
     assert "reach" in far.reason
-    lim = robot.replace(joint_limits=np.array([[-1.39, 2.68], [-2.12, 2.91], [-2.09, 2.80]]))
+    lim = robot.replace(joint_limits=LIMITS)
     stop = jaxik.singularity_free_region(lim, 0.5, 0.3, 0.0, 0, n=N)
     assert int(stop.status) == 1 and "joint limit" in stop.reason and float(stop.area) == 0
     ok = jaxik.singularity_free_region(lim, 0.5, 0.3, 0.0, 1, n=N)
@@ -202,7 +203,7 @@ def test_plot_draws_the_region_over_the_mode_workspace_with_the_loci():
 
     from jaxik import plot
 
-    lim = jaxik.Manipulator.paper().replace(joint_limits=np.array([[-1.39, 2.68], [-2.12, 2.91], [-2.09, 2.80]]))
+    lim = jaxik.Manipulator.paper().replace(joint_limits=LIMITS)
     fig = plot.singularity_free_region(lim, 0.5, 0.3, 0.0, 1, n=N, disc=False)
     ax = fig.axes[0]
     text = ax.get_title() + " ".join(t.get_text() for t in ax.get_legend().get_texts())
@@ -233,3 +234,27 @@ def test_plot_draws_the_free_disc_inside_the_region():
     gx, gy = np.broadcast_arrays(region.x[:, None], region.y[None, :])
     near = np.hypot(gx - 0.5, gy - 0.3) < r - h
     assert near.any() and region.mask[near].all()
+
+
+@pytest.mark.slow
+def test_mode_workspaces_draw_joint_limit_edges_apart_from_type_one_edges():
+    """The per-mode workspaces of a robot with joint limits: each dark map's edges are drawn by
+    the constraint that ends them, reach edges (type I) green, joint limits purple dashed, and
+    the title names both; a robot without limits has reach edges only."""
+    from matplotlib.colors import to_rgba
+
+    from jaxik import plot
+
+    lim = jaxik.Manipulator.paper().replace(joint_limits=LIMITS)
+    fig = plot.mode_workspaces(lim, alpha=0.0, n=24, n_alpha=3)
+    title = fig.get_suptitle()
+    assert "green: type I (reach edge)" in title and "purple dashed: joint limit" in title
+    purple, green = (tuple(np.round(to_rgba(c), 3)) for c in ("tab:purple", "tab:green"))
+    colours = set()
+    for ax in fig.axes:
+        for c in ax.collections:
+            if hasattr(c, "levels") and any(len(p.vertices) for p in c.get_paths()):
+                colours |= {tuple(np.round(e, 3)) for e in np.atleast_2d(c.get_edgecolor())}
+    assert purple in colours and green in colours
+    plain = plot.mode_workspaces(jaxik.Manipulator.paper(), alpha=0.0, n=24, n_alpha=3)
+    assert "joint limit" not in plain.get_suptitle() and "type I (reach edge)" in plain.get_suptitle()

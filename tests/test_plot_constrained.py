@@ -159,7 +159,8 @@ def test_mode_workspaces_names_the_constraints_of_its_reference_line():
     assert "reach and joint limits" in fig.get_suptitle() and "reach alone" not in fig.get_suptitle()
     only = plot.mode_workspaces(jaxik.Manipulator.paper().replace(joint_limits=LIMITS), alpha=0.0, n=16, n_alpha=3)
     assert "black line" not in only.get_suptitle() and "reach alone" not in only.get_suptitle()
-    assert not any(_line_colours(ax) for ax in _map_axes(only))
+    black = tuple(np.round(to_rgba("k"), 3))
+    assert not any(black in _line_colours(ax) for ax in _map_axes(only))
 
 
 def test_animate_path_counts_reachable_samples_and_spans_the_whole_path(tmp_path, monkeypatch):

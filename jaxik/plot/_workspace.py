@@ -12,6 +12,7 @@ from .._workspace import default_box, sweep
 from ._common import (
     alpha_label,
     constraints,
+    draw_edges,
     figure,
     has_paths,
     map_axes,
@@ -213,7 +214,10 @@ def mode_workspaces(robot, alpha=np.pi / 6, *, n=121, n_alpha=24, ws=None):
     """The workspace of each of the 8 working modes, one panel each.
 
     Dark: the constant-orientation workspace at ``alpha``; light: the maximal one (some swept
-    alpha). With passive-joint limits or link interference in the robot (``elbow_limits``,
+    alpha). The dark map's edges are drawn by the constraint that ends them: a reach edge (a
+    leg stretched or folded, a type-I singularity, green) apart from a joint limit (purple
+    dashed), a passive-joint limit or interference (as in :func:`singularity_maps`); the title
+    names those drawn. With passive-joint limits or link interference in the robot (``elbow_limits``,
     ``platform_joint_limits``, ``link_width``), a black line shows the mode's
     constant-orientation workspace without them: reach alone, or reach and joint limits for a
     robot with ``joint_limits`` (the title says which, and only when a line is drawn).
@@ -241,6 +245,9 @@ def mode_workspaces(robot, alpha=np.pi / 6, *, n=121, n_alpha=24, ws=None):
     k = int(np.argmin(np.abs(np.asarray(ws.alpha) - alpha)))
     a_k = float(ws.alpha[k])
     refs = _constraint_free_references(robot, ws, a_k)
+    sol = ik(robot, np.asarray(ws.x)[:, None], np.asarray(ws.y)[None, :], a_k, reasons=True)
+    valid_k, failed_k = np.asarray(sol.valid), np.asarray(sol.failed)  # the Failure bits tell the edges apart
+    edges = []
     ref_areas = {f"{ws.area(r):.3g}" for r in refs if r is not None}
     area_unit = f"{unit(robot)}²"
     fig = figure(16, 8.8, "compressed")
@@ -252,6 +259,8 @@ def mode_workspaces(robot, alpha=np.pi / 6, *, n=121, n_alpha=24, ws=None):
         ax = map_axes(fig, robot, 2, 4, m + 1, "")
         ax.pcolormesh(ws.x, ws.y, (fixed.astype(float) + some).T, cmap="Blues", vmin=0, vmax=2.4,
                       shading="nearest", zorder=-1)
+        edges += [e for e in draw_edges(ax, ws.x, ws.y, valid_k[..., m], failed_k[..., m, :], lw=1.1)
+                  if e not in edges]
         ref = refs[m]
         if ref is not None and ref.any() and not ref.all():
             cs = ax.contour(ws.x, ws.y, ref.T.astype(float), levels=[0.5], colors="k", linewidths=0.8)
@@ -264,6 +273,7 @@ def mode_workspaces(robot, alpha=np.pi / 6, *, n=121, n_alpha=24, ws=None):
     line = ""
     if drew:
         line = f"; black line: {what} at that α" + (f", area {ref_areas.pop()}" if len(ref_areas) == 1 else "")
+    edges = f"\nedges at that α: {', '.join(edges)}" if edges else ""
     fig.suptitle(f"Workspaces per working mode with the robot's constraints (dark: α = {alpha_label(a_k)}, "
-                 f"light: some α{swept_range(ws.alpha)}{line})")
+                 f"light: some α{swept_range(ws.alpha)}{line}){edges}")
     return fig
