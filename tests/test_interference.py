@@ -297,7 +297,20 @@ def test_every_mask_agrees_with_configuration_failures(constrained):
     in the mode and orientation it chose (position_path runs the same search and costs)."""
     plain, robot, ws = constrained
     X, Y, AL = ws.x[:, None, None], ws.y[None, :, None], ws.alpha[None, None, :]
-    sol, sol0 = jaxik.ik(robot, X, Y, AL, reasons=True), jaxik.ik(plain, X, Y, AL, reasons=True)
+    grid = np.stack(np.broadcast_arrays(X, Y, AL), -1)                                 # (nx, ny, na, 3)
+    # The orientations to check ik_position against (below): its chosen one, then a scan of 73.
+    px, py = ws.x[::3, None], ws.y[None, ::3]
+    pos = jaxik.ik_position(robot, px, py, batch_size=16)
+    alphas = np.concatenate([np.where(pos.valid, pos.alpha, 0.0)[..., None],
+                             np.broadcast_to(np.linspace(-np.pi, np.pi, 73), px.shape[:1] + py.shape[1:] + (73,))], -1)
+    scanned = np.stack(np.broadcast_arrays(px[..., None], py[..., None], alphas), -1)  # (nx, ny, 74, 3)
+    # One ik call of the constrained robot for both (one compilation).
+    poses = np.concatenate([grid.reshape(-1, 3), scanned.reshape(-1, 3)])
+    every = jaxik.ik(robot, *poses.T, reasons=True)
+    cut = grid[..., 0].size
+    sol = type(every)(*(None if v is None else np.asarray(v)[:cut].reshape(grid.shape[:-1] + v.shape[1:])
+                        for v in every))
+    sol0 = jaxik.ik(plain, X, Y, AL, reasons=True)
     q0 = np.where(np.asarray(sol0.valid)[..., None], np.asarray(sol0.q), 0.0)
     bits = np.asarray(jax.jit(configuration_failures)(robot, q0, X[..., None], Y[..., None], AL[..., None]))
     expect = np.asarray(sol0.valid) & ~np.any(bits != 0, -1)
@@ -315,12 +328,7 @@ def test_every_mask_agrees_with_configuration_failures(constrained):
     jp = jaxik.ik_path(robot, path, m)
     np.testing.assert_array_equal(np.asarray(jp.valid), expect[:, 5, 3, m])
     # position-only IK: every configuration returned is one ik accepts
-    px, py = ws.x[::3, None], ws.y[None, ::3]
-    pos = jaxik.ik_position(robot, px, py, batch_size=16)
-    # (one ik call, one compilation: the chosen orientation, then a scan of 73)
-    alphas = np.concatenate([np.where(pos.valid, pos.alpha, 0.0)[..., None],
-                             np.broadcast_to(np.linspace(-np.pi, np.pi, 73), px.shape[:1] + py.shape[1:] + (73,))], -1)
-    both = np.asarray(jaxik.ik(robot, px[..., None], py[..., None], alphas).valid)   # (nx, ny, 74, 8)
+    both = np.asarray(every.valid)[cut:].reshape(scanned.shape[:-1] + (8,))            # (nx, ny, 74, 8)
     check, scan = both[..., 0, :], both[..., 1:, :]
     v, mode = np.asarray(pos.valid), np.maximum(np.asarray(pos.mode), 0)
     assert v.sum() > 3 and np.all(np.take_along_axis(check, mode[..., None], -1)[..., 0][v])
