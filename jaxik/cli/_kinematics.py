@@ -71,12 +71,12 @@ def cmd_ik(args):
     w = 14
     print(f"{'mode':>4} {'signs':>6} {'valid':>5} {'q1':>{w}} {'q2':>{w}} {'q3':>{w}}  reason")
     reasons = reason_text(np.asarray(sol.failed))
+    valid, qs = np.asarray(sol.valid), np.asarray(sol.q)  # on the host: no kernel per row
     for m, signs in enumerate(jaxik.MODES):
-        if (args.mode is not None and m != args.mode) or (args.valid_only and not bool(sol.valid[m])):
+        if (args.mode is not None and m != args.mode) or (args.valid_only and not bool(valid[m])):
             continue
         s = "".join("+" if v > 0 else "-" for v in signs)
-        q = np.asarray(sol.q[m])
-        line = f"{m:>4} {s:>6} {str(bool(sol.valid[m])):>5} " + " ".join(f"{table_number(v, f32):>{w}}" for v in q)
+        line = f"{m:>4} {s:>6} {str(bool(valid[m])):>5} " + " ".join(f"{table_number(v, f32):>{w}}" for v in qs[m])
         print((line + ("  " + reasons[m] if reasons[m] else "")).rstrip())
     margin = ", ".join(f"{v:.6g}" for v in np.asarray(sol.margin))
     print(f"# reach margins per leg: {margin}")
@@ -94,7 +94,8 @@ def cmd_fk(args):
         return run_rows(args, "fk", robot, inputs(args, "fk"), fk_rows)
     f32 = bool(args.float32)
     dk = jaxik.fk(robot, np.array([args.q1, args.q2, args.q3]))
-    exists = np.all(np.isfinite(np.asarray(dk.pose)), -1)
+    pose = np.asarray(dk.pose)  # on the host: no kernel per row
+    exists = np.all(np.isfinite(pose), -1)
     valid = np.asarray(dk.valid)
     reasons = reason_text(np.asarray(dk.failed))
     print(f"# fk at q=({args.q1}, {args.q2}, {args.q3}) (joint readings, radians): {int(exists.sum())} assembly "
@@ -102,7 +103,7 @@ def cmd_fk(args):
     w = 14
     print(f"{'k':>2} {'x':>{w}} {'y':>{w}} {'alpha':>{w}} {'valid':>5}  reason")
     for k in np.flatnonzero(exists & valid if args.valid_only else exists):
-        line = (f"{k:>2} " + " ".join(f"{table_number(v, f32):>{w}}" for v in np.asarray(dk.pose[k]))
+        line = (f"{k:>2} " + " ".join(f"{table_number(v, f32):>{w}}" for v in pose[k])
                 + f" {str(bool(valid[k])):>5}")
         print((line + ("  " + reasons[k] if reasons[k] else "")).rstrip())
     return 0
