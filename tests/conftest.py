@@ -71,3 +71,11 @@ if _REPORT:
         os.makedirs(_REPORT, exist_ok=True)
         with open(os.path.join(_REPORT, f"compiles-{worker}.json"), "w") as f:
             json.dump(dict(_compiles), f, indent=0)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow tests first (in their collected order), then the others: with ``-n 2`` the
+    long tests start early and the short ones fill the end, so the workers finish together
+    instead of one waiting for the other's last long test. The order is the same in every
+    worker (xdist requires it)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -1,14 +1,13 @@
 """The README's and the documentation's Python blocks run as written; the API pages name
 public objects; relative links point at files that exist."""
 
-import json
 import os
 import re
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
+import jax
 import pytest
 
 import jaxik
@@ -18,50 +17,36 @@ PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").rglob("*.md"))
 _BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 _LINK = re.compile(r"\]\(([^)\s]+)\)")
 
-RUNNER = textwrap.dedent("""
-    import json, os, sys, traceback
-    import matplotlib
-    matplotlib.use("Agg")
-    pages = json.loads(sys.stdin.read())
-    home = os.getcwd()
-    for name, code in pages:
-        folder = os.path.join(home, name.replace("/", "_"))
-        os.makedirs(folder)
-        os.chdir(folder)
-        try:
-            exec(compile(code, name, "exec"), {"__name__": "__main__"})
-        except BaseException:
-            print("FAILED", name)
-            traceback.print_exc()
-            sys.exit(1)
-        finally:
-            import matplotlib.pyplot as plt
-            plt.close("all")
-        print("OK", name, flush=True)
-""")
-
 
 def python_blocks(path: Path) -> list:
     return _BLOCK.findall(path.read_text())
 
 
-#: The pages with Python blocks run in this many processes, so that the test workers share them.
-GROUPS = 4
+#: The pages with Python blocks, as (name relative to the repository, the blocks in order).
+CODE_PAGES = [(str(p.relative_to(ROOT)), "\n".join(blocks)) for p in PAGES if (blocks := python_blocks(p))]
+
+
+def test_there_are_pages_with_python_blocks():
+    assert len(CODE_PAGES) >= 8 and any(name == "README.md" for name, _ in CODE_PAGES)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("group", range(GROUPS))
-def test_python_blocks_run_as_written(tmp_path, group):
-    """Every page's Python blocks, in order, in one fresh namespace and an empty working folder
-    per page (the pages of a group in one process, so that compiled kernels are shared)."""
-    pages = [(str(p.relative_to(ROOT)), "\n".join(blocks)) for p in PAGES if (blocks := python_blocks(p))]
-    assert len(pages) >= 2 * GROUPS and any(name == "README.md" for name, _ in pages)
-    pages = pages[group::GROUPS]
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    run = subprocess.run([sys.executable, "-c", RUNNER], input=json.dumps(pages), capture_output=True, text=True,
-                         cwd=tmp_path, env=env, timeout=900)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-6000:]
-    assert run.stdout.count("OK ") == len(pages), run.stdout
+@pytest.mark.parametrize("name,code", CODE_PAGES, ids=[name for name, _ in CODE_PAGES])
+def test_python_blocks_run_as_written(name, code, tmp_path, monkeypatch):
+    """A page's Python blocks, in order, in one fresh namespace and an empty working folder.
+
+    In the test process (the pages only ever switch float64 on, which the tests have on too),
+    so that a page reuses the kernels the tests compiled instead of tracing them again."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    matplotlib.use("Agg")
+    monkeypatch.chdir(tmp_path)
+    try:
+        exec(compile(code, name, "exec"), {"__name__": "__main__"})
+    finally:
+        plt.close("all")
+    assert jax.config.jax_enable_x64, f"{name} switched float64 off"
 
 
 def test_api_pages_name_public_objects():
