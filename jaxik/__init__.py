@@ -54,6 +54,9 @@ _EXPORTS = {
     "fk_path": ("_trajectory", "fk_path"),
     "ik_path": ("_trajectory", "ik_path"),
     "position_path": ("_trajectory", "position_path"),
+    "PlanStatus": ("_planning", "PlanStatus"),
+    "PlannedPath": ("_planning", "PlannedPath"),
+    "plan_path": ("_planning", "plan_path"),
     "FixedQ1Branch": ("_solutions", "FixedQ1Branch"),
     "distinct_solutions": ("_solutions", "distinct_solutions"),
     "fixed_q1_branches": ("_solutions", "fixed_q1_branches"),
@@ -183,6 +186,9 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._trajectory import PositionPath as PositionPath
     from ._trajectory import fk_path as fk_path
     from ._trajectory import ik_path as ik_path
+    from ._planning import PlannedPath as PlannedPath
+    from ._planning import PlanStatus as PlanStatus
+    from ._planning import plan_path as plan_path
     from ._trajectory import position_path as position_path
     from ._units import deg as deg
     from ._workspace import SingularityLoci as SingularityLoci

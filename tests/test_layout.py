@@ -11,14 +11,16 @@ BASE = {"_type2", "_numerics", "_validation", "_manipulator", "_robot_file", "_c
         "_units", "_config", "_failure", "_cache", "_progress", "_buckets"}
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_statics", "_area",
             "_solutions", "design", "plot", "cli", "_entry",
-            "_free_region", "_free_radius"}
+            "_free_region", "_free_radius", "_planning"}
 #: The front-ends: they may use any public function of the library.
 FRONT_ENDS = {"cli", "plot", "_entry"}
 #: Feature-to-feature imports of public functions, each named here on purpose.
 ALLOWED = {("_workspace", "_ik", "ik"), ("design", "_area", None), ("_solutions", "_ik", "ik"),
            ("_solutions", "_workspace", "default_box"),
            ("_free_region", "_ik", "ik"), ("_free_region", "_workspace", "default_box"),
-           ("_free_region", "_workspace", "singularity_loci")}
+           ("_free_region", "_workspace", "singularity_loci"),
+           ("_planning", "_ik", "ik"), ("_planning", "_trajectory", "ik_path"),
+           ("_planning", "_trajectory", "JointPath"), ("_planning", "_workspace", "default_box")}
 
 
 def _modules():
