@@ -22,6 +22,8 @@ STATIC_FIELDS: dict[tuple[str, str], str] = {
     ("DesignResult", "evaluations"): "a Python int: starts * (steps + 1), known before the optimiser runs",
     ("PathFrames", "marks"): "a Python list of (flags, name) pairs for the figure's legend, only those that occur",
     ("PathFrames", "word"): "a Python str for the figure's titles",
+    ("PlannedPath", "status"): "a PlanStatus (a Python IntEnum): decided on the host between the planner's stages",
+    ("PlannedPath", "message"): "a Python str: what was found, or why not",
 }
 
 _MODULES = (jaxik, jaxik.design, jaxik.plot)
