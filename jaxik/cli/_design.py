@@ -1,4 +1,6 @@
-"""design: a symmetric robot's dimensions optimised for the (x, y, alpha) workspace volume."""
+"""design: a robot's dimensions optimised by gradients for a workspace or dexterity objective,
+under constraints (a GCI floor, a singularity-free radius, a link length cap), or the Pareto
+front of two objectives; started from the robot as it is, in a family that represents it."""
 
 from __future__ import annotations
 
@@ -9,8 +11,8 @@ from ._numbers import ANGLE_HELP, angle, finite, positive_int
 from ._robot import add_robot_args, load_robot, robot_to_toml
 from ._usage import UsageError, check_orientation_range, output_file
 
-#: jaxik design's --starts and --steps bounds: every start holds about 2 MB of the volume's
-#: work at once (5000 starts asked for 10.8 GB); steps cost time only.
+#: jaxik design's --starts and --steps bounds: every start holds a few MB of the objective's
+#: work at once (5000 starts asked for 10.8 GB with the volume); steps cost time only.
 MAX_DESIGN_STARTS, MAX_DESIGN_STEPS = 256, 100_000
 #: jaxik design's --budget, relative to the --base-side-range: links longer than this many base
 #: sides (or shorter than its inverse) are not a design, and their areas overflow.
@@ -18,58 +20,80 @@ MAX_DESIGN_BUDGET_RATIO = 1e6
 #: What each optional robot field models, for jaxik design's refusals.
 FIELD_MEANING = {"link_width": "link interference", "elbow_limits": "the elbow angle limits",
                  "platform_joint_limits": "the platform joint limits", "joint_limits": "the joint limits"}
+OBJECTIVES = ("volume", "area", "dexterous", "gci", "free-radius")
+FAMILY_NAMES = ("budget", "symmetric", "per_leg", "free")
+#: Grid cells per side of the grid objectives (area, dexterous, gci) and orientations sampled.
+GRID_N, GRID_ALPHAS = 64, 5
+DESCRIBE = {"volume": "the (x, y, alpha) workspace volume", "area": "the maximal workspace area over the range",
+            "dexterous": "the dexterous workspace area over the range",
+            "gci": "the global conditioning index (best mode)", "free-radius": "the singularity-free radius at home"}
 
 
 def add_parsers(sub):
     """The design sub-parser."""
-    s = sub.add_parser("design", help="optimise a symmetric robot's dimensions for workspace volume, by gradients",
-                       description="Optimise the symmetric layout's base side, crank share and platform radius at "
-                       "a fixed crank + coupler length for the largest (x, y, alpha) workspace volume. The robot "
-                       "options give the start; it must be symmetric. Its joint limits (crank, elbow and "
-                       "platform joint limits, which the volume honours), joint_offsets, torque_limits and "
-                       "speed_limits are kept in the designed robot; link_width is refused (the volume does not "
-                       "model interference: check a design with 'jaxik sweep').")
+    s = sub.add_parser("design", help="optimise a robot's dimensions by gradients, under constraints, or a front",
+                       description="Optimise a robot's dimensions for an objective over an orientation range, "
+                       "under constraints, starting from the robot options as they are, in a family that "
+                       "represents that robot exactly (a family that cannot is refused, never approximated). "
+                       "Joint, elbow and platform joint limits (which every objective honours), joint_offsets, "
+                       "torque_limits and speed_limits are kept in the designed robot; link_width is refused "
+                       "(no objective models interference: check a design with 'jaxik sweep'). Exit status 1 "
+                       "where no design meets the constraints (the violated ones are named; nothing written).")
+    s.add_argument("--objective", choices=OBJECTIVES, default="volume",
+                   help="what is maximised (default: volume): the exact (x, y, alpha) volume; the maximal or "
+                   "dexterous workspace area over --alpha; the global conditioning index; the singularity-free "
+                   "radius around --home")
+    s.add_argument("--family", choices=FAMILY_NAMES, default="budget",
+                   help="the parameters designed (default: budget): budget = symmetric layout at a fixed crank "
+                   "+ coupler; symmetric = base side, crank, coupler, platform radius; per_leg = crank and "
+                   "coupler per leg, platform radius and angle per vertex over the robot's base; free = base "
+                   "points, platform points and lengths")
     s.add_argument("--alpha", type=angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
-                   help=f"orientation range whose (x, y, alpha) volume is maximised, at most one turn, {ANGLE_HELP} "
-                   "(default: -pi/4 pi/4)")
+                   help=f"orientation range of the objective, at most one turn, {ANGLE_HELP} (default: -pi/4 pi/4)")
+    s.add_argument("--min-gci", type=finite, default=None, help="constraint: global conditioning index >= this")
+    s.add_argument("--min-free-radius", type=finite, default=None,
+                   help="constraint: singularity-free radius around --home >= this (length)")
+    s.add_argument("--max-link", type=finite, default=None, help="constraint: every crank and coupler <= this")
+    s.add_argument("--home", type=finite, nargs=4, default=None, metavar=("X", "Y", "ALPHA", "MODE"),
+                   help="home pose and working mode of the free radius (default: the base's centroid, the "
+                   "range's middle orientation, mode 0)")
+    s.add_argument("--pareto", choices=OBJECTIVES, nargs=2, default=None, metavar=("OBJ1", "OBJ2"),
+                   help="compute the front of two objectives (epsilon-constraint sweep) instead; --out .csv")
+    s.add_argument("--levels", type=positive_int, default=8, help="levels of the --pareto front (default: 8)")
     s.add_argument("--budget", type=finite, default=None,
-                   help="crank + coupler length, held fixed (default: the robot options' mean l1 + l2)")
+                   help="budget family: crank + coupler, held fixed (default: the robot options' mean l1 + l2)")
     s.add_argument("--base-side-range", type=finite, nargs=2, default=(0.3, 3.0), metavar=("LO", "HI"),
-                   help="allowed base side, length (default: 0.3 3)")
+                   help="budget and symmetric families: allowed base side, length (default: 0.3 3)")
     s.add_argument("--platform-radius-range", type=finite, nargs=2, default=(0.05, 1.0), metavar=("LO", "HI"),
-                   help="allowed platform circumradius, length (default: 0.05 1)")
+                   help="allowed platform circumradius (per vertex for per_leg), length (default: 0.05 1)")
     s.add_argument("--starts", type=positive_int, default=16, help=f"initial designs, the robot options' first, "
                    f"at most {MAX_DESIGN_STARTS} (default: %(default)s)")
     s.add_argument("--steps", type=positive_int, default=200, help=f"Adam steps per start, at most "
                    f"{MAX_DESIGN_STEPS} (default: %(default)s)")
     s.add_argument("--seed", type=positive_int, default=1, help="seed of the random starts (default: %(default)s)")
-    s.add_argument("--out", default="designed.toml",
-                   help="designed robot file (.toml, written atomically, loadable by --robot; default: %(default)s)")
+    s.add_argument("--out", default=None, help="designed robot file (.toml, written atomically, loadable by "
+                   "--robot; default: designed.toml), or with --pareto the front (.csv; default: front.csv)")
     add_robot_args(s)
     s.set_defaults(func=cmd_design)
 
 
-def _check_robot(robot):
-    """The optional fields the design keeps (name -> value); UsageError where the robot is not
-    one that design optimises."""
+def _check_robot(robot, objectives):
+    """The optional fields the design keeps (name -> value); UsageError where the robot carries
+    one that the objectives do not model."""
     import jaxik
 
     kept, refused = jaxik.design.volume_fields(robot)
     if refused:
         field = refused[0]
-        raise UsageError(f"design: the robot has {field}, which the volume objective does not model "
+        what = "the volume objective" if objectives == ("volume",) else "the objectives"
+        raise UsageError(f"design: the robot has {field}, which {what} does not model "
                          f"({FIELD_MEANING.get(field, field)}); remove it to design, then check the design "
                          "with 'jaxik sweep'")
-    if not jaxik.design.is_symmetric(robot):
-        raise UsageError("design: the robot is not of the symmetric layout design optimises (equilateral base "
-                         "and platform, S at the centroid, equal legs), and design does not substitute one for "
-                         "it; give a symmetric robot (--robot with [symmetric], or --base-side, --crank, "
-                         "--coupler, --platform-radius)")
     return kept
 
 
 def _check_ranges(args, robot):
-    """The link budget, the options checked against it; UsageError otherwise."""
+    """The link budget (budget family), the options checked against it; UsageError otherwise."""
     import numpy as np
 
     budget = float(np.mean(np.asarray(robot.crank) + np.asarray(robot.coupler))) if args.budget is None \
@@ -85,55 +109,168 @@ def _check_ranges(args, robot):
     if r_hi > MAX_DESIGN_BUDGET_RATIO * s_lo or s_hi > MAX_DESIGN_BUDGET_RATIO * r_lo:
         raise UsageError(f"design: the base side and platform radius ranges differ by more than a factor of "
                          f"{MAX_DESIGN_BUDGET_RATIO:.0e}")
+    for option in ("min_gci", "min_free_radius", "max_link"):
+        v = getattr(args, option)
+        if v is not None and not (v > 0 if option != "min_gci" else 0 < v < 1):
+            raise UsageError(f"design: --{option.replace('_', '-')} must be "
+                             + ("in (0, 1)" if option == "min_gci" else "positive") + f", got {v:.6g}")
+    if args.pareto is not None and args.pareto[0] == args.pareto[1]:
+        raise UsageError("design: --pareto needs two different objectives")
+    if args.pareto is not None and args.levels < 2:
+        raise UsageError("design: --levels must be at least 2")
     return budget
 
 
-def _optimise(args, robot, budget, kept):
-    """(start, its volume, the DesignResult) of the multi-start optimisation."""
+def _family_and_bounds(args, robot, budget):
+    """(family, start theta, (lo, hi)) of --family: the family represents the robot exactly
+    (UsageError with the reason where it cannot), the bounds hold the start."""
+    import numpy as np
+
+    import jaxik
+
+    try:
+        family, start = jaxik.design.family_parameters(args.family, robot, budget=budget)
+    except ValueError as err:
+        reason = str(err).split(": ", 1)[1].split("; use a family")[0]
+        raise UsageError(f"design: {reason}; design does not substitute a stand-in for the robot (--family "
+                         "per_leg keeps any base, free represents any robot)") from None
+    (s_lo, s_hi), (r_lo, r_hi) = args.base_side_range, args.platform_radius_range
+    if args.family == "budget":
+        lo, hi = np.array([s_lo, 0.05, r_lo]), np.array([s_hi, 0.95, r_hi])
+    elif args.family == "symmetric":
+        lo = np.array([s_lo, 0.3 * start[1], 0.3 * start[2], r_lo])
+        hi = np.array([s_hi, 2.0 * start[1], 2.0 * start[2], r_hi])
+    elif args.family == "per_leg":
+        lo = np.r_[0.3 * start[:6], [r_lo] * 3, start[9:] - np.pi / 6]
+        hi = np.r_[2.0 * start[:6], [r_hi] * 3, start[9:] + np.pi / 6]
+    else:
+        side = float(np.max(np.ptp(np.asarray(robot.base, float), axis=0)))
+        plat = max(float(np.max(np.abs(np.asarray(robot.platform, float)))), r_lo)
+        lo = np.r_[start[:6] - 0.3 * side, start[6:12] - 0.5 * plat, 0.3 * start[12:]]
+        hi = np.r_[start[:6] + 0.3 * side, start[6:12] + 0.5 * plat, 2.0 * start[12:]]
+    return family, start, (np.minimum(lo, start), np.maximum(hi, start))
+
+
+def _box(family, bounds):
+    """A window holding every design's workspace: the union of the default boxes at the bounds'
+    corners and centre."""
+    import numpy as np
+
+    import jaxik
+
+    lo, hi = bounds
+    corners = [lo, hi, (lo + hi) / 2] + [np.where(np.arange(lo.size) == k, hi, lo) for k in range(lo.size)]
+    boxes = np.array([jaxik.default_box(family(np.asarray(c))) for c in corners])
+    return (float(boxes[:, 0].min()), float(boxes[:, 1].max()), float(boxes[:, 2].min()), float(boxes[:, 3].max()))
+
+
+def _home(args, robot):
+    import numpy as np
+
+    if args.home is None:
+        x, y = np.mean(np.asarray(robot.base, float), axis=0)
+        return float(x), float(y), (args.alpha[0] + args.alpha[1]) / 2, 0
+    x, y, a, m = args.home
+    if m != int(m) or not 0 <= m <= 7:
+        raise UsageError(f"design: --home MODE must be an int 0..7, got {m:.6g}")
+    return x, y, a, int(m)
+
+
+def _measures(args, robot, family, bounds):
+    """name -> Manipulator -> () of every measure the run needs (objectives and constraints)."""
     import jax.numpy as jnp
     import numpy as np
 
     import jaxik
 
     lo, hi = args.alpha
-    (s_lo, s_hi), (r_lo, r_hi) = args.base_side_range, args.platform_radius_range
-    bounds = (np.array([s_lo, 0.05, r_lo]), np.array([s_hi, 0.95, r_hi]))
-    base_family = jaxik.design.budget_family(budget)
-    if kept:
-        def family(theta):
-            return base_family(theta).replace(**kept)
-    else:
-        family = base_family  # cached per budget: its compiled code is reused
-    for corner in np.array(np.meshgrid(*zip(*bounds, strict=True))).reshape(3, -1).T:  # every design is a robot
-        family(corner)
-    objective = lambda r: jaxik.orientation_volume(r, alpha_range=(lo, hi))
-    start = np.clip(jaxik.design.budget_parameters(robot, budget), bounds[0], bounds[1])
-    before = float(objective(family(jnp.asarray(start))))
-    init = np.vstack([start, np.random.default_rng(args.seed).uniform(bounds[0], bounds[1], (args.starts - 1, 3))])
-    res = jaxik.design.optimize(objective, family, bounds, starts=args.starts, steps=args.steps, seed=args.seed,
-                                init=init)
-    return start, before, res
+    wanted = set(args.pareto or (args.objective,))
+    if args.min_gci is not None:
+        wanted.add("gci")
+    if args.min_free_radius is not None:
+        wanted.add("free-radius")
+    out = {}
+    box = _box(family, bounds) if wanted & {"area", "dexterous", "gci"} else None
+    alphas = np.linspace(lo, hi, GRID_ALPHAS)
+    if "volume" in wanted:
+        out["volume"] = lambda r: jaxik.orientation_volume(r, alpha_range=(lo, hi))
+    if "area" in wanted:
+        out["area"] = lambda r: jaxik.design.maximal_area(r, alpha_range=(lo, hi), box=box, n=GRID_N)
+    if "dexterous" in wanted:
+        out["dexterous"] = lambda r: jaxik.design.dexterous_area(r, alpha_range=(lo, hi), box=box, n=GRID_N)
+    if "gci" in wanted:
+        out["gci"] = lambda r: jaxik.design.conditioning_index(r, alphas, None, box=box, n=GRID_N)
+    if "free-radius" in wanted:
+        hx, hy, ha, hm = _home(args, robot)
+        out["free-radius"] = lambda r: jaxik.singularity_free_radius(r, hx, hy, ha, hm).radius
+    out["max link"] = lambda r: jnp.max(jnp.concatenate([r.crank, r.coupler]))
+    return out
+
+
+def _constraints(args, measures):
+    """name -> g (g >= 0 feasible) of the constraint options; their text for the report."""
+    cons, text = {}, []
+    if args.min_gci is not None:
+        cons["gci"] = lambda r, v=args.min_gci: measures["gci"](r) - v
+        text.append(f"gci >= {args.min_gci:.6g}")
+    if args.min_free_radius is not None:
+        cons["free-radius"] = lambda r, v=args.min_free_radius: measures["free-radius"](r) - v
+        text.append(f"free radius >= {args.min_free_radius:.6g}")
+    if args.max_link is not None:
+        cons["max link"] = lambda r, v=args.max_link: v - measures["max link"](r)
+        text.append(f"max link <= {args.max_link:.6g}")
+    return cons, text
 
 
 def cmd_design(args):
     robot = load_robot(args)
-    out = output_file(args.out, ".toml")
+    out = output_file(args.out or ("front.csv" if args.pareto else "designed.toml"),
+                      ".csv" if args.pareto else ".toml")
     check_orientation_range(*args.alpha, "design: --alpha")
     for option, value, limit in (("--starts", args.starts, MAX_DESIGN_STARTS),
                                  ("--steps", args.steps, MAX_DESIGN_STEPS)):
         if value > limit:
             raise UsageError(f"design: {option} must be at most {limit}, got {value}"
-                             + (" (each start holds about 2 MB at once)" if option == "--starts" else ""))
-    kept = _check_robot(robot)
+                             + (" (each start holds a few MB at once)" if option == "--starts" else ""))
+    kept = _check_robot(robot, tuple(args.pareto or (args.objective,)))
     budget = _check_ranges(args, robot)
+    family, start, bounds = _family_and_bounds(args, robot, budget)
+    designed = family
+    if kept:
+        def designed(theta):
+            return family(theta).replace(**kept)
+    measures = _measures(args, robot, designed, bounds)
+    cons, text = _constraints(args, measures)
+    if args.pareto:
+        return _front(args, out, robot, designed, bounds, measures, cons, text)
+    init = _starts(args, start, bounds)
     try:
-        start, before, res = _optimise(args, robot, budget, kept)
+        import warnings
+
+        import jaxik
+
+        with warnings.catch_warnings():        # an infeasible result is reported below, in one line
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = jaxik.design.optimize(measures[args.objective], designed, bounds, constraints=cons or None,
+                                        starts=args.starts, steps=args.steps, seed=args.seed, init=init,
+                                        progress=True)
     except ValueError as err:
         raise UsageError(f"design: {err}") from None
-    return _report(args, robot, out, budget, kept, start, before, res)
+    return _report(args, robot, out, budget, kept, start, res, measures, text)
 
 
-def _report(args, robot, out, budget, kept, start, before, res):
+def _starts(args, start, bounds):
+    import numpy as np
+
+    rng = np.random.default_rng(args.seed)
+    return np.vstack([start, rng.uniform(bounds[0], bounds[1], (args.starts - 1, start.size))])
+
+
+def _row(measures, robot, names):
+    return "  ".join(f"{n} {float(measures[n](robot)):.6g}" for n in names)
+
+
+def _report(args, robot, out, budget, kept, start, res, measures, text):
     import numpy as np
 
     import jaxik
@@ -141,24 +278,69 @@ def _report(args, robot, out, budget, kept, start, before, res):
     from .._io import atomic_path
 
     lo, hi = args.alpha
-    theta = np.asarray(res.theta, float)
-    print(f"design: maximise the (x, y, alpha) workspace volume over alpha in [{lo:.6g}, {hi:.6g}] rad, "
-          f"symmetric layout, crank + coupler = {budget:.6g}; {args.starts} starts x {args.steps} Adam steps"
+    shown = [args.objective] + [n for n in ("gci", "free-radius", "max link") if n in measures and n != args.objective]
+    family = f"{args.family} family" + (f", crank + coupler = {budget:.6g}" if args.family == "budget" else "")
+    print(f"design: maximise {DESCRIBE[args.objective]} over alpha in [{lo:.6g}, {hi:.6g}] rad, {family}; "
+          f"{args.starts} starts x {args.steps} Adam steps"
+          + (f"; subject to {', '.join(text)}" if text else "")
           + (f"; kept from the robot: {', '.join(kept)}" if kept else ""))
-    print(f"  before: volume {before:.6g}  (base side {start[0]:.6g}, crank {start[1] * budget:.6g}, "
-          f"coupler {(1 - start[1]) * budget:.6g}, platform radius {start[2]:.6g}; clipped to the ranges)")
-    print(f"  after:  volume {float(res.value):.6g}  (base side {theta[0]:.6g}, crank {theta[1] * budget:.6g}, "
-          f"coupler {(1 - theta[1]) * budget:.6g}, platform radius {theta[2]:.6g})")
+    print(f"  before: {_row(measures, robot, shown)}  (the robot as given)")
+    feasible = res.feasible is None or bool(res.feasible)
+    print(f"  after:  {_row(measures, res.robot, shown)}  ({'feasible' if feasible else 'infeasible'})")
+    names = jaxik.design.FAMILIES[args.family][1]
+    theta = np.asarray(res.theta, float)
+    print("  parameters: " + ", ".join(f"{n} {a:.6g} -> {b:.6g}" for n, a, b in zip(names, start, theta, strict=True)))
     if not math.isfinite(float(res.value)):
-        print("jaxik: error: design: the volume is not finite at any design evaluated; nothing written",
+        print("jaxik: error: design: the objective is not finite at any design evaluated; nothing written",
               file=sys.stderr)
         return 1
-    notes = [f"designed by jaxik {jaxik.__version__}: maximal (x, y, alpha) workspace volume over alpha in "
-             f"[{lo:.12g}, {hi:.12g}] with crank + coupler = {budget:.12g}",
-             f"volume {float(res.value):.12g} (start {before:.12g})"]
+    if not feasible:
+        bad = ", ".join(f"{n} ({float(g):.3g} short)" for n, g in res.constraints.items() if float(g) < 0)
+        print(f"jaxik: error: design: no start found a design that meets the constraints; violated: {bad}; "
+              "nothing written", file=sys.stderr)
+        return 1
+    notes = [f"designed by jaxik {jaxik.__version__}: maximal {DESCRIBE[args.objective]} over alpha in "
+             f"[{lo:.12g}, {hi:.12g}], {family}" + (f", subject to {', '.join(text)}" if text else ""),
+             f"{args.objective} {float(res.value):.12g} (start {float(measures[args.objective](robot)):.12g})"]
     if kept:
         notes.append(f"kept from the robot designed from: {', '.join(kept)}")
     with atomic_path(out) as tmp:
         tmp.write_text(robot_to_toml(res.robot.replace(length_unit=robot.length_unit), notes))
+    print(f"wrote {out}")
+    return 0
+
+
+def _front(args, out, robot, family, bounds, measures, cons, text):
+    import numpy as np
+
+    import jaxik
+
+    from .._io import atomic_path
+
+    f1, f2 = args.pareto
+    try:
+        front = jaxik.design.pareto((measures[f1], measures[f2]), family, bounds, levels=args.levels,
+                                    constraints=cons or None, starts=max(args.starts // args.levels, 2),
+                                    steps=args.steps, seed=args.seed, progress=True)
+    except ValueError as err:
+        raise UsageError(f"design: {err}") from None
+    lo, hi = args.alpha
+    print(f"design: the front of {f1} against {f2} over alpha in [{lo:.6g}, {hi:.6g}] rad, {args.family} "
+          f"family, {args.levels} levels" + (f"; subject to {', '.join(text)}" if text else ""))
+    print(f"  the robot as given: {f1} {float(measures[f1](robot)):.6g}  {f2} {float(measures[f2](robot)):.6g}")
+    values, ok, eff = (np.asarray(v) for v in (front.values, front.feasible, front.efficient))
+    names = jaxik.design.FAMILIES[args.family][1]
+    lines = [",".join([f2 + " level", f1, f2, "feasible", "efficient", *names])]
+    for k in range(len(values)):
+        flag = "efficient" if eff[k] else ("dominated" if ok[k] else "infeasible")
+        print(f"  {f2} >= {float(front.levels[k]):.6g}:  {f1} {values[k, 0]:.6g}  {f2} {values[k, 1]:.6g}  {flag}")
+        lines.append(",".join([repr(float(front.levels[k])), repr(float(values[k, 0])), repr(float(values[k, 1])),
+                               str(bool(ok[k])), str(bool(eff[k])),
+                               *(repr(float(v)) for v in np.asarray(front.thetas[k]))]))
+    if not ok.any():
+        print("jaxik: error: design: no level of the front has a feasible design; nothing written", file=sys.stderr)
+        return 1
+    with atomic_path(out) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")
     return 0
