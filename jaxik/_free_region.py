@@ -251,7 +251,8 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 1
     through a type-I one (a leg stretched or folded) or a constraint. Sampled on a grid of
     ``n`` x ``n`` cells (:func:`jaxik.ik` with reasons, det A of :func:`jaxik.jacobians`) and
     filled from the centre's cell (4-connected); then the cells along the region's edge are
-    split into ``refine`` x ``refine`` sub-cells, sampled, and filled again: the result lies on
+    split into ``refine`` x ``refine`` sub-cells, sampled, and filled again (and again with the
+    cells the fine edge reaches, until it runs through sampled cells only): the result lies on
     the fine grid of ``n * refine`` cells per axis, at the cost of the coarse one and the edge.
 
     Args:
@@ -315,29 +316,58 @@ def _fine_axis(v, refine: int):
     return (v[:, None] + h * (np.arange(refine) - refine // 2)[None, :] / refine).ravel()
 
 
+#: The most rounds of :func:`_refined` (each samples the cells the region's fine edge reaches).
+MAX_ROUNDS = 32
+
+
 def _refined(robot, mask, fx, fy, alpha, mode, sign, refine, seed):
-    """The region on the fine grid (fx, fy): each cell of the coarse region ``mask`` whose 8
-    neighbours are all in it is wholly in, each cell outside without a neighbour in it wholly
-    out, and the cells in between are sampled at their refine x refine sub-cell centres; then
-    the component of the centre's sub-cell."""
-    crossed = _grow(mask) & _grow(~mask)
+    """The region on the fine grid (fx, fy). A coarse cell of the region ``mask`` whose 8
+    neighbours are all in it is taken as wholly in, a cell outside without a neighbour in it as
+    wholly out; the cells in between are sampled at their refine x refine sub-cell centres and
+    the centre's sub-cell filled again. Where the fine region's edge then runs along a cell
+    that was not sampled (the edge lies farther than its neighbour's cell), that cell is
+    sampled too, and the fill repeated, until the edge runs through sampled cells only."""
+    n_x, n_y = mask.shape
     fine = np.repeat(np.repeat(mask, refine, 0), refine, 1)
-    ci, cj = np.nonzero(crossed)
-    if ci.size:
-        sub = np.arange(refine)
-        fi = (ci[:, None, None] * refine + sub[None, :, None]) + 0 * sub[None, None, :]
-        fj = (cj[:, None, None] * refine + sub[None, None, :]) + 0 * sub[None, :, None]
-        fi, fj = fi.ravel(), fj.ravel()
-        px, py = fx[fi], fy[fj]
-        chunk = mask.size  # the coarse grid's compiled shape, reused chunk after chunk
-        ok = np.zeros(px.size, bool)
-        for k in range(0, px.size, chunk):
-            idx = np.minimum(np.arange(k, k + chunk), px.size - 1)
-            valid, _, det = mode_fields(robot, px[idx].reshape(mask.shape), py[idx].reshape(mask.shape), alpha, mode)
-            n_k = min(chunk, px.size - k)
-            ok[k:k + n_k] = (valid & (np.sign(det) == sign)).ravel()[:n_k]
-        fine[fi, fj] = ok
-    return flood_fill(fine, (seed[0] * refine + refine // 2, seed[1] * refine + refine // 2))
+    sampled = np.zeros_like(mask)
+    todo = _grow(mask) & _grow(~mask)
+    fseed = (seed[0] * refine + refine // 2, seed[1] * refine + refine // 2)
+    region = fine
+    for _ in range(MAX_ROUNDS):
+        todo &= ~sampled
+        if not todo.any():
+            break
+        _sample(robot, fine, todo, fx, fy, alpha, mode, sign, refine)
+        sampled |= todo
+        region = flood_fill(fine, fseed)
+        edge = np.zeros_like(region)  # fine cells with a 4-neighbour on the other side
+        step = region[1:] != region[:-1]
+        edge[1:] |= step
+        edge[:-1] |= step
+        step = region[:, 1:] != region[:, :-1]
+        edge[:, 1:] |= step
+        edge[:, :-1] |= step
+        todo = edge.reshape(n_x, refine, n_y, refine).any(axis=(1, 3))
+    return region
+
+
+def _sample(robot, fine, cells, fx, fy, alpha, mode, sign, refine):
+    """Write into ``fine`` whether the sub-cell centres of the coarse ``cells`` are valid with
+    det A of ``sign``, in chunks of the coarse grid's shape (its compiled kernel reused)."""
+    ci, cj = np.nonzero(cells)
+    sub = np.arange(refine)
+    fi = np.broadcast_to(ci[:, None, None] * refine + sub[None, :, None], (ci.size, refine, refine)).ravel()
+    fj = np.broadcast_to(cj[:, None, None] * refine + sub[None, None, :], (ci.size, refine, refine)).ravel()
+    px, py = fx[fi], fy[fj]
+    shape = cells.shape
+    chunk = cells.size
+    ok = np.zeros(px.size, bool)
+    for k in range(0, px.size, chunk):
+        idx = np.minimum(np.arange(k, k + chunk), px.size - 1)
+        valid, _, det = mode_fields(robot, px[idx].reshape(shape), py[idx].reshape(shape), alpha, mode)
+        n_k = min(chunk, px.size - k)
+        ok[k:k + n_k] = (valid & (np.sign(det) == sign)).ravel()[:n_k]
+    fine[fi, fj] = ok
 
 
 def mode_fields(robot, x, y, alpha, mode):

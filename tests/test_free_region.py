@@ -19,8 +19,9 @@ LIMITS = np.array([[-1.39, 2.68], [-2.12, 2.91], [-2.09, 2.80]])  # the paper ro
 
 def reference_fields(robot, x, y, alpha, mode):
     """(valid, det A) of ``mode`` at points x, y (broadcast), at orientation alpha: every leg
-    reaches, the joint readings lie in the joint limits (mod 2 pi), and det A of the rows
-    (u, u . E R p_i), u the coupler vector a_i - A_i."""
+    reaches, the joint readings lie in the joint limits and the elbow angles (crank to coupler)
+    in the elbow limits (mod 2 pi), and det A of the rows (u, u . E R p_i), u the coupler
+    vector a_i - A_i."""
     sigma = jaxik.MODES[mode]
     B, l1, l2, p = (np.asarray(v, float) for v in (robot.base, robot.crank, robot.coupler, robot.platform))
     c, s = np.cos(alpha), np.sin(alpha)
@@ -38,6 +39,11 @@ def reference_fields(robot, x, y, alpha, mode):
             lo, hi = np.asarray(robot.joint_limits, float)[i]
             valid &= np.mod(q - lo, 2 * np.pi) <= hi - lo
         ux, uy = dx - l1[i] * np.cos(q), dy - l1[i] * np.sin(q)
+        if robot.elbow_limits is not None:  # the elbow angle from the crank to the coupler
+            lo, hi = np.asarray(robot.elbow_limits, float)[i]
+            cx, cy = np.cos(q), np.sin(q)
+            elbow = np.arctan2(cx * uy - cy * ux, cx * ux + cy * uy)
+            valid &= np.mod(elbow - lo, 2 * np.pi) <= hi - lo
         rows.append(np.stack([ux, uy, rpx * uy - rpy * ux], -1))
     det = np.linalg.det(np.stack(rows, -2))
     return valid, np.where(valid, det, np.nan)
@@ -79,16 +85,37 @@ def limited(robot, q, rng):
     return robot.replace(joint_limits=np.stack([lo, lo + width], -1))
 
 
-def random_cases(rng, count):
-    """(robot, pose, mode) of random non-symmetric robots built around a valid pose, half of
-    them with joint limits."""
+def random_cases(rng, count, elbow_limits=False):
+    """(robot, pose, mode) of random non-symmetric robots built around a valid pose: half plain,
+    half with joint limits; with ``elbow_limits``, all with joint limits and elbow limits that
+    keep each elbow at least 0.25 rad from stretched or folded."""
     cases = []
     while len(cases) < count:
         robot, pose, q, sigma = constructed_configuration(rng, min_elbow=0.3)
-        if len(cases) % 2:
+        if elbow_limits or len(cases) % 2:
             robot = limited(robot, q, rng)
+        if elbow_limits:
+            robot = robot.replace(elbow_limits=np.where(sigma[:, None] > 0, [[0.25, 2.9]], [[-2.9, -0.25]]))
         cases.append((robot, pose, mode_index(sigma)))
     return cases
+
+
+def check_against_reference(robot, pose, mode):
+    """The region's area bounds hold the reference's finer count, and its mask is the
+    reference's component on the same cell centres."""
+    box = jaxik.default_box(robot)
+    region = jaxik.singularity_free_region(robot, *pose, mode, n=N)
+    assert int(region.status) == 0 and not region.touches_edge
+    ref, *_ = reference_area(robot, pose, mode, box, N * FINE)
+    low, area, high = float(region.area_low), float(region.area), float(region.area_high)
+    assert 0 < low <= area <= high
+    assert low <= ref <= high, (low, ref, high)
+    assert abs(area - ref) < 0.5 * (high - low) + 1e-12
+    valid, det = reference_fields(robot, region.x[:, None], region.y[None, :], pose[2], mode)
+    i0, j0 = int(np.argmin(np.abs(region.x - pose[0]))), int(np.argmin(np.abs(region.y - pose[1])))
+    labels, _ = ndimage.label(valid & (np.sign(det) == np.sign(det[i0, j0])))
+    assert np.array_equal(region.mask, labels == labels[i0, j0])
+    assert float(region.det_sign) == np.sign(det[i0, j0])
 
 
 # -- Tests ----------------------------------------------------------------------------------------
@@ -97,27 +124,17 @@ def test_area_lies_within_its_bounds_around_a_finer_grid_count(rng):
     """On random robots (with and without joint limits) the area of the component, counted by
     the NumPy reference on a grid 3 times finer than the refined one, lies in [area_low,
     area_high], and so does the estimate; the mask is the reference's component on the same
-    (fine) cell centres but for a cell or two at corners of the edge, although only the cells
-    along the edge were sampled finely."""
-    for robot, pose, mode in random_cases(rng, 8):
-        box = jaxik.default_box(robot)
-        region = jaxik.singularity_free_region(robot, *pose, mode, n=N)
-        assert int(region.status) == 0 and not region.touches_edge
-        ref, *_ = reference_area(robot, pose, mode, box, N * FINE)
-        low, area, high = float(region.area_low), float(region.area), float(region.area_high)
-        assert 0 < low <= area <= high
-        assert low <= ref <= high, (low, ref, high)
-        assert abs(area - ref) < 0.5 * (high - low) + 1e-12
-        # The mask is the reference's component at the same cell centres.
-        valid, det = reference_fields(robot, region.x[:, None], region.y[None, :], pose[2], mode)
-        i0, j0 = int(np.argmin(np.abs(region.x - pose[0]))), int(np.argmin(np.abs(region.y - pose[1])))
-        labels, _ = ndimage.label(valid & (np.sign(det) == np.sign(det[i0, j0])))
-        ref_mask = labels == labels[i0, j0]
-        # A fine cell in a coarse cell wholly outside (all of whose 8 neighbours are out) is
-        # taken as out: it may differ at a corner of the edge, a cell or two at most.
-        assert (ref_mask ^ region.mask).sum() <= 2
-        assert not (region.mask & ~ref_mask).any()
-        assert float(region.det_sign) == np.sign(det[i0, j0])
+    (fine) cell centres, although only the cells along the edge were sampled finely."""
+    for case in random_cases(rng, 6):
+        check_against_reference(*case)
+
+
+@pytest.mark.slow
+def test_area_and_mask_with_elbow_limits_match_the_reference(rng):
+    """The same with elbow limits too (their edges: the elbow angle, crank to coupler, at a
+    limit), on robots of another structure (one more compile)."""
+    for case in random_cases(rng, 3, elbow_limits=True):
+        check_against_reference(*case)
 
 
 def test_boundary_polylines_enclose_exactly_the_mask(rng, tmp_path):
@@ -179,7 +196,8 @@ def test_a_failing_centre_gives_an_empty_region_with_its_reason():
     (dict(alpha=[0.1, 0.2]), "alpha must be one real number"), (dict(n=3), "n must be an int >= 8"),
     (dict(n=True), "n must be an int"), (dict(n=20.5), "n must be an int"),
     (dict(box=(1.0, 0.0, 0.0, 1.0)), "xlo < xhi"), (dict(box=(0.0, 1.0, 0.0)), "box must be"),
-    (dict(x=5.0), "outside the box"),
+    (dict(x=5.0), "outside the box"), (dict(refine=2), "refine must be an odd int"),
+    (dict(refine=0), "refine must be"), (dict(refine=True), "refine must be"),
 ])
 def test_bad_input_is_refused_naming_the_function(kwargs, match):
     args = dict(x=0.5, y=0.3, alpha=0.1, mode=0, n=N)
