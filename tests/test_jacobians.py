@@ -126,6 +126,7 @@ def test_closed_form_condition_against_mpmath(dtype):
     rng = np.random.default_rng(3)
     eps = np.finfo(dtype).eps
     length = 0.7
+    closed_form = jax.jit(condition_closed_form)
     D, D_inv = np.diag([1.0, 1.0, length]), np.diag([1.0, 1.0, 1 / length])
     worst = {}
     for s_min in ((0.5, 1e-2, 1e-4, 1e-6) if dtype == np.float64 else (0.5, 1e-2, 1e-3)):
@@ -137,7 +138,7 @@ def test_closed_form_condition_against_mpmath(dtype):
                 DJ = U @ np.diag([1.0, max(s_mid, s_min), s_min]) @ V.T
                 # condition_closed_form takes A and diag(B), J = A^-1 B: with B = 1, A = J^-1.
                 A = np.linalg.inv(D_inv @ DJ).astype(dtype)
-                got = float(condition_closed_form(jnp.asarray(A)[None], jnp.ones((1, 3), dtype), length)[0])
+                got = float(closed_form(jnp.asarray(A)[None], jnp.ones((1, 3), dtype), length)[0])
                 want = _cond_mpmath(D @ np.linalg.inv(A.astype(np.float64)))  # of the rounded A
                 err = abs(got / want - 1) / (np.sqrt(eps) if case == "small pair" else eps * want ** 2)
                 worst[case] = max(worst.get(case, 0.0), err)
@@ -225,6 +226,7 @@ def test_float32_jacobian_measures_in_any_unit():
     want_e = {k: np.asarray(jaxik.positioning_error(robot, q, x, y, a, kind=k)) for k in ("rms", "worst")}
     want_c = np.asarray(jaxik.singularity(robot, q, x, y, a).cond)
     f32 = np.float32
+    closed_form = jax.jit(lambda *v: condition_closed_form(*jacobian_parts(*v), characteristic_length(v[0])))
     for unit in (1e-6, 1e-3, 1e4, 1e6):
         r = jaxik.Manipulator(base=(robot.base * unit).astype(f32), crank=(robot.crank * unit).astype(f32),
                               coupler=(robot.coupler * unit).astype(f32), platform=(robot.platform * unit).astype(f32))
@@ -235,7 +237,7 @@ def test_float32_jacobian_measures_in_any_unit():
             np.testing.assert_allclose(got / unit, want, rtol=2e-4, err_msg=f"{k} at unit {unit}")
         np.testing.assert_allclose(np.asarray(jaxik.singularity(r, q32, *p).cond, np.float64), want_c, rtol=2e-4)
         # no offsets: q is the crank
-        closed = condition_closed_form(*jacobian_parts(r, q32, *p), characteristic_length(r))
+        closed = closed_form(r, q32, *p)
         np.testing.assert_allclose(np.asarray(closed, np.float64), want_c, rtol=2e-4, err_msg=f"unit {unit}")
 
 
@@ -250,8 +252,8 @@ def test_float32_closed_form_condition_near_type_one():
     A = rng.normal(size=(6, 3, 3))
     B = np.abs(rng.normal(size=(6, 3))) + 0.5
     B[:, 0] = [1e-2, 1e-5, 1e-10, 1e-20, 1e-30, 0.0]
-    want = np.asarray(condition_from_jacobian(jnp.asarray(A), jnp.asarray(B), 0.7))
-    got = condition_closed_form(jnp.asarray(A, jnp.float32), jnp.asarray(B, jnp.float32), np.float32(0.7))
+    want = np.asarray(jax.jit(condition_from_jacobian)(jnp.asarray(A), jnp.asarray(B), 0.7))
+    got = jax.jit(condition_closed_form)(jnp.asarray(A, jnp.float32), jnp.asarray(B, jnp.float32), np.float32(0.7))
     got = np.asarray(got, np.float64)
     assert not np.isnan(got).any(), got
     np.testing.assert_allclose(got[:2], want[:2], rtol=1e-3)
