@@ -17,7 +17,7 @@ from ._ik import ik
 from ._jacobians import jacobians
 from ._manipulator import Manipulator
 from ._memory import check_memory
-from ._numerics import is_traced
+from ._numerics import float_dtype, is_traced
 from ._validation import check_robot, normalize_mode
 from ._workspace import default_box
 
@@ -374,8 +374,8 @@ def mode_fields(robot, x, y, alpha, mode):
     """valid, failed (..., 3) :class:`~jaxik.Failure` bits and det A (NaN where not valid) of
     one working mode at points x, y (NumPy arrays of one shape) at one orientation. One
     inverse kinematics of every mode with reasons (compiled once per robot structure and
-    shape, whichever the mode), then the mode's Jacobian."""
-    dtype = jnp.result_type(float)
+    shape, whichever the mode), then the mode's Jacobian, in the robot's float dtype."""
+    dtype = float_dtype(robot.dtype)  # the robot's float dtype (float64 where x64 is on)
     gx, gy, al = (jnp.asarray(v, dtype) for v in (x, y, alpha))
     sol = ik(robot, gx, gy, al, reasons=True)
     valid = np.asarray(sol.valid[..., mode])

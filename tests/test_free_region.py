@@ -191,6 +191,19 @@ def test_a_failing_centre_gives_an_empty_region_with_its_reason():
     assert int(ok.status) == 0 and ok.reason == ""
 
 
+def test_float32_robot_gives_the_float64_region(rng):
+    """A float32 robot computes its fields in float32: on the paper robot and a random one, the
+    same cells as in float64 (validity and the sign of det A differ only within rounding of
+    their edges, which no cell centre of these grids is)."""
+    import jax.numpy as jnp
+
+    for robot, pose, mode in [(jaxik.Manipulator.paper(), (0.5, 0.3, 0.1), 1)] + random_cases(rng, 1):
+        a = jaxik.singularity_free_region(robot, *pose, mode, n=N)
+        b = jaxik.singularity_free_region(robot.astype(jnp.float32), *pose, mode, n=N)
+        assert int(b.status) == 0 and np.array_equal(a.mask, b.mask)
+        assert abs(float(b.area) - float(a.area)) <= 1e-6 * float(a.area)
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     (dict(mode=9), "mode must be"), (dict(mode=None), "one working mode"), (dict(x=np.nan), "x must be finite"),
     (dict(alpha=[0.1, 0.2]), "alpha must be one real number"), (dict(n=3), "n must be an int >= 8"),
