@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import jax.numpy as jnp
 import numpy as np
 
 #: A measured or given angle beyond this many radians (a turn and a bit) is most likely degrees
@@ -36,6 +35,8 @@ def deg(value):
         if value.dtype.kind not in "iuf":
             raise ValueError(f"deg: expected real numbers, got dtype {value.dtype}")
         return value * (np.pi / 180) if value.dtype.kind == "f" else value.astype(np.float64) * (np.pi / 180)
+    import jax.numpy as jnp  # here: the command line imports this module before it needs JAX
+
     arr = jnp.asarray(value)
     if not (jnp.issubdtype(arr.dtype, jnp.floating) or jnp.issubdtype(arr.dtype, jnp.integer)):
         raise ValueError(f"deg: expected real numbers, got dtype {arr.dtype}")
