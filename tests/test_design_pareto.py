@@ -82,3 +82,22 @@ def test_the_front_values_are_the_objectives_at_its_designs():
     for k in range(3):
         robot = _lengths(jnp.asarray(front.thetas[k]))
         assert_close(front.values[k], [near_p1(robot), near_p2(robot)], atol=1e-12)
+
+
+def test_plot_pareto_draws_the_front_and_its_designs():
+    """A hand-built front (no solve): the efficient points joined, a dominated one hollow, an
+    infeasible level crossed, and the chosen designs drawn as robots."""
+    pytest.importorskip("matplotlib")
+    thetas = jnp.array([[0.5, 0.5], [0.8, 0.65], [1.0, 0.75], [1.5, 1.0]])
+    values = jnp.array([[0.0, -1.25], [-0.1, -0.6], [-0.3, -0.7], [-1.25, 0.0]])
+    front = design.ParetoFront(thetas, values, jnp.array([-1.25, -0.6, -0.3, 0.0]),
+                               jnp.array([True, True, True, False]), jnp.array([True, True, False, False]),
+                               {})
+    fig = jaxik.plot.pareto(front, _lengths, labels=("near p1", "near p2"), designs=2)
+    axes = fig.axes
+    assert len(axes) == 3 and axes[0].get_xlabel() == "near p2"
+    labels = [line.get_label() for line in axes[0].get_lines()]
+    assert labels[:3] == ["efficient", "dominated", "no feasible design"]
+    assert axes[1].get_title().startswith("A: near p1 0")
+    with pytest.raises(ValueError, match="designs must be an int"):
+        jaxik.plot.pareto(front, _lengths, designs=-1)

@@ -16,6 +16,7 @@ from jaxtyping import Array, Bool, Float, Int
 from .. import _memory
 from .._manipulator import Manipulator
 from .._memory import format_bytes
+from .._progress import Progress
 from . import _solver
 from ._checks import check_bounds, positive_int, positive_real
 from ._families import FAMILIES
@@ -217,13 +218,10 @@ def check_problem(fn, objectives, family, bounds, constraints, starts, steps, le
     return Problem(fam, lo, hi, names, gs, starts, steps, init, mask, float(constraint_tol))
 
 
-def progress_bar(total: int, desc: str, enabled: bool):
-    """A tqdm bar on stderr (quiet when stderr is not a terminal), or None when not enabled."""
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="step", disable=None, leave=False)
+def progress_bar(total: int, desc: str, enabled: bool) -> Progress:
+    """A tqdm bar on standard error (:class:`jaxik._progress.Progress`: nothing where it is not
+    a terminal, or where ``enabled`` is False)."""
+    return Progress(total=total, desc=desc, unit="step", enabled=enabled)
 
 
 def _compiled(plan, data, carry, fn):
@@ -257,22 +255,20 @@ def solve(problem: Problem, objectives, weights, offsets, active, u0, learning_r
                         jnp.asarray(problem.tol, dt), jnp.asarray(float(learning_rate), dt))
     with jax.numpy_dtype_promotion("standard"):
         carry = _solver.init_carry(plan, data, u0)
-    bar = progress_bar(steps, desc, progress)
-    run = _compiled(plan, data, carry, fn)
-    hist = []
-    try:
+    with progress_bar(steps, desc, progress) as bar:
+        bar.describe("compiling")
+        run = _compiled(plan, data, carry, fn)
+        hist, done = [], 0
         for _ in range(chunks):
             carry, h = run(data, carry)
             hist.append(h)
-            if bar is not None:
+            if progress:
                 ok = np.asarray(carry.best_ok)
                 best = float(np.max(np.where(ok, np.asarray(carry.best_v), -np.inf))) if ok.any() else math.nan
-                bar.set_postfix(best=f"{best:.6g}", feasible=f"{int(ok.sum())}/{ok.size}",
-                                violation=f"{float(np.min(np.asarray(carry.best_viol))):.2g}")
-                bar.update(min(chunk, steps - bar.n))
-    finally:
-        if bar is not None:
-            bar.close()
+                bar.describe(f"best {best:.6g}, feasible {int(ok.sum())}/{ok.size}, least violation "
+                             f"{float(np.min(np.asarray(carry.best_viol))):.2g}")
+                bar.update(min(chunk, steps - done))
+                done = min(done + chunk, steps)
     history = jnp.concatenate(hist)[:steps]
     return carry, jnp.where(jnp.isfinite(history), history, jnp.nan)
 

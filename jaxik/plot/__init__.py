@@ -39,6 +39,7 @@ from ._paper import paper_figures as paper_figures
 from ._paper import save as save
 from ._paper import write_all as write_all
 from ._paper import write_sweep_figures as write_sweep_figures
+from ._pareto import pareto as pareto
 from ._position import feasibility_q1 as feasibility_q1
 from ._position import fixed_q1_maps as fixed_q1_maps
 from ._position import position_only_maps as position_only_maps
@@ -55,5 +56,5 @@ __all__ = [
     "positioning_error_line", "workspace_maps", "singularity_maps", "draw", "mechanism_modes", "explore",
     "animate_path", "path_frames", "PathFrames", "sweep_maps", "design_maps", "write_sweep_figures", "save",
     "paper_figures", "write_all",
-    "ellipses", "actuator_maps", "mode_workspaces", "singularity_free_region",
+    "ellipses", "actuator_maps", "mode_workspaces", "singularity_free_region", "pareto",
 ]
