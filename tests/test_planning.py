@@ -247,3 +247,47 @@ def test_a_start_closer_than_the_margin_is_refused(x64):
     assert not margin_held(robot, np.array([start]), 0, 0.2)[0]
     with pytest.raises(ValueError, match=r"plan_path: start .* from type II in mode 0, less than margin 0.2"):
         jaxik.plan_path(robot, start, DETOUR[1], 0, margin=0.2, n=N)
+
+
+# ---------------------------------------------------------------------------------------------
+# The command line
+# ---------------------------------------------------------------------------------------------
+
+def _plan_cli(tmp_path, *words):
+    from jaxik.cli import main
+
+    return main(["plan", *map(str, words), "--out", str(tmp_path / "path.csv")], standalone=False)
+
+
+@pytest.mark.parametrize("words, match", [
+    ((0.1, 0.45, 0.3, 1.1, 0.45, 0.3, "--mode", 9), "invalid choice"),
+    ((0.1, 0.45, 0.3, 1.1, 0.45, 0.3, "--mode", 0, "--margin", -0.1), "--margin must be >= 0"),
+    ((0.1, 0.45, 0.3, 1.1, 0.45, 0.3, "--mode", 0, "--samples", 1), "--samples must be at least 2"),
+    ((0.1, 0.45, 0.3, 1.1, 0.45, "nan", "--mode", 0), "not a number"),
+    ((5, 5, 0, 1.1, 0.45, 0.3, "--mode", 0), "start .* is not reachable in mode 0"),
+])
+def test_the_command_refuses_bad_input_with_status_2_and_writes_nothing(tmp_path, capsys, words, match):
+    assert _plan_cli(tmp_path, *words) == 2
+    assert __import__("re").search(match, capsys.readouterr().err)
+    assert not (tmp_path / "path.csv").exists()
+
+
+def test_the_command_says_no_path_with_status_1_and_writes_nothing(tmp_path, capsys):
+    assert _plan_cli(tmp_path, 0.1, 0.45, 0.3, 0.6, 0.45, 0.3, "--mode", 0, "--lattice", *N) == 1
+    assert "no_path" in capsys.readouterr().err
+    assert not (tmp_path / "path.csv").exists()
+
+
+@pytest.mark.slow
+def test_the_command_writes_the_path_as_csv(tmp_path):
+    start, goal = DETOUR
+    assert _plan_cli(tmp_path, *start, *goal, "--mode", 0, "--margin", 0.03, "--lattice", *N, "--samples", 50,
+                     "--duration", 2) == 0
+    with open(tmp_path / "path.csv") as f:
+        header = f.readline().strip().split(",")
+    table = np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1)
+    assert header[:4] == ["t", "x", "y", "alpha"] and header[-1] == "margin" and table.shape == (50, len(header))
+    assert np.allclose(table[[0, -1], 0], [0.0, 2.0]) and np.allclose(table[0, 1:4], start)
+    q, reach, det = numpy_ik(jaxik.Manipulator.paper(), table[:, 1:4], 0)
+    assert reach.all() and np.all(det > 0) and np.all(table[:, -1] >= 0.03)
+    assert np.allclose(wrap(table[:, 4:7] - q), 0.0, atol=1e-8)

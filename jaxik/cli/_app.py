@@ -7,7 +7,7 @@ import os
 import signal
 import sys
 
-from . import _cache, _calibrate, _design, _figures, _free, _kinematics, _sweep
+from . import _cache, _calibrate, _design, _figures, _free, _kinematics, _plan, _sweep
 from ._robot import setup_jax
 from ._usage import Parser, UsageError, VersionAction
 
@@ -32,6 +32,7 @@ def build_parser(batch=False):
     _design.add_parsers(sub)
     _sweep.add_exact_parsers(sub)
     _figures.add_parsers(sub)
+    _plan.add_parsers(sub)
     _cache.add_parsers(sub)
     return p
 
