@@ -10,7 +10,12 @@ host devices (1, 2, 4; one subprocess each, the batch sharded over them).
 """
 
 import argparse
+import importlib.util
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import jax
@@ -96,12 +101,30 @@ def plot(path, batch_rows, device_rows):
         fig.savefig(tmp, dpi=100, format="png")
 
 
+def load_ik_at(rev):
+    """jaxik/_ik.py as of git revision rev, as the module jaxik._ik_at_rev (relative imports
+    resolve against the current jaxik)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    src = subprocess.run(["git", "show", f"{rev}:jaxik/_ik.py"], cwd=root, check=True, capture_output=True,
+                         text=True).stdout
+    path = os.path.join(tempfile.mkdtemp(), "_ik_at_rev.py")
+    with open(path, "w") as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("jaxik._ik_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=positive_int, default=100_000)
     ap.add_argument("--scaling", action="store_true", help="also poses/s against batch size and device count")
     ap.add_argument("--plot", help="with --scaling: write the scaling plot to this PNG")
     ap.add_argument("--rounds", type=positive_int, default=15, help="alternating timing rounds (median reported)")
+    ap.add_argument("--against", default=None,
+                    help="git revision whose jaxik.ik is timed alongside, at --n poses and at 3000 (padded now)")
     ap.add_argument("--steady-heap", action="store_true",
                     help="keep freed buffers in the process (glibc), so that no timed call page-faults fresh memory")
     add_device_option(ap)
@@ -133,6 +156,15 @@ def main():
         "jaxik f32": lambda: jaxik.ik(robot, x32, y32, a32).q,
         "numpy f64": lambda: ik_numpy(robot, x, y, a)[0],
     }
+    if args.against:
+        old = load_ik_at(args.against).ik
+        k = 3000  # not a bucket size: padded to 3072 and sliced back
+        xk, yk, ak = xj[:k], yj[:k], aj[:k]
+        variants.update({f"{args.against} f64": lambda: old(robot, xj, yj, aj).q,
+                         "jaxik f64, 3000 poses": lambda: jaxik.ik(robot, xk, yk, ak).q,
+                         f"{args.against} f64, 3000 poses": lambda: old(robot, xk, yk, ak).q})
+        for f in list(variants.values())[-3:]:
+            jax.block_until_ready(f())  # compile
     rounds = alternate_rounds(variants, repeat=args.rounds)
     t = {k: statistics.median(v) for k, v in rounds.items()}
     # Timed apart: its two (n, 8, 3) outputs make glibc return memory to the OS, and the
@@ -163,8 +195,9 @@ def main():
     print(f"# {n} poses, all 8 modes, (n, 8, 3) output; reachable share {vn[:, 0].mean():.3f}; "
           f"compile {compile_s:.2f} s (not included); median of {args.rounds} alternating runs"
           + ("; steady heap (no page faults in the timed calls)" if args.steady_heap else ""))
-    rows = [(k, f"{v * 1e3:.2f}", f"{n / v / 1e6:.2f}", f"{t['numpy f64'] / v:.1f}x", f"{t['scalar python'] / v:.0f}x")
-            for k, v in t.items()]
+    size = lambda k: 3000 if "3000 poses" in k else n  # noqa: E731
+    rows = [(k, f"{v * 1e3:.2f}", f"{size(k) / v / 1e6:.2f}", f"{t['numpy f64'] / v * size(k) / n:.1f}x",
+             f"{t['scalar python'] / v * size(k) / n:.0f}x") for k, v in t.items()]
     print(table(rows, ["variant", "ms", "Mposes/s", "vs numpy", "vs scalar"]))
     print("# elbow=True is timed apart, alternating with numpy; its time is scaled by the ratio of the two numpy times")
     print(f"# max |q_jaxik - q_numpy| = {d.max():.2e} rad; max loop residual f64 {res64:.1e}, f32 {res32:.1e}; "
@@ -172,6 +205,10 @@ def main():
     per_round = [("jaxik f64 / floor", ratio_rounds(rounds, "jaxik f64", "floor: only write (n,8,3) f64")),
                  ("numpy f64 / jaxik f64", ratio_rounds(rounds, "numpy f64", "jaxik f64")),
                  ("numpy f64 / jaxik f32", ratio_rounds(rounds, "numpy f64", "jaxik f32"))]
+    if args.against:
+        per_round += [(f"jaxik / {args.against}", ratio_rounds(rounds, "jaxik f64", f"{args.against} f64")),
+                      (f"jaxik / {args.against}, 3000 poses",
+                       ratio_rounds(rounds, "jaxik f64, 3000 poses", f"{args.against} f64, 3000 poses"))]
     print(f"# ratios within each round, median (min-max) of {args.rounds}: " + "; ".join(
         f"{k} {m:.2f}x ({lo:.2f}-{hi:.2f})" for k, (m, lo, hi) in per_round))
     if args.scaling:

@@ -1,7 +1,10 @@
 """Batch-size buckets: the public batched functions flatten their batch and pad it to one of a
 few sizes, so that a new batch length reuses a compiled kernel instead of compiling another.
 
-Buckets (:func:`bucket_size`): at least MIN_BUCKET; powers of two up to POW2_LIMIT; then
+Buckets (:func:`bucket_size`): one point alone (the most frequent call, left unpadded: its
+kernel runs the scalar code path, and a pose at an ill-conditioned root, such as the direct
+kinematics' double roots, comes out exactly as before); MIN_BUCKET for 2 to MIN_BUCKET points;
+powers of two up to POW2_LIMIT; then
 QUARTERS_PER_OCTAVE sizes per octave (multiples of an eighth of the next power of two: at most
 25% padding) up to PAD_LIMIT; larger batches keep their exact size (compiling costs less than
 padding there, and the padding's memory stays below PAD_LIMIT points). The padding repeats the
@@ -27,7 +30,7 @@ from ._numerics import is_traced
 
 __all__ = ["MIN_BUCKET", "PAD_LIMIT", "POW2_LIMIT", "bucket_size", "call_bucketed"]
 
-#: The least bucket: batches of 1 to MIN_BUCKET points share one kernel.
+#: The least bucket above one point: batches of 2 to MIN_BUCKET points share one kernel.
 MIN_BUCKET = 8
 #: Up to this size the buckets are powers of two.
 POW2_LIMIT = 1 << 10
@@ -36,8 +39,8 @@ PAD_LIMIT = 1 << 16
 
 
 def bucket_size(n: int) -> int:
-    """The padded length of a flat batch of n points (n itself for n = 0 and n > PAD_LIMIT)."""
-    if n == 0 or n > PAD_LIMIT:
+    """The padded length of a flat batch of n points (n itself for n <= 1 and n > PAD_LIMIT)."""
+    if n <= 1 or n > PAD_LIMIT:
         return n
     if n <= MIN_BUCKET:
         return MIN_BUCKET

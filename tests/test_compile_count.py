@@ -13,7 +13,7 @@ import pytest
 import jaxik
 from jaxik import _buckets, _fk, _ik
 
-#: Ten batch shapes of 1 to 16 poses: two buckets (8 and 16).
+#: Ten batch shapes of 1 to 16 poses: three buckets (1, 8 and 16).
 SHAPES = [(), (1,), (3,), (2, 3), (7,), (9,), (3, 4), (13,), (15,), (2, 1, 8)]
 
 
@@ -48,33 +48,33 @@ def test_bucket_sizes_cover_every_length_with_bounded_padding():
     sizes = [_buckets.bucket_size(n) for n in range(_buckets.PAD_LIMIT + 3)]
     n = np.arange(len(sizes))
     assert np.all(np.diff(sizes) >= 0) and np.all(sizes >= n)
-    assert sizes[0] == 0 and set(sizes[1:_buckets.MIN_BUCKET + 1]) == {_buckets.MIN_BUCKET}
+    assert sizes[:2] == [0, 1] and set(sizes[2:_buckets.MIN_BUCKET + 1]) == {_buckets.MIN_BUCKET}
     big = n > _buckets.POW2_LIMIT
     assert np.all(np.asarray(sizes)[big] <= 1.25 * n[big] + 1)       # at most a quarter more
     assert sizes[-2:] == [_buckets.PAD_LIMIT + 1, _buckets.PAD_LIMIT + 2]  # large batches: exact
     assert len(set(sizes)) < 40                                          # few kernels in all
 
 
-def test_ten_batch_sizes_compile_two_ik_kernels():
+def test_ten_batch_sizes_compile_three_ik_kernels():
     robot, rng = _robot(), np.random.default_rng(0)
     _ik._ik.clear_cache()
     with compiles() as names:
         for shape in SHAPES:
             sol = jaxik.ik(robot, *_poses(rng, shape))
             assert sol.q.shape == shape + (8, 3) and sol.valid.shape == shape + (8,)
-    assert names.count("jit(_ik)") == 2, names
-    assert len(names) == 2, names  # nothing else compiles per shape either
+    assert names.count("jit(_ik)") == 3, names
+    assert len(names) == 3, names  # nothing else compiles per shape either
 
 
-def test_ten_batch_sizes_compile_one_fk_kernel():
+def test_ten_batch_sizes_compile_two_fk_kernels():
     robot, rng = _robot(), np.random.default_rng(1)
     _fk._fk.clear_cache()
-    shapes = [s for s in SHAPES if int(np.prod(s)) <= 8] + [(4, 2), (5,), (6,), (2, 2, 2), (2,)]
+    shapes = [s for s in SHAPES if int(np.prod(s)) <= 8] + [(4, 2), (5,), (6,), (2, 2, 2), (2,)]  # 1 and 8
     with compiles() as names:
         for shape in shapes:
             q = rng.uniform(-np.pi, np.pi, shape + (3,))
             assert jaxik.fk(robot, q).pose.shape == shape + (6, 3)
-    assert len(shapes) == 10 and names.count("jit(_fk)") == 1, names
+    assert len(shapes) == 10 and names.count("jit(_fk)") == 2, names
 
 
 def _assert_same(got, want, rounding=0.0):
