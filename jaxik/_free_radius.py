@@ -198,21 +198,16 @@ def _interferes(robot, xs, ys, alpha, plus):
     return jnp.any((bits & int(Failure.INTERFERENCE)) != 0, -1)
 
 
-def interference_distance(robot, x, y, alpha, plus, radius, rays, samples, bisections=30):
-    """Least distance along ``rays`` rays from (x, y) to a configuration where links touch, within
-    ``radius`` (inf if none): sampled, then bisected. An upper bound on the true distance, within
-    about radius (pi / rays)^2 / 2 of it for a smooth boundary; no gradient."""
-    sg = jax.lax.stop_gradient
-    rob, x0, y0, a0, R = (sg(v) for v in (robot, x, y, alpha, radius))
-    dt = x0.dtype
-    phi = (jnp.arange(rays, dtype=dt) + 0.25) * (2 * jnp.pi / rays)
+def _first_hits(rob, x0, y0, a0, plus, phi, t_max, samples, bisections):
+    """Distance along each ray phi (n,) to the first interference within t_max (n,) (inf if
+    none): ``samples`` samples, then bisection."""
     ux, uy = jnp.cos(phi), jnp.sin(phi)
-    t = R * jnp.arange(1, samples + 1, dtype=dt) / samples
-    hit = _interferes(rob, x0 + t * ux[:, None], y0 + t * uy[:, None], a0, plus)  # (K, M)
+    t = t_max[:, None] * jnp.arange(1, samples + 1, dtype=x0.dtype) / samples     # (n, M)
+    hit = _interferes(rob, x0 + t * ux[:, None], y0 + t * uy[:, None], a0, plus)
     found = jnp.any(hit, 1)
     first = jnp.argmax(hit, 1)
-    hi = t[first]
-    lo = jnp.where(first > 0, hi - R / samples, jnp.zeros_like(hi))
+    hi = jnp.take_along_axis(t, first[:, None], 1)[:, 0]
+    lo = jnp.where(first > 0, hi - t_max / samples, jnp.zeros_like(hi))
 
     def bisect(_, b):
         lo, hi = b
@@ -221,20 +216,53 @@ def interference_distance(robot, x, y, alpha, plus, radius, rays, samples, bisec
         return jnp.where(h, lo, mid), jnp.where(h, mid, hi)
 
     _, hi = jax.lax.fori_loop(0, bisections, bisect, (lo, hi))
-    hi = jnp.where(found, hi, jnp.inf)
-    k = jnp.argmin(hi)
-    return hi[k], jnp.stack([x0 + hi[k] * ux[k], y0 + hi[k] * uy[k]])
+    return jnp.where(found, hi, jnp.inf)
+
+
+def interference_distance(robot, x, y, alpha, plus, radius, rays, samples, bisections=40, refine=5):
+    """Least distance from (x, y) to a configuration where links touch, within ``radius`` (inf if
+    none): the first hit along ``rays`` rays (sampled, bisected), then the best ray's direction
+    refined by ``refine`` parabolic fits of the hit distance over the direction, each on a
+    bracket a quarter of the last. Every value is the distance to a point that interferes, so
+    the result is an upper bound; for a smooth boundary it is within ~1e-9 relative of the
+    nearest point seen from the best ray's neighbourhood. No gradient (a boolean test)."""
+    sg = jax.lax.stop_gradient
+    rob, x0, y0, a0, R = (sg(v) for v in (robot, x, y, alpha, radius))
+    dt = x0.dtype
+    step = 2 * jnp.pi / rays
+    phi = (jnp.arange(rays, dtype=dt) + 0.25) * step
+    hit = _first_hits(rob, x0, y0, a0, plus, phi, jnp.full((rays,), R), samples, bisections)
+    k = jnp.argmin(hit)
+    t_max = jnp.full((3,), jnp.where(jnp.isfinite(hit[k]), jnp.minimum(1.5 * hit[k], R), R))
+
+    def fit(i, st):
+        pc, best, best_phi = st
+        h = step / 4.0 ** i
+        ph = pc + jnp.asarray([-1.0, 0.0, 1.0], dt) * h
+        f = _first_hits(rob, x0, y0, a0, plus, ph, t_max, samples, bisections)
+        j = jnp.argmin(f)
+        better = f[j] < best
+        best, best_phi = jnp.where(better, f[j], best), jnp.where(better, ph[j], best_phi)
+        den = f[0] - 2 * f[1] + f[2]
+        ok = jnp.all(jnp.isfinite(f)) & (den > 0)
+        vertex = pc + 0.5 * h * (f[0] - f[2]) / jnp.where(ok, den, 1.0)
+        nxt = jnp.where(ok, jnp.clip(vertex, pc - h, pc + h), best_phi)
+        return nxt, best, best_phi
+
+    _, best, best_phi = jax.lax.fori_loop(0, refine, fit, (phi[k], hit[k], phi[k]))
+    return best, jnp.stack([x0 + best * jnp.cos(best_phi), y0 + best * jnp.sin(best_phi)])
 
 
 # -- one pose
 
 
-def radius_one(robot: Manipulator, x, y, alpha, mode: int, rays=RAYS, samples=SAMPLES):
-    """(radius, limit, point (2,), leg) of one pose (scalars) in mode ``mode`` (see
-    :class:`FreeRadius`); differentiable except where interference bounds it."""
+def radius_one(robot: Manipulator, x, y, alpha, signs, rays=RAYS, samples=SAMPLES):
+    """(radius, limit, point (2,), leg) of one pose (scalars) in the mode of elbow signs
+    ``signs`` ((3,) of +-1, may be traced; see :class:`FreeRadius`); differentiable except where
+    interference bounds it."""
     dt = x.dtype
-    sigma = jnp.asarray(MODES[mode], dt)
-    plus = MODES[mode] > 0
+    sigma = jnp.asarray(signs).astype(dt)
+    plus = jnp.asarray(signs) > 0
     ok, bad_kind, bad_leg = centre_failure(robot, x, y, alpha, plus)
     d, kind, leg, pts = closed_form_distances(robot, x, y, alpha, sigma)
     k = jnp.argmin(d)
@@ -269,13 +297,13 @@ def _interfering_leg(robot, pt, alpha, plus):
     return jnp.argmax((bits & int(Failure.INTERFERENCE)) != 0)
 
 
-def range_one(robot, x, y, a0, a1, mode, rays, samples, n_alpha, golden):
+def range_one(robot, x, y, a0, a1, signs, rays, samples, n_alpha, golden):
     """The orientation-range variant for one pose: the least radius over alpha in [a0, a1]:
     ``n_alpha`` samples, then golden-section search between the best sample's neighbours."""
     dt = x.dtype
     ts = jnp.linspace(0.0, 1.0, n_alpha, dtype=dt)
     al = a0 + (a1 - a0) * ts
-    one = lambda a: radius_one(robot, x, y, a, mode, rays, samples)
+    one = lambda a: radius_one(robot, x, y, a, signs, rays, samples)
     r = jax.vmap(one)(al)[0]
     k = jnp.argmin(r)
     lo, hi = al[jnp.maximum(k - 1, 0)], al[jnp.minimum(k + 1, n_alpha - 1)]
@@ -302,15 +330,15 @@ def range_one(robot, x, y, a0, a1, mode, rays, samples, n_alpha, golden):
     return res + (jax.lax.stop_gradient(a_best),)
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "rays", "samples", "n_alpha", "golden"))
-def _free_radius(robot, x, y, a0, a1, mode, rays, samples, n_alpha, golden):
+@functools.partial(jax.jit, static_argnames=("rays", "samples", "n_alpha", "golden"))
+def _free_radius(robot, x, y, a0, a1, signs, rays, samples, n_alpha, golden):
     shape = x.shape
     flat = [v.reshape(-1) for v in (x, y, a0)]
     if a1 is None:
-        fn = lambda x, y, a: radius_one(robot, x, y, a, mode, rays, samples) + (a,)
+        fn = lambda x, y, a: radius_one(robot, x, y, a, signs, rays, samples) + (a,)
         out = jax.vmap(fn)(*flat)
     else:
-        fn = lambda x, y, a, b: range_one(robot, x, y, a, b, mode, rays, samples, n_alpha, golden)
+        fn = lambda x, y, a, b: range_one(robot, x, y, a, b, signs, rays, samples, n_alpha, golden)
         out = jax.vmap(fn)(*flat, a1.reshape(-1))
     r, lim, pt, leg, al = out
     nan = jnp.isnan(flat[0]) | jnp.isnan(flat[1]) | jnp.isnan(flat[2])
@@ -388,5 +416,5 @@ def singularity_free_radius(robot: Manipulator, x: ArrayLike, y: ArrayLike, alph
         a1 = jnp.broadcast_to(a1, shape)
     x, y, alpha = jnp.broadcast_arrays(x, y, alpha) if a1 is None else (
         jnp.broadcast_to(v, a1.shape) for v in (x, y, alpha))
-    return _free_radius(robot.astype(x.dtype), x, y, alpha, a1, mode, int(rays), int(samples),
+    return _free_radius(robot.astype(x.dtype), x, y, alpha, a1, jnp.asarray(MODES[mode]), int(rays), int(samples),
                         int(orientations), int(golden))

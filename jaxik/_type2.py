@@ -182,13 +182,16 @@ def nearest_type2(robot: Manipulator, x, y, alpha, plus, radius, *, rays=RAYS, s
     use_newton = dist[k] <= bracket
     q = jnp.where(use_newton, pts[k], centre + bracket * jnp.stack([ux, uy], -1)[order[0]])
     best = jnp.where(use_newton, dist[k], bracket)
-    # Differentiable distance: one projection of q onto the locus with the live pose/geometry.
-    s_live, c_live = s, c
-    g_live = mode_det(robot, q[0], q[1], s_live, c_live, plus)
-    grq = jax.lax.stop_gradient(jax.grad(lambda p: mode_det(robot, p[0], p[1], s_live, c_live, plus))(q))
-    q_live = q - g_live * grq / jnp.maximum(jnp.dot(grq, grq), jnp.finfo(dt).tiny)
-    d_live = safe_sqrt(jnp.sum((q_live - jnp.stack([x, y])) ** 2))
+    # Differentiable distance: one projection of q onto the locus with the live pose/geometry
+    # (q replaced by the centre where nothing was found, so that no NaN reaches the gradient).
     finite = jnp.isfinite(best)
+    q = jnp.where(finite, q, centre)
+    g_live = mode_det(robot, q[0], q[1], s, c, plus)
+    grq = jax.grad(g)(q)
+    den = jnp.dot(grq, grq)
+    den = jnp.where(finite & (den > 0), den, 1.0)
+    q_live = q - jnp.where(finite, g_live, 0.0) * grq / den
+    d_live = safe_sqrt(jnp.sum((q_live - jnp.stack([x, y])) ** 2))
     distance = jnp.where(finite, d_live, jnp.inf)
     point = jnp.where(finite, q, jnp.nan)
     zero = (det0 == 0) | (_measure(mode_rows(rob, x0, y0, s0, c0, plus)[0],
@@ -204,12 +207,12 @@ def _check_options(fn, **opts):
             raise ValueError(f"{fn}: {name} must be a positive int, got {v!r}")
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "rays", "samples"))
-def _type2_distance(robot, x, y, alpha, max_distance, mode, rays, samples):
-    plus = MODES[mode] > 0
-    shape = x.shape
-
-    def one(x, y, alpha):
+def margins_at(robot: Manipulator, x, y, alpha, signs, max_distance, rays=RAYS, samples=SAMPLES):
+    """(distance, point (n, 2), det_measure) of :func:`type2_distance` at flat poses x, y, alpha
+    (n,), each in the mode of its own elbow signs ``signs`` (n, 3) of +-1 (may be traced); no
+    checks. NaN where the mode does not reach (or signs are 0)."""
+    def one(x, y, alpha, sg):
+        plus = sg > 0
         s, c = jnp.sin(alpha), jnp.cos(alpha)
         margin, reach = reach_distance(robot, x, y, s, c)
         ok = jnp.all(reach) & jnp.all(margin >= 0)
@@ -219,10 +222,18 @@ def _type2_distance(robot, x, y, alpha, max_distance, mode, rays, samples):
         meas = measure_at(robot, x, y, s, c, plus)
         d = jnp.where(r > 0, d, jnp.where(meas <= 16 * eps(x.dtype), 0.0, jnp.inf))
         nan = jnp.asarray(jnp.nan, x.dtype)
+        ok = ok & jnp.all(sg != 0)
         return (jnp.where(ok, d, nan), jnp.where(ok, p, nan), jnp.where(ok, meas, nan))
 
+    return jax.vmap(one)(x, y, alpha, signs)
+
+
+@functools.partial(jax.jit, static_argnames=("rays", "samples"))
+def _type2_distance(robot, x, y, alpha, max_distance, signs, rays, samples):
+    shape = x.shape
     flat = [v.reshape(-1) for v in (x, y, alpha)]
-    d, p, m = jax.vmap(one)(*flat)
+    signs = jnp.broadcast_to(signs, flat[0].shape + (3,))
+    d, p, m = margins_at(robot, *flat, signs, max_distance, rays, samples)
     return Type2Distance(d.reshape(shape), p.reshape(shape + (2,)), m.reshape(shape))
 
 
@@ -273,13 +284,13 @@ def type2_distance(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayL
             raise ValueError(f"{fn}: max_distance must be a scalar, got shape {md.shape}")
         if not isinstance(max_distance, jax.core.Tracer) and not float(md) > 0:
             raise ValueError(f"{fn}: max_distance must be positive, got {max_distance!r}")
-    return _type2_distance(robot.astype(x.dtype), x, y, alpha, md, mode, rays, samples)
+    return _type2_distance(robot.astype(x.dtype), x, y, alpha, md, jnp.asarray(MODES[mode]), rays, samples)
 
 
-@functools.partial(jax.jit, static_argnames=("mode",))
-def _det_measure(robot, x, y, alpha, mode):
+@jax.jit
+def _det_measure(robot, x, y, alpha, signs):
     s, c = jnp.sin(alpha), jnp.cos(alpha)
-    plus = MODES[mode] > 0
+    plus = signs > 0
     _, reach = reach_distance(robot, x, y, s, c)
     m = measure_at(robot, x, y, s, c, plus)
     return jnp.where(jnp.all(reach, -1), m, jnp.asarray(jnp.nan, x.dtype))
@@ -310,4 +321,4 @@ def det_measure(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike
     mode = normalize_mode(mode, fn)
     x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
     x, y, alpha = jnp.broadcast_arrays(x, y, alpha)
-    return _det_measure(robot.astype(x.dtype), x, y, alpha, mode)
+    return _det_measure(robot.astype(x.dtype), x, y, alpha, jnp.asarray(MODES[mode]))
