@@ -36,9 +36,10 @@ MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
                "# ('jaxik cache clear'). See https://bford.info/cachedir/\n")
 #: Entry files: JAX's cache key, then this suffix (as JAX's own file cache names them).
 SUFFIX = "-cache"
-#: Compiles shorter than this are not written: 0, every kernel. The command line's kernels
-#: compile in 0.05-0.5 s each on 2 cores (below JAX's default of 1 s, so none was cached), and
-#: reading an entry back takes about 1 ms.
+#: Compiles shorter than this are not written: 0, every kernel. JAX's default, 1 s, leaves out
+#: the command line's small kernels (conversions, reshapes, indexing: 0.05-0.7 s each on 2 busy
+#: cores, a few per command) and, on a fast machine, ik's own; reading a small entry back takes
+#: milliseconds.
 MIN_COMPILE_SECS = 0.0
 _HEADER = b"jaxik-xla-1\n"
 _DIGEST = 32
