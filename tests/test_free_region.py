@@ -191,6 +191,38 @@ def test_a_failing_centre_gives_an_empty_region_with_its_reason():
     assert int(ok.status) == 0 and ok.reason == ""
 
 
+def test_a_box_that_cuts_the_region_gives_the_part_inside():
+    """A box smaller than the region: touches_edge, and the mask is the reference's component
+    of the part inside the box (cells centred in it)."""
+    robot = jaxik.Manipulator.paper()
+    box = (0.2, 1.0, 0.0, 0.6)
+    region = jaxik.singularity_free_region(robot, 0.5, 0.3, 0.1, 1, n=N, box=box)
+    assert region.touches_edge and int(region.status) == 0
+    h, w = region.x[1] - region.x[0], (box[1] - box[0]) / N  # a fine and a coarse cell
+    assert abs(region.x[0] - h / 2 - box[0]) <= w / 2 + 1e-12 and abs(region.x[-1] + h / 2 - box[1]) <= w / 2 + 1e-12
+    valid, det = reference_fields(robot, region.x[:, None], region.y[None, :], 0.1, 1)
+    i0, j0 = int(np.argmin(np.abs(region.x - 0.5))), int(np.argmin(np.abs(region.y - 0.3)))
+    labels, _ = ndimage.label(valid & (np.sign(det) == np.sign(det[i0, j0])))
+    assert np.array_equal(region.mask, labels == labels[i0, j0])
+    assert float(region.area_low) <= float(region.area) <= float(region.area_high)
+
+
+@pytest.mark.slow
+def test_interference_only_removes_cells():
+    """Link widths (interference) shrink the valid set, so the region of the same centre with
+    them lies inside the region without them, and is smaller where they bite."""
+    plain = jaxik.Manipulator.paper()
+    wide = plain.replace(link_width=0.05)
+    a = jaxik.singularity_free_region(plain, 0.5, 0.3, 0.1, 7, n=N)
+    b = jaxik.singularity_free_region(wide, 0.5, 0.3, 0.1, 7, n=N)
+    assert int(b.status) == 0 and np.array_equal(a.x, b.x)
+    assert not (b.mask & ~a.mask).any() and b.mask.sum() < a.mask.sum()
+    sol = jaxik.ik(wide, b.x[:, None], b.y[None, :], 0.1, 7)
+    assert np.asarray(sol.valid)[b.mask].all()
+    crossing = jaxik.singularity_free_region(wide, 0.5, 0.3, 0.1, 1, n=N)  # its links cross there
+    assert int(crossing.status) == 1 and "interference" in crossing.reason
+
+
 def test_float32_robot_gives_the_float64_region(rng):
     """A float32 robot computes its fields in float32: on the paper robot and a random one, the
     same cells as in float64 (validity and the sign of det A differ only within rounding of
