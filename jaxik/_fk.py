@@ -486,9 +486,10 @@ def fk(robot: Manipulator, q: Float[ArrayLike, "*batch 3"]) -> FKSolution:
     limits, ...; a mode that violates one keeps its pose) and failed (*batch, 6, 3), the
     :class:`~jaxik.Failure` bits per mode and leg. Differentiable with respect to q and the
     geometry (implicit differentiation: d pose / d q = J = A^-1 B). Works for any 3-RRR.
-    Batches are solved in blocks of BLOCK joint vectors; a pose agrees with a single-point
-    call to rounding times the conditioning of the pose (the root finder's iteration count
-    depends on the block).
+    Batches are solved in blocks of BLOCK joint vectors, and outside ``jit`` padded to one of a
+    few sizes (repeating the last joint vector) so that a new batch length seldom compiles a
+    new kernel; a pose agrees with a single-point call to rounding times the conditioning of
+    the pose (the root finder's iteration count depends on the block).
 
     >>> import jaxik, numpy as np
     >>> robot = jaxik.Manipulator.paper()

@@ -108,6 +108,9 @@ def ik(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike, mode=No
       :class:`IKSolution` with q (*batch, 8, 3), valid (*batch, 8), elbow (*batch, 8, 3)
       or None, and margin (*batch, 3); with ``mode=m``, q (*batch, 3) and valid (*batch,).
       Unreachable poses are NaN with ``valid=False``. Computed in the pose's float dtype.
+      Outside ``jit`` the flat batch runs padded to one of a few sizes (repeating its last
+      pose), so that a new batch length seldom compiles a new kernel; the results are the
+      batch's own.
 
     >>> import jaxik
     >>> sol = jaxik.ik(jaxik.Manipulator.paper(), 0.5, 0.3, 0.1)
