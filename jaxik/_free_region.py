@@ -173,7 +173,7 @@ def _check(robot, x, y, alpha, mode, n, box):
 
 
 def centred_axis(c: float, lo: float, hi: float, n: int) -> tuple[np.ndarray, int]:
-    """n cell centres of width (hi - lo) / n, shifted by less than half a cell so that ``c``
+    """n cell centres of width (hi - lo) / n, shifted by at most half a cell so that ``c``
     (in [lo, hi]) is one of them: (axis, index of c)."""
     h = (hi - lo) / n
     k = min(n - 1, max(0, int(np.floor((c - lo) / h))))
@@ -264,8 +264,8 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 1
       refine: sub-cells per axis of a cell along the edge, an odd int (1: no refinement); the
         area's bounds shrink like 1 / (n refine).
       box: (xlo, xhi, ylo, yhi) of the grid, default :func:`jaxik.default_box` (the robot's
-        whole reach). The grid has n cells of width (xhi - xlo) / n per axis, shifted by less
-        than half a cell so that (x, y) is a cell centre.
+        whole reach). The grid has n cells of width (xhi - xlo) / n per axis, shifted by at
+        most half a cell so that (x, y) is a cell centre.
 
     Returns:
       A :class:`FreeRegion`: the mask (n refine, n refine) on the fine grid's axes, the area

@@ -177,8 +177,8 @@ def test_only_the_centres_det_sign_component_is_returned():
 
 
 def test_a_failing_centre_gives_an_empty_region_with_its_reason():
-    """Out of reach (leg 1 and 3) and, with joint limits, beyond a limit: area 0, no cell, no
-    boundary, and the reason names the constraint."""
+    """Out of reach (leg 1 and 3), with joint limits beyond a limit, or on a type-II singularity:
+    area 0, no cell, no boundary, and the reason names the constraint or the singularity."""
     robot = jaxik.Manipulator.paper()
     far = jaxik.singularity_free_region(robot, 1.9, 1.9, 0.1, 0, n=N)
     assert int(far.status) == 1 and float(far.area) == float(far.area_high) == 0.0
@@ -189,6 +189,14 @@ def test_a_failing_centre_gives_an_empty_region_with_its_reason():
     assert int(stop.status) == 1 and "joint limit" in stop.reason and float(stop.area) == 0
     ok = jaxik.singularity_free_region(lim, 0.5, 0.3, 0.0, 1, n=N)
     assert int(ok.status) == 0 and ok.reason == ""
+    signs = jaxik.singularity_free_region(lim, 0.5, 0.3, 0.0, (1, 1, -1), n=N)  # mode 1 as its signs
+    assert int(signs.mode) == 1 and np.array_equal(signs.mask, ok.mask)
+    # A platform shrunk to a point: the third column of A, u . E R p_i, vanishes, so det A = 0
+    # at every pose: the centre is valid but singular.
+    point = jaxik.Manipulator(base=robot.base, crank=robot.crank, coupler=robot.coupler, platform=np.zeros((3, 2)))
+    singular = jaxik.singularity_free_region(point, 0.5, 0.3, 0.1, 0, n=N)
+    assert int(singular.status) == 2 and "type-II" in singular.reason and float(singular.area) == 0
+    assert not singular.mask.any() and not singular.failed.any()
 
 
 def test_a_box_that_cuts_the_region_gives_the_part_inside():
