@@ -9,6 +9,15 @@ import threading
 
 #: Seconds between redraws while no step ends (so the elapsed time moves during a long compile).
 REFRESH_SECONDS = 1.0
+#: The bars that :func:`tick` advances (innermost last): a jitted loop reports its steps there.
+_ACTIVE: list = []
+
+
+def tick(*_):
+    """One step of the innermost active bar (see :meth:`Progress.active`); a host callback of
+    jitted loops (``jax.debug.callback(tick)``), a no-op where no bar is active."""
+    if _ACTIVE:
+        _ACTIVE[-1].update()
 
 
 def shows(enabled=True, stream=None) -> bool:
@@ -60,6 +69,20 @@ class Progress:
         """Show ``text`` beside the bar (the step now running)."""
         if self.bar is not None:
             self.bar.set_postfix_str(text, refresh=True)
+
+    def active(self):
+        """A context in which :func:`tick` advances this bar."""
+        import contextlib
+
+        @contextlib.contextmanager
+        def scope():
+            _ACTIVE.append(self)
+            try:
+                yield self
+            finally:
+                _ACTIVE.remove(self)
+
+        return scope()
 
     def wrap(self, iterable):
         for item in iterable:

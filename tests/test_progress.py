@@ -117,3 +117,21 @@ def test_batch_bar_in_process_on_a_pseudo_terminal(tmp_path, monkeypatch, capsys
         os.close(master)
     assert "ik: " in text and "2 rows" in text
     assert capsys.readouterr().out.startswith("row,x,y,alpha")
+
+
+@pytest.mark.slow
+def test_position_path_optimal_progress_counts_the_samples(monkeypatch):
+    import numpy as np
+
+    import jaxik
+
+    robot = jaxik.Manipulator.symmetric(base_side=1.1, crank=0.9, coupler=1.05, platform_radius=0.25)
+    x, y = np.linspace(0.45, 0.6, 5), np.linspace(0.3, 0.35, 5)
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    shown = jaxik.position_path(robot, x, y, method="optimal", criterion="rms_safe", progress=True)
+    plain = jaxik.position_path(robot, x, y, method="optimal", criterion="rms_safe")
+    assert "position_path" in term.getvalue() and "/5 [" in term.getvalue()
+    for a, b in zip(shown, plain, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert bool(np.all(np.asarray(plain.valid)))
