@@ -28,7 +28,7 @@ import numpy as np
 
 from ._numerics import is_traced
 
-__all__ = ["MIN_BUCKET", "PAD_LIMIT", "POW2_LIMIT", "bucket_size", "call_bucketed"]
+__all__ = ["MIN_BUCKET", "PAD_LIMIT", "POW2_LIMIT", "bucket_size", "call_bucketed", "first_points"]
 
 #: The least bucket above one point: batches of 2 to MIN_BUCKET points share one kernel.
 MIN_BUCKET = 8
@@ -71,11 +71,17 @@ def _flat_padded(v, shape, core: int, size: int, host: bool):
     return jax.device_put(flat) if host else flat
 
 
+def first_points(v, n: int, shape):
+    """The first n points of a flat array (its leading axis), reshaped to the batch ``shape``:
+    on the CPU a view of v's buffer (no copy, no XLA computation per shape)."""
+    return _sliced(v, n, shape)
+
+
 def _sliced(v, n: int, shape):
     """The first n points of a flat result, reshaped to the batch shape."""
     if v is None:
         return None
-    if _on_cpu(v):
+    if not is_traced(v) and _on_cpu(v):
         view = np.asarray(v)[:n].reshape(tuple(shape) + v.shape[1:])  # a view of v's buffer
         return jax.device_put(view)                                    # on the CPU, no copy
     return v[:n].reshape(tuple(shape) + v.shape[1:])

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int8
 
+from ._buckets import first_points
 from ._criteria import resolve_criterion
 from ._display import result_repr
 from ._manipulator import Manipulator, joint_readings
@@ -101,12 +103,11 @@ def ik_position(robot: Manipulator, x: ArrayLike, y: ArrayLike, mode=None, *, me
     small = max(abs(lo), abs(hi)) + 2 * np.pi <= SINCOS_LIMIT[jnp.dtype(dt)]
     config = config._replace(sincos=sincos_cephes if small else sincos_xla)
     out = _solve_blocks(robot.astype(dt), flat, jnp.asarray(lo, dt), jnp.asarray(hi, dt), config, int(batch_size), xp)
+    out[0] = joint_readings(robot, out[0])  # on whole blocks: one shape per block count, not per batch
+    n_run = flat.x.shape[0]
     if keep is not None and len(keep) < n:
-        out = _scatter(out, keep, n)
-    q, alpha, m, valid, cost, rule = out
-    q = joint_readings(robot, jnp.asarray(q))
-    return PositionSolution(q.reshape(shape + (3,)), alpha.reshape(shape), m.reshape(shape), valid.reshape(shape),
-                            cost.reshape(shape), rule.reshape(shape))
+        return PositionSolution(*_scatter(out, keep, n, n_run, shape))
+    return PositionSolution(*(first_points(v, n_run, shape) for v in out))
 
 
 def _check_options(robot, mode, method, q1, criterion, alpha_bounds, n_scan, n_newton, batch_size):
@@ -149,23 +150,27 @@ def _broadcast_points(robot, x, y, q1, reference, dt):
 
 
 def _solve_blocks(robot, flat: Points, lo, hi, config: SearchConfig, block: int, xp):
-    """:func:`solve_block` over flat points in blocks of ``block`` (the last one padded)."""
+    """:func:`solve_block` over flat points in blocks of ``block`` (the last one padded): the
+    results of the whole blocks, (n_blocks block, ...) (one block where there are no points)."""
     n_run = flat.x.shape[0]
     padded = Points(*(xp.pad(v, (0, -n_run % block), mode="edge") if n_run else v for v in flat))
     parts = [solve_block(robot, Points(*(v[k:k + block] for v in padded)), lo, hi, config)
              for k in range(0, n_run, block)]
     if not parts:  # nothing to solve
         parts = [solve_block(robot, Points(*(jnp.zeros(block, lo.dtype) for _ in range(4))), lo, hi, config)]
-    return [jnp.concatenate(vs)[:n_run] for vs in zip(*parts, strict=True)]
+    join = jnp.concatenate if xp is jnp else lambda vs: jax.device_put(np.concatenate([np.asarray(v) for v in vs]))
+    return [vs[0] if len(vs) == 1 else join(vs) for vs in zip(*parts, strict=True)]
 
 
-def _scatter(out, keep, n):
-    """The solved points' results at ``keep`` of n; the others are unreachable (NaN, -1, False, inf)."""
+def _scatter(out, keep, n, n_run, shape):
+    """The solved points' results (the first n_run of whole blocks) at ``keep`` of n, reshaped to
+    the batch shape; the others are unreachable (NaN, -1, False, inf). On the host (placed with
+    device_put: no XLA computation per shape)."""
     fills = (np.nan, np.nan, -1, False, np.inf, 0)
     full = [np.full((n,) + v.shape[1:], f, v.dtype) for v, f in zip(out, fills, strict=True)]
     for v, o in zip(full, out, strict=True):
-        v[keep] = np.asarray(o)
-    return [jnp.asarray(v) for v in full]
+        v[keep] = np.asarray(o)[:n_run]
+    return [jax.device_put(v.reshape(tuple(shape) + v.shape[1:])) for v in full]
 
 
 def _maybe_reachable(robot, x, y):

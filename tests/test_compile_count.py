@@ -77,6 +77,20 @@ def test_ten_batch_sizes_compile_two_fk_kernels():
     assert len(shapes) == 10 and names.count("jit(_fk)") == 2, names
 
 
+def test_ten_batch_sizes_compile_one_position_kernel():
+    """ik_position solves blocks of batch_size points; cutting them back compiles nothing."""
+    robot, rng = _robot(), np.random.default_rng(4)
+    with compiles() as names:
+        for shape in SHAPES:
+            x, y, _ = _poses(rng, shape)
+            sol = jaxik.ik_position(robot, x, y, method="crank")
+            assert sol.q.shape == shape + (3,) and sol.rule.shape == shape
+    assert names.count("jit(solve_block)") <= 1 and len(names) - names.count("jit(solve_block)") <= 1, names
+    x, y, _ = _poses(rng, (3, 5))
+    _assert_same(jaxik.ik_position(robot, x, y, method="crank"),
+                 jax.jit(lambda x, y: jaxik.ik_position(robot, x, y, method="crank"))(x, y))
+
+
 def _assert_same(got, want, rounding=0.0):
     """Equal shapes and dtypes, values bitwise (rounding=0) or within rounding x the array's
     largest magnitude."""
