@@ -36,6 +36,7 @@ from ._orientation_search import (
     position_costs,
     solve_block,
 )
+from ._type2 import margins_at
 from ._validation import check_robot, normalize_mode, point_dtype, prepare_path
 
 
@@ -53,6 +54,12 @@ class JointPath(NamedTuple):
             back, so :func:`fk_path` of ``q`` does not flag these samples (see there why).
     pose:   (*batch, T, 3) the pose path (x, y, alpha) the joint path was computed from, as
             given (every sample, valid or not).
+    margin: (*batch, T) distance from each valid sample's working point to the nearest type-II
+            configuration of its mode at its orientation (:func:`jaxik.type2_distance`), NaN
+            where invalid; None unless ``margins=True`` or ``min_margin`` is given.
+    det_measure: (*batch, T) the scale-free |det A| of :func:`jaxik.det_measure` there, or None.
+    near_singular: (*batch, T) a valid sample closer than ``min_margin`` to a type-II
+            configuration, or None without ``min_margin``.
     """
 
     q: Float[Array, "*batch T 3"]
@@ -61,6 +68,9 @@ class JointPath(NamedTuple):
     q_ddot: Float[Array, "*batch T 3"] | None
     type2_crossing: Bool[Array, "*batch T"]
     pose: Float[Array, "*batch T 3"]
+    margin: Float[Array, "*batch T"] | None = None
+    det_measure: Float[Array, "*batch T"] | None = None
+    near_singular: Bool[Array, "*batch T"] | None = None
 
     __repr__ = result_repr
 
@@ -80,6 +90,12 @@ class PosePath(NamedTuple):
             violate a constraint.
     q:         (*batch, T, 3) the joint path (joint readings) the pose path was computed from,
             as given.
+    margin: (*batch, T) distance from each converged sample's working point to the nearest type-II
+            configuration of its mode at its orientation (:func:`jaxik.type2_distance`), NaN
+            where not converged; None unless ``margins=True`` or ``min_margin`` is given.
+    det_measure: (*batch, T) the scale-free |det A| of :func:`jaxik.det_measure` there, or None.
+    near_singular: (*batch, T) a converged sample closer than ``min_margin`` to a type-II
+            configuration, or None without ``min_margin``.
     """
 
     pose: Float[Array, "*batch T 3"]
@@ -88,6 +104,9 @@ class PosePath(NamedTuple):
     type2_crossing: Bool[Array, "*batch T"]
     failed: UInt8[Array, "*batch T 3"]
     q: Float[Array, "*batch T 3"]
+    margin: Float[Array, "*batch T"] | None = None
+    det_measure: Float[Array, "*batch T"] | None = None
+    near_singular: Bool[Array, "*batch T"] | None = None
 
     __repr__ = result_repr
 
@@ -108,6 +127,12 @@ class PositionPath(NamedTuple):
            previous sample (the crank rule, or the global optimum): q may jump there.
     pose:  (*batch, T, 3) the path as poses: (x, y) the points it was computed from (broadcast,
            every sample) and ``alpha``.
+    margin: (*batch, T) distance from each valid sample's working point to the nearest type-II
+            configuration of its mode at its orientation (:func:`jaxik.type2_distance`), NaN
+            where invalid; None unless ``margins=True`` or ``min_margin`` is given.
+    det_measure: (*batch, T) the scale-free |det A| of :func:`jaxik.det_measure` there, or None.
+    near_singular: (*batch, T) a valid sample closer than ``min_margin`` to a type-II
+            configuration, or None without ``min_margin``.
     """
 
     q: Float[Array, "*batch T 3"]
@@ -118,6 +143,9 @@ class PositionPath(NamedTuple):
     rule: Int8[Array, "*batch T"]
     restart: Bool[Array, "*batch T"]
     pose: Float[Array, "*batch T 3"]
+    margin: Float[Array, "*batch T"] | None = None
+    det_measure: Float[Array, "*batch T"] | None = None
+    near_singular: Bool[Array, "*batch T"] | None = None
 
     __repr__ = result_repr
 
@@ -163,6 +191,43 @@ def _crossings(det, valid, order):
     return valid & (before >= 0) & (det * prev < 0)
 
 
+@jax.jit
+def _margins(robot, pose, signs, valid, min_margin):
+    """margin, det_measure and near_singular (*b, T) of poses (*b, T, 3) in the modes of elbow
+    signs (*b, T, 3), NaN (False) where not valid."""
+    shape = valid.shape
+    flat = lambda v, k=0: v.reshape((-1,) + v.shape[len(shape):])
+    x, y, a = (flat(pose[..., k]) for k in range(3))
+    ok = flat(valid)
+    safe = lambda v: jnp.where(ok, v, 0.0)
+    d, _, m = margins_at(robot, safe(x), safe(y), safe(a), jnp.where(ok[:, None], flat(signs), 0),
+                         jnp.asarray(jnp.inf, x.dtype))
+    nan = jnp.asarray(jnp.nan, x.dtype)
+    d, m = (jnp.where(ok, v, nan).reshape(shape) for v in (d, m))
+    return d, m, valid & (d < min_margin)
+
+
+def _with_margins(result, robot, pose, signs, valid, margins, min_margin, fn):
+    """The path result with margin, det_measure (and near_singular) filled in on request."""
+    if not (margins or min_margin is not None):
+        return result
+    thr = jnp.asarray(0.0 if min_margin is None else min_margin, pose.dtype)
+    d, m, near = _margins(robot.astype(pose.dtype), pose, signs, valid, thr)
+    return result._replace(margin=d, det_measure=m, near_singular=None if min_margin is None else near)
+
+
+def _check_flag(fn, margins, min_margin):
+    if not isinstance(margins, (bool, np.bool_)):
+        raise TypeError(f"{fn}: margins must be True or False, got {margins!r}")
+    if min_margin is not None:
+        try:
+            ok = not isinstance(min_margin, (bool, np.bool_)) and np.ndim(min_margin) == 0 and float(min_margin) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"{fn}: min_margin must be a number >= 0, got {min_margin!r}")
+
+
 def _path_legs(sincos, alpha, robot, x, y, dot, ddot, mode, order):
     """q, valid, det A and the rates of one mode from the IK's leg quantities (no trigonometry
     beyond sin/cos of alpha), each leg array (*b, 3)."""
@@ -202,7 +267,7 @@ def _ik_path(robot, pose, pose_dot, pose_ddot, mode, order):
 
 
 def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose_dot: ArrayLike | None = None,
-            pose_ddot: ArrayLike | None = None) -> JointPath:
+            pose_ddot: ArrayLike | None = None, *, margins: bool = False, min_margin=None) -> JointPath:
     """Joint path of a pose path in one working mode, with joint rates and accelerations.
 
     pose: (*batch, T, 3) samples (x, y, alpha) of the path; pose_dot, pose_ddot (optional,
@@ -218,6 +283,10 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
     joint path touches the fold of the direct kinematics there, where two assembly modes meet,
     so :func:`fk_path` of the returned ``q`` follows one of them, stays on one side of
     det A = 0 and does not flag these samples (its docstring says why).
+    ``margins=True`` adds each valid sample's distance to the nearest type-II configuration of
+    the mode at its orientation (``margin``, :func:`jaxik.type2_distance`) and the scale-free
+    ``det_measure``; ``min_margin=r`` (implies margins) flags the valid samples closer than r
+    (``near_singular``). Off by default: a type-II search per sample costs far more than the path.
     Returns a :class:`JointPath`, which carries ``pose`` as given.
     """
     mode = normalize_mode(mode, "ik_path")
@@ -233,7 +302,10 @@ def ik_path(robot: Manipulator, pose: Float[ArrayLike, "*batch T 3"], mode, pose
             raise ValueError(f"ik_path: {name} must have the shape of pose {pose.shape}, got {v.shape}")
         rates.append(v)
     order = 0 if pose_dot is None else 1 if pose_ddot is None else 2
-    return _ik_path(robot.astype(pose.dtype), pose, *rates, mode, order)
+    _check_flag("ik_path", margins, min_margin)
+    out = _ik_path(robot.astype(pose.dtype), pose, *rates, mode, order)
+    signs = jnp.broadcast_to(jnp.asarray(MODES[mode]), out.valid.shape + (3,))
+    return _with_margins(out, robot, pose, signs, out.valid, margins, min_margin, "ik_path")
 
 
 @functools.partial(jax.jit, static_argnames=("iters",))
@@ -279,7 +351,7 @@ def _fk_path(robot, readings, start, iters, tol):
 
 
 def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[ArrayLike, "*batch 3"], *,
-            iters: int = 8, tol=None) -> PosePath:
+            iters: int = 8, tol=None, margins: bool = False, min_margin=None) -> PosePath:
     """Pose path of a joint path by continuation: Newton at each sample from the last accepted
     pose (from ``start`` at the first sample).
 
@@ -306,6 +378,9 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     mode, whose poses differ from those the joint path came from. So check a motion's
     crossings with :func:`ik_path` on the intended poses; here, a run of refused samples marks
     a fold nearby.
+
+    ``margins`` and ``min_margin`` as in :func:`ik_path`, for each converged sample in the working
+    mode of its configuration (the elbow signs of q at the pose found).
     """
     q = prepare_path(robot, "q", q, "fk_path")
     start = jnp.asarray(start, q.dtype)
@@ -317,7 +392,25 @@ def fk_path(robot: Manipulator, q: Float[ArrayLike, "*batch T 3"], start: Float[
     if tol is None:
         tol = default_closure_tol(robot, q.dtype)
     robot = robot.astype(q.dtype)
-    return _fk_path(robot, q, start, int(iters), jnp.asarray(tol, q.dtype))
+    _check_flag("fk_path", margins, min_margin)
+    out = _fk_path(robot, q, start, int(iters), jnp.asarray(tol, q.dtype))
+    if not (margins or min_margin is not None):
+        return _with_margins(out, robot, out.pose, None, out.converged, False, min_margin, "fk_path")
+    return _with_margins(out, robot, out.pose, _elbow_signs(robot, q, out.pose), out.converged, margins,
+                         min_margin, "fk_path")
+
+
+@jax.jit
+def _elbow_signs(robot, readings, pose):
+    """Elbow signs (*b, T, 3) of configurations (joint readings and poses): the sign of
+    cross(A_i - B_i, a_i - A_i) (0 where NaN)."""
+    q = crank_angles(robot, readings)
+    base, l1, p = (jnp.asarray(v, q.dtype) for v in (robot.base, robot.crank, robot.platform))
+    c, s = jnp.cos(pose[..., 2:3]), jnp.sin(pose[..., 2:3])
+    ax, ay = pose[..., 0:1] + c * p[:, 0] - s * p[:, 1], pose[..., 1:2] + s * p[:, 0] + c * p[:, 1]
+    cx, cy = l1 * jnp.cos(q), l1 * jnp.sin(q)
+    ux, uy = ax - base[:, 0] - cx, ay - base[:, 1] - cy
+    return jnp.nan_to_num(jnp.sign(cx * uy - cy * ux)).astype(jnp.int8)
 
 
 #: Tracking the optimal orientation: Newton steps per sample, the largest step (rad), and the
@@ -350,8 +443,8 @@ def _tracked(costs, x, y, ref, modes, alpha0, n_steps):
     return jax.lax.fori_loop(0, n_steps, step, (alpha0, f(alpha0)))
 
 
-@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "n_scan", "n_newton", "progress"))
-def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton, progress=False):
+@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "n_scan", "n_newton"))
+def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
     dt = x.dtype
     lo, hi = jnp.asarray(-np.pi, dt), jnp.asarray(np.pi, dt)
     solve = lambda method, x, y, q1, ref: solve_block(robot, Points(x, y, q1, ref), lo, hi,
@@ -380,10 +473,6 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton, p
         pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
         q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh, strict=True))  # both masked
         carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
-        if progress:  # one step of the bar per sample (jaxik._progress.tick)
-            from ._progress import tick
-
-            jax.debug.callback(tick, valid)
         return carry, (q, alpha, m, valid, cost, rule, valid & ~tracked)
 
     if method == "hold":
@@ -404,8 +493,8 @@ PATH_METHODS = ("hold", "optimal")
 
 
 def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[ArrayLike, "*batch T"],
-                  q1_start=None, mode=None, *, method="hold", criterion="rms", reference=0.0,
-                  progress=False) -> PositionPath:
+                  q1_start=None, mode=None, *, method="hold", criterion="rms", reference=0.0, margins=False,
+                  min_margin=None) -> PositionPath:
     """Position-only IK along a path of points (x, y), the orientation resolved sample by sample.
 
     method="hold" (default): the paper's trajectory rule: crank 1 keeps the previous sample's
@@ -426,12 +515,12 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
 
     x, y: (*batch, T) broadcast. With ``mode=None`` the hold rule may change the working
     mode between samples, which the robot cannot follow continuously: fix ``mode`` for a
-    motion. Returns a :class:`PositionPath`, which carries the points with the orientation found
-    as ``pose``. ``progress=True`` (method="optimal"): a bar over the samples (tqdm, where
-    standard error is a terminal); that kernel reports to the host, so the compilation cache
-    does not keep it.
+    motion. ``margins`` and ``min_margin`` as in :func:`ik_path`, each sample in its own mode at
+    its orientation. Returns a :class:`PositionPath`, which carries the points with the
+    orientation found as ``pose``.
     """
     check_robot(robot, "position_path")
+    _check_flag("position_path", margins, min_margin)
     if method not in PATH_METHODS:
         raise ValueError(f"position_path: method must be one of {PATH_METHODS}, got {method!r}")
     if method == "optimal" and q1_start is not None:
@@ -457,12 +546,7 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
         raise ValueError(f"position_path: q1_start {q1.shape} does not broadcast to the batch {batch}") from None
     n = int(np.prod(batch))
     flat = [jnp.broadcast_to(v, shape).reshape(n, shape[-1]).T for v in (x, y, ref)]  # (T, n)
-    if progress and method == "optimal":
-        from ._progress import Progress
-
-        with Progress(total=shape[-1], desc="position_path", unit=" samples") as bar, bar.active():
-            out = jax.block_until_ready(_position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method,
-                                                       crit, mode, N_SCAN, N_NEWTON, True))
-    else:
-        out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, N_SCAN, N_NEWTON)
-    return PositionPath(*(v.reshape(batch + v.shape[1:]) for v in out))
+    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, N_SCAN, N_NEWTON)
+    res = PositionPath(*(None if v is None else v.reshape(batch + v.shape[1:]) for v in out))
+    signs = jnp.asarray(MODES)[jnp.maximum(res.mode, 0).astype(jnp.int32)]
+    return _with_margins(res, robot, res.pose, signs, res.valid, margins, min_margin, "position_path")
