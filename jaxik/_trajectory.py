@@ -443,8 +443,8 @@ def _tracked(costs, x, y, ref, modes, alpha0, n_steps):
     return jax.lax.fori_loop(0, n_steps, step, (alpha0, f(alpha0)))
 
 
-@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "n_scan", "n_newton"))
-def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
+@functools.partial(jax.jit, static_argnames=("method", "crit", "mode", "n_scan", "n_newton", "progress"))
+def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton, progress=False):
     dt = x.dtype
     lo, hi = jnp.asarray(-np.pi, dt), jnp.asarray(np.pi, dt)
     solve = lambda method, x, y, q1, ref: solve_block(robot, Points(x, y, q1, ref), lo, hi,
@@ -473,6 +473,10 @@ def _position_path(robot, x, y, q1, ref, method, crit, mode, n_scan, n_newton):
         pick = lambda a, b: jnp.where(tracked.reshape(tracked.shape + (1,) * (a.ndim - 1)), a, b)
         q, alpha, m, valid, cost, rule = (pick(a, b) for a, b in zip(mine, fresh, strict=True))  # both masked
         carry = (jnp.where(valid, alpha, alpha0), jnp.where(valid, m, m0), have | valid)
+        if progress:  # one step of the bar per sample (jaxik._progress.tick)
+            from ._progress import tick
+
+            jax.debug.callback(tick, valid)
         return carry, (q, alpha, m, valid, cost, rule, valid & ~tracked)
 
     if method == "hold":
@@ -494,7 +498,8 @@ PATH_METHODS = ("hold", "optimal")
 
 def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[ArrayLike, "*batch T"],
                   q1_start=None, mode=None, *, method="hold", criterion="rms", reference=0.0, margins=False,
-                  min_margin=None) -> PositionPath:
+                  min_margin=None,
+                  progress=False) -> PositionPath:
     """Position-only IK along a path of points (x, y), the orientation resolved sample by sample.
 
     method="hold" (default): the paper's trajectory rule: crank 1 keeps the previous sample's
@@ -517,7 +522,9 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
     mode between samples, which the robot cannot follow continuously: fix ``mode`` for a
     motion. ``margins`` and ``min_margin`` as in :func:`ik_path`, each sample in its own mode at
     its orientation. Returns a :class:`PositionPath`, which carries the points with the
-    orientation found as ``pose``.
+    orientation found as ``pose``. ``progress=True`` (method="optimal"): a bar over the samples (tqdm, where
+    standard error is a terminal); that kernel reports to the host, so the compilation cache
+    does not keep it.
     """
     check_robot(robot, "position_path")
     _check_flag("position_path", margins, min_margin)
@@ -546,7 +553,14 @@ def position_path(robot: Manipulator, x: Float[ArrayLike, "*batch T"], y: Float[
         raise ValueError(f"position_path: q1_start {q1.shape} does not broadcast to the batch {batch}") from None
     n = int(np.prod(batch))
     flat = [jnp.broadcast_to(v, shape).reshape(n, shape[-1]).T for v in (x, y, ref)]  # (T, n)
-    out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, N_SCAN, N_NEWTON)
+    if progress and method == "optimal":
+        from ._progress import Progress
+
+        with Progress(total=shape[-1], desc="position_path", unit=" samples") as bar, bar.active():
+            out = jax.block_until_ready(_position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method,
+                                                       crit, mode, N_SCAN, N_NEWTON, True))
+    else:
+        out = _position_path(robot.astype(dt), *flat[:2], q1.reshape(n), flat[2], method, crit, mode, N_SCAN, N_NEWTON)
     res = PositionPath(*(None if v is None else v.reshape(batch + v.shape[1:]) for v in out))
     signs = jnp.asarray(MODES)[jnp.maximum(res.mode, 0).astype(jnp.int32)]
     return _with_margins(res, robot, res.pose, signs, res.valid, margins, min_margin, "position_path")
