@@ -67,8 +67,8 @@ class PlannedPath(NamedTuple):
     margin:  (T,) distance of each sample to the nearest type-II configuration of the mode at
              its orientation (length units), >= the ``margin`` asked for.
     length:  () the path's length in (x, y, L alpha), L the characteristic length (NaN if none).
-    smoothed: () bool: the smoothed curve passed the check (else the shortcut polyline, each
-             segment a rest-to-rest quintic, was returned).
+    smoothed: () bool: the smoothed curve passed the check; else the checked polyline (the
+             straight line where it passes) was returned, each segment a rest-to-rest quintic.
     """
 
     status: PlanStatus
@@ -193,8 +193,9 @@ class _Plan(NamedTuple):
         return out
 
     def ok(self, pose, distance=True, pad=0.0):
-        """(N,) bool: the poses (N, 3) are admissible."""
-        return self.evaluate(pose, distance, pad).ok
+        """(N,) bool: the poses (N, 3) are admissible (with margin 0, det A's sign says it all:
+        the distance is not computed)."""
+        return self.evaluate(pose, distance and self.margin > 0, pad).ok
 
     def curve_ok(self, pts):
         """(..., ) bool: polylines (..., m, 3) sampled every ``step`` pass the dense check."""
@@ -699,7 +700,8 @@ def _finish(plan, poly, samples, duration, steps, cell):
         return _empty(PlanStatus.UNRESOLVED, "the path failed its final check", dt)
     c = lambda v: jnp.asarray(v, dt)
     jp = ik_path(plan.robot, c(p), plan.mode, c(pd), c(pdd))
-    how = "smoothed" if smoothed else "polyline (smoothing did not pass the check)"
+    how = ("smoothed" if smoothed else "the straight line" if len(poly) == 2
+           else "polyline (smoothing did not pass the check)")
     length = _length(p, plan.scale)
     return PlannedPath(PlanStatus.FOUND, f"found: {len(p)} samples, length {length:.6g}, {how}", c(p), jp,
                        c(checks.distance), c(length), jnp.asarray(smoothed))
