@@ -104,10 +104,11 @@ def test_limits_modulo_when_traced():
     q = jnp.asarray(np.random.default_rng(1).uniform(-np.pi, np.pi, (200, 3)))
     lim = np.array([[2.0, 4.0], [-3.0, -1.0], [0.0, 2.5]])
     expect = member(np.asarray(q), lim)
+    build = jax.jit(lambda lims: within_limits(with_limits(paper, lims), q))  # one compilation for the shifts
     for shift in (0.0, TWO_PI, 15 * TWO_PI):
         got = jax.jit(within_limits)(with_limits(paper, lim + shift), q)
         np.testing.assert_array_equal(np.asarray(got), expect)
-        built = jax.jit(lambda lims: within_limits(with_limits(paper, lims), q))(jnp.asarray(lim + shift))
+        built = build(jnp.asarray(lim + shift))
         np.testing.assert_array_equal(np.asarray(built), expect)
     cost = lambda lims: jnp.sum(jnp.where(within_limits(with_limits(paper, lims), q), q * lims[:, 0], 0.0))
     g = jax.grad(cost)(jnp.asarray(lim + TWO_PI))
