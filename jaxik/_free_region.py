@@ -28,6 +28,9 @@ MIN_CELLS = 8
 #: mode's Jacobian), rounded up.
 BYTES_PER_CELL = 2048
 
+#: Bytes a fine cell takes in the flood fill (masks, and int64 run numbers and their sums).
+FINE_BYTES = 48
+
 #: Why a region is empty, by :attr:`FreeRegion.status` (0: not empty).
 FREE_REGION_STATUS = ("ok", "the centre is not valid in the mode", "the centre is on a type-II singularity")
 
@@ -200,14 +203,21 @@ def flood_fill(allowed, seed) -> np.ndarray:
     the columns, each a vectorised pass over the runs, until nothing changes: as many passes
     as the component's paths take turns, not cells."""
     allowed = np.asarray(allowed, bool)
+    out = np.zeros_like(allowed)
+    if not allowed[seed]:
+        return out
+    rows, cols = np.flatnonzero(allowed.any(1)), np.flatnonzero(allowed.any(0))
+    box = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]  # the allowed cells' bounding box
+    allowed = allowed[box]
     reached = np.zeros_like(allowed)
-    reached[seed] = allowed[seed]
+    reached[seed[0] - rows[0], seed[1] - cols[0]] = True
     count = -1
     while reached.sum() != count:
         count = reached.sum()
         reached = _fill_runs(reached, allowed)
         reached = _fill_runs(reached.T, allowed.T).T
-    return reached
+    out[box] = reached
+    return out
 
 
 def _grow(m):
@@ -281,7 +291,7 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 1
     """
     x, y, alpha, mode, n, box = _check(robot, x, y, alpha, mode, n, box)
     refine = _check_refine(refine)
-    check_memory("singularity_free_region", n * n * (BYTES_PER_CELL + 4 * refine * refine),
+    check_memory("singularity_free_region", n * n * (BYTES_PER_CELL + FINE_BYTES * refine * refine),
                  f"a {n} x {n} grid refined {refine} x {refine}")
     xs, i0 = centred_axis(x, box[0], box[1], n)
     ys, j0 = centred_axis(y, box[2], box[3], n)
@@ -337,8 +347,10 @@ def _refined(robot, mask, fx, fy, alpha, mode, sign, refine, seed):
         todo &= ~sampled
         if not todo.any():
             break
-        _sample(robot, fine, todo, fx, fy, alpha, mode, sign, refine)
+        changed = _sample(robot, fine, todo, fx, fy, alpha, mode, sign, refine)
         sampled |= todo
+        if not changed and region is not fine:
+            break  # the cells sampled were as taken: the region stands
         region = flood_fill(fine, fseed)
         edge = np.zeros_like(region)  # fine cells with a 4-neighbour on the other side
         step = region[1:] != region[:-1]
@@ -351,23 +363,30 @@ def _refined(robot, mask, fx, fy, alpha, mode, sign, refine, seed):
     return region
 
 
-def _sample(robot, fine, cells, fx, fy, alpha, mode, sign, refine):
+#: The shape of the chunks of sub-cell centres evaluated at once (one compile per robot
+#: structure, whatever the grid).
+SAMPLE_CHUNK = (16, 1024)
+
+
+def _sample(robot, fine, cells, fx, fy, alpha, mode, sign, refine) -> bool:
     """Write into ``fine`` whether the sub-cell centres of the coarse ``cells`` are valid with
-    det A of ``sign``, in chunks of the coarse grid's shape (its compiled kernel reused)."""
+    det A of ``sign``, in chunks of SAMPLE_CHUNK points; whether any value changed."""
     ci, cj = np.nonzero(cells)
     sub = np.arange(refine)
     fi = np.broadcast_to(ci[:, None, None] * refine + sub[None, :, None], (ci.size, refine, refine)).ravel()
     fj = np.broadcast_to(cj[:, None, None] * refine + sub[None, None, :], (ci.size, refine, refine)).ravel()
     px, py = fx[fi], fy[fj]
-    shape = cells.shape
-    chunk = cells.size
+    shape = SAMPLE_CHUNK
+    chunk = shape[0] * shape[1]
     ok = np.zeros(px.size, bool)
     for k in range(0, px.size, chunk):
         idx = np.minimum(np.arange(k, k + chunk), px.size - 1)
         valid, _, det = mode_fields(robot, px[idx].reshape(shape), py[idx].reshape(shape), alpha, mode)
         n_k = min(chunk, px.size - k)
         ok[k:k + n_k] = (valid & (np.sign(det) == sign)).ravel()[:n_k]
+    changed = bool((fine[fi, fj] != ok).any())
     fine[fi, fj] = ok
+    return changed
 
 
 def mode_fields(robot, x, y, alpha, mode):
