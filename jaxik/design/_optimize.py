@@ -324,9 +324,10 @@ def optimize(objective: Callable[[Manipulator], jax.Array], family: str | Callab
         box width.
       fixed: a (P,) bool mask or a sequence of parameter names held at their start values
         (``init``'s, else the box's centre).
-      constraint_tol: the violation (in each constraint's units) still counted as feasible; in
-        float32 give 1e-5 or more relative to the constraint's size (a linear constraint's KKT
-        point is then found to about 4e-5; 1e-6 and 2e-3 of it in float64, tested).
+      constraint_tol: the violation (in each constraint's units) still counted as feasible. A
+        linear constraint's KKT point is found within 2e-3 at the default 1e-6 in float64
+        (tested); in float32 give 1e-5 or more relative to the constraint's size (then within
+        about 4e-5).
       progress: show a progress bar (tqdm, on stderr, quiet when it is not a terminal) with the
         best feasible value, the feasible starts and the least violation; the run is then cut
         into 20 calls of one compiled chunk.
