@@ -158,27 +158,32 @@ def closed_form_distances(robot: Manipulator, x, y, alpha, sigma):
 
 def centre_failure(robot: Manipulator, x, y, alpha, plus):
     """(ok, kind, leg) of one pose: the mode is valid there (reach, every limit, no interference,
-    not singular), else the first failing kind in ``RADIUS_LIMITS`` order and its leg."""
+    not singular), else the first failing kind in ``RADIUS_LIMITS`` order and its leg. Kinds the
+    robot does not model are left out of the graph (no constant masks to fold under vmap)."""
     dt = x.dtype
     s, c = jnp.sin(alpha), jnp.cos(alpha)
     legs = leg_terms(robot, x[None], y[None], s[None], c[None])
     q_p, q_m = branch_angles(legs.dx, legs.dy, legs.K, legs.h)
     q = jnp.where(plus, q_p, q_m)
     reach = legs.reach
-    limits = within_limits(robot, q)
-    bits = constraint_failures(robot, q, x, y, alpha) if _has_passive(robot) else jnp.zeros(3, jnp.uint8)
-    meas = measure_at(robot, x, y, s, c, plus)
-    fails = [~reach, jnp.zeros(3, bool).at[0].set(meas <= 16 * eps(dt)), ~limits,
-             (bits & int(Failure.ELBOW_LIMIT)) != 0, (bits & int(Failure.PLATFORM_JOINT_LIMIT)) != 0,
-             (bits & int(Failure.INTERFERENCE)) != 0]
-    fails[2:] = [v & jnp.all(reach) for v in fails[2:]]
-    fails[1] = fails[1] & jnp.all(reach)
-    table = jnp.stack(fails)                                                 # (6, 3)
-    anyk = jnp.any(table, axis=1)
-    kind = jnp.argmax(anyk)
-    leg = jnp.argmax(table[kind])
-    leg = jnp.where(kind == TYPE_II, -1, leg)
-    return ~jnp.any(anyk), kind, leg
+    closes = jnp.all(reach)
+    fails = [(REACH, ~reach), (TYPE_II, (measure_at(robot, x, y, s, c, plus) <= 16 * eps(dt))[None] & closes)]
+    if robot.joint_limits is not None:
+        fails.append((JOINT, ~within_limits(robot, q) & closes))
+    if _has_passive(robot):
+        bits = constraint_failures(robot, q, x, y, alpha)
+        for kind, name, f in ((ELBOW, "elbow_limits", Failure.ELBOW_LIMIT),
+                              (PLATFORM, "platform_joint_limits", Failure.PLATFORM_JOINT_LIMIT),
+                              (INTERFERENCE, "link_width", Failure.INTERFERENCE)):
+            if getattr(robot, name) is not None:
+                fails.append((kind, ((bits & int(f)) != 0) & closes))
+    ok, kind, leg = jnp.asarray(True), jnp.asarray(-1), jnp.asarray(-1)
+    for k, f in reversed(fails):                       # the first kind in the order wins
+        hit = jnp.any(f)
+        ok = ok & ~hit
+        kind = jnp.where(hit, k, kind)
+        leg = jnp.where(hit, -1 if k == TYPE_II else jnp.argmax(f), leg)
+    return ok, kind, leg
 
 
 def _has_passive(robot):

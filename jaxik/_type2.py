@@ -34,11 +34,12 @@ from ._display import result_repr
 from ._jacobians import characteristic_length
 from ._legs import leg_row, leg_terms
 from ._manipulator import MODES, Manipulator
+from ._matrix3 import solve3
 from ._numerics import eps, reach_margin, safe_sqrt
 from ._validation import check_robot, normalize_mode, prepare_pose
 
 #: Default numbers of rays, samples per ray, bisection steps, Newton seeds and Newton steps.
-RAYS, SAMPLES, BISECTIONS, SEEDS, NEWTON = 32, 16, 12, 4, 10
+RAYS, SAMPLES, BISECTIONS, SEEDS, NEWTON = 32, 16, 12, 4, 6
 
 
 class Type2Distance(NamedTuple):
@@ -121,10 +122,11 @@ def _newton(g, centre, p, steps):
         hess = jnp.stack([gr[1] - gr[2], gr[3] - gr[4]], -1) / (2 * h)
         hess = 0.5 * (hess + hess.T)
         gv, gr = gv[0], gr[0]
-        f = jnp.concatenate([p - centre - lam * gr, gv[None]])
-        jac = jnp.zeros((3, 3), p.dtype)
-        jac = jac.at[:2, :2].set(jnp.eye(2, dtype=p.dtype) - lam * hess).at[:2, 2].set(-gr).at[2, :2].set(gr)
-        dz = jnp.linalg.solve(jac, -f)
+        f = p - centre - lam * gr
+        rows = [[1 - lam * hess[0, 0], -lam * hess[0, 1], -gr[0]],
+                [-lam * hess[1, 0], 1 - lam * hess[1, 1], -gr[1]],
+                [gr[0], gr[1], jnp.zeros_like(gv)]]
+        dz = jnp.stack(solve3(rows, [-f[0], -f[1], -gv]))   # Cramer's rule: no LAPACK call per pose
         ok = jnp.all(jnp.isfinite(dz))
         return jnp.where(ok, p + dz[:2], p), jnp.where(ok, lam + dz[2], lam)
 

@@ -226,3 +226,42 @@ def test_orientation_range_is_the_least_radius_over_the_range():
     assert_close(fr.radius, r_at, atol=1e-12, rtol=RTOL, what="radius at the limiting orientation")
     for a in np.linspace(a0, a1, 7):
         assert float(fr.radius) <= ref.radius(pose[:2], a)[0] * (1 + 1e-9)
+
+
+def test_path_margins_on_request():
+    robot = jaxik.Manipulator.paper()
+    T = 7
+    pose = np.stack([np.linspace(0.4, 0.6, T), np.full(T, 0.3), np.linspace(0.0, 0.2, T)], -1)
+    pose[3, 0] = 5.0                                                      # one unreachable sample
+    plain = jaxik.ik_path(robot, pose, 0)
+    assert plain.margin is None and plain.det_measure is None and plain.near_singular is None
+    path = jaxik.ik_path(robot, pose, 0, min_margin=0.25)
+    assert np.isnan(path.margin[3]) and not bool(path.near_singular[3])
+    ref = Reference(geometry_of(robot), jaxik.MODES[0])
+    ref.kinds = slice(0, 2)
+    for k in (0, 6):
+        r_ref, kind = ref.radius(pose[k, :2], pose[k, 2])
+        assert KINDS[kind] == "type II"
+        assert_close(path.margin[k], r_ref, atol=1e-12, rtol=RTOL, what=f"margin at sample {k}")
+    ok = np.asarray(path.valid)
+    assert np.array_equal(np.asarray(path.near_singular)[ok], np.asarray(path.margin)[ok] < 0.25)
+    # the joint path's pose path back by continuation: the same margins where it converges
+    back = jaxik.fk_path(robot, plain.q[:3], pose[0], margins=True)
+    assert back.near_singular is None
+    assert_close(back.margin, path.margin[:3], atol=1e-9, what="fk_path margin")
+    assert_close(back.det_measure, path.det_measure[:3], atol=1e-9, what="fk_path det_measure")
+    with pytest.raises(ValueError, match="ik_path: min_margin"):
+        jaxik.ik_path(robot, pose, 0, min_margin=-1.0)
+    with pytest.raises(TypeError, match="fk_path: margins"):
+        jaxik.fk_path(robot, plain.q, pose[0], margins="yes")
+
+
+@pytest.mark.slow
+def test_position_path_margins_follow_each_samples_mode():
+    robot = jaxik.Manipulator.paper()
+    x, y = np.linspace(0.45, 0.55, 4), np.full(4, 0.3)
+    path = jaxik.position_path(robot, x, y, mode=0, method="optimal", margins=True)
+    ok = np.asarray(path.valid)
+    assert ok.any()
+    t = jaxik.type2_distance(robot, x, y, path.alpha, 0)
+    assert_close(np.asarray(path.margin)[ok], np.asarray(t.distance)[ok], atol=1e-12, what="position_path margin")
