@@ -7,7 +7,8 @@ from __future__ import annotations
 def add_parsers(sub):
     """The cache sub-parser, with its info and clear subcommands."""
     s = sub.add_parser("cache", help="the compilation cache: where it is, its size; clear it")
-    inner = s.add_subparsers(dest="cache_command", parser_class=type(s), required=True)
+    inner = s.add_subparsers(dest="cache_command", parser_class=type(s), required=True,
+                             help="info: where the cache is, its entries and size; clear: empty it")
     i = inner.add_parser("info", help="print the cache folder, whether it is on, its entries and size")
     i.set_defaults(func=cmd_info)
     c = inner.add_parser("clear", help="remove the compiled kernels (of a folder jaxik created only)")
