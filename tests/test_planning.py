@@ -73,14 +73,14 @@ def wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def check_path(robot, res, start, goal, mode, margin, duration=1.0, dense=8):
+def check_path(robot, res, start, goal, mode, margin, duration=1.0, dense=8, tol=1e-9):
     """Every sample: start and goal reached, same mode (legs reach), det A of the start's sign
     at the samples and on a linear resampling between them, the margin held, joint limits met,
     and the joint path's q matching NumPy's IK, its rates finite and matching differences."""
     assert res.status == jaxik.PlanStatus.FOUND, res.message
     poses = np.asarray(res.poses)
-    assert np.allclose(poses[0], start, atol=1e-9)
-    assert np.allclose(poses[-1, :2], goal[:2], atol=1e-9) and abs(wrap(poses[-1, 2] - goal[2])) < 1e-9
+    assert np.allclose(poses[0], start, atol=tol)
+    assert np.allclose(poses[-1, :2], goal[:2], atol=tol) and abs(wrap(poses[-1, 2] - goal[2])) < tol
     t = np.linspace(0.0, 1.0, dense + 1)[:-1]
     fine = np.concatenate([(poses[:-1, None] + t[:, None] * np.diff(poses, axis=0)[:, None]).reshape(-1, 3),
                            poses[-1:]])
@@ -96,10 +96,10 @@ def check_path(robot, res, start, goal, mode, margin, duration=1.0, dense=8):
     assert bool(np.all(jp.valid))
     q_samples, _, _ = numpy_ik(robot, poses, mode)
     off = 0.0 if robot.joint_offsets is None else np.asarray(robot.joint_offsets, float)
-    assert np.allclose(wrap(np.asarray(jp.q) - (q_samples - off)), 0.0, atol=1e-8)
+    assert np.allclose(wrap(np.asarray(jp.q) - (q_samples - off)), 0.0, atol=max(1e-8, 100 * tol))
     q_dot, q_ddot = np.asarray(jp.q_dot), np.asarray(jp.q_ddot)
     assert np.isfinite(q_dot).all() and np.isfinite(q_ddot).all()
-    assert np.allclose(q_dot[[0, -1]], 0.0, atol=1e-9), "the motion starts and ends at rest"
+    assert np.allclose(q_dot[[0, -1]], 0.0, atol=tol), "the motion starts and ends at rest"
     dt = duration / (len(poses) - 1)
     fd = (np.unwrap(np.asarray(jp.q), axis=0)[2:] - np.unwrap(np.asarray(jp.q), axis=0)[:-2]) / (2 * dt)
     scale = np.abs(q_dot).max() + 1e-12
@@ -204,6 +204,16 @@ def test_a_path_inside_one_region_of_a_non_symmetric_robot(x64):
         goal = (goal + start) / 2
         res = jaxik.plan_path(robot, start, goal, 0, n=N, samples=80)
     check_path(robot, res, start, goal, 0, 0.0)
+
+
+@pytest.mark.slow
+def test_float32_plans_a_checked_path(x64):
+    robot = jaxik.Manipulator.paper().astype(np.float32)
+    start, goal = (np.asarray(v) for v in DETOUR)
+    res = jaxik.plan_path(robot, start, goal, 0, margin=0.03, n=N, samples=60)
+    assert res.poses.dtype == np.float32
+    # float32 poses and joints: the checker's comparisons at float32's resolution
+    check_path(robot, res, start, goal, 0, 0.03, tol=1e-6)
 
 
 def test_a_goal_of_the_other_det_sign_is_no_path(x64):
