@@ -119,19 +119,31 @@ def fixed_q1_branches(robot: Manipulator, xs: Float[ArrayLike, " nx"], ys: Float
     xs, ys = np.asarray(xs, float), np.asarray(ys, float)
     if xs.ndim != 1 or ys.ndim != 1:
         raise ValueError(f"fixed_q1_branches: xs and ys must be 1-D, got {xs.shape}, {ys.shape}")
-    X, Y = (jnp.asarray(v) for v in np.meshgrid(xs, ys, indexing="ij"))
-    q1 = jnp.asarray(q1, X.dtype)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    q1 = np.asarray(q1, X.dtype)
+    alpha, closes = _held_chain(robot, X, Y, q1, np.asarray(tau, X.dtype))
+    sol = ik(robot, X, Y, alpha)                                      # (nx, ny, 8, 3), a shared bucketed kernel
+    # The two modes with these leg-2/3 branches (leg 1 + first), traced: one kernel for every choice.
+    modes = np.asarray([m for m in range(8) if tuple(int(s) for s in MODES[m][1:]) == tuple(legs23)])
+    return _held_branch(sol.q, sol.valid, closes, alpha, q1, modes)
+
+
+@jax.jit
+def _held_chain(robot, X, Y, q1, tau):
+    """The orientation of chain elbow tau with crank 1 held at reading q1, and where it closes."""
     crank1 = crank_angles(robot, jnp.broadcast_to(q1, (3,)))[0]       # chain_orientations holds the crank's angle
     alphas, closes = chain_orientations(robot, X, Y, crank1)
-    alpha = alphas[..., 0 if tau > 0 else 1]
-    sol = ik(robot, X, Y, alpha)                                      # (nx, ny, 8, 3)
-    modes = [m for m in range(8) if tuple(int(s) for s in MODES[m][1:]) == tuple(legs23)]
-    # Of the two modes with these leg-2/3 branches, the one whose leg-1 branch is the held crank.
-    held = [sol.valid[..., m] & closes & (jnp.abs(wrap_angle(sol.q[..., m, 0] - q1)) < SAME_CONFIGURATION_TOL)
-            for m in modes]
-    q = jnp.where(held[0][..., None], sol.q[..., modes[0], :], sol.q[..., modes[1], :])
-    valid = held[0] | held[1]
-    return FixedQ1Branch(jnp.where(valid[..., None], q, jnp.nan), jnp.where(valid, alpha, jnp.nan), valid)
+    return jnp.where(tau > 0, alphas[..., 0], alphas[..., 1]), closes
+
+
+@jax.jit
+def _held_branch(q, valid, closes, alpha, q1, modes):
+    """Of the two modes ``modes`` (same leg-2/3 branches), the one whose leg-1 branch is the held crank."""
+    qm, vm = q[..., modes, :], valid[..., modes]                      # (nx, ny, 2, 3), (nx, ny, 2)
+    held = vm & closes[..., None] & (jnp.abs(wrap_angle(qm[..., 0] - q1)) < SAME_CONFIGURATION_TOL)
+    q = jnp.where(held[..., 0, None], qm[..., 0, :], qm[..., 1, :])
+    ok = held[..., 0] | held[..., 1]
+    return FixedQ1Branch(jnp.where(ok[..., None], q, jnp.nan), jnp.where(ok, alpha, jnp.nan), ok)
 
 
 def inner_pose(robot: Manipulator, *, n: int = 31, n_alpha: int = 12) -> tuple[float, float, float]:
