@@ -105,7 +105,7 @@ def test_help_texts_give_defaults_and_units(capsys):
     parser = build_parser()
     subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
     assert set(subparsers) == {"ik", "fk", "position", "sweep", "merge", "calibrate", "design", "area", "loci", "plot",
-                               "animate", "figures", "cache"}
+                               "animate", "figures", "cache", "plan", "singularity-free"}
     for name, sub in subparsers.items():
         for action in sub._actions:
             if isinstance(action, argparse._HelpAction):
