@@ -74,6 +74,7 @@ nav:
       - Workspace and figures: notebooks/02_workspace_and_figures.ipynb
       - Redundancy and optimisation: notebooks/03_redundancy_and_optimisation.ipynb
       - Trajectories, calibration, design: notebooks/04_trajectories_calibration_design.ipynb
+      - Usable workspace and planning: notebooks/05_usable_workspace.ipynb
   - Accuracy: accuracy.md
   - Performance: performance.md
   - API:

@@ -243,6 +243,56 @@ print('volume before', float(volume(robot)), 'after', float(res.value))
 print('base side, crank share, platform radius:', np.round(np.asarray(res.theta), 4))"""),
             code("plot.design_maps(robot, res.robot, alpha_range=(-np.pi / 4, np.pi / 4), n=61)", figure=True),
         ],
+        "05_usable_workspace.ipynb": [
+            md("# Where a built robot can go\n"
+               "A real 3-RRR stays in one working mode, must not cross a type-II (parallel) singularity and "
+               "must meet its joint limits. This notebook asks how far the platform can move from a pose "
+               "before any of that fails, draws the region it can use, and plans a path that keeps clear "
+               "of type II."),
+            code(SETUP),
+            md("## The singularity-free radius\n"
+               "`singularity_free_radius` is the radius of the largest disc around (x, y), at constant "
+               "orientation, free of every failure of the mode; `limit` names what bounds it. Reach and "
+               "limit boundaries are circles (closed form); the type-II curve is found by Newton on the "
+               "minimum-distance conditions."),
+            code("""fr = jaxik.singularity_free_radius(robot, 0.5, 0.3, 0.1, 0)
+print('radius', float(fr.radius), 'bounded by', jaxik.RADIUS_LIMITS[int(fr.limit)], 'at', np.asarray(fr.point))
+rng = jaxik.singularity_free_radius(robot, 0.5, 0.3, (0.0, 0.3), 0)
+print('free for every alpha in [0, 0.3]:', float(rng.radius), 'least at alpha', float(rng.alpha))"""),
+            md("It is batched and differentiable: a map of the radius over a grid, and its gradient in the "
+               "pose."),
+            code("""xs, ys = np.meshgrid(np.linspace(-0.2, 1.2, 60), np.linspace(-0.3, 1.0, 60), indexing='ij')
+radius = np.asarray(jaxik.singularity_free_radius(robot, xs, ys, 0.1, 0).radius)
+print('poses with a free disc of radius >= 0.1:', int((radius >= 0.1).sum()), 'of', radius.size)
+g = jax.grad(lambda p: jaxik.singularity_free_radius(robot, p[0], p[1], 0.1, 0).radius)(np.array([0.5, 0.3]))
+print('d radius / d (x, y):', np.asarray(g))"""),
+            md("## The singularity-free region\n"
+               "The connected part of the mode's workspace, at this orientation, that the centre can reach "
+               "without crossing type II: its area (with a bound), boundary and mask, drawn over the "
+               "mode's workspace with the type-II curve and the free disc."),
+            code("""region = jaxik.singularity_free_region(robot, 0.5, 0.3, 0.1, 0, n=81)
+print('area', float(region.area), 'within', (float(region.area_low), float(region.area_high)))
+plot.singularity_free_region(robot, 0.5, 0.3, 0.1, 0, n=81)""", figure=True),
+            md("## A path that keeps clear of type II\n"
+               "`plan_path` searches a lattice of admissible poses (the mode valid, the start's det A sign, "
+               "a margin to type II), smooths the path by gradient descent and checks it sample by "
+               "sample. Its margin to type II is carried along the path."),
+            code("""start, goal = np.array([0.1, 0.45, 0.3]), np.array([1.1, 0.45, 0.3])
+line = jaxik.ik_path(robot, np.linspace(start, goal, 101), 0)
+print('the straight line crosses type II at', int(np.asarray(line.type2_crossing).sum()), 'samples')
+plan = jaxik.plan_path(robot, start, goal, 0, margin=0.03, samples=120, n=(24, 24, 18))
+print(plan.message)
+print('least margin to type II along it:', float(np.min(plan.margin)), ' length', float(plan.length))
+print('joint rates finite:', bool(np.isfinite(np.asarray(plan.path.q_dot)).all()))"""),
+            md("The path's (x, y), drawn over the singularity-free region of the start's orientation "
+               "(the path may turn the platform on the way; alpha along it is `plan.poses[:, 2]`)."),
+            code("""fig = plot.singularity_free_region(robot, *start, 0, n=81, disc=False)
+ax = fig.axes[0]
+ax.plot(plan.poses[:, 0], plan.poses[:, 1], '-', color='darkorange', lw=2, label='planned path')
+ax.plot(*np.stack([start, goal])[:, :2].T, 'k:', label='straight line')
+ax.legend(loc='lower right', fontsize=7)
+fig""", figure=True),
+        ],
     }
 
 
