@@ -102,8 +102,9 @@ def check_path(robot, res, start, goal, mode, margin, duration=1.0, dense=8, tol
     assert np.allclose(q_dot[[0, -1]], 0.0, atol=tol), "the motion starts and ends at rest"
     dt = duration / (len(poses) - 1)
     fd = (np.unwrap(np.asarray(jp.q), axis=0)[2:] - np.unwrap(np.asarray(jp.q), axis=0)[:-2]) / (2 * dt)
-    scale = np.abs(q_dot).max() + 1e-12
-    assert np.max(np.abs(fd - q_dot[1:-1])) < 0.05 * scale + 10 * np.abs(q_ddot).max() * dt**2
+    # central differences err by about dt^2 / 6 q''': q''' estimated from the accelerations' differences
+    jerk = np.abs(np.diff(q_ddot, axis=0)).max() / dt
+    assert np.max(np.abs(fd - q_dot[1:-1])) < 0.5 * jerk * dt**2 + 1e-3 * (np.abs(q_dot).max() + 1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -204,6 +205,20 @@ def test_a_path_inside_one_region_of_a_non_symmetric_robot(x64):
         goal = (goal + start) / 2
         res = jaxik.plan_path(robot, start, goal, 0, n=N, samples=80)
     check_path(robot, res, start, goal, 0, 0.0)
+
+
+@pytest.mark.slow
+def test_joint_limits_hold_along_the_path(x64):
+    # Without limits the detour takes joint 3 to -1.58 (the goal's reading is -1.41): a lower
+    # limit of -1.5 forces another path.
+    paper = jaxik.Manipulator.paper()
+    robot = jaxik.Manipulator(base=paper.base, crank=paper.crank, coupler=paper.coupler, platform=paper.platform,
+                              joint_limits=[[-1.0, 1.0], [-1.0, 1.9], [-1.5, 2.4]])
+    start, goal = (np.asarray(v) for v in DETOUR)
+    free = jaxik.plan_path(paper, start, goal, 0, n=N, samples=60)
+    assert np.asarray(free.path.q)[:, 2].min() < -1.5
+    res = jaxik.plan_path(robot, start, goal, 0, n=N, samples=60)
+    check_path(robot, res, start, goal, 0, 0.0)           # the checker tests the limits in NumPy
 
 
 @pytest.mark.slow
