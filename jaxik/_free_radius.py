@@ -370,8 +370,9 @@ def singularity_free_radius(robot: Manipulator, x: ArrayLike, y: ArrayLike, alph
     constraints leave; interference (robots with ``link_width``) is found along the same rays
     by bisection, an upper bound within about r (pi / rays)^2 / 2 of the true distance, without
     gradient. Differentiable in the pose and the geometry elsewhere (exact first derivative
-    where the bounding constraint does not switch). float64: ~1e-12 relative; float32: ~1e-5
-    relative for circle-bounded radii, ~1e-4 for type II.
+    where the bounding constraint does not switch). float64: ~1e-12 relative; float32: within
+    about 1e-4 relative of float64 (median 1e-6 on random robots; the error is about 1e-7 of the
+    robot's size, so small radii lose the most).
 
     ``alpha=(a0, a1)``, a pair: the largest disc free for every orientation in [a0, a1], the
     least radius over the range: ``orientations`` evenly spaced samples, then a golden-section

@@ -253,7 +253,7 @@ def type2_distance(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayL
     certified: a small closed branch between two rays. Joint limits and interference are not
     considered (see :func:`singularity_free_radius`). Differentiable in the pose and the
     geometry (exact first derivative where the nearest point does not switch branch).
-    float64: ~1e-12 relative; float32: ~1e-4 relative (the det's rounding near the locus).
+    float64: ~1e-12 relative; float32: within about 1e-4 relative of float64 (median 1e-6).
 
     Args:
       robot: the mechanism.
