@@ -572,18 +572,25 @@ def plan_path(robot: Manipulator, start: Float[ArrayLike, " 3"], goal: Float[Arr
     path found is checked densely (every ``check_step``); a failing edge is removed and the
     search run again. Greedy shortcuts then shorten the polyline. Stage 2 smooths it: a
     natural cubic spline through 24 waypoints, moved by Adam (optax, ``steps`` steps) on the
-    path's squared speed plus penalties near type II (below the margin plus a quarter cell)
-    and near reach's edge; the shortest iterate that passes the dense check is kept. If none
-    passes, the shortcut polyline is returned (``smoothed`` False), each segment run
-    rest-to-rest. The motion follows a quintic time scaling over ``duration`` (the caller's
-    time unit); the path is checked again at its ``samples`` samples and at a denser sampling.
+    path's squared speed plus penalties where the scale-free |det A| falls below the
+    polyline's least value and near reach's edge; the shortest iterate (of those kept every 10
+    steps) that passes the dense check is kept. If none passes, the checked polyline is
+    returned (``smoothed`` False), each segment run rest-to-rest. The motion follows a quintic
+    time scaling over ``duration`` (the caller's time unit); its ``samples`` samples are
+    checked once more, the type-II distance with the full margin.
+
+    The dense check: every ``check_step`` the mode's validity, every constraint and det A's
+    sign; with a positive margin, every fourth such point the type-II distance, held at the
+    margin plus two check steps (so that the points between hold the margin at constant
+    orientation, the distance changing by at most the step).
 
     What is not done: a path that changes assembly mode without crossing a singularity
     (around a cusp; 3-RRR robots are cuspidal) is not looked for, so a goal of the other det A
-    sign is reported NO_PATH. The check samples the path: a type-II sheet thinner than
-    ``check_step`` between two samples that both hold the margin is not seen; with
-    ``margin`` > check_step that cannot happen at constant orientation. NO_PATH means no path
-    on the lattice: a passage narrower than a cell can be missed (refine ``n``).
+    sign is reported NO_PATH. The check samples the path: with ``margin=0`` a type-II curve
+    that the path touches between two check points without a sign change there is not seen.
+    NO_PATH means no path on the lattice: a passage narrower than a cell can be missed
+    (refine ``n``). :func:`jaxik.type2_distance` searches within the disc where every leg
+    reaches: farther type-II configurations do not count against a sample's margin.
 
     Args:
       robot: the mechanism.
@@ -598,7 +605,9 @@ def plan_path(robot: Manipulator, start: Float[ArrayLike, " 3"], goal: Float[Arr
     Returns:
       :class:`PlannedPath`. A start that is not admissible (unreachable, a constraint
       violated, singular or closer than ``margin`` to type II) raises ValueError, as does
-      bad input; a goal that is not admissible is status GOAL_INVALID.
+      bad input; a goal that is not admissible is status GOAL_INVALID. Computed in the
+      robot's float dtype: float32 plans pass the same checks (the type-II distance to about
+      1e-4 relative).
     """
     mode, start, goal, n = _check_inputs(robot, start, goal, mode, margin, samples, duration, n, box, steps)
     margin, duration = float(margin), float(duration)
