@@ -231,12 +231,14 @@ def test_float32_plans_a_checked_path(x64):
     check_path(robot, res, start, goal, 0, 0.03, tol=1e-6)
 
 
+@pytest.mark.slow  # compiles the type-II distance (about 30 s)
 def test_a_goal_of_the_other_det_sign_is_no_path(x64):
     robot = jaxik.Manipulator.paper()
     res = jaxik.plan_path(robot, DETOUR[0], (0.6, 0.45, 0.3), 0, n=N)   # inside the det A < 0 island
     assert res.status == jaxik.PlanStatus.NO_PATH and "other sign of det A" in res.message
 
 
+@pytest.mark.slow  # compiles the type-II distance (about 30 s)
 def test_an_unreachable_goal_is_goal_invalid(x64):
     res = jaxik.plan_path(jaxik.Manipulator.paper(), DETOUR[0], (5.0, 5.0, 0.0), 0, n=N)
     assert res.status == jaxik.PlanStatus.GOAL_INVALID and res.poses.shape == (0, 3)
@@ -297,6 +299,7 @@ def test_the_command_refuses_bad_input_with_status_2_and_writes_nothing(tmp_path
     assert not (tmp_path / "path.csv").exists()
 
 
+@pytest.mark.slow  # compiles the type-II distance (about 30 s)
 def test_the_command_says_no_path_with_status_1_and_writes_nothing(tmp_path, capsys):
     assert _plan_cli(tmp_path, 0.1, 0.45, 0.3, 0.6, 0.45, 0.3, "--mode", 0, "--lattice", *N) == 1
     assert "no_path" in capsys.readouterr().err
