@@ -125,27 +125,24 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._area import constant_orientation_area as constant_orientation_area
     from ._area import orientation_volume as orientation_volume
     from ._area import workspace_perimeter as workspace_perimeter
+    from ._cache import enable_cache as enable_cache
     from ._calibration import PARAMETERS as CALIBRATION_PARAMETERS  # noqa: F401 (public: in __all__ via _EXPORTS)
     from ._calibration import Calibration as Calibration
     from ._calibration import calibrate as calibrate
-    from ._cache import enable_cache as enable_cache
     from ._calibration import calibration_problems as calibration_problems
     from ._config import enable_x64 as enable_x64
     from ._constraints import Failure as Failure
     from ._constraints import failure_names as failure_names
     from ._criteria import CRITERIA as CRITERIA
-    from ._free_region import FreeRegion as FreeRegion
-    from ._free_region import singularity_free_region as singularity_free_region
-    from ._free_radius import RADIUS_LIMITS as RADIUS_LIMITS
-    from ._free_radius import FreeRadius as FreeRadius
-    from ._free_radius import singularity_free_radius as singularity_free_radius
-    from ._type2 import Type2Distance as Type2Distance
-    from ._type2 import det_measure as det_measure
-    from ._type2 import type2_distance as type2_distance
     from ._fk import FKSolution as FKSolution
     from ._fk import TrackResult as TrackResult
     from ._fk import fk as fk
     from ._fk import fk_track as fk_track
+    from ._free_radius import RADIUS_LIMITS as RADIUS_LIMITS
+    from ._free_radius import FreeRadius as FreeRadius
+    from ._free_radius import singularity_free_radius as singularity_free_radius
+    from ._free_region import FreeRegion as FreeRegion
+    from ._free_region import singularity_free_region as singularity_free_region
     from ._ik import IKSolution as IKSolution
     from ._ik import closure_residual as closure_residual
     from ._ik import ik as ik
@@ -163,6 +160,9 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._manipulator import platform_vertices as platform_vertices
     from ._numerics import grid_axis as grid_axis
     from ._orientation_search import chain_orientations as chain_orientations
+    from ._planning import PlannedPath as PlannedPath
+    from ._planning import PlanStatus as PlanStatus
+    from ._planning import plan_path as plan_path
     from ._position import RULES as RULES
     from ._position import PositionSolution as PositionSolution
     from ._position import ik_position as ik_position
@@ -186,10 +186,10 @@ if TYPE_CHECKING:  # static analysers see the names directly
     from ._trajectory import PositionPath as PositionPath
     from ._trajectory import fk_path as fk_path
     from ._trajectory import ik_path as ik_path
-    from ._planning import PlannedPath as PlannedPath
-    from ._planning import PlanStatus as PlanStatus
-    from ._planning import plan_path as plan_path
     from ._trajectory import position_path as position_path
+    from ._type2 import Type2Distance as Type2Distance
+    from ._type2 import det_measure as det_measure
+    from ._type2 import type2_distance as type2_distance
     from ._units import deg as deg
     from ._workspace import SingularityLoci as SingularityLoci
     from ._workspace import Workspace as Workspace

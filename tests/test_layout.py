@@ -6,9 +6,9 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "jaxik"
-BASE = {"_type2", "_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_interference", "_matrix3", "_legs",
-        "_closure", "_jacobians", "_criteria", "_orientation_search", "_io", "_display", "_memory", "_contour",
-        "_units", "_config", "_failure", "_cache", "_progress", "_buckets"}
+BASE = {"_type2", "_numerics", "_validation", "_manipulator", "_robot_file", "_constraints", "_interference",
+        "_matrix3", "_legs", "_closure", "_jacobians", "_criteria", "_orientation_search", "_io", "_display",
+        "_memory", "_contour", "_units", "_config", "_failure", "_cache", "_progress", "_buckets"}
 FEATURES = {"_ik", "_fk", "_position", "_trajectory", "_calibration", "_workspace", "_statics", "_area",
             "_solutions", "design", "plot", "cli", "_entry",
             "_free_region", "_free_radius", "_planning"}
@@ -18,7 +18,6 @@ FRONT_ENDS = {"cli", "plot", "_entry"}
 ALLOWED = {("_workspace", "_ik", "ik"), ("design", "_area", None), ("_solutions", "_ik", "ik"),
            ("_solutions", "_workspace", "default_box"),
            ("_free_region", "_ik", "ik"), ("_free_region", "_workspace", "default_box"),
-           ("_free_region", "_workspace", "singularity_loci"),
            ("_planning", "_ik", "ik"), ("_planning", "_trajectory", "ik_path"),
            ("_planning", "_trajectory", "JointPath"), ("_planning", "_workspace", "default_box")}
 

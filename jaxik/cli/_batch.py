@@ -24,8 +24,8 @@ OUTPUT_COLUMNS = {
                  ("mode", "int"), ("q1", "float"), ("q2", "float"), ("q3", "float"), ("cost", "float"),
                  ("rule", "str"), ("reason", "str")),
     "singularity-free": (("row", "int"), ("x", "float"), ("y", "float"), ("alpha", "float"), ("mode", "int"),
-                         ("valid", "bool"), ("radius", "float"), ("limit", "str"), ("leg", "int"), ("px", "float"), ("py", "float"),
-                         ("at_alpha", "float")),
+                         ("valid", "bool"), ("radius", "float"), ("limit", "str"), ("leg", "int"), ("px", "float"),
+                         ("py", "float"), ("at_alpha", "float")),
 }
 FORMATS = ("table", "csv", "json", "npz")
 

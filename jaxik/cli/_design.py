@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import sys
 
-from ._numbers import ANGLE_HELP, angle, finite, positive_int
+from ._numbers import ANGLE_HELP, angle, finite, number, positive_int
 from ._robot import add_robot_args, load_robot, robot_to_toml
 from ._usage import UsageError, check_orientation_range, output_file
 
@@ -50,18 +50,22 @@ def add_parsers(sub):
                    "points, platform points and lengths")
     s.add_argument("--alpha", type=angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
                    help=f"orientation range of the objective, at most one turn, {ANGLE_HELP} (default: -pi/4 pi/4)")
-    s.add_argument("--min-gci", type=finite, default=None, help="constraint: global conditioning index >= this")
+    s.add_argument("--min-gci", type=number, default=None,
+                   help="constraint: global conditioning index >= this, a number in (0, 1] (default: none)")
     s.add_argument("--min-free-radius", type=finite, default=None,
                    help="constraint: singularity-free radius around --home >= this (length)")
-    s.add_argument("--max-link", type=finite, default=None, help="constraint: every crank and coupler <= this")
-    s.add_argument("--home", type=finite, nargs=4, default=None, metavar=("X", "Y", "ALPHA", "MODE"),
-                   help="home pose and working mode of the free radius (default: the base's centroid, the "
-                   "range's middle orientation, mode 0)")
+    s.add_argument("--max-link", type=finite, default=None,
+                   help="constraint: every crank and coupler <= this length (default: none)")
+    s.add_argument("--home", type=str, nargs=4, default=None, metavar=("X", "Y", "ALPHA", "MODE"),
+                   help="home pose and working mode of the free radius: X, Y lengths, ALPHA in radians or "
+                   "degrees with the suffix deg, MODE 0..7 (default: the base's centroid, the range's middle "
+                   "orientation, mode 0)")
     s.add_argument("--pareto", choices=OBJECTIVES, nargs=2, default=None, metavar=("OBJ1", "OBJ2"),
                    help="compute the front of two objectives (epsilon-constraint sweep) instead; --out .csv")
     s.add_argument("--levels", type=positive_int, default=8, help="levels of the --pareto front (default: 8)")
     s.add_argument("--budget", type=finite, default=None,
-                   help="budget family: crank + coupler, held fixed (default: the robot options' mean l1 + l2)")
+                   help="budget family: crank + coupler, a length held fixed (default: the robot options' mean "
+                   "l1 + l2)")
     s.add_argument("--base-side-range", type=finite, nargs=2, default=(0.3, 3.0), metavar=("LO", "HI"),
                    help="budget and symmetric families: allowed base side, length (default: 0.3 3)")
     s.add_argument("--platform-radius-range", type=finite, nargs=2, default=(0.05, 1.0), metavar=("LO", "HI"),
@@ -170,10 +174,15 @@ def _home(args, robot):
     if args.home is None:
         x, y = np.mean(np.asarray(robot.base, float), axis=0)
         return float(x), float(y), (args.alpha[0] + args.alpha[1]) / 2, 0
-    x, y, a, m = args.home
-    if m != int(m) or not 0 <= m <= 7:
-        raise UsageError(f"design: --home MODE must be an int 0..7, got {m:.6g}")
-    return x, y, a, int(m)
+    import argparse
+
+    try:
+        x, y, a = finite(args.home[0]), finite(args.home[1]), angle(args.home[2])
+    except argparse.ArgumentTypeError as err:
+        raise UsageError(f"design: --home: {err}") from None
+    if args.home[3].strip() not in [str(k) for k in range(8)]:
+        raise UsageError(f"design: --home MODE must be an int 0..7, got {args.home[3]!r}")
+    return x, y, a, int(args.home[3])
 
 
 def _measures(args, robot, family, bounds):

@@ -96,6 +96,11 @@ def finite(text, degrees=False):
     return v
 
 
+def number(text):
+    """argparse type: a finite number of the grammar without a unit (an index, a ratio)."""
+    return finite(text)
+
+
 def angle(text):
     """An angle: radians, or degrees with the suffix deg (30deg); returned in radians."""
     return finite(text, degrees=True)
