@@ -26,6 +26,14 @@ from ._workspace import default_box
 SAME_CONFIGURATION_TOL = 1e-6
 
 
+def _host_or_jax(v, dtype=None):
+    """A JAX array (or tracer) as is, anything else as a NumPy array: jnp.asarray would compile
+    a staging kernel per shape; the jitted kernels take NumPy arrays as they are."""
+    if isinstance(v, jax.Array):
+        return v if dtype is None else v.astype(dtype)
+    return np.asarray(v, dtype)
+
+
 @jax.jit
 def _distinct(q, valid, tol):
     d = jnp.max(jnp.abs(wrap_angle(q[..., :, None, :] - q[..., None, :, :])), -1)  # (..., 8, 8)
@@ -58,13 +66,13 @@ def distinct_solutions(q: Float[ArrayLike, "*batch 8 3"], valid: Bool[ArrayLike,
       >>> int(jaxik.distinct_solutions(sol.q, sol.valid))
       8
     """
-    q, valid = jnp.asarray(q), jnp.asarray(valid, bool)
+    q, valid = _host_or_jax(q), _host_or_jax(valid, bool)
     if q.ndim < 2 or q.shape[-2:] != (8, 3) or valid.shape != q.shape[:-1]:
         raise ValueError(f"distinct_solutions: q must be (*batch, 8, 3) and valid (*batch, 8), got q {q.shape}, "
                          f"valid {valid.shape}")
     if not jnp.issubdtype(q.dtype, jnp.floating):
         q = q.astype(float)
-    return _distinct(q, valid, jnp.asarray(tol, q.dtype))
+    return _distinct(q, valid, np.asarray(tol, q.dtype))
 
 
 class FixedQ1Branch(NamedTuple):
@@ -185,6 +193,12 @@ def inner_pose(robot: Manipulator, *, n: int = 31, n_alpha: int = 12) -> tuple[f
 
 @jax.jit
 def _chain_error(robot, q, elbow, x, y, alpha):
+    dt = q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else jnp.dtype(jnp.float32)  # as int + float32
+    robot = robot.astype(dt)
+    x, y, alpha = (jnp.asarray(v, dt) for v in (x, y, alpha))
+    shape = jnp.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
+    q, elbow = (jnp.broadcast_to(v.astype(dt), shape + (3,)) for v in (q, elbow))
+    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
     a_elbow = elbows(robot, crank_angles(robot, q))                   # A_i (*b, 3, 2)
     theta = crank_angles(robot, q) + elbow                            # the couplers' directions
     l2 = jnp.asarray(robot.coupler, q.dtype)
@@ -221,13 +235,8 @@ def leg_chain_error(robot: Manipulator, q: Float[ArrayLike, "*batch 3"], elbow: 
       True
     """
     check_robot(robot, "leg_chain_error")
-    q, elbow = jnp.asarray(q), jnp.asarray(elbow)
+    q, elbow = _host_or_jax(q), _host_or_jax(elbow)
     if q.ndim < 1 or q.shape[-1] != 3 or elbow.shape != q.shape:
         raise ValueError(f"leg_chain_error: q and elbow must be (*batch, 3) alike, got {q.shape}, {elbow.shape}")
-    dt = q.dtype if jnp.issubdtype(q.dtype, jnp.floating) else jnp.dtype(jnp.float32)  # as int + float32
-    x, y, alpha = (jnp.asarray(v, dt) for v in (x, y, alpha))
-    shape = jnp.broadcast_shapes(q.shape[:-1], x.shape, y.shape, alpha.shape)
-    q, elbow = (jnp.broadcast_to(v.astype(dt), shape + (3,)) for v in (q, elbow))
-    x, y, alpha = (jnp.broadcast_to(v, shape) for v in (x, y, alpha))
-    return _chain_error(robot.astype(dt), q, elbow, x, y, alpha)
+    return _chain_error(robot, q, elbow, x, y, alpha)  # casts and broadcasts inside: one kernel, no eager ops
 

@@ -10,9 +10,8 @@ import numpy as np
 from jaxtyping import Bool, Float
 
 from .._io import atomic_path
-from .._manipulator import platform_vertices
 from .._trajectory import JointPath, PosePath, PositionPath
-from ._common import elbows_at, figure, valid_word, xy_labels
+from ._common import elbows_at, figure, valid_word, vertices_at, xy_labels
 
 
 class PathFrames(NamedTuple):
@@ -91,8 +90,8 @@ def path_frames(robot, path, *, q=None, pose=None) -> PathFrames:
     else:
         marks.append((np.asarray(path.type2_crossing), "type-II crossing"))
     marks = [(flags, name) for flags, name in marks if flags.any()]
-    A = np.asarray(elbows_at(robot, np.where(ok[:, None], Q, 0.0)))                      # (T, 3, 2)
-    V = np.asarray(platform_vertices(robot, *np.where(ok[:, None], P, 0.0).T))           # (T, 3, 2)
+    A = elbows_at(robot, np.where(ok[:, None], Q, 0.0))                                  # (T, 3, 2)
+    V = vertices_at(robot, *np.where(ok[:, None], P, 0.0).T)                             # (T, 3, 2)
     return PathFrames(P, Q, A, V, ok, marks, beyond, word)
 
 

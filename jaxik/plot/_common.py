@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import io
 
-import jax.numpy as jnp
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -14,7 +13,7 @@ from matplotlib.figure import Figure
 from .._constraints import Failure
 from .._ik import ik
 from .._jacobians import jacobians
-from .._manipulator import MODES, crank_angles, elbows
+from .._manipulator import MODES
 from .._numerics import grid_axis
 from .._workspace import default_box
 
@@ -195,8 +194,22 @@ def draw_base(ax, robot):
 
 
 def elbows_at(robot, q):
-    """Elbow points (*, 3, 2) from joint readings q (*, 3) (the robot's joint offsets added)."""
-    return elbows(robot, crank_angles(robot, jnp.asarray(q)))
+    """Elbow points A_i = B_i + l1_i (cos, sin)(q_i + offset_i): (*, 3, 2) NumPy float64 from
+    joint readings q (*, 3). Drawing data on the host: NumPy, no kernel per shape to compile."""
+    q = np.asarray(q, float)
+    if robot.joint_offsets is not None:
+        q = q + np.asarray(robot.joint_offsets, float)
+    l1 = np.asarray(robot.crank, float)[:, None]
+    return np.asarray(robot.base, float) + l1 * np.stack([np.cos(q), np.sin(q)], -1)
+
+
+def vertices_at(robot, x, y, alpha):
+    """Platform vertices a_i = S + R(alpha) p_i: (*, 3, 2) NumPy float64 for broadcast x, y,
+    alpha (drawing data, as :func:`elbows_at`)."""
+    x, y, alpha = np.broadcast_arrays(*(np.asarray(v, float) for v in (x, y, alpha)))
+    p = np.asarray(robot.platform, float)
+    c, s = np.cos(alpha)[..., None], np.sin(alpha)[..., None]
+    return np.stack([x[..., None] + c * p[:, 0] - s * p[:, 1], y[..., None] + s * p[:, 0] + c * p[:, 1]], -1)
 
 
 # -- Edges of a workspace, told apart by the constraint that fails outside ---------------------
@@ -262,7 +275,8 @@ def mode_fields(robot, alpha, xs, ys):
     valid (the field :func:`jaxik.singularity_loci` gives per mode)."""
     sol = ik(robot, xs[:, None], ys[None, :], alpha, reasons=True)
     valid = np.asarray(sol.valid)
-    q = jnp.where(sol.valid[..., None], sol.q, 0.0)
-    mat_a, _ = jacobians(robot, q, xs[:, None, None], ys[None, :, None], alpha)
+    q = np.where(valid[..., None], np.asarray(sol.q), 0.0)
+    X, Y, A = np.broadcast_arrays(xs[:, None, None], ys[None, :, None], np.asarray(alpha, q.dtype), valid)[:3]
+    mat_a, _ = jacobians(robot, q, X, Y, A)  # host arrays of one shape: no broadcast kernels
     det = np.where(valid, np.linalg.det(np.asarray(mat_a)), np.nan)
     return valid, np.asarray(sol.failed), det

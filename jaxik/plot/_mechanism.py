@@ -9,7 +9,6 @@ from .. import _statics
 from .._constraints import FAILURE_NAMES, describe_failures
 from .._ik import ik
 from .._jacobians import singularity
-from .._manipulator import platform_vertices
 from .._solutions import inner_pose
 from .._validation import normalize_mode
 from ._common import (
@@ -27,6 +26,7 @@ from ._common import (
     title_lines,
     unit,
     valid_word,
+    vertices_at,
     xy_labels,
 )
 
@@ -51,8 +51,8 @@ def draw(robot, q, x, y, alpha, *, ax=None, title=None):
         ax = fig.add_subplot(1, 1, 1)
     q = np.asarray(q, float)
     b = np.asarray(robot.base)
-    A = np.asarray(elbows_at(robot, q))
-    a = np.asarray(platform_vertices(robot, x, y, alpha))
+    A = elbows_at(robot, q)
+    a = vertices_at(robot, x, y, alpha)
     ax.fill(*b.T, color="0.9", zorder=0)
     for i in range(3):
         ax.plot([b[i, 0], A[i, 0]], [b[i, 1], A[i, 1]], "-", color="tab:blue", lw=3, label="crank" if i == 0 else None)
@@ -102,20 +102,21 @@ def mechanism_modes(robot, x=None, y=None, alpha=None):
     if x is None or y is None or alpha is None:
         x, y, alpha = inner_pose(robot)
     sol = ik(robot, x, y, alpha, reasons=True)
+    valid, q, failed = np.asarray(sol.valid), np.asarray(sol.q), np.asarray(sol.failed)  # host: no kernel per index
     fig = figure(16, 8.5)
-    pts = np.concatenate([np.asarray(robot.base), np.asarray(elbows_at(robot, sol.q)).reshape(-1, 2)])
+    pts = np.concatenate([np.asarray(robot.base), elbows_at(robot, q).reshape(-1, 2)])
     lo, hi = np.nanmin(pts, 0), np.nanmax(pts, 0)
     pad = 0.08 * (hi - lo).max()
     xl, yl = xy_labels(robot, "")
     for m in range(8):
         ax = fig.add_subplot(2, 4, m + 1)
-        if bool(sol.valid[m]):
-            draw(robot, sol.q[m], x, y, alpha, ax=ax, title=f"mode {m} ({mode_signs(m)})")
+        if valid[m]:
+            draw(robot, q[m], x, y, alpha, ax=ax, title=f"mode {m} ({mode_signs(m)})")
         else:
             ax.set(xlabel=xl, ylabel=yl)
-            ax.set_title(f"mode {m}: {_why_not(robot, np.asarray(sol.failed)[m], wrap=True)}", fontsize=10)
+            ax.set_title(f"mode {m}: {_why_not(robot, failed[m], wrap=True)}", fontsize=10)
         ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
-    drawn = [ax for ax, ok in zip(fig.axes, np.asarray(sol.valid), strict=True) if ok]
+    drawn = [ax for ax, ok in zip(fig.axes, valid, strict=True) if ok]
     if drawn:
         drawn[0].legend(loc="lower left", fontsize=7)
     fig.suptitle(f"The 8 working modes at S = ({x:.4g}, {y:.4g}), α = {alpha_label(alpha)}")
@@ -135,7 +136,7 @@ def _explore_mechanism(ax, robot, sol, x, y, alpha, mode):
         return
     for m in np.flatnonzero(valid):
         if m != mode:
-            A = np.asarray(elbows_at(robot, q[m]))
+            A = elbows_at(robot, q[m])
             for i in range(3):
                 ax.plot(*np.stack([robot.base[i], A[i]]).T, color="0.8", lw=1)
     cond = float(np.asarray(singularity(robot, q[mode], x, y, alpha).cond))

@@ -3,7 +3,6 @@ orientation over the workspace."""
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
 from .._ik import closure_residual, ik
@@ -107,15 +106,17 @@ def _error_line(robot, y, alpha, mode, n):
     the largest loop residual, the RMS and worst sensitivities, and the optimal-orientation IK."""
     xlo, xhi, _, _ = default_box(robot)
     xs = np.linspace(xlo, xhi, n)
-    sol = ik(robot, xs, y, alpha, mode=mode, elbow=True)
+    Y, A = np.full_like(xs, y), np.full_like(xs, alpha)  # one host shape for every kernel: no broadcast ops
+    sol = ik(robot, xs, Y, A, mode=mode, elbow=True)
     v = np.asarray(sol.valid)
-    q = jnp.where(sol.valid[:, None], sol.q, 0.0)
-    err = np.asarray(leg_chain_error(robot, sol.q, sol.elbow, xs, y, alpha)).max(-1)
-    res = np.abs(np.asarray(closure_residual(robot, q, xs, y, alpha))).max(-1)
-    rms = np.asarray(positioning_error(robot, q, xs, y, alpha))
-    worst = np.asarray(positioning_error(robot, q, xs, y, alpha, kind="worst"))
-    pos = ik_position(robot, xs, np.full_like(xs, y))
-    return xs, v, np.asarray(sol.q).dtype, err, res, rms, worst, pos
+    q_nan, elbow = np.asarray(sol.q), np.asarray(sol.elbow)
+    q = np.where(v[:, None], q_nan, 0.0)
+    err = np.asarray(leg_chain_error(robot, q_nan, elbow, xs, Y, A)).max(-1)
+    res = np.abs(np.asarray(closure_residual(robot, q, xs, Y, A))).max(-1)
+    rms = np.asarray(positioning_error(robot, q, xs, Y, A))
+    worst = np.asarray(positioning_error(robot, q, xs, Y, A, kind="worst"))
+    pos = ik_position(robot, xs, Y)
+    return xs, v, q_nan.dtype, err, res, rms, worst, pos
 
 
 def positioning_error_line(robot, y=None, alpha=None, mode=0, *, n=400):
