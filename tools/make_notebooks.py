@@ -71,8 +71,10 @@ def sources():
             code(SETUP),
             md("## A sweep over (x, y, alpha)\n"
                "`jaxik.sweep` evaluates the IK on a 3-D grid and summarises the reachable sets: areas of "
-               "the constant-orientation, maximal and dexterous workspaces."),
-            code("ws = jaxik.sweep(robot, x=(-1.5, 2.5, 80), y=(-1.5, 2.5, 80), alpha=(-np.pi, np.pi, 24))\n"
+               "the constant-orientation, maximal and dexterous workspaces (`error_maps=False`: the "
+               "reachable sets only, without the positioning-error maps, several times faster)."),
+            code("ws = jaxik.sweep(robot, x=(-1.5, 2.5, 80), y=(-1.5, 2.5, 80), alpha=(-np.pi, np.pi, 24),\n"
+                 "                 error_maps=False)\n"
                  "ws.summary()"),
             md("## Workspaces\n"
                "Constant-orientation slices at a few alphas, and the maximal (some alpha) and dexterous "
@@ -106,9 +108,10 @@ def sources():
                "alpha; black line: reach alone)."),
             code("built = robot.replace(link_width=0.05)\n"
                  "sol = jaxik.ik(built, 0.5, 0.35, np.pi / 6, reasons=True)\n"
+                 "valid, failed = np.asarray(sol.valid), np.asarray(sol.failed)\n"
                  "for m in range(8):\n"
-                 "    why = {i + 1: jaxik.failure_names(b) for i, b in enumerate(np.asarray(sol.failed[m])) if b}\n"
-                 "    print(m, jaxik.MODES[m], bool(sol.valid[m]), why)\n"
+                 "    why = {i + 1: jaxik.failure_names(b) for i, b in enumerate(failed[m]) if b}\n"
+                 "    print(m, jaxik.MODES[m], bool(valid[m]), why)\n"
                  "plot.mode_workspaces(built, np.pi / 6, n=41, n_alpha=8)", figure=True),
         ],
         "03_redundancy_and_optimisation.ipynb": [
