@@ -156,16 +156,20 @@ import matplotlib.pyplot as plt
 import jaxik
 robot = jaxik.Manipulator.paper()"""),
             md("## A circle in one working mode\n"
-               "`ik_path` returns continuous joint angles and the joint rates and accelerations that the "
-               "pose rates require (from A pose' = B q')."),
+               "Which working modes reach the whole circle, and how often det A changes sign along it "
+               "(a parallel singularity): all 8 modes in one `ik` call. Then `ik_path` returns continuous "
+               "joint angles and the joint rates and accelerations that the pose rates require "
+               "(from A pose' = B q')."),
             code("""t = np.linspace(0, 2 * np.pi, 400)
 pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
 dot = np.stack([-0.15 * np.sin(t), 0.15 * np.cos(t), 0.6 * np.cos(2 * t)], -1)
 ddot = np.stack([-0.15 * np.cos(t), -0.15 * np.sin(t), -1.2 * np.sin(2 * t)], -1)
+sol = jaxik.ik(robot, *pose.T)  # (400, 8, 3): every mode at once
+valid, q = np.asarray(sol.valid), np.where(np.asarray(sol.valid)[..., None], np.asarray(sol.q), 0.0)
+det = np.asarray(jaxik.singularity(robot, q, pose[:, :1], pose[:, 1:2], pose[:, 2:]).det_a)  # (400, 8)
 for m in range(8):
-    jp = jaxik.ik_path(robot, pose, m, dot, ddot)
-    print(m, jaxik.MODES[m], 'reachable', bool(jp.valid.all()),
-          'parallel-singularity crossings', int(jp.type2_crossing.sum()))
+    print(m, jaxik.MODES[m], 'reachable', bool(valid[:, m].all()),
+          'parallel-singularity crossings', int((np.diff(np.sign(det[:, m])) != 0).sum()))
 jp = jaxik.ik_path(robot, pose, 1, dot, ddot)
 fig, ax = plt.subplots(1, 2, figsize=(9, 3), layout='constrained')
 ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
@@ -187,7 +191,7 @@ Image(filename=str(plot.animate_path(robot, jp7, gif, pose=pose[::10], dpi=45)))
                "`fk_path` follows the assembly mode by continuation and refuses steps that disagree with "
                "pose' = J q'; here it recovers the circle from the joint path."),
             code("""pp = jaxik.fk_path(robot, jp.q, pose[0])
-print('all accepted:', bool(pp.converged.all()), ' max |pose error|:', float(jnp.abs(pp.pose - pose).max()))"""),
+print('all accepted:', bool(pp.converged.all()), ' max |pose error|:', np.abs(np.asarray(pp.pose) - pose).max())"""),
             md("## The paper's hold rule along a path of points\n"
                "`position_path` applies the paper's position-only rule sample by sample: crank 1 is held "
                "while the points stay reachable with it."),
@@ -196,8 +200,8 @@ q1 = np.arctan2(0.15, 1.75)
 r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
 x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
 path = jaxik.position_path(robot, x, y)
-print('rule per sample:', [jaxik.RULES[int(k)] for k in path.rule[:4]], '...')
-print('crank 1 held at', np.unique(np.round(np.asarray(path.q[:, 0]), 12)))"""),
+print('rule per sample:', [jaxik.RULES[int(k)] for k in np.asarray(path.rule)[:4]], '...')
+print('crank 1 held at', np.unique(np.round(np.asarray(path.q)[:, 0], 12)))"""),
             md("## Calibration\n"
                "Synthetic measurements of a robot that differs from its drawing by about 1%, with noisy "
                "pose measurements and joint offsets: `calibrate` recovers the geometry within its "
@@ -219,19 +223,19 @@ for g in ('crank', 'coupler'):
             md("## Design gradients\n"
                "The mean RMS positioning error over a task region at alpha = 0, in mode 0, and its "
                "gradient with respect to the link lengths; a few steps of gradient descent."),
-            code("""xs, ys = jnp.meshgrid(jnp.linspace(0.35, 0.65, 15), jnp.linspace(0.2, 0.45, 15))
+            code("""xs, ys = np.meshgrid(np.linspace(0.35, 0.65, 15), np.linspace(0.2, 0.45, 15))
 
 def mean_error(lengths):
     r = jaxik.Manipulator(base=robot.base, crank=lengths[:3], coupler=lengths[3:], platform=robot.platform)
     q = jaxik.ik(r, xs, ys, 0.0, mode=0).q
     return jnp.mean(jaxik.positioning_error(r, q, xs, ys, 0.0))
 
-lengths = jnp.ones(6)
+lengths = np.ones(6)
 value_and_grad = jax.jit(jax.value_and_grad(mean_error))
 for k in range(5):
     v, g = value_and_grad(lengths)
     print(k, float(v), np.round(np.asarray(g), 4))
-    lengths = lengths - 0.05 * g"""),
+    lengths = lengths - 0.05 * np.asarray(g)"""),
             md("## Designing a robot for its workspace volume\n"
                "The exact (x, y, alpha) workspace volume over alpha in [-pi/4, pi/4] (Green's theorem "
                "on the annulus arcs, integrated over alpha: no grid), maximised by `jaxik.design.optimize` "
