@@ -374,16 +374,17 @@ def singularity_free_radius(robot: Manipulator, x: ArrayLike, y: ArrayLike, alph
     about 1e-4 relative of float64 (median 1e-6 on random robots; the error is about 1e-7 of the
     robot's size, so small radii lose the most).
 
-    ``alpha=(a0, a1)``, a pair: the largest disc free for every orientation in [a0, a1], the
-    least radius over the range: ``orientations`` evenly spaced samples, then a golden-section
-    search of ``golden`` steps between the best sample's neighbours (exact to the bracket's
-    ~1e-5 of the spacing where the radius is unimodal there; otherwise the least sample, an
-    upper bound). The centre must be valid at every orientation sampled.
+    ``alpha=(a0, a1)``, a tuple (a list or an array is a batch of orientations): the largest
+    disc free for every orientation in [a0, a1], the least radius over the range:
+    ``orientations`` evenly spaced samples, then a golden-section search of ``golden`` steps
+    between the best sample's neighbours (exact to the bracket's ~1e-5 of the spacing where
+    the radius is unimodal there; otherwise the least sample, an upper bound). The centre must
+    be valid at every orientation sampled.
 
     Args:
       robot: the mechanism.
       x, y: the centre, broadcast like numpy with alpha.
-      alpha: the orientation (array), or a pair (a0, a1) of orientations (scalars or arrays).
+      alpha: the orientation (array), or a tuple (a0, a1) of orientations (scalars or arrays).
       mode: the working mode, an int 0..7 or a sign triple.
       rays, samples: the ray scan for type II and interference (rays, samples per ray).
       orientations, golden: the orientation-range variant's samples and search steps.
@@ -401,7 +402,7 @@ def singularity_free_radius(robot: Manipulator, x: ArrayLike, y: ArrayLike, alph
     check_robot(robot, fn)
     if mode is None:
         raise ValueError(f"{fn}: mode must be an int 0..7 or a sign triple, got None")
-    mode = normalize_mode(mode, fn)
+    mode = normalize_mode(mode, fn, required=True)
     for name, v in (("rays", rays), ("samples", samples), ("orientations", orientations), ("golden", golden)):
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < (3 if name == "orientations" else 1):
             raise ValueError(f"{fn}: {name} must be an int >= {3 if name == 'orientations' else 1}, got {v!r}")

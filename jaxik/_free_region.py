@@ -17,7 +17,8 @@ from ._ik import ik
 from ._jacobians import jacobians
 from ._manipulator import Manipulator
 from ._memory import check_memory
-from ._numerics import float_dtype, is_traced
+from ._numerics import eps, float_dtype, is_traced
+from ._type2 import det_measure
 from ._validation import check_robot, normalize_mode
 from ._workspace import default_box
 
@@ -153,7 +154,7 @@ def _check(robot, x, y, alpha, mode, n, box):
     x, y, alpha = (_scalar(fn, k, v) for k, v in (("x", x), ("y", y), ("alpha", alpha)))
     if mode is None:
         raise ValueError(f"{fn}: give one working mode (0..7 or a sign triple), got None")
-    mode = normalize_mode(mode, fn)
+    mode = normalize_mode(mode, fn, required=True)
     if isinstance(n, (bool, np.bool_)):
         raise ValueError(f"{fn}: n must be an int >= {MIN_CELLS}, got {n!r}")
     try:
@@ -300,6 +301,8 @@ def singularity_free_region(robot: Manipulator, x, y, alpha, mode, *, n: int = 1
     valid, failed, det = mode_fields(robot, gx, gy, alpha, mode)
     centre = det[i0, j0]
     sign = 0.0 if not np.isfinite(centre) else float(np.sign(centre))
+    if sign and float(det_measure(robot, x, y, alpha, mode)) <= 16 * eps(det.dtype):
+        sign = 0.0  # on the type-II curve to rounding, as singularity_free_radius and plan_path judge it
     status = 0 if sign != 0 else (1 if not np.isfinite(centre) else 2)
     allowed = valid & (np.sign(det) == sign) if sign else np.zeros(det.shape, bool)
     mask = flood_fill(allowed, (i0, j0))

@@ -32,7 +32,8 @@ def check_writable_dir(folder) -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        raise ValueError(f"output folder {str(folder)!r} is not writable: {err.strerror}") from None
+        raise ValueError(f"output folder {str(folder)!r} is not writable (a new file there failed: "
+                         f"{err.strerror})") from None
     return folder
 
 

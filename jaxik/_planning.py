@@ -481,6 +481,9 @@ def _polyline_motion(poly, scale, samples, duration):
     """Poses, rates, accelerations (samples, 3) along a polyline, each segment a rest-to-rest
     quintic, the time shared in proportion to the segments' lengths (every vertex at rest)."""
     seg = np.linalg.norm(np.diff(poly, axis=0) * scale, axis=-1)
+    if not seg.sum() > 0:  # the goal is the start: the robot stays at rest
+        rest = np.repeat(poly[:1], samples, axis=0)
+        return rest, np.zeros_like(rest), np.zeros_like(rest)
     ends = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum() * duration
     t = np.linspace(0.0, duration, samples)
     j = np.clip(np.searchsorted(ends, t, side="right") - 1, 0, len(seg) - 1)
@@ -507,9 +510,9 @@ def _empty(status, message, dtype):
 def _check_inputs(robot, start, goal, mode, margin, samples, duration, n, box, steps):
     fn = "plan_path"
     check_robot(robot, fn)
-    mode = normalize_mode(mode, fn)
     if mode is None:
         raise ValueError(f"{fn}: give one working mode (an int 0..7 or a sign triple); a path stays in one mode")
+    mode = normalize_mode(mode, fn, required=True)
     dt = robot.dtype
     poses = []
     for name, v in (("start", start), ("goal", goal)):

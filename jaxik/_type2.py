@@ -274,7 +274,7 @@ def type2_distance(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayL
     check_robot(robot, fn)
     if mode is None:
         raise ValueError(f"{fn}: mode must be an int 0..7 or a sign triple, got None")
-    mode = normalize_mode(mode, fn)
+    mode = normalize_mode(mode, fn, required=True)
     _check_options(fn, rays=rays, samples=samples)
     x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
     x, y, alpha = jnp.broadcast_arrays(x, y, alpha)
@@ -320,7 +320,7 @@ def det_measure(robot: Manipulator, x: ArrayLike, y: ArrayLike, alpha: ArrayLike
     check_robot(robot, fn)
     if mode is None:
         raise ValueError(f"{fn}: mode must be an int 0..7 or a sign triple, got None")
-    mode = normalize_mode(mode, fn)
+    mode = normalize_mode(mode, fn, required=True)
     x, y, alpha = prepare_pose(robot, x, y, alpha, fn)
     x, y, alpha = jnp.broadcast_arrays(x, y, alpha)
     return _det_measure(robot.astype(x.dtype), x, y, alpha, jnp.asarray(MODES[mode]))

@@ -20,9 +20,10 @@ def check_robot(robot, fn: str) -> None:
         raise TypeError(f"{fn}: robot must be a jaxik.Manipulator, got {type(robot).__name__}")
 
 
-def normalize_mode(mode, fn: str = "mode"):
-    """None, an int 0..7 or a sign triple such as (+1, -1, +1) -> None or an int."""
-    if mode is None:
+def normalize_mode(mode, fn: str = "mode", required: bool = False):
+    """None, an int 0..7 or a sign triple such as (+1, -1, +1) -> None or an int; ``required``:
+    None is refused too (a function of one working mode)."""
+    if mode is None and not required:
         return None
     if isinstance(mode, (tuple, list, np.ndarray)) and len(mode) == 3:
         signs = np.asarray(mode)
@@ -32,7 +33,7 @@ def normalize_mode(mode, fn: str = "mode"):
         raise ValueError(f"{fn}: a mode as signs must be 3 of +1 and -1, got {tuple(np.asarray(mode).tolist())}")
     if isinstance(mode, (int, np.integer)) and not isinstance(mode, (bool, np.bool_)) and 0 <= int(mode) < 8:
         return int(mode)
-    raise ValueError(f"{fn}: mode must be None, an int in 0..7 or a sign triple, got {mode!r}")
+    raise ValueError(f"{fn}: mode must be {'' if required else 'None, '}an int in 0..7 or a sign triple, got {mode!r}")
 
 
 def as_real(value, fn: str, name: str):

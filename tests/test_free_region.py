@@ -329,3 +329,15 @@ def test_mode_workspaces_draw_joint_limit_edges_apart_from_type_one_edges():
     assert purple in colours and green in colours
     plain = plot.mode_workspaces(jaxik.Manipulator.paper(), alpha=0.0, n=24, n_alpha=3)
     assert "joint limit" not in plain.get_suptitle() and "type I (reach edge)" in plain.get_suptitle()
+
+
+@pytest.mark.slow  # compiles the free radius
+def test_a_centre_on_the_type_ii_curve_is_singular_as_the_radius_judges_it():
+    jaxik.enable_x64()
+    robot = jaxik.Manipulator.paper()
+    fr = jaxik.singularity_free_radius(robot, 0.5, 0.3, 0.1, 0)
+    assert jaxik.RADIUS_LIMITS[int(fr.limit)] == "type II"
+    px, py = (float(v) for v in np.asarray(fr.point))
+    assert float(jaxik.singularity_free_radius(robot, px, py, 0.1, 0).radius) == 0
+    region = jaxik.singularity_free_region(robot, px, py, 0.1, 0, n=41)
+    assert int(region.status) == 2 and float(region.area) == 0

@@ -319,3 +319,12 @@ def test_the_command_writes_the_path_as_csv(tmp_path):
     q, reach, det = numpy_ik(jaxik.Manipulator.paper(), table[:, 1:4], 0)
     assert reach.all() and np.all(det > 0) and np.all(table[:, -1] >= 0.03)
     assert np.allclose(wrap(table[:, 4:7] - q), 0.0, atol=1e-8)
+
+
+@pytest.mark.slow  # compiles the type-II distance (about 30 s)
+def test_a_goal_equal_to_the_start_is_a_path_at_rest(x64):
+    robot = jaxik.Manipulator.paper()
+    res = jaxik.plan_path(robot, DETOUR[0], DETOUR[0], 0, n=N, samples=10)
+    assert res.status == jaxik.PlanStatus.FOUND, res.message
+    np.testing.assert_array_equal(np.asarray(res.poses), np.repeat(np.asarray([DETOUR[0]]), 10, axis=0))
+    assert float(res.length) == 0 and not np.asarray(res.path.q_dot).any() and np.asarray(res.path.valid).all()

@@ -49,7 +49,7 @@ def _check(args):
             raise UsageError("--plot draws one pose's region: give X Y ALPHA, not --input")
         if args.alpha_to is not None:
             raise UsageError("--plot draws one orientation's region: not with --alpha-to")
-        output_file(args.plot, ".png")
+        output_file(args.plot, ".png", "--plot")
     if args.alpha_to is not None and args.alpha is not None:
         from ._usage import check_orientation_range
 

@@ -67,7 +67,7 @@ def _check_args(args):
         suffix = Path(args.animate).suffix.lower()
         if suffix not in (".gif", ".mp4"):
             raise UsageError(f"--animate must end in .gif or .mp4, got {args.animate}")
-        animate = output_file(args.animate, Path(args.animate).suffix)
+        animate = output_file(args.animate, Path(args.animate).suffix, "--animate")
         if Path(animate).resolve() == Path(out).resolve():
             raise UsageError("--animate and --out name the same file")
     return out, animate

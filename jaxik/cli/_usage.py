@@ -45,18 +45,19 @@ class VersionAction(argparse.Action):
         parser.exit()
 
 
-def output_file(name, suffix) -> Path:
-    """--out as a Path with ``suffix``: not a folder, in a writable folder (created if needed);
-    checked before any work. A symlink is kept: the write replaces its target."""
+def output_file(name, suffix, option: str = "--out") -> Path:
+    """``option``'s file (--out) as a Path with ``suffix``: not a folder, in a writable folder
+    (created if needed); checked before any work. A symlink is kept: the write replaces its
+    target."""
     from .._io import output_target
 
     out = Path(name)
     if out.suffix != suffix:
-        raise UsageError(f"--out must end in {suffix}, got {name}")
+        raise UsageError(f"{option} must end in {suffix}, got {name}")
     try:
         output_target(out)
     except ValueError as err:
-        raise UsageError(f"--out: {err}") from None
+        raise UsageError(f"{option}: {err}") from None
     return out
 
 
