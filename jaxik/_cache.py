@@ -14,7 +14,8 @@ Each entry is stored with a SHA-256 digest of this machine's processor, the entr
 bytes, and checked when read: a truncated, garbled, renamed or other machine's entry is removed
 and the kernel compiled again, never loaded. A folder that cannot be created or written turns
 the cache off with one warning. jaxik marks the folders it creates (``CACHEDIR.TAG``, the cache
-directory tag that backup tools know); :func:`clear_cache` empties marked folders only.
+directory tag that backup tools know); :func:`clear_cache` removes only the files that carry
+jaxik's header.
 """
 
 from __future__ import annotations
@@ -99,19 +100,44 @@ def use_cache(path=None, *, report) -> Path | None:
     """:func:`enable_cache`, telling ``report(text)`` (at most once) why the cache is off or
     stopped writing."""
     if cache_off():
+        _uninstall()
         return None
     folder = cache_dir(path)
     try:
         _prepare(folder)
     except OSError as err:
-        report(f"compilation cache off: cannot use {folder}: {err.strerror or err}")
+        _uninstall()
+        why = err.strerror or err
+        if isinstance(err, FileNotFoundError) and folder.is_dir():
+            why = "a new file there failed"
+        report(f"compilation cache off: cannot use {folder}: {why}")
         return None
     try:
         _install(folder, report)
     except (ImportError, AttributeError, TypeError) as err:  # JAX's internals moved
+        _uninstall()
         report(f"compilation cache off: this JAX's cache is not one jaxik knows ({err})")
         return None
     return folder
+
+
+def _uninstall() -> None:
+    """Turn off a cache an earlier call turned on (nothing to do where none was)."""
+    import sys
+
+    if "jax" not in sys.modules:
+        return
+    import jax
+
+    if jax.config.jax_compilation_cache_dir is None:
+        return
+    try:
+        from jax._src import compilation_cache as cc
+
+        jax.config.update("jax_compilation_cache_dir", None)
+        cc.reset_cache()
+    except (ImportError, AttributeError, TypeError):
+        pass
 
 
 def _prepare(folder: Path) -> None:
@@ -215,9 +241,20 @@ def _write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
+def _is_entry(p: Path) -> bool:
+    """A file jaxik wrote: its name ends in ``-cache`` and it starts with jaxik's header."""
+    if not (p.name.endswith(SUFFIX) and p.is_file()):
+        return False
+    try:
+        with open(p, "rb") as fh:
+            return fh.read(len(_HEADER)) == _HEADER
+    except OSError:
+        return False
+
+
 def _entries(folder: Path):
     try:
-        return [p for p in folder.iterdir() if p.name.endswith(SUFFIX) and p.is_file()]
+        return [p for p in folder.iterdir() if _is_entry(p)]
     except OSError:
         return []
 
@@ -244,18 +281,21 @@ def cache_info(path=None) -> CacheInfo:
 
 
 def clear_cache(path=None) -> tuple[int, int]:
-    """Remove the entries of a folder jaxik marked (the folder and its marker stay).
+    """Remove jaxik's entries from the cache folder: the files that carry jaxik's header (no
+    other file is touched; the folder and its marker stay), and in a folder jaxik marked, the
+    temporary files of interrupted writes.
 
     Returns:
-      (entries removed, their bytes). ValueError where the folder is not jaxik's.
+      (entries removed, their bytes). ValueError where the path is not a folder.
     """
     folder = cache_dir(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder} is not a folder, nothing removed")
     if not folder.is_dir():
         return 0, 0
-    if not is_marked(folder):
-        raise ValueError(f"{folder} has no jaxik {MARKER}: not a folder jaxik created, nothing removed")
     count = size = 0
-    for p in _entries(folder) + [p for p in folder.iterdir() if p.name.startswith(".tmp-")]:
+    temporary = [p for p in folder.iterdir() if p.name.startswith(".tmp-")] if is_marked(folder) else []
+    for p in _entries(folder) + temporary:
         try:
             n = p.stat().st_size
             p.unlink()

@@ -1,7 +1,7 @@
 """The persistent compilation cache (jaxik._cache, `jaxik cache`): a second process compiles
 nothing, a miss writes entries, damaged or swapped entries are compiled again with the right
 answer, JAXIK_NO_CACHE writes nothing, an unusable folder is one warning, and `cache clear`
-empties only folders jaxik marked."""
+removes only jaxik's entries."""
 
 import json
 import os
@@ -157,8 +157,9 @@ def test_cache_info_and_clear_commands(tmp_path, monkeypatch, capsys):
     folder.mkdir()
     (folder / _cache.MARKER).write_text(_cache.MARKER_TEXT)
     for k in range(3):
-        (folder / f"key{k}{_cache.SUFFIX}").write_bytes(b"x" * 1000)
+        (folder / f"key{k}{_cache.SUFFIX}").write_bytes(_cache._HEADER + b"x" * (1000 - len(_cache._HEADER)))
     (folder / "notes.txt").write_text("kept")
+    (folder / f"thesis{_cache.SUFFIX}").write_text("a user's file whose name ends like an entry")
     monkeypatch.setenv(_cache.ENV_DIR, str(folder))
     monkeypatch.delenv(_cache.ENV_OFF, raising=False)
     assert main(["cache", "info"]) == 0
@@ -166,18 +167,40 @@ def test_cache_info_and_clear_commands(tmp_path, monkeypatch, capsys):
     assert str(folder) in out and "entries    3" in out and "3.0 kB" in out and "on" in out
     assert main(["cache", "clear"]) == 0
     assert "removed 3 entries" in capsys.readouterr().out
-    assert sorted(p.name for p in folder.iterdir()) == [_cache.MARKER, "notes.txt"]
-    # A folder jaxik did not create is left alone.
+    assert sorted(p.name for p in folder.iterdir()) == [_cache.MARKER, "notes.txt", f"thesis{_cache.SUFFIX}"]
+    # Only jaxik's entries go, marker or not: a folder whose marker was lost is still cleared.
     other = tmp_path / "other"
     other.mkdir()
     (other / f"key{_cache.SUFFIX}").write_bytes(b"y")
+    (other / f"k2{_cache.SUFFIX}").write_bytes(_cache._HEADER + b"z")
     monkeypatch.setenv(_cache.ENV_DIR, str(other))
+    assert main(["cache", "clear"]) == 0
+    assert "removed 1 entry" in capsys.readouterr().out
+    assert sorted(p.name for p in other.iterdir()) == [f"key{_cache.SUFFIX}"]
+    # A file is not a folder.
+    monkeypatch.setenv(_cache.ENV_DIR, str(other / f"key{_cache.SUFFIX}"))
     assert main(["cache", "clear"]) == 1
-    assert "nothing removed" in capsys.readouterr().err
-    assert (other / f"key{_cache.SUFFIX}").exists()
+    assert "not a folder, nothing removed" in capsys.readouterr().err
     monkeypatch.setenv(_cache.ENV_OFF, "1")
     assert main(["cache", "info"]) == 0
     assert "off (JAXIK_NO_CACHE=1)" in capsys.readouterr().out
+
+
+def test_a_cache_that_fails_later_is_turned_off(tmp_path, monkeypatch):
+    import jax
+
+    monkeypatch.delenv(_cache.ENV_OFF, raising=False)
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        assert _cache.use_cache(tmp_path / "good", report=lambda text: None) == tmp_path / "good"
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "good")
+        (tmp_path / "afile").write_text("")
+        said = []
+        assert _cache.use_cache(tmp_path / "afile", report=said.append) is None
+        assert len(said) == 1 and jax.config.jax_compilation_cache_dir is None
+    finally:
+        if before is not None:
+            _cache.use_cache(before, report=lambda text: None)
 
 
 # In a fresh process: `jaxik ik` run through cli.main, printing its compile and cache counts.

@@ -88,6 +88,9 @@ def test_batch_command_shows_a_bar_on_a_terminal_and_none_when_piped(tmp_path):
     assert "ik: " in text and "3 rows" in text and "\r" in text
     code, text = _on_pty([*args, "--quiet"], tmp_path)
     assert code == 0 and "rows" not in text and "wrote res.csv" in text
+    # Rows written to the terminal itself: no bar between them.
+    code, text = _on_pty(["ik", "--input", "poses.csv", "--format", "csv"], tmp_path)
+    assert code == 0 and text.startswith("row,x,y,alpha") and " rows" not in text and "\r\n" in text
     piped = subprocess.run([sys.executable, "-m", "jaxik", *args], capture_output=True, text=True, cwd=tmp_path)
     assert piped.returncode == 0 and "rows" not in piped.stderr and "\r" not in piped.stderr
     assert piped.stderr.strip() == "ik: 3 inputs; wrote res.csv"

@@ -113,8 +113,10 @@ def run_rows(args, command, robot, chunks, rows, preamble=(), step=None):
     first = next(chunks)                            # header checked (None) or the single chunk
     chunks = chunks if first is None else iter([first])
     with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(Progress(desc=command, unit=" rows",
-                                           enabled=args.input is not None and not getattr(args, "quiet", False)))
+        # Not while the rows go to the terminal the bar is drawn on: it would land between them.
+        to_terminal = not args.out and _isatty(sys.stdout)
+        bar = stack.enter_context(Progress(desc=command, unit=" rows", enabled=args.input is not None
+                                           and not getattr(args, "quiet", False) and not to_terminal))
         if args.out:
             tmp = stack.enter_context(atomic_path(Path(args.out)))
         if fmt == "npz":
@@ -138,6 +140,13 @@ def run_rows(args, command, robot, chunks, rows, preamble=(), step=None):
     if args.out:
         print(f"{command}: {start} input{'' if start == 1 else 's'}; wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def _isatty(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _kept_rows(cols, command, args):

@@ -11,7 +11,7 @@ def add_parsers(sub):
                              help="info: where the cache is, its entries and size; clear: empty it")
     i = inner.add_parser("info", help="print the cache folder, whether it is on, its entries and size")
     i.set_defaults(func=cmd_info)
-    c = inner.add_parser("clear", help="remove the compiled kernels (of a folder jaxik created only)")
+    c = inner.add_parser("clear", help="remove the compiled kernels (jaxik's entries only; no other file)")
     c.set_defaults(func=cmd_clear)
 
 
@@ -32,8 +32,6 @@ def cmd_info(args):
     print(f"state      {state}")
     print(f"entries    {info.entries}")
     print(f"size       {_size(info.size)}")
-    if info.directory.exists() and not info.marked:
-        print("note       not marked as jaxik's (no CACHEDIR.TAG naming jaxik): 'jaxik cache clear' leaves it")
     return 0
 
 
