@@ -655,7 +655,9 @@ def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
         best_mode) and "best_cond". Default: all of them (less the last two with
         ``error_maps=False``). A map not computed is NaN (best_mode -1) in the result; the
         bitmask alone (constant-orientation, maximal and dexterous workspaces and their areas)
-        costs the least, and the error maps cost far less without "best_cond".
+        costs the least, and the error maps cost far less without "best_cond". The maps
+        computed are those of the full sweep, bit for bit in float64; in float32 q_min and
+        q_max may differ by an ulp or two (the kernel is fused differently).
       chunk_poses: poses per chunk (whole cells of na alphas; default 2^14 with error maps, 2^16
         without, measured best on a 2-core CPU). Small chunks stay in cache and avoid page faults
         on fresh buffers; one compiled call runs up to GROUP_POSES = 2^20 poses of chunks in a
