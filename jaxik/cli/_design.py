@@ -77,6 +77,7 @@ def add_parsers(sub):
     s.add_argument("--seed", type=positive_int, default=1, help="seed of the random starts (default: %(default)s)")
     s.add_argument("--out", default=None, help="designed robot file (.toml, written atomically, loadable by "
                    "--robot; default: designed.toml), or with --pareto the front (.csv; default: front.csv)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown on a terminal)")
     add_robot_args(s)
     s.set_defaults(func=cmd_design)
 
@@ -262,7 +263,7 @@ def cmd_design(args):
             warnings.simplefilter("ignore", RuntimeWarning)
             res = jaxik.design.optimize(measures[args.objective], designed, bounds, constraints=cons or None,
                                         starts=args.starts, steps=args.steps, seed=args.seed, init=init,
-                                        progress=True)
+                                        progress=not args.quiet)
     except ValueError as err:
         raise UsageError(f"design: {err}") from None
     return _report(args, robot, out, budget, kept, start, res, measures, text)
@@ -330,7 +331,7 @@ def _front(args, out, robot, family, bounds, measures, cons, text):
     try:
         front = jaxik.design.pareto((measures[f1], measures[f2]), family, bounds, levels=args.levels,
                                     constraints=cons or None, starts=max(args.starts // args.levels, 2),
-                                    steps=args.steps, seed=args.seed, progress=True)
+                                    steps=args.steps, seed=args.seed, progress=not args.quiet)
     except ValueError as err:
         raise UsageError(f"design: {err}") from None
     lo, hi = args.alpha

@@ -49,6 +49,7 @@ def add_parsers(sub):
                    help="CSV of the path (columns " + ", ".join(COLUMNS) + "), written atomically")
     s.add_argument("--animate", metavar="FILE", help="also animate the mechanism along the path (.gif, or .mp4 with "
                    "ffmpeg), written atomically (default: none)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: shown on a terminal)")
     add_robot_args(s)
     s.set_defaults(func=cmd_plan)
 
@@ -88,9 +89,14 @@ def cmd_plan(args):
 
         plot = plot_module("--animate needs")
     kw = {} if args.lattice is None else {"n": tuple(args.lattice)}
+    from .._progress import Progress
+
     try:
-        res = jaxik.plan_path(robot, (args.x0, args.y0, args.a0), (args.x1, args.y1, args.a1), args.mode,
-                              margin=args.margin, samples=args.samples, duration=args.duration, **kw)
+        with Progress(desc="plan", unit=" path", total=1, enabled=not args.quiet) as bar:
+            bar.describe("search, smoothing and checks")
+            res = jaxik.plan_path(robot, (args.x0, args.y0, args.a0), (args.x1, args.y1, args.a1), args.mode,
+                                  margin=args.margin, samples=args.samples, duration=args.duration, **kw)
+            bar.update(1)
     except ValueError as err:
         raise UsageError(str(err)) from None
     if res.status != jaxik.PlanStatus.FOUND:
