@@ -89,3 +89,23 @@ def test_the_front_is_written_as_csv(tmp_path, monkeypatch, capsys):
     assert rows[0][:5] == ["gci level", "volume", "gci", "feasible", "efficient"] and len(rows) == 4
     assert [float(r[1]) for r in rows[1:]] == [3.0, 2.0, 1.0]
     assert "the robot as given: volume 3  gci 0.5" in out
+
+
+def test_the_commands_gci_measures_each_design_in_its_own_box():
+    """Moving and scaling a robot leaves its GCI unchanged, so the command's GCI (each design
+    mapped onto one window) is the robot's own-box GCI at the same n, whatever the family's
+    bounds are."""
+    import numpy as np
+
+    import jaxik
+    from jaxik.cli._design import UNIT_BOX, _normalised
+
+    jaxik.enable_x64()
+    a = np.linspace(-np.pi / 4, np.pi / 4, 3)
+    robot = jaxik.Manipulator.symmetric(base_side=1.7, crank=0.6, coupler=1.3, platform_radius=0.2)
+    mapped = _normalised(robot)
+    box = jaxik.default_box(mapped)
+    assert max(box[1] - box[0], box[3] - box[2]) == pytest.approx(2.2) and min(box[0], box[2]) >= -1.1 - 1e-12
+    own = float(jaxik.design.conditioning_index(robot, a, None, box=jaxik.default_box(robot), n=32))
+    cmd = float(jaxik.design.conditioning_index(mapped, a, None, box=UNIT_BOX, n=32))
+    assert cmd == pytest.approx(own, rel=0.03)

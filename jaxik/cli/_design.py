@@ -24,6 +24,8 @@ OBJECTIVES = ("volume", "area", "dexterous", "gci", "free-radius")
 FAMILY_NAMES = ("budget", "symmetric", "per_leg", "free")
 #: Grid cells per side of the grid objectives (area, dexterous, gci) and orientations sampled.
 GRID_N, GRID_ALPHAS = 64, 5
+#: The window of the GCI's grid, for robots scaled by :func:`_normalised`.
+UNIT_BOX = (-1.1, 1.1, -1.1, 1.1)
 DESCRIBE = {"volume": "the (x, y, alpha) workspace volume", "area": "the maximal workspace area over the range",
             "dexterous": "the dexterous workspace area over the range",
             "gci": "the global conditioning index (best mode)", "free-radius": "the singularity-free radius at home"}
@@ -51,7 +53,8 @@ def add_parsers(sub):
     s.add_argument("--alpha", type=angle, nargs=2, default=(-math.pi / 4, math.pi / 4), metavar=("LO", "HI"),
                    help=f"orientation range of the objective, at most one turn, {ANGLE_HELP} (default: -pi/4 pi/4)")
     s.add_argument("--min-gci", type=number, default=None,
-                   help="constraint: global conditioning index >= this, a number in (0, 1] (default: none)")
+                   help="constraint: global conditioning index >= this, a number in (0, 1) (the smoothed GCI on 64 x "
+                   "64 cells of each design's own box: it reads low, see docs/command-line.md; default: none)")
     s.add_argument("--min-free-radius", type=finite, default=None,
                    help="constraint: singularity-free radius around --home >= this (length)")
     s.add_argument("--max-link", type=finite, default=None,
@@ -62,7 +65,7 @@ def add_parsers(sub):
                    "orientation, mode 0)")
     s.add_argument("--pareto", choices=OBJECTIVES, nargs=2, default=None, metavar=("OBJ1", "OBJ2"),
                    help="compute the front of two objectives (epsilon-constraint sweep) instead; --out .csv")
-    s.add_argument("--levels", type=positive_int, default=8, help="levels of the --pareto front (default: 8)")
+    s.add_argument("--levels", type=positive_int, default=None, help="levels of the --pareto front (default: 8)")
     s.add_argument("--budget", type=finite, default=None,
                    help="budget family: crank + coupler, a length held fixed (default: the robot options' mean "
                    "l1 + l2)")
@@ -121,6 +124,10 @@ def _check_ranges(args, robot):
                              + ("in (0, 1)" if option == "min_gci" else "positive") + f", got {v:.6g}")
     if args.pareto is not None and args.pareto[0] == args.pareto[1]:
         raise UsageError("design: --pareto needs two different objectives")
+    if args.levels is not None and args.pareto is None:
+        raise UsageError("design: --levels applies to --pareto only")
+    if args.levels is None:
+        args.levels = 8
     if args.pareto is not None and args.levels < 2:
         raise UsageError("design: --levels must be at least 2")
     return budget
@@ -154,6 +161,21 @@ def _family_and_bounds(args, robot, budget):
         lo = np.r_[start[:6] - 0.3 * side, start[6:12] - 0.5 * plat, 0.3 * start[12:]]
         hi = np.r_[start[:6] + 0.3 * side, start[6:12] + 0.5 * plat, 2.0 * start[12:]]
     return family, start, (np.minimum(lo, start), np.maximum(hi, start))
+
+
+def _normalised(robot):
+    """The robot moved and scaled so that its :func:`jaxik.default_box`, less the margin, is
+    centred at 0 with half its longer side 1 (traced: the gradient flows through the scale)."""
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    reach = robot.crank + robot.coupler + jnp.linalg.norm(robot.platform, axis=1)
+    lo = jnp.max(robot.base - reach[:, None], axis=0)
+    hi = jnp.min(robot.base + reach[:, None], axis=0)
+    centre, scale = (lo + hi) / 2, jnp.max(hi - lo) / 2
+    return dataclasses.replace(robot, base=(robot.base - centre) / scale, crank=robot.crank / scale,
+                               coupler=robot.coupler / scale, platform=robot.platform / scale)
 
 
 def _box(family, bounds):
@@ -209,7 +231,11 @@ def _measures(args, robot, family, bounds):
     if "dexterous" in wanted:
         out["dexterous"] = lambda r: jaxik.design.dexterous_area(r, alpha_range=(lo, hi), box=box, n=GRID_N)
     if "gci" in wanted:
-        out["gci"] = lambda r: jaxik.design.conditioning_index(r, alphas, None, box=box, n=GRID_N)
+        # The GCI is the same for a robot moved and scaled (its Jacobian is scaled by the
+        # robot's own length): each design is measured in its own box mapped onto one fixed
+        # box, so the grid's cells cover every design's workspace alike.
+        out["gci"] = lambda r: jaxik.design.conditioning_index(_normalised(r), alphas, None, box=UNIT_BOX,
+                                                              n=GRID_N)
     if "free-radius" in wanted:
         hx, hy, ha, hm = _home(args, robot)
         out["free-radius"] = lambda r: jaxik.singularity_free_radius(r, hx, hy, ha, hm).radius
@@ -309,7 +335,7 @@ def _report(args, robot, out, budget, kept, start, res, measures, text):
         print(f"jaxik: error: design: no start found a design that meets the constraints; violated: {bad}; "
               "nothing written", file=sys.stderr)
         return 1
-    notes = [f"designed by jaxik {jaxik.__version__}: maximal {DESCRIBE[args.objective]} over alpha in "
+    notes = [f"designed by jaxik {jaxik.__version__}: maximising {DESCRIBE[args.objective]} over alpha in "
              f"[{lo:.12g}, {hi:.12g}], {family}" + (f", subject to {', '.join(text)}" if text else ""),
              f"{args.objective} {float(res.value):.12g} (start {float(measures[args.objective](robot)):.12g})"]
     if kept:
