@@ -78,19 +78,6 @@ def _env(cache):
     return env
 
 
-def _machine():
-    cpu = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            names = [line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")]
-        cpu = names[0] if names else cpu
-    except OSError:
-        pass
-    import jax
-
-    return f"{cpu}; {os.cpu_count()} cores; Python {sys.version.split()[0]}, jax {jax.__version__}"
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per cold/warm measurement (default: 3; figures: 1)")
@@ -104,7 +91,9 @@ def main():
 
 
 def _run(args, work):
-    print(_machine())
+    from _common import machine
+
+    print(machine())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"load average at start: {load:.2f}")
     med = statistics.median

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import assert_close, random_geometry
+from test_design import _family2, _volume
 
 import jaxik
 from jaxik import design
@@ -214,15 +215,7 @@ def test_the_smooth_measures_differentiate_through_the_limits():
 
 # -- a constrained exhaustive scan -----------------------------------------------------------------
 
-ALPHA = (np.pi / 6 - np.pi / 4, np.pi / 6 + np.pi / 4)
-
-
-def _family2(theta):
-    return M.symmetric(base_side=theta[0], crank=2 * theta[1], coupler=2 * (1 - theta[1]), platform_radius=0.3)
-
-
-def _volume(robot):
-    return jaxik.orientation_volume(robot, alpha_range=ALPHA, panels=4)
+# The problem of test_design's exhaustive scan, with a disc constraint.
 
 
 @pytest.mark.slow
