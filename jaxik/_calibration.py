@@ -345,7 +345,7 @@ def calibration_problems(nominal: Manipulator, calibration: Calibration, q: Floa
     >>> calibration_problems(robot, cal, q, np.array([[0.5, 0.3, np.pi / 4]]))
     ('not converged after 3 iterations',)
     """
-    if not isinstance(nominal, Manipulator) or not isinstance(calibration, Calibration):
+    if not isinstance(nominal, Manipulator) or not all(hasattr(calibration, a) for a in ("robot", "converged", "rms")):
         raise ValueError(f"calibration_problems: takes the nominal Manipulator and the Calibration that calibrate "
                          f"returned, got {type(nominal).__name__} and {type(calibration).__name__}")
     q, pose = np.asarray(q, dtype=np.float64), np.asarray(pose, dtype=np.float64)

@@ -93,6 +93,7 @@ class Progress:
         if self.bar is not None:
             self._stop.set()
             self._ticker.join(timeout=2 * REFRESH_SECONDS)
+            self.bar.refresh()  # the last count is drawn once, however fast the last step was
             self.bar.close()
             self.bar = None
 

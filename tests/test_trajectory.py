@@ -343,6 +343,9 @@ def test_batched_paths_equal_single_paths():
     for k, (p, d, dd) in enumerate(((pose, dot, ddot), (pose[::-1], -dot[::-1], ddot[::-1]))):
         one = jaxik.ik_path(robot, p, 1, d, dd)
         for a, b in zip(both, one, strict=True):
+            if a is None:  # the margins, not asked for
+                assert b is None
+                continue
             assert_close(np.asarray(a)[k], b, 1e-13)
     s = np.linspace(0, 1, 30)
     q1 = np.arctan2(0.15, 1.75)
@@ -351,6 +354,9 @@ def test_batched_paths_equal_single_paths():
     both = jaxik.position_path(robot, np.stack([x, x[::-1]]), np.stack([y, y[::-1]]), np.array([np.nan, 0.3]))
     for k, one in enumerate((jaxik.position_path(robot, x, y), jaxik.position_path(robot, x[::-1], y[::-1], 0.3))):
         for a, b in zip(both, one, strict=True):
+            if a is None:  # the margins, not asked for
+                assert b is None
+                continue
             np.testing.assert_allclose(np.asarray(a)[k], np.asarray(b), atol=1e-13, rtol=0)
 
 
