@@ -667,7 +667,7 @@ def sweep(robot: Manipulator, *, x=None, y=None, alpha=(-np.pi, np.pi, 36),
         CPU one device already spreads its fused loops over the cores; 2 forced host devices
         (``jax_num_cpu_devices``) on 2 cores made 10^8-pose sweeps 8-22% faster (measured), and
         the maps are identical.
-      progress: show a tqdm progress bar.
+      progress: show a tqdm progress bar (where standard error is a terminal).
       length: characteristic length for the condition number (default RMS platform radius).
       dtype: computation dtype (default: float64 if x64 is enabled, else float32).
       part: (index, count) to sweep only strip ``index`` of ``count`` strips of x rows (rows
@@ -793,7 +793,9 @@ def _run_sweep(robot, grid: _Grid, chunk_poses: int, devices, maps: tuple, progr
                q_min=np.zeros((n_cells, nm, 3), np.float32), q_max=np.zeros((n_cells, nm, 3), np.float32),
                best_error=np.full(n_cells, np.nan, dtype), best_alpha=np.full(n_cells, np.nan, dtype),
                best_mode=np.full(n_cells, -1, np.int8), best_cond=np.full(n_cells, np.nan, dtype))
-    if progress:
+    from ._progress import shows
+
+    if shows(progress):  # on a terminal only: none in a log or a pipe
         from tqdm.auto import tqdm
 
         calls = tqdm(calls, desc="sweep", unit="call")
