@@ -81,7 +81,8 @@ def test_the_front_is_written_as_csv(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(jaxik.design, "pareto", pareto)
     monkeypatch.setattr(jaxik, "orientation_volume", lambda r, alpha_range: jnp.sum(r.crank))
-    monkeypatch.setattr(jaxik.design, "conditioning_index", lambda r, *a, **k: jnp.mean(r.coupler) / 2)
+    # scale-free, as the GCI is (the command measures each design moved and scaled)
+    monkeypatch.setattr(jaxik.design, "conditioning_index", lambda r, *a, **k: jnp.mean(r.coupler / r.crank) / 2)
     monkeypatch.chdir(tmp_path)
     code, out, err = run(["design", "--pareto", "volume", "gci", "--levels", "3"], capsys)
     assert code == 0, err
