@@ -13,6 +13,25 @@ import jax
 import numpy as np
 
 
+def module_at(rev, name):
+    """jaxik/<name>.py as of git revision ``rev``, loaded as the module jaxik.<name>_at_rev
+    (relative imports resolve against the current jaxik): the old code, timed in this process."""
+    import importlib.util
+    import tempfile
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    src = subprocess.run(["git", "show", f"{rev}:jaxik/{name}.py"], cwd=root, check=True, capture_output=True,
+                         text=True).stdout
+    path = os.path.join(tempfile.mkdtemp(), f"{name}_at_rev.py")
+    with open(path, "w") as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location(f"jaxik.{name}_at_rev", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:

@@ -10,17 +10,13 @@ of this jaxik, in this process), alternating with the current one, and prints th
 """
 
 import argparse
-import importlib.util
-import os
-import subprocess
-import tempfile
 import time
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
-from _common import add_device_option, alternate, machine, run, table, use_device  # noqa: E402
+from _common import add_device_option, alternate, machine, module_at, run, table, use_device  # noqa: E402
 
 import jaxik  # noqa: E402
 
@@ -106,18 +102,7 @@ def track_numpy(robot, q, guess, iters=8):
 
 
 def load_fk_at(rev):
-    """jaxik/_fk.py as of git revision rev, loaded as the module jaxik._fk_at_rev (relative
-    imports resolve against the current jaxik)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    src = subprocess.run(["git", "show", f"{rev}:jaxik/_fk.py"], cwd=root, check=True, capture_output=True,
-                         text=True).stdout
-    path = os.path.join(tempfile.mkdtemp(), "_fk_at_rev.py")
-    with open(path, "w") as f:
-        f.write(src)
-    spec = importlib.util.spec_from_file_location("jaxik._fk_at_rev", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(rev, "_fk")
 
 
 def main():

@@ -10,12 +10,7 @@ host devices (1, 2, 4; one subprocess each, the batch sharded over them).
 """
 
 import argparse
-import importlib.util
-import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 
 import jax
@@ -28,6 +23,7 @@ from _common import (  # noqa: E402
     alternate,
     alternate_rounds,
     machine,
+    module_at,
     positive_int,
     ratio_rounds,
     run,
@@ -102,19 +98,7 @@ def plot(path, batch_rows, device_rows):
 
 
 def load_ik_at(rev):
-    """jaxik/_ik.py as of git revision rev, as the module jaxik._ik_at_rev (relative imports
-    resolve against the current jaxik)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    src = subprocess.run(["git", "show", f"{rev}:jaxik/_ik.py"], cwd=root, check=True, capture_output=True,
-                         text=True).stdout
-    path = os.path.join(tempfile.mkdtemp(), "_ik_at_rev.py")
-    with open(path, "w") as f:
-        f.write(src)
-    spec = importlib.util.spec_from_file_location("jaxik._ik_at_rev", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(rev, "_ik")
 
 
 def main():

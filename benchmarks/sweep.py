@@ -9,12 +9,7 @@ Peak memory of the command line: benchmarks/sweep_memory.py.
 """
 
 import argparse
-import importlib.util
-import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 import warnings
 
@@ -22,7 +17,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
-from _common import add_device_option, child_env, machine, run, run_child, table, use_device  # noqa: E402
+from _common import add_device_option, child_env, machine, module_at, run, run_child, table, use_device  # noqa: E402
 from numpy_reference import condition_numpy, ik_numpy, positioning_error_numpy  # noqa: E402
 
 import jaxik  # noqa: E402
@@ -95,19 +90,7 @@ print(json.dumps(dict(poses=ws.n_poses, seconds=ws.seconds, compile=compile_s, r
 
 
 def load_workspace_at(rev):
-    """jaxik/_workspace.py as of git revision rev, as the module jaxik._workspace_at_rev
-    (relative imports resolve against the current jaxik)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    src = subprocess.run(["git", "show", f"{rev}:jaxik/_workspace.py"], cwd=root, check=True, capture_output=True,
-                         text=True).stdout
-    path = os.path.join(tempfile.mkdtemp(), "_workspace_at_rev.py")
-    with open(path, "w") as f:
-        f.write(src)
-    spec = importlib.util.spec_from_file_location("jaxik._workspace_at_rev", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(rev, "_workspace")
 
 
 #: The variants of error_map_ratio: (label, sweep options); the first is the plain sweep.
