@@ -98,6 +98,18 @@ def test_batch_command_shows_a_bar_on_a_terminal_and_none_when_piped(tmp_path):
     assert lines[0].startswith("row,x,y,alpha") and len(lines) == 1 + 3 * 8
 
 
+def _drain(fd, until, seconds=10.0):
+    """What the terminal ``fd`` received: read until ``until`` arrives or ``seconds`` pass (a
+    pseudo-terminal hands the writes over asynchronously, not all by the first read)."""
+    import select
+
+    chunks, end = [], time.monotonic() + seconds
+    while until not in "".join(chunks) and (left := end - time.monotonic()) > 0:
+        if select.select([fd], [], [], left)[0]:
+            chunks.append(os.read(fd, 1 << 16).decode(errors="replace"))
+    return "".join(chunks)
+
+
 def test_batch_bar_in_process_on_a_pseudo_terminal(tmp_path, monkeypatch, capsys):
     import fcntl
     import struct
@@ -113,8 +125,7 @@ def test_batch_bar_in_process_on_a_pseudo_terminal(tmp_path, monkeypatch, capsys
     try:
         assert main(["ik", "--input", str(tmp_path / "p.csv"), "--format", "csv"]) == 0
         term.flush()
-        os.set_blocking(master, False)
-        text = os.read(master, 1 << 16).decode(errors="replace")
+        text = _drain(master, until="2 rows")
     finally:
         term.close()
         os.close(master)
