@@ -1,4 +1,11 @@
-"""Test helpers: closeness that fails on NaN, angle differences, random geometries."""
+"""Test helpers: closeness that fails on NaN, angle differences, random geometries, the command
+line run in process."""
+
+import contextlib
+import io
+import os
+import subprocess
+import sys
 
 import numpy as np
 
@@ -77,3 +84,24 @@ def disc_intersection_area(centres, radius):
                 area += 0.5 * (radius**2 * (t2 - t1)
                                + radius * (c[0] * (np.sin(t2) - np.sin(t1)) - c[1] * (np.cos(t2) - np.cos(t1))))
     return area
+
+
+def cli_here(*args, stdin=None, cwd=None):
+    """``jaxik args`` run in this process (a new process costs seconds of imports and compiles
+    what this one has compiled already), as a CompletedProcess."""
+    from jaxik.cli import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    saved = sys.stdin
+    sys.stdin = io.StringIO(stdin or "")
+    try:
+        os.chdir(cwd or here)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(args))
+            except SystemExit as exit_:
+                code = exit_.code
+    finally:
+        sys.stdin = saved
+        os.chdir(here)
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())

@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import cli_here
 
 import jaxik
 
@@ -28,7 +29,7 @@ def main_in_process(args, capsys):
 
 
 def test_ik_table_matches_library():
-    out = run("ik", "0.5", "0.3", "pi/4")
+    out = cli_here("ik", "0.5", "0.3", "pi/4")
     assert out.returncode == 0, out.stderr
     rows = [line.split() for line in out.stdout.splitlines() if line and not line.startswith("#")][1:]
     assert len(rows) == 8
@@ -39,7 +40,7 @@ def test_ik_table_matches_library():
 
 
 def test_fk_lists_the_assembly_modes():
-    out = run("fk", "-1.1234781432", "0.9109618645", "3.0115624031")  # mode 0 of ik 0.5 0.3 pi/4
+    out = cli_here("fk", "-1.1234781432", "0.9109618645", "3.0115624031")  # mode 0 of ik 0.5 0.3 pi/4
     assert out.returncode == 0, out.stderr
     rows = [line.split() for line in out.stdout.splitlines()[2:]]
     assert any(abs(float(r[1]) - 0.5) < 1e-8 and abs(float(r[2]) - 0.3) < 1e-8 and abs(float(r[3]) - np.pi / 4) < 1e-8
@@ -47,7 +48,7 @@ def test_fk_lists_the_assembly_modes():
 
 
 def test_sweep_writes_npz_and_summary(tmp_path):
-    out = run("sweep", "--nx", "20", "--ny", "15", "--nalpha", "4", "--out", str(tmp_path / "s.npz"), "--quiet",
+    out = cli_here("sweep", "--nx", "20", "--ny", "15", "--nalpha", "4", "--out", str(tmp_path / "s.npz"), "--quiet",
               "--crank", "1.2")
     assert out.returncode == 0, out.stderr
     assert "reachable any mode" in out.stdout and "poses" in out.stdout
@@ -60,7 +61,7 @@ def test_position_and_robot_file(tmp_path):
     toml = tmp_path / "robot.toml"
     toml.write_text("base = [[0, 0], [1, 0], [0.5, 0.8]]\ncrank = [1, 1, 1]\ncoupler = [1, 1, 1]\n"
                     "platform = [[-0.3, 0], [0.15, -0.26], [0.15, 0.26]]\n")
-    out = run("position", "0.5", "0.3", "--robot", str(toml))
+    out = cli_here("position", "0.5", "0.3", "--robot", str(toml))
     assert out.returncode == 0, out.stderr
     assert "alpha" in out.stdout and "mode" in out.stdout
 

@@ -1,6 +1,7 @@
 """The command line as people use it: batch input (CSV, .npz, standard input), CSV / JSON output,
 failure reasons, float32 precision, closed pipes, interrupts, and a calibrated robot file used
-by --robot. Through the real console script (subprocesses), except the hostile-input table."""
+by --robot. In process where the command's own behaviour is checked; through the real console
+script (subprocesses) for --float32, closed pipes and interrupts."""
 
 import json
 import os
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import cli_here
 from test_cli import calibration_data, main_in_process
 
 import jaxik
@@ -37,8 +39,11 @@ def asym(limits=False, offsets=False):
 
 
 def cli(*args, stdin=None, cwd=None):
+    """``jaxik args`` through the console script, in a new process (for --float32, which the
+    process's JAX setup decides, and for signals and pipes)."""
     return subprocess.run([sys.executable, "-m", "jaxik", *args], input=stdin, capture_output=True, text=True,
                           cwd=cwd, env=ENV, timeout=300)
+
 
 
 def strict_json(text):
@@ -60,7 +65,7 @@ def expected_reasons(q_free):
 
 def test_single_pose_ik_and_fk_say_why_a_mode_is_invalid(tmp_path):
     (tmp_path / "asym.toml").write_text(ASYM + LIMITS)
-    out = cli("ik", "0.6", "0.4", "0.1", "--robot", "asym.toml", cwd=tmp_path)
+    out = cli_here("ik", "0.6", "0.4", "0.1", "--robot", "asym.toml", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     rows = [ln for ln in out.stdout.splitlines() if ln and not ln.startswith("#")][1:]
     free = np.asarray(jaxik.ik(asym(), 0.6, 0.4, 0.1).q)
@@ -75,7 +80,7 @@ def test_single_pose_ik_and_fk_say_why_a_mode_is_invalid(tmp_path):
     # fk at a reading outside leg 3's limit: the assembly modes are listed, invalid, with the reason.
     q = free[int(np.flatnonzero([not w for w in want])[0])].copy()
     q[2] = -3.117
-    out = cli("fk", *(repr(float(v)) for v in q), "--robot", "asym.toml", cwd=tmp_path)
+    out = cli_here("fk", *(repr(float(v)) for v in q), "--robot", "asym.toml", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     # (the robot of the file, so that the compiled kernel comes from the shared XLA cache)
@@ -91,7 +96,7 @@ def test_batch_ik_from_csv_to_json(tmp_path):
     text = "# bench poses\nalpha,note,x,y\n" + "\n".join(f"{a!r},p{i},{x!r},{y!r}" for i, (x, y, a) in
                                                          enumerate(poses.tolist())) + "\n\n"
     (tmp_path / "poses.csv").write_text(text)
-    out = cli("ik", "--input", "poses.csv", "--robot", "asym.toml", "--out", "res/ik.json", cwd=tmp_path)
+    out = cli_here("ik", "--input", "poses.csv", "--robot", "asym.toml", "--out", "res/ik.json", cwd=tmp_path)
     assert out.returncode == 0 and out.stdout == "" and "wrote res/ik.json" in out.stderr, out.stderr
     doc = strict_json((tmp_path / "res" / "ik.json").read_text())
     assert doc["command"] == "ik" and doc["columns"][:4] == ["row", "x", "y", "alpha"]
@@ -157,7 +162,7 @@ def test_batch_fk_from_stdin_float32_csv(tmp_path):
 def test_batch_position_from_npz(tmp_path):
     x, y = np.array([0.5, 0.45, 5.0]), np.array([0.3, 0.35, 5.0])
     np.savez(tmp_path / "pts.npz", x=x, y=y, other=np.zeros(2))
-    out = cli("position", "--input", "pts.npz", "--format", "csv", cwd=tmp_path)
+    out = cli_here("position", "--input", "pts.npz", "--format", "csv", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     header = lines[0].split(",")
@@ -209,14 +214,14 @@ def test_calibrated_robot_file_is_used_by_ik(tmp_path):
     true, offsets, q, P = calibration_data(np.random.default_rng(7), n=30)
     rows = ["q1,q2,q3,x,y,alpha"] + [",".join(repr(float(v)) for v in (*qq, *p)) for qq, p in zip(q, P, strict=True)]
     (tmp_path / "meas.csv").write_text("\n".join(rows) + "\n")
-    out = cli("calibrate", "meas.csv", "--out", "cal.toml", cwd=tmp_path)
+    out = cli_here("calibrate", "meas.csv", "--out", "cal.toml", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     text = (tmp_path / "cal.toml").read_text()
     field = [ln for ln in text.splitlines() if ln.startswith("joint_offsets = ")]
     assert len(field) == 1
     np.testing.assert_allclose(json.loads(field[0].split("=", 1)[1]), offsets, atol=1e-9)
     (tmp_path / "poses.csv").write_text("x,y,alpha\n" + "\n".join(",".join(repr(float(v)) for v in p) for p in P))
-    out = cli("ik", "--input", "poses.csv", "--robot", "cal.toml", "--format", "csv", cwd=tmp_path)
+    out = cli_here("ik", "--input", "poses.csv", "--robot", "cal.toml", "--format", "csv", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     got = np.array([[float(v) for v in ln.split(",")[7:10]] for ln in out.stdout.splitlines()[1:]
                     if ln.split(",")[4] == "0"])                 # mode 0, in which the data were measured
@@ -268,7 +273,7 @@ def test_hostile_batch_inputs_fail_before_writing(tmp_path, monkeypatch, capsys)
     code, out, err = main_in_process(["ik", "--input", "late.csv", "--out", "late.csv"], capsys)
     assert code == 2 and "is the --input file" in err
     # a header without rows is an empty result, through the console script
-    out = cli("ik", "--input", "header.csv", "--format", "json", cwd=tmp_path)
+    out = cli_here("ik", "--input", "header.csv", "--format", "json", cwd=tmp_path)
     assert out.returncode == 0 and json.loads(out.stdout)["rows"] == [], out.stderr
 
 
