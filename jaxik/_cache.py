@@ -52,13 +52,16 @@ class CacheInfo(NamedTuple):
     directory: Path
     """The folder (from JAXIK_CACHE_DIR or the user's cache directory)."""
     on: bool
-    """Whether the cache is used (False where JAXIK_NO_CACHE turns it off)."""
+    """Whether the cache is used: False where JAXIK_NO_CACHE turns it off or the folder cannot
+    be created or written (see ``problem``)."""
     entries: int
     """The number of compiled kernels stored."""
     size: int
     """Their size in bytes."""
     marked: bool
     """Whether the folder carries jaxik's marker (only then does :func:`clear_cache` empty it)."""
+    problem: str = ""
+    """Why a folder the cache would use cannot be used (empty where it can, or where it is off)."""
 
 
 def cache_dir(path=None) -> Path:
@@ -277,7 +280,22 @@ def cache_info(path=None) -> CacheInfo:
             size += p.stat().st_size
         except OSError:
             pass
-    return CacheInfo(folder, not cache_off(), len(entries), size, is_marked(folder))
+    problem = "" if cache_off() else _unusable(folder)
+    return CacheInfo(folder, not cache_off() and not problem, len(entries), size, is_marked(folder), problem)
+
+
+def _unusable(folder: Path) -> str:
+    """Why ``folder`` cannot hold the cache (without creating anything): "" where it can."""
+    probe = folder
+    while not probe.exists():  # the nearest existing folder above is where it would be created
+        if probe.parent == probe:
+            return "no folder to create it in"
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"{probe} is not writable"
+    return ""
 
 
 def clear_cache(path=None) -> tuple[int, int]:

@@ -29,7 +29,6 @@ def restore_jax_cache():
     for n, v in saved.items():
         jax.config.update(n, v)
     cc.reset_cache()
-    jax.clear_caches()
 
 
 class Events:
@@ -67,7 +66,9 @@ def _entries(folder):
 
 
 def _kernels():
-    # Two kernels of distinct graphs; their answers are checked against NumPy.
+    # Two kernels of distinct graphs; their answers are checked against NumPy. New functions
+    # at each call: traced, lowered and looked up in the persistent cache anew, as in a new
+    # process, without jax.clear_caches() (which would drop every kernel the process holds).
     f = jax.jit(lambda x: jnp.sin(x) * jnp.exp(-x) + 0.25)
     g = jax.jit(lambda x: jnp.cumsum(x * x) - 1.5)
     return f, g
@@ -87,8 +88,7 @@ def test_miss_writes_entries_and_a_new_trace_loads_them(tmp_path, restore_jax_ca
     _check(*_kernels(), x)
     assert events.count("cache_misses") >= 2 and events.count("cache_hits") == 0
     assert len(_entries(folder)) >= 2
-    jax.clear_caches()                   # as a new process: nothing compiled in memory
-    events.reset()
+    events.reset()                       # as a new process: new functions, nothing in memory
     _check(*_kernels(), x)
     assert events.count("cache_hits") >= 2
     assert events.compiled() == 0
@@ -108,14 +108,12 @@ def test_damaged_entries_are_compiled_again(tmp_path, restore_jax_cache, events,
                        "garble": b[:40] + bytes(v ^ 0x5A for v in b[40:60]) + b[60:],
                        "swap": blobs[(i + 1) % len(blobs)],
                        "empty": b""}[damage])
-    jax.clear_caches()
     events.reset()
     with warnings.catch_warnings():
         warnings.simplefilter("error")   # no warning either: a damaged entry is simply a miss
         _check(*_kernels(), x)
     assert events.count("cache_hits") == 0 and events.compiled() >= 2
-    jax.clear_caches()                   # the damaged entries were replaced by good ones
-    events.reset()
+    events.reset()                       # the damaged entries were replaced by good ones
     _check(*_kernels(), x)
     assert events.count("cache_hits") >= 2 and events.compiled() == 0
 
@@ -135,6 +133,8 @@ def test_unusable_folder_is_one_warning(tmp_path, restore_jax_cache):
     with pytest.warns(RuntimeWarning, match="compilation cache off") as record:
         assert _cache.enable_cache(tmp_path / "file" / "c") is None
     assert len(record) == 1
+    info = _cache.cache_info(tmp_path / "file" / "c")  # said as off, with the reason, by cache info
+    assert not info.on and "not a folder" in info.problem and info.entries == 0
     _check(*_kernels(), jnp.arange(4.0))
 
 

@@ -27,7 +27,8 @@ def cmd_info(args):
 
     info = cache_info()
     where = f"{ENV_DIR}" if _env(ENV_DIR) else "the user's cache directory"
-    state = f"off ({ENV_OFF}={_env(ENV_OFF)})" if not info.on else f"on (set {ENV_OFF}=1 to turn it off)"
+    state = (f"on (set {ENV_OFF}=1 to turn it off)" if info.on else f"off ({info.problem})" if info.problem
+             else f"off ({ENV_OFF}={_env(ENV_OFF)})")
     print(f"directory  {info.directory}  (from {where})")
     print(f"state      {state}")
     print(f"entries    {info.entries}")
