@@ -2,6 +2,8 @@
 independent references (dense sampling with scipy's cdist, matplotlib's polygon test,
 parametric segment intersection, angles of configurations built from known joint angles)."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -395,8 +397,7 @@ def test_mode_workspaces_figure(constrained):
     assert layout_problems(fig) == []
     assert not [m for ax in axes for m in _labelled(ax)]
     with pytest.raises(ValueError, match="all 8 modes"):
-        plot.mode_workspaces(robot, ws=jaxik.sweep(robot, x=(-1.0, 1.0, 4), y=(-1.0, 1.0, 4), alpha=[0.0], modes=[0, 1],
-                                                   error_maps=False))
+        plot.mode_workspaces(robot, ws=dataclasses.replace(ws, modes=ws.modes[:2]))  # as a sweep of modes 0, 1
 
 
 @pytest.mark.slow

@@ -289,8 +289,8 @@ def test_float32_jacobian_measures_for_small_and_large_platforms():
                                             * 0.3 * ratio))
         x, y, a = rng.uniform(0.2, 0.8, 60), rng.uniform(0.1, 0.6, 60), rng.uniform(-1, 1, 60)
         sol = jaxik.ik(robot, x, y, a, mode=2)
-        keep = np.asarray(sol.valid)
-        assert keep.sum() >= 5, ratio
+        keep = np.flatnonzero(np.asarray(sol.valid))[:8]  # 8 of them: one batch shape for every ratio
+        assert keep.size == 8, ratio
         q, x, y, a = np.asarray(sol.q)[keep], x[keep], y[keep], a[keep]
         r32 = robot.astype(f32)
         p32 = [v.astype(f32) for v in (x, y, a)]
