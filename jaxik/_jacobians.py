@@ -8,6 +8,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._buckets import call_bucketed
@@ -103,6 +104,9 @@ def rms_terms_every_mode(rows, b):
 
 def characteristic_length(robot: Manipulator):
     """Default length that scales the orientation row: the RMS platform radius sqrt(mean |p_i|^2)."""
+    if not is_traced(robot.platform):  # on the host: no XLA computation per call outside jit
+        p = np.asarray(robot.platform)
+        return jnp.asarray(np.sqrt(np.mean(np.sum(p * p, -1))), p.dtype)
     p = jnp.asarray(robot.platform)
     return jnp.sqrt(jnp.mean(jnp.sum(p * p, -1)))
 

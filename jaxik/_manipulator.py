@@ -281,7 +281,13 @@ class Manipulator:
         return jnp.result_type(self.crank)
 
     def astype(self, dtype) -> Manipulator:
-        return jax.tree.map(lambda v: jnp.asarray(v, dtype), self)
+        """A copy with every field in ``dtype`` (converted on the host where not traced: no XLA
+        computation per field)."""
+        def cast(v):
+            if isinstance(v, jax.core.Tracer) or (isinstance(v, jax.Array) and v.dtype == dtype):
+                return jnp.asarray(v, dtype)
+            return jax.device_put(np.asarray(v).astype(dtype))  # jnp.asarray would compile a copy
+        return jax.tree.map(cast, self)
 
     def elbows(self, q):
         """Elbow points A_i = B_i + l1_i (cos q_i, sin q_i). q: (*batch, 3) -> (*batch, 3, 2)."""
