@@ -5,6 +5,7 @@ selection, empty regions and input checks. Few compiled shapes: one grid size.""
 
 import numpy as np
 import pytest
+from free_radius_reference import KINDS, Reference, geometry_of
 from helpers import constructed_configuration, mode_index
 from scipy import ndimage
 
@@ -225,8 +226,13 @@ def test_interference_only_removes_cells():
     b = jaxik.singularity_free_region(wide, 0.5, 0.3, 0.1, 7, n=N)
     assert int(b.status) == 0 and np.array_equal(a.x, b.x)
     assert not (b.mask & ~a.mask).any() and b.mask.sum() < a.mask.sum()
-    sol = jaxik.ik(wide, b.x[:, None], b.y[None, :], 0.1, 7)
-    assert np.asarray(sol.valid)[b.mask].all()
+    # The NumPy reference of the free radius (reach, det A, link capsules written out): no
+    # region cell fails, and cells the widths removed include links in contact.
+    ref = Reference(geometry_of(wide), jaxik.MODES[7])
+    gx, gy = np.broadcast_arrays(b.x[:, None], b.y[None, :])
+    cells = lambda m: np.stack([gx[m], gy[m]], -1)
+    assert not ref.failures(cells(b.mask), 0.1, float(b.det_sign)).any()
+    assert ref.failures(cells(a.mask & ~b.mask), 0.1, float(b.det_sign))[KINDS.index("interference")].any()
     crossing = jaxik.singularity_free_region(wide, 0.5, 0.3, 0.1, 1, n=N)  # its links cross there
     assert int(crossing.status) == 1 and "interference" in crossing.reason
 
