@@ -14,7 +14,8 @@ def perturbed(robot, rng, scale):
 
 
 def measurements(true, offsets, rng, n, centre, spread, mode):
-    """n reachable poses near centre and the encoder readings q_true - offsets there."""
+    """n reachable poses near centre and the encoder readings q_true - offsets there. The tests
+    take n = 40: calibrate compiles once per measurement count and parameter set."""
     P = centre + rng.uniform(-1, 1, (20 * n, 3)) * spread
     sol = jaxik.ik(true, *P.T, mode=mode)
     v = np.asarray(sol.valid)
@@ -55,7 +56,7 @@ def test_recovers_a_random_geometry_without_noise(rng):
 def test_noise_statistics_and_an_independent_solver(rng):
     true = jaxik.Manipulator.paper()
     offsets = rng.normal(0, 0.02, 3)
-    q, P = measurements(true, offsets, rng, 80, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    q, P = measurements(true, offsets, rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
     sigma = 1e-4
     P = P + rng.normal(0, sigma, P.shape)
     nominal = perturbed(true, rng, 0.01)
@@ -90,7 +91,7 @@ def test_one_orientation_leaves_base_and_platform_points_undetermined(rng):
 def test_a_subset_of_the_parameters(rng):
     true = jaxik.Manipulator.paper()
     offsets = np.array([0.01, -0.02, 0.015])
-    q, P = measurements(true, offsets, rng, 10, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    q, P = measurements(true, offsets, rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
     c = jaxik.calibrate(true, q, P, params=("offsets",))
     assert_close(c.offsets, offsets, 1e-13)
     assert set(c.std) == {"offsets"}
@@ -174,7 +175,7 @@ def test_positions_only_from_a_far_nominal_design():
     rng = np.random.default_rng(3)
     true = perturbed(jaxik.Manipulator.paper(), rng, 0.01)
     offsets = rng.normal(0, 0.02, 3)
-    q, P = measurements(true, offsets, rng, 60, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    q, P = measurements(true, offsets, rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
     c = jaxik.calibrate(perturbed(true, rng, 0.05), q, P[:, :2])
     assert c.converged and float(c.rms) < 1e-12
     # What the frame's gauge leaves unchanged: base, lengths, offsets, the platform's shape.
@@ -190,7 +191,7 @@ def test_calibration_problems_name_each_implausible_change(rng):
     """A fit of exact data is plausible; each change made to it by hand is named, with the
     factor or percentage worked out by hand (paper robot: unit crank, coupler and base side)."""
     nominal = jaxik.Manipulator.paper()
-    q, P = measurements(nominal, np.zeros(3), rng, 30, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
+    q, P = measurements(nominal, np.zeros(3), rng, 40, np.array([0.5, 0.35, 0.0]), np.array([0.3, 0.25, 0.6]), 0)
     cal = jaxik.calibrate(nominal, q, P)
     assert cal.converged and jaxik.calibration_problems(nominal, cal, q, P) == ()
     robot = cal.robot
