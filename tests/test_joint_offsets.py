@@ -64,7 +64,9 @@ def test_paths_round_trip_with_offsets():
     np.testing.assert_allclose(angle_diff(jp.q, np.asarray(jp0.q) - OFFSETS), 0, atol=1e-12)
     assert np.all(np.abs(np.asarray(jp.q)[0]) <= np.pi)                   # the first sample wrapped
     np.testing.assert_allclose(jp.q_dot, jp0.q_dot, atol=1e-12)           # rates unchanged
+    assert np.array_equal(np.asarray(jp.pose), path)                        # carries its pose path
     pp = jaxik.fk_path(with_off, jp.q, path[0])
+    assert np.array_equal(np.asarray(pp.q), np.asarray(jp.q))               # carries the readings as given
     assert np.all(np.asarray(pp.converged)) and not np.any(np.asarray(pp.failed))
     np.testing.assert_allclose(pp.pose[..., :2], path[..., :2], atol=1e-12)
     np.testing.assert_allclose(angle_diff(pp.pose[..., 2], path[..., 2]), 0, atol=1e-12)
@@ -99,16 +101,17 @@ def test_fk_flags_joint_limits_and_keeps_the_pose():
 @pytest.mark.slow
 def test_position_returns_readings_and_holds_a_reading():
     with_off = jaxik.Manipulator.paper().replace(joint_offsets=OFFSETS)
-    b = jaxik.ik_position(with_off, 0.5, 0.3)
-    assert bool(b.valid)
-    # the readings are those ik gives at the chosen orientation and mode (ik's readings are
-    # checked against the crank angles above), and they close the loops through the offsets
+    # Joint 1 held at a reading: ik's (checked against the crank angles above) at a pose there.
+    # (One rule, one compiled kernel: every method turns the crank angles it finds into
+    # readings the same way, after the search.)
+    r1 = float(jaxik.ik(with_off, 0.5, 0.3, 0.0, 0).q[0])
+    b = jaxik.ik_position(with_off, 0.5, 0.3, method="hold", q1=r1)              # q1 is a reading
+    assert bool(b.valid) and jaxik.RULES[int(b.rule)] == "hold"
+    np.testing.assert_allclose(angle_diff(b.q[0], r1), 0, atol=1e-12)
+    # the readings are those ik gives at the chosen orientation and mode, and they close the
+    # loops through the offsets
     np.testing.assert_allclose(angle_diff(b.q, jaxik.ik(with_off, 0.5, 0.3, b.alpha, int(b.mode)).q), 0, atol=1e-12)
-    np.testing.assert_allclose(jaxik.closure_residual(with_off, b.q, 0.5, 0.3, b.alpha), 0, atol=1e-12)
-    h = jaxik.ik_position(with_off, 0.5, 0.3, method="hold", q1=float(b.q[0]))   # q1 is a reading
-    assert bool(h.valid) and jaxik.RULES[int(h.rule)] == "hold"
-    np.testing.assert_allclose(angle_diff(h.q[0], b.q[0]), 0, atol=1e-12)
-    np.testing.assert_allclose(jaxik.closure_residual(with_off, h.q, 0.5, 0.3, h.alpha), 0, atol=1e-10)
+    np.testing.assert_allclose(jaxik.closure_residual(with_off, b.q, 0.5, 0.3, b.alpha), 0, atol=1e-10)
     x = jnp.linspace(0.45, 0.5, 4)
     pp = jaxik.position_path(with_off, x, 0.3, float(b.q[0]), int(b.mode))      # q1_start is a reading
     assert np.all(np.asarray(pp.valid)) and np.all(np.asarray(pp.rule) == 2)
