@@ -137,8 +137,10 @@ def test_padded_results_equal_the_unpadded_call(dtype):
 @pytest.mark.slow
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_padded_fk_equals_the_unpadded_call(dtype):
-    """The root finder's iteration count is the batch's: repeating a point keeps it."""
+    """The root finder's iteration count is the batch's: repeating a point keeps it. Six poses,
+    padded to the bucket of 8 that the ten-sizes test compiles too."""
     robot, q, _, _, _ = _batch(dtype)
+    q = q[:2, :3]
     f = lambda q: jaxik.fk(robot, q)
     _assert_same(f(q), jax.jit(f)(q), 0 if dtype == np.float64 else 1e-6)
 
