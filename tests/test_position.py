@@ -24,7 +24,7 @@ def closes(robot, pos, x, y):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0, 1])  # two random robots: the sweep's 1.6M poses each cost more than the search
 def test_optimal_reaches_the_global_optimum(seed):
     rng = np.random.default_rng(seed)
     robot = random_geometry(rng)
@@ -130,12 +130,13 @@ def test_crank_rule_definition():
         dist = np.abs(np.hypot(x - b1[0], y - b1[1]) - l1)
         chain = (dist >= abs(l2 - l3) + 1e-9) & (dist <= l2 + l3 - 1e-9)
         assert not np.any(v & ~chain & (np.abs(dist - abs(l2 - l3)) > 1e-9) & (np.abs(dist - l2 - l3) > 1e-9))
-        for m in (0, 3, 6):  # one compile each: three representative modes
-            one = jaxik.ik_position(robot, x, y, method="crank", mode=m)
-            vm = np.asarray(one.valid)
-            assert np.all(np.asarray(one.mode)[vm] == m)
-            assert np.all(v[vm]), "a mode-m solution means the best-of-modes search finds one"
-            assert np.all(np.asarray(pos.cost)[vm] <= np.asarray(one.cost)[vm] + 1e-12)
+        # One fixed mode (each mode compiles the rule again; mode 2 is also the one of
+        # test_joint_limits: one kernel for both).
+        one = jaxik.ik_position(robot, x, y, method="crank", mode=2)
+        vm = np.asarray(one.valid)
+        assert vm.any() and np.all(np.asarray(one.mode)[vm] == 2)
+        assert np.all(v[vm]), "a mode-2 solution means the best-of-modes search finds one"
+        assert np.all(np.asarray(pos.cost)[vm] <= np.asarray(one.cost)[vm] + 1e-12)
         return
     pytest.fail("no random geometry admitted the crank rule")
 
@@ -165,22 +166,51 @@ def test_hold_rule_and_fallback():
     np.testing.assert_array_equal(per.q, pos.q)
 
 
+def crank_rule_candidates(robot, x, y):
+    """The crank rule's orientations written out (NumPy): crank 1 points at S, and a_1 closes
+    the chain A_1-a_1-S (circles of radii l2 about A_1 and |p_1| about S): (n, 2) alpha and the
+    crank-1 angle (n,), for points where the chain closes."""
+    b1, l1, l2, p1 = (np.asarray(v, float)[0] for v in (robot.base, robot.crank, robot.coupler, robot.platform))
+    s = np.stack([x, y], -1)
+    q1 = np.arctan2(y - b1[1], x - b1[0])
+    a1 = b1 + l1 * np.stack([np.cos(q1), np.sin(q1)], -1)
+    d = s - a1
+    r = np.hypot(d[:, 0], d[:, 1])
+    u = d / r[:, None]
+    along = (l2**2 - p1 @ p1 + r**2) / (2 * r)
+    h = np.sqrt(l2**2 - along**2)
+    elbow = [a1 + along[:, None] * u + sign * h[:, None] * np.stack([-u[:, 1], u[:, 0]], -1) for sign in (1, -1)]
+    alpha = np.stack([np.arctan2(e[:, 1] - y, e[:, 0] - x) - np.arctan2(p1[1], p1[0]) for e in elbow], -1)
+    return alpha, q1
+
+
 @pytest.mark.slow
 def test_named_and_user_criteria():
     robot = jaxik.Manipulator.paper()
     x, y = np.array([0.5, 0.2, 0.7]), np.array([0.3, 0.5, 0.4])
-    # Every named criterion ranks the candidates of a rule (cheap to compile) ...
+    # Every named criterion ranks the candidates of a rule (each criterion compiles the kernel
+    # again: rms is the crank rule's default above, rms_safe and worst drive the optimiser in
+    # test_trajectory and test_optimal_with_fixed_mode_and_worst_criterion) ...
     far = np.array([1.75, 1.8, 0.2]), np.array([0.1, 0.3, 0.05])  # where the crank rule is feasible
-    for name in jaxik.CRITERIA:
-        if name == "limits":
-            continue
+    for name in ("cond", "type2"):
         pos = jaxik.ik_position(robot, *far, method="crank", criterion=name)
         assert np.all(np.asarray(pos.valid)), name
         assert np.all(np.isfinite(np.asarray(pos.cost))), name
-    # ... and the optimiser with a non-default one (rms_safe's optimum is drawn by the
-    # figure and notebook tests).
-    ref = jaxik.ik_position(robot, x, y, criterion="reference", reference=0.4)
-    np.testing.assert_allclose(ref.alpha, 0.4, atol=1e-8)
+    # ... "reference" picks, of the rule's feasible orientations (written out in NumPy, their
+    # configurations from ik), the one nearest the reference ...
+    ref = jaxik.ik_position(robot, *far, method="crank", criterion="reference", reference=0.4)
+    alpha, q1 = crank_rule_candidates(robot, *far)
+    sol = jaxik.ik(robot, far[0][:, None], far[1][:, None], alpha)                     # (3, 2, 8)
+    feasible = np.any(np.asarray(sol.valid) & (np.abs(angle_diff(np.asarray(sol.q)[..., 0], q1[:, None, None]))
+                                                < 1e-8), -1)
+    assert np.all(feasible.any(-1))
+    expect = alpha[np.arange(3), np.argmin(np.where(feasible, angle_diff(alpha, 0.4) ** 2, np.inf), -1)]
+    assert np.all(np.asarray(ref.valid))
+    np.testing.assert_allclose(angle_diff(ref.alpha, expect), 0, atol=1e-10)
+    np.testing.assert_allclose(ref.cost, angle_diff(expect, 0.4) ** 2, rtol=1e-10)
+    # ... and the optimiser takes a user criterion (the path of every criterion without a form
+    # on the Jacobian's rows, as reference's; rms_safe's optimum is drawn by the figure and
+    # notebook tests).
     user = jaxik.ik_position(robot, x, y, criterion=lambda r, q, x, y, a: (a - 0.4) ** 2)
     np.testing.assert_allclose(user.alpha, 0.4, atol=1e-8)
     limited = jaxik.Manipulator.symmetric(joint_limits=[[-3, 3]] * 3)
@@ -259,14 +289,14 @@ def test_reach_interval_ends_and_their_feasible_side():
 
     rng = np.random.default_rng(11)
     checked = 0
+    ends_of = jax.jit(jax.vmap(reach_interval_ends, in_axes=(None, 0, 0)))  # one compile for the three robots
     for _ in range(3):
         robot = random_geometry(rng)
         base, p = np.asarray(robot.base), np.asarray(robot.platform)
         l1, l2 = np.asarray(robot.crank), np.asarray(robot.coupler)
         centre = base.mean(0)
         x, y = centre[0] + rng.uniform(-1.5, 1.5, 200), centre[1] + rng.uniform(-1.5, 1.5, 200)
-        ends_of = jax.vmap(lambda x, y, robot=robot: reach_interval_ends(robot, x, y))
-        ends = np.asarray(ends_of(jnp.asarray(x), jnp.asarray(y)))
+        ends = np.asarray(ends_of(robot, jnp.asarray(x), jnp.asarray(y)))
         for k in range(12):
             i, bound = k // 4, (l1[k // 4] + l2[k // 4]) ** 2 if k % 4 < 2 else (l1[k // 4] - l2[k // 4]) ** 2
             e = ends[:, k]
