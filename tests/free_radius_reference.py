@@ -25,12 +25,16 @@ def _in(angle, lo, hi):
     return (np.mod(angle - lo, 2 * np.pi) <= hi - lo) | (hi - lo >= 2 * np.pi)
 
 
+def _dot(u, v):
+    return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1]
+
+
 def _seg_point2(p, a, b):
     e, w = b - a, p - a
-    n2 = np.sum(e * e, -1)
-    t = np.clip(np.sum(w * e, -1) / np.where(n2 > 0, n2, 1.0), 0.0, 1.0)
+    n2 = _dot(e, e)
+    t = np.clip(_dot(w, e) / np.where(n2 > 0, n2, 1.0), 0.0, 1.0)
     d = w - t[..., None] * e
-    return np.sum(d * d, -1)
+    return _dot(d, d)
 
 
 def _orient(a, b, p):
@@ -50,6 +54,27 @@ def _seg_seg(a, b, c, d):
 def _inside(p, t0, t1, t2):
     c = [_orient(t0, t1, p), _orient(t1, t2, p), _orient(t2, t0, p)]
     return ((c[0] > 0) & (c[1] > 0) & (c[2] > 0)) | ((c[0] < 0) & (c[1] < 0) & (c[2] < 0))
+
+
+def _pair_table():
+    """The segment pairs checked for interference, as point indices into (B, A, a) stacked
+    (B_i = i, A_i = 3 + i, a_i = 6 + i) and the link widths (indices into the (3, 2) widths
+    raveled, -1 for a platform edge, which has none): the clearance is half the sum of the widths."""
+    rows = []
+    for i, j in ((0, 1), (0, 2), (1, 2)):       # the links of two legs: crank B-A, coupler A-a
+        for p in ((i, 3 + i, 2 * i), (3 + i, 6 + i, 2 * i + 1)):
+            for q in ((j, 3 + j, 2 * j), (3 + j, 6 + j, 2 * j + 1)):
+                rows.append((p[0], p[1], q[0], q[1], p[2], q[2]))
+    for i in range(3):
+        for k in range(3):                       # crank i against each platform edge
+            rows.append((i, 3 + i, 6 + k, 6 + (k + 1) % 3, 2 * i, -1))
+        j, k = (i + 1) % 3, (i + 2) % 3          # coupler i against the opposite edge
+        rows.append((3 + i, 6 + i, 6 + j, 6 + k, 2 * i + 1, -1))
+    r = np.array(rows)
+    return r[:, 0], r[:, 1], r[:, 2], r[:, 3], (r[:, 4], r[:, 5])
+
+
+_PAIRS = _pair_table()
 
 
 class Reference:
@@ -101,27 +126,24 @@ class Reference:
         return out
 
     def _interference(self, A, a):
+        """Any two links closer than their half widths, a crank touching or inside the platform
+        triangle, or a coupler entering it: the 24 segment pairs in one vectorised call."""
         w = self.g["link_width"]
-        B = np.broadcast_to(self.g["base"], A.shape)
-        hit = np.zeros(A.shape[:-2], bool)
-        links = lambda i: ((B[..., i, :], A[..., i, :], w[i, 0]), (A[..., i, :], a[..., i, :], w[i, 1]))
-        for i, j in ((0, 1), (0, 2), (1, 2)):
-            for p0, p1, wi in links(i):
-                for q0, q1, wj in links(j):
-                    hit |= _seg_seg(p0, p1, q0, q1) <= 0.5 * (wi + wj)
+        X = np.concatenate([np.broadcast_to(self.g["base"], A.shape), A, a], -2)    # B 0-2, A 3-5, a 6-8
+        P0, P1, Q0, Q1, (wp, wq) = _PAIRS
+        wf = np.append(w.ravel(), 0.0)                                          # index -1: no width
+        hit = np.any(_seg_seg(X[..., P0, :], X[..., P1, :], X[..., Q0, :], X[..., Q1, :])
+                     <= 0.5 * (wf[wp] + wf[wq]), -1)
         t = [a[..., k, :] for k in range(3)]
         for i in range(3):
             j, k = (i + 1) % 3, (i + 2) % 3
-            Bi, Ai, ai, aj, ak = B[..., i, :], A[..., i, :], a[..., i, :], a[..., j, :], a[..., k, :]
-            # crank i against the filled platform
-            dist = np.minimum(np.minimum(_seg_seg(Bi, Ai, t[0], t[1]), _seg_seg(Bi, Ai, t[1], t[2])),
-                              _seg_seg(Bi, Ai, t[2], t[0]))
-            hit |= (dist <= 0.5 * w[i, 0]) | _inside(Bi, *t) | _inside(Ai, *t)
-            # coupler i: into the interior angle at a_i, elbow inside, or touching edge a_j a_k
+            Bi, Ai, ai, aj, ak = X[..., i, :], A[..., i, :], a[..., i, :], a[..., j, :], a[..., k, :]
+            # crank i inside the filled platform
+            hit |= _inside(Bi, *t) | _inside(Ai, *t)
+            # coupler i into the interior angle at a_i (elbow inside)
             o = _orient(ai, aj, ak)
             c1, c2 = _orient(ai, aj, Ai), -_orient(ai, ak, Ai)
             hit |= ((o > 0) & (c1 > 0) & (c2 > 0)) | ((o < 0) & (c1 < 0) & (c2 < 0))
-            hit |= _seg_seg(Ai, ai, aj, ak) <= 0.5 * w[i, 1]
         return hit
 
     def det_sign(self, S, alpha):
@@ -133,22 +155,45 @@ class Reference:
 
     kinds = slice(None)  #: the kinds of KINDS that count (all by default)
 
+    def _fails(self, S, alpha, s0):
+        return self.failures(S, alpha, s0)[self.kinds].any(0)
+
     def first_failure(self, S0, alpha, phi, t_max, samples, bisections=60):
         """Distance along each ray phi (n,) to the first failure (inf if none up to t_max, a
-        scalar or one per ray) and the failing kind there."""
+        scalar or one per ray) and the failing kind there.
+
+        Each ray is sampled at ``t_max k / samples`` (k = 1..samples) up to its first failing
+        sample, in chunks that double, so that a ray stops being sampled where it first fails;
+        the last interval before it is then cut into equal parts (two for many rays, up to 32
+        for one: at least ``bisections`` halvings in all) keeping the first failing part."""
         s0 = self.det_sign(S0, alpha)
         e = np.stack([np.cos(phi), np.sin(phi)], -1)                        # (n, 2)
-        t_max = np.broadcast_to(t_max, phi.shape)
-        t = t_max[:, None] * np.arange(1, samples + 1) / samples             # (n, M)
-        fail = self.failures(S0 + t[..., None] * e[:, None, :], alpha, s0)[self.kinds].any(0)   # (n, M)
-        found = fail.any(1)
-        first = np.argmax(fail, 1)
-        hi = np.take_along_axis(t, first[:, None], 1)[:, 0]
-        lo = np.where(first > 0, hi - t_max / samples, 0.0)
-        for _ in range(bisections):
-            mid = 0.5 * (lo + hi)
-            f = self.failures(S0 + mid[:, None] * e, alpha, s0)[self.kinds].any(0)
-            lo, hi = np.where(f, lo, mid), np.where(f, mid, hi)
+        t_max = np.broadcast_to(np.asarray(t_max, float), phi.shape)
+        first = np.zeros(phi.shape, int)                                    # 0: no failing sample
+        active, start, chunk = np.arange(phi.size), 1, 8
+        while active.size and start <= samples:
+            k = np.arange(start, min(samples, start + chunk - 1) + 1)
+            t = t_max[active, None] * k / samples                           # (m, chunk)
+            fail = self._fails(S0 + t[..., None] * e[active, None, :], alpha, s0)
+            hit = fail.any(1)
+            first[active[hit]] = k[np.argmax(fail[hit], 1)]
+            active, start, chunk = active[~hit], k[-1] + 1, 2 * chunk
+        found = first > 0
+        hi = t_max * first / samples
+        lo = np.where(first > 1, hi - t_max / samples, 0.0)
+        idx = np.flatnonzero(found)
+        parts = 2 ** max(1, int(np.log2(max(1, 32 // max(idx.size, 1)))))  # 2 for 16 rays or more
+        frac = np.arange(1, parts) / parts
+        for _ in range(-(-bisections // int(np.log2(parts)))):
+            if not idx.size:
+                break
+            a, b = lo[idx], hi[idx]
+            mid = a[:, None] + (b - a)[:, None] * frac                      # (m, parts - 1)
+            f = self._fails(S0 + mid[..., None] * e[idx, None, :], alpha, s0)
+            any_, j = f.any(1), np.argmax(f, 1)
+            r = np.arange(idx.size)
+            hi[idx] = np.where(any_, mid[r, j], b)
+            lo[idx] = np.where(any_, np.where(j > 0, mid[r, j - 1], a), mid[:, -1])
         kinds = np.argmax(self.failures(S0 + hi[:, None] * e, alpha, s0), 0)
         return np.where(found, hi, np.inf), np.where(found, kinds, -1)
 
