@@ -118,11 +118,12 @@ def test_det_measure_is_the_row_normalised_determinant_and_scale_free():
 
 def test_zero_at_failing_centres_and_nan_only_for_nan_input():
     robot, pose, mode, _ = _cases(2, 1, limits=True)[0]
-    x = np.array([pose[0], 50.0, np.nan, pose[0]])
+    x = np.array([[pose[0], 50.0], [np.nan, pose[0]], [pose[0], pose[0]]])  # test_batches' shape
     fr = jaxik.singularity_free_radius(robot, x, pose[1], pose[2], mode)
-    assert float(fr.radius[0]) > 0
-    assert float(fr.radius[1]) == 0 and KINDS[int(fr.limit[1])] == "reach"
-    assert np.isnan(fr.radius[2]) and int(fr.limit[2]) == -1 and int(fr.leg[2]) == -1
+    assert float(fr.radius[0, 0]) > 0
+    assert float(fr.radius[0, 1]) == 0 and KINDS[int(fr.limit[0, 1])] == "reach"
+    assert np.isnan(fr.radius[1, 0]) and int(fr.limit[1, 0]) == -1 and int(fr.leg[1, 0]) == -1
+    assert float(fr.radius[1, 1]) == float(fr.radius[0, 0])                 # the NaN stays its own
     # a centre outside its joint limits: radius 0, the joint limit named
     lim = np.asarray(robot.joint_limits).copy()
     lim[0] += lim[0, 1] - lim[0, 0] + 0.1  # leg 0's interval moved just past its reading
@@ -130,10 +131,10 @@ def test_zero_at_failing_centres_and_nan_only_for_nan_input():
     f2 = jaxik.singularity_free_radius(shut, *pose, mode)
     assert float(f2.radius) == 0 and KINDS[int(f2.limit)] == "joint limit" and int(f2.leg) == 0
     # other modes at the same pose: the radius is 0 exactly where the mode fails there
+    valid = np.asarray(jaxik.ik(robot, *pose).valid)                      # (8,): every mode in one call
     for m in range(8):
         f = jaxik.singularity_free_radius(robot, *pose, m)
-        valid = bool(jaxik.ik(robot, *pose, mode=m).valid)
-        assert (float(f.radius) > 0) == valid
+        assert (float(f.radius) > 0) == bool(valid[m]), m
 
 
 def test_input_checks():
@@ -200,10 +201,13 @@ def test_batches_and_vmap_over_robots():
     one = [jaxik.singularity_free_radius(c[0], *c[1], mode).radius for c in cases]
     vm = jax.vmap(lambda r, p: jaxik.singularity_free_radius(r, p[0], p[1], p[2], mode).radius)(robots, poses)
     assert_close(vm, np.array([float(v) for v in one]), atol=1e-12)
-    robot, pose = cases[0][0], cases[0][1]
+    # a (3, 2) batch of centres, on the robot with limits of test_zero_at_failing_centres (the
+    # same compiled kernel)
+    robot, pose, mode, _ = _cases(2, 1, limits=True)[0]
     xs = pose[0] + np.array([[0.0, 0.01, -0.02]]).T * np.ones((1, 2))       # (3, 2)
     fr = jaxik.singularity_free_radius(robot, xs, pose[1], pose[2], mode)
     assert fr.radius.shape == (3, 2) and fr.point.shape == (3, 2, 2) and fr.limit.dtype == jnp.int8
+    assert float(fr.radius[0, 0]) > 0
     for i in range(3):
         assert_close(fr.radius[i, 0], jaxik.singularity_free_radius(robot, xs[i, 0], pose[1], pose[2], mode).radius,
                      atol=1e-13)
@@ -230,7 +234,7 @@ def test_orientation_range_is_the_least_radius_over_the_range():
 
 def test_path_margins_on_request():
     robot = jaxik.Manipulator.paper()
-    T = 7
+    T = 4                                       # the length of the position_path test's path
     pose = np.stack([np.linspace(0.4, 0.6, T), np.full(T, 0.3), np.linspace(0.0, 0.2, T)], -1)
     pose[3, 0] = 5.0                                                      # one unreachable sample
     plain = jaxik.ik_path(robot, pose, 0)
@@ -239,17 +243,17 @@ def test_path_margins_on_request():
     assert np.isnan(path.margin[3]) and not bool(path.near_singular[3])
     ref = Reference(geometry_of(robot), jaxik.MODES[0])
     ref.kinds = slice(0, 2)
-    for k in (0, 6):
+    for k in (0, 2):
         r_ref, kind = ref.radius(pose[k, :2], pose[k, 2])
         assert KINDS[kind] == "type II"
         assert_close(path.margin[k], r_ref, atol=1e-12, rtol=RTOL, what=f"margin at sample {k}")
     ok = np.asarray(path.valid)
     assert np.array_equal(np.asarray(path.near_singular)[ok], np.asarray(path.margin)[ok] < 0.25)
     # the joint path's pose path back by continuation: the same margins where it converges
-    back = jaxik.fk_path(robot, plain.q[:3], pose[0], margins=True)
-    assert back.near_singular is None
-    assert_close(back.margin, path.margin[:3], atol=1e-9, what="fk_path margin")
-    assert_close(back.det_measure, path.det_measure[:3], atol=1e-9, what="fk_path det_measure")
+    back = jaxik.fk_path(robot, plain.q, pose[0], margins=True)          # the last joints NaN
+    assert back.near_singular is None and not bool(back.converged[3])
+    assert_close(back.margin[:3], path.margin[:3], atol=1e-9, what="fk_path margin")
+    assert_close(back.det_measure[:3], path.det_measure[:3], atol=1e-9, what="fk_path det_measure")
     with pytest.raises(ValueError, match="ik_path: min_margin"):
         jaxik.ik_path(robot, pose, 0, min_margin=-1.0)
     with pytest.raises(TypeError, match="fk_path: margins"):
