@@ -1,11 +1,18 @@
 """The notebooks: committed with outputs that match tools/make_notebooks.py, and executable,
 with an image/png output for every figure cell."""
 
+import ast
+import base64
+import contextlib
 import importlib.util
+import io
+import linecache
 from pathlib import Path
 
+import jax
 import nbformat
 import pytest
+from nbformat.v4 import new_output
 
 # Subprocesses, whole figure sets or command runs: outside the developer loop.
 pytestmark = pytest.mark.slow
@@ -67,10 +74,60 @@ def test_figure_cells_are_tagged():
                 assert {"figure", "animation"} & set(c.metadata.get("tags", [])), (name, c.source)
 
 
+def _run_in_process(nb, name):
+    """Execute ``nb``'s code cells top to bottom in one fresh namespace of this process, and
+    record each cell's outputs as a Jupyter kernel does: printed text, the value of a last
+    expression through IPython's display formatter (``_repr_png_`` figures become image/png,
+    ``IPython.display.Image`` GIFs image/gif), and the pyplot figures left open by the cell as
+    PNGs, as the inline backend shows them. A failing cell raises, naming its cell."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from IPython.core.formatters import DisplayFormatter
+
+    matplotlib.use("Agg")
+    plt.close("all")
+    formatter = DisplayFormatter()
+    namespace = {"__name__": "__main__"}
+    count = 0
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        count += 1
+        filename = f"<{name} cell {count}>"
+        linecache.cache[filename] = (len(cell.source), None, cell.source.splitlines(True), filename)
+        tree = ast.parse(cell.source, filename)
+        last = tree.body.pop() if tree.body and isinstance(tree.body[-1], ast.Expr) else None
+        out, value = io.StringIO(), None
+        with contextlib.redirect_stdout(out):  # plt.show() under Agg: nothing
+            exec(compile(tree, filename, "exec"), namespace)
+            if last is not None:
+                value = eval(compile(ast.Expression(last.value), filename, "eval"), namespace)
+        outputs = [new_output("stream", name="stdout", text=out.getvalue())] if out.getvalue() else []
+        if value is not None:
+            data, metadata = formatter.format(value)
+            data = {k: base64.b64encode(v).decode() if isinstance(v, bytes) else v for k, v in data.items()}
+            outputs.append(new_output("execute_result", data=data, metadata=metadata, execution_count=count))
+        for number in plt.get_fignums():
+            figure = plt.figure(number)
+            buf = io.BytesIO()
+            figure.savefig(buf, format="png", dpi=72)
+            png = base64.b64encode(buf.getvalue()).decode()
+            outputs.append(new_output("display_data", data={"image/png": png, "text/plain": repr(figure)}))
+        plt.close("all")
+        cell.outputs, cell.execution_count = outputs, count
+    return nb
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs(path, tmp_path):
+def test_notebook_runs(path, tmp_path, monkeypatch):
     """The generator's cells execute without error and every figure cell displays a PNG; the
-    notebook writes nothing into its working folder (its files go to temporary folders)."""
-    nb = make_notebooks.execute(make_notebooks.build(path.name), timeout=300, cwd=tmp_path)
+    notebook writes nothing into its working folder (its files go to temporary folders).
+
+    In the test process, as the documentation pages' blocks are (the notebooks only ever switch
+    float64 on, which the tests have on too), so that a notebook reuses the kernels compiled
+    before it; the committed outputs, checked above, come from a Jupyter kernel."""
+    monkeypatch.chdir(tmp_path)
+    nb = _run_in_process(make_notebooks.build(path.name), path.name)
     _check_outputs(nb)
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "written into the notebook's folder"
+    assert jax.config.jax_enable_x64, f"{path.name} switched float64 off"
