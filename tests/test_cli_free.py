@@ -49,15 +49,16 @@ def test_a_file_of_poses_gives_one_row_each(tmp_path, capsys):
     out = tmp_path / "r.csv"
     assert main(["singularity-free", "--input", str(tmp_path / "in.csv"), "--mode", "2", "--out", str(out)]) == 0
     rows = list(csv.DictReader(out.open()))
-    fr = jaxik.singularity_free_radius(jaxik.Manipulator.paper(), *poses.T, 2)
+    # one pose at a time: the kernel of the one-pose test (a batch of 3 would compile another)
+    radius = np.array([float(jaxik.singularity_free_radius(jaxik.Manipulator.paper(), *p, 2).radius) for p in poses])
     assert [int(r["row"]) for r in rows] == [0, 1, 2]
-    np.testing.assert_allclose([float(r["radius"]) for r in rows], np.asarray(fr.radius), rtol=1e-9)
+    np.testing.assert_allclose([float(r["radius"]) for r in rows], radius, rtol=1e-9)
     assert [r["valid"] for r in rows] == ["True", "True", "False"]
     assert rows[2]["limit"] == "reach" and float(rows[2]["radius"]) == 0
     assert main(["singularity-free", "--input", str(tmp_path / "in.csv"), "--mode", "2", "--valid-only",
                  "--format", "csv"]) == 0
     kept = [line for line in capsys.readouterr().out.splitlines() if line and not line.startswith("#")]
-    assert len(kept) == 1 + int(np.sum(np.asarray(fr.radius) > 0))
+    assert len(kept) == 1 + int(np.sum(radius > 0))
 
 
 def test_plot_writes_the_region_figure(tmp_path, capsys):
