@@ -16,30 +16,50 @@ def loop_path(pose0, t, r=0.02, turn=0.1):
     return pose, dot, ddot
 
 
+def configuration_in_mode(rng, mode, **kwargs):
+    """A random robot built around a configuration (constructed_configuration) in working mode
+    ``mode``: (robot, pose, q). The path kernels compile once per mode."""
+    while True:
+        robot, pose, q, sigma = constructed_configuration(rng, **kwargs)
+        if mode_index(sigma) == mode:
+            return robot, pose, q
+
+
+def held_arc(T):
+    """Points along an arc about crank 1's elbow from a point the crank rule reaches (|S - B_1|
+    >= 1.7) on the paper robot, where holding crank 1 keeps the chain closed."""
+    s = np.linspace(0, 1, T)
+    q1 = np.arctan2(0.15, 1.75)
+    r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
+    return np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
+
+
 @pytest.mark.slow
 def test_joint_path_rates_against_finite_differences_and_autodiff(rng):
-    t = np.linspace(0, 2 * np.pi, 41)
+    # 50 samples and modes 1 and 6 (opposite elbows on every leg), as the other tests' paths:
+    # the path kernel compiles once per mode; the references take mode m of the IK of every
+    # mode (one kernel, and one per derivative, for both modes).
+    t = np.linspace(0, 2 * np.pi, 50)
     h = 1e-4
-    for _ in range(4):
-        robot, pose0, q0, sigma = constructed_configuration(rng, min_elbow=0.5)
-        m = mode_index(sigma)
+    for m in (1, 6, 1, 6):
+        robot, pose0, q0 = configuration_in_mode(rng, m, min_elbow=0.5)
         pose, dot, ddot = loop_path(pose0, t)
         jp = jaxik.ik_path(robot, pose, m, dot, ddot)
         assert np.all(np.asarray(jp.valid))
         # Each sample is the closed-form IK of its pose, continuous along the path.
-        ref = np.asarray(jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2], mode=m).q)
+        ref = np.asarray(jaxik.ik(robot, pose[:, 0], pose[:, 1], pose[:, 2]).q)[:, m]
         assert_close(angle_diff(jp.q, ref), np.zeros_like(ref), 1e-13, what="q")
         assert np.all(np.abs(np.diff(np.asarray(jp.q), axis=0)) < 0.5)
         assert_close(angle_diff(jp.q[0], q0), np.zeros(3), 1e-10, what="q0")
         # Central differences of the IK along the analytic path (independent of the formula).
-        qa = lambda s, robot=robot, pose0=pose0, m=m: np.asarray(jaxik.ik(robot, *loop_path(pose0, s)[0].T, mode=m).q)
+        qa = lambda s, robot=robot, pose0=pose0, m=m: np.asarray(jaxik.ik(robot, *loop_path(pose0, s)[0].T).q)[:, m]
         fd1 = angle_diff(qa(t + h), qa(t - h)) / (2 * h)
         fd2 = (angle_diff(qa(t + h), qa(t)) - angle_diff(qa(t), qa(t - h))) / h**2
         scale = np.abs(fd1).max() + np.abs(fd2).max()
         assert_close(jp.q_dot, fd1, 1e-7 * scale, what="q_dot vs differences")
         assert_close(jp.q_ddot, fd2, 2e-5 * scale, what="q_ddot vs differences")
         # Forward-mode autodiff through the closed-form IK itself.
-        f = lambda p, robot=robot, m=m: jaxik.ik(robot, p[:, 0], p[:, 1], p[:, 2], mode=m).q
+        f = lambda p, robot=robot, m=m: jaxik.ik(robot, p[:, 0], p[:, 1], p[:, 2]).q[:, m]
         g = lambda p, f=f, dot=dot: jax.jvp(f, (p,), (jnp.asarray(dot),))[1]
         P = jnp.asarray(pose)
         ad2 = jax.jvp(g, (P,), (jnp.asarray(dot),))[1] + jax.jvp(f, (P,), (jnp.asarray(ddot),))[1]
@@ -81,7 +101,10 @@ def test_type_two_crossings_match_the_sign_of_det_a(rng):
     t = np.linspace(0, 2 * np.pi, 400)
     pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
     total = 0
-    for m in range(8):
+    # Three modes, both elbows of every leg among them (each mode compiles the path again): 7
+    # crosses det A = 0 four times on this circle (test_trajectory_crossings), 1 and 6 as the
+    # round trip below.
+    for m in (1, 6, 7):
         jp = jaxik.ik_path(robot, pose, m)
         v = np.asarray(jp.valid)
         det = np.asarray(jaxik.singularity(robot, np.where(v[:, None], jp.q, 0.0), *pose.T).det_a)
@@ -91,19 +114,21 @@ def test_type_two_crossings_match_the_sign_of_det_a(rng):
         assert np.array_equal(np.asarray(jp.type2_crossing), expect)
         total += expect.sum()
         if expect.any():  # fk continuation along such a joint path cannot stay on the pose path
-            pp = jaxik.fk_path(robot, jp.q[v], pose[v][0])
-            assert np.asarray(pp.type2_crossing).any() or not np.asarray(pp.converged).all()
+            # The whole joint path, its infeasible samples NaN (refused, skipped): one shape, one
+            # compiled continuation for every mode.
+            pp = jaxik.fk_path(robot, jp.q, pose[v][0])
+            assert np.asarray(pp.type2_crossing).any() or not np.asarray(pp.converged)[v].all()
     assert total > 0  # the circle crosses parallel singularities in some mode
 
 
 @pytest.mark.slow
 def test_fk_path_round_trip_on_random_robots(rng):
-    t = np.linspace(0, 2 * np.pi, 200)
+    t = np.linspace(0, 2 * np.pi, 400)           # the crossing tests' path length: their kernels
     done = 0
     while done < 4:
-        robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.5)
+        robot, pose0, _ = configuration_in_mode(rng, (1, 6)[done % 2], min_elbow=0.5)
         pose, _, _ = loop_path(pose0, t, r=0.03, turn=0.2)
-        jp = jaxik.ik_path(robot, pose, mode_index(sigma))
+        jp = jaxik.ik_path(robot, pose, (1, 6)[done % 2])
         if not np.all(np.asarray(jp.valid)) or np.asarray(jp.type2_crossing).any():
             continue  # the loop leaves the workspace or crosses a parallel singularity
         done += 1
@@ -115,6 +140,7 @@ def test_fk_path_round_trip_on_random_robots(rng):
         two = jaxik.fk_path(robot, jnp.stack([jp.q, jp.q[::-1]]), jnp.stack([pose[0], pose[-1]]))
         assert_close(two.pose[0], pp.pose, 1e-13)
         assert_close(two.pose[1], pose[::-1], 1e-11)
+        assert np.array_equal(np.asarray(two.q), np.stack([jp.q, jp.q[::-1]]))   # carries its joint paths
 
 
 def test_fk_path_reports_a_lost_track_and_resumes():
@@ -139,25 +165,29 @@ def test_fk_path_reports_a_lost_track_and_resumes():
 def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
     robot = jaxik.Manipulator.paper()
     T = 40
-    # From a point the crank rule reaches (|S - B_1| >= 1.7) along an arc about that crank's
-    # elbow, where the held angle keeps the chain closed, with a detour where it may not.
-    s = np.linspace(0, 1, T)
-    q1 = np.arctan2(0.15, 1.75)
-    r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
-    x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
+    # Along the arc, with a detour where the held angle may not close the chain.
+    x, y = held_arc(T)
     x[25:28], y[25:28] = 1.9, -0.3
-    for q1_start, mode in ((None, None), (0.3, None)):
-        pp = jaxik.position_path(robot, x, y, q1_start, mode)
+    mode = None
+    crank_all = jaxik.ik_position(robot, x, y, mode, method="crank")    # the crank rule needs no history
+    # Both starts (none: the crank rule fixes crank 1 at the first sample; 0.3) as one batch of
+    # two paths, each row checked on its own: batching mixes nothing (one compiled kernel).
+    both = jaxik.position_path(robot, np.stack([x, x]), np.stack([y, y]), np.array([np.nan, 0.3]), mode)
+    # A PositionPath carries its points with the orientation found, batched like the other fields.
+    assert both.pose.shape == (2, T, 3)
+    assert np.array_equal(np.asarray(both.pose)[..., :2], np.stack([np.stack([x, x]), np.stack([y, y])], -1))
+    assert np.array_equal(np.asarray(both.pose)[..., 2], np.asarray(both.alpha), equal_nan=True)
+    for row, q1_start in enumerate((None, 0.3)):
+        pp = jaxik.PositionPath(*(None if f is None else np.asarray(f)[row] for f in both))
         v, rule = np.asarray(pp.valid), np.asarray(pp.rule)
         # The rule written out: hold the previous crank-1 angle, else the crank rule.
         q1 = np.nan if q1_start is None else q1_start
         for k in range(T):
             held = jaxik.ik_position(robot, x[k], y[k], mode, method="hold", q1=q1)
-            crank = jaxik.ik_position(robot, x[k], y[k], mode, method="crank")
             if bool(held.valid) and int(held.rule) == 2:
                 ref = held
             else:
-                ref = crank
+                ref = jaxik.PositionSolution(*(np.asarray(f)[k] for f in crank_all))
             assert v[k] == bool(ref.valid)
             if v[k]:
                 assert rule[k] == int(ref.rule) and int(pp.mode[k]) == int(ref.mode)
@@ -172,19 +202,18 @@ def test_position_path_holds_crank_one_and_equals_the_rule_point_by_point():
         assert np.abs(np.asarray(res)).max() < 1e-12
         assert v.sum() > T // 2
     # A held start where the crank rule alone fails.
-    pp = jaxik.position_path(robot, x, y, 0.3)
-    assert np.asarray(pp.valid).all() or np.asarray(pp.rule)[0] == 2
+    assert np.asarray(both.valid)[1].all() or np.asarray(both.rule)[1, 0] == 2
 
 
 @pytest.mark.slow
 def test_gradients_through_paths(rng):
-    robot, pose0, _, sigma = constructed_configuration(rng, min_elbow=0.5)
-    m = mode_index(sigma)
-    pose, dot, _ = loop_path(pose0, np.linspace(0, 2 * np.pi, 20))
+    m = 1                                      # the mode and path length of the rates test: its kernel
+    robot, pose0, _ = configuration_in_mode(rng, m, min_elbow=0.5)
+    pose, dot, ddot = loop_path(pose0, np.linspace(0, 2 * np.pi, 50))
 
     def total(r):
-        jp = jaxik.ik_path(r, pose, m, dot)
-        return jnp.sum(jp.q) + jnp.sum(jp.q_dot ** 2)
+        jp = jaxik.ik_path(r, pose, m, dot, ddot)
+        return jnp.sum(jp.q) + jnp.sum(jp.q_dot ** 2) + jnp.sum(jp.q_ddot)
 
     g = jax.grad(total)(robot)
     for name in ("base", "crank", "coupler", "platform"):
@@ -237,7 +266,7 @@ def test_bad_input():
 @pytest.mark.slow
 def test_float32_paths():
     robot = jaxik.Manipulator.paper()
-    t = np.linspace(0, 2 * np.pi, 300)
+    t = np.linspace(0, 2 * np.pi, 50)                     # the rates test's length: its float64 kernel
     pose, dot, ddot = loop_path((0.5, 0.3, 0.0), t, r=0.15, turn=0.3)
     ref = jaxik.ik_path(robot, pose, 1, dot, ddot)
     p32, d32, dd32 = (v.astype(np.float32) for v in (pose, dot, ddot))
@@ -269,13 +298,15 @@ def test_infeasible_samples_put_no_nan_into_gradients():
         pp = jaxik.fk_path(r, jaxik.ik_path(r, p, 0).q, p[0])
         return jnp.sum(jnp.where(pp.converged[:, None], pp.pose, 0.0))
 
+    pose_grad = {}
     for f in (through_ik, through_fk):
         gr, gp = jax.grad(f, argnums=(0, 1))(robot, pose)
         assert all(np.all(np.isfinite(np.asarray(w))) for w in jax.tree.leaves(gr)), f.__name__
         assert np.all(np.isfinite(np.asarray(gp))), f.__name__
+        pose_grad[f] = gp
     # The valid samples' gradient is the same as on the valid part alone.
     keep = np.flatnonzero(v)
-    g_all = jax.grad(through_ik, argnums=1)(robot, pose)
+    g_all = pose_grad[through_ik]
     dot_kept = dot[keep]
 
     def on_the_valid_part(p):
@@ -347,34 +378,6 @@ def test_batched_paths_equal_single_paths():
                 assert b is None
                 continue
             assert_close(np.asarray(a)[k], b, 1e-13)
-    s = np.linspace(0, 1, 30)
-    q1 = np.arctan2(0.15, 1.75)
-    r, th = 0.757 + 0.15 * np.sin(np.pi * s), q1 + 1.2 * s
-    x, y = np.cos(q1) + r * np.cos(th), np.sin(q1) + r * np.sin(th)
-    both = jaxik.position_path(robot, np.stack([x, x[::-1]]), np.stack([y, y[::-1]]), np.array([np.nan, 0.3]))
-    for k, one in enumerate((jaxik.position_path(robot, x, y), jaxik.position_path(robot, x[::-1], y[::-1], 0.3))):
-        for a, b in zip(both, one, strict=True):
-            if a is None:  # the margins, not asked for
-                assert b is None
-                continue
-            np.testing.assert_allclose(np.asarray(a)[k], np.asarray(b), atol=1e-13, rtol=0)
-
-
-@pytest.mark.slow
-def test_path_results_carry_what_they_were_computed_from():
-    """A JointPath carries its pose path, a PosePath its joint path, a PositionPath its points
-    with the orientation found (batched like the other fields)."""
-    robot = jaxik.Manipulator.paper().replace(joint_offsets=[0.1, 0.0, -0.2])
-    t = np.linspace(0, 2 * np.pi, 20)
-    pose, _, _ = loop_path((0.5, 0.3, 0.0), t, r=0.1, turn=0.2)
-    poses = np.stack([pose, pose[::-1]])
-    jp = jaxik.ik_path(robot, poses, 1)
-    assert np.array_equal(np.asarray(jp.pose), poses)
-    pp = jaxik.fk_path(robot, jp.q, poses[:, 0])
-    assert np.array_equal(np.asarray(pp.q), np.asarray(jp.q))
-    assert_close(pp.pose, poses, 1e-9, what="fk_path of ik_path")
-    x, y = poses[..., 0], poses[..., 1]
-    pos = jaxik.position_path(robot, x, y, mode=1)
-    assert pos.pose.shape == (2, 20, 3)
-    assert np.array_equal(np.asarray(pos.pose)[..., :2], np.stack([x, y], -1))
-    assert np.array_equal(np.asarray(pos.pose)[..., 2], np.asarray(pos.alpha), equal_nan=True)
+    # A JointPath carries its pose path, batched like the other fields (position_path's batches:
+    # each row checked against the rule point by point in the holds test).
+    assert np.array_equal(np.asarray(both.pose), np.stack([pose, pose[::-1]]))
