@@ -61,8 +61,10 @@ def test_limits_modulo_in_ik_position_and_sweep(rng):
     centre, half = np.nanmedian(q_free, 0), 0.25 * (np.nanmax(q_free, 0) - np.nanmin(q_free, 0)) + 0.1
     lim = np.stack([centre - half, centre + half], -1) + TWO_PI * np.array([[7], [-3], [1]])
     limited = with_limits(robot, lim)
-    # ik_position (the crank rule): validity = reach & the reference membership of its q.
-    pos = jaxik.ik_position(limited, px, py, method="crank", mode=2)
+    # ik_position (the crank rule): validity = reach & the reference membership of its q. With
+    # the mode fixed the criterion only ranks the rule's feasible orientations, so validity does
+    # not depend on it: "limits", as test_position's crank rule on a robot with limits (one kernel).
+    pos = jaxik.ik_position(limited, px, py, method="crank", mode=2, criterion="limits")
     with np.errstate(invalid="ignore"):
         expect = np.asarray(free.valid) & np.all(member(q_free, lim), -1)
     assert 0 < expect.sum() < np.asarray(free.valid).sum()

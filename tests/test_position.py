@@ -214,8 +214,9 @@ def test_named_and_user_criteria():
     user = jaxik.ik_position(robot, x, y, criterion=lambda r, q, x, y, a: (a - 0.4) ** 2)
     np.testing.assert_allclose(user.alpha, 0.4, atol=1e-8)
     limited = jaxik.Manipulator.symmetric(joint_limits=[[-3, 3]] * 3)
-    lim = jaxik.ik_position(limited, *far, method="crank", criterion="limits")
-    assert np.all(np.asarray(lim.valid))
+    # In mode 2, as test_joint_limits' crank rule on a robot with limits: one kernel for both.
+    lim = jaxik.ik_position(limited, *far, 2, method="crank", criterion="limits")
+    assert np.all(np.asarray(lim.valid)) and np.all(np.asarray(lim.mode) == 2)
     with pytest.raises(ValueError, match="joint_limits"):
         jaxik.ik_position(robot, x, y, criterion="limits")
     with pytest.raises(ValueError, match="unknown criterion"):
