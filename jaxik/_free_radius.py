@@ -304,35 +304,45 @@ def _interfering_leg(robot, pt, alpha, plus):
 
 def range_one(robot, x, y, a0, a1, signs, rays, samples, n_alpha, golden):
     """The orientation-range variant for one pose: the least radius over alpha in [a0, a1]:
-    ``n_alpha`` samples, then golden-section search between the best sample's neighbours."""
+    ``n_alpha`` samples, then golden-section search between the best sample's neighbours.
+    The radius kernel appears three times in the graph (the samples, the search's one
+    evaluation per step, the answer), not once per use: it dominates the compile."""
     dt = x.dtype
+    sg = jax.lax.stop_gradient
     ts = jnp.linspace(0.0, 1.0, n_alpha, dtype=dt)
-    al = a0 + (a1 - a0) * ts
+    al = sg(a0 + (a1 - a0) * ts)
     one = lambda a: radius_one(robot, x, y, a, signs, rays, samples)
-    r = jax.vmap(one)(al)[0]
+    samples_out = jax.vmap(one)(al)
+    r = samples_out[0]
     k = jnp.argmin(r)
     lo, hi = al[jnp.maximum(k - 1, 0)], al[jnp.minimum(k + 1, n_alpha - 1)]
-    lo, hi = jax.lax.stop_gradient(lo), jax.lax.stop_gradient(hi)
     g = (np.sqrt(5.0) - 1) / 2
-    rad = lambda a: one(a)[0]
+    c0, d0 = hi - g * (hi - lo), lo + g * (hi - lo)
+    robot_s, x_s, y_s = sg(robot), sg(x), sg(y)
 
-    def step(_, st):
+    def step(i, st):
+        # Steps 0 and 1 evaluate the first two points c0, d0; then one golden-section step each.
         lo, hi, c, fc, d, fd = st
         left = fc <= fd
         nlo, nhi = jnp.where(left, lo, c), jnp.where(left, d, hi)
         nc = jnp.where(left, nhi - g * (nhi - nlo), d)
         nd = jnp.where(left, c, nlo + g * (nhi - nlo))
         new = jnp.where(left, nc, nd)
-        fnew = rad(new)
-        return (nlo, nhi, nc, jnp.where(left, fnew, fd), nd, jnp.where(left, fc, fnew))
+        at = jnp.where(i == 0, c, jnp.where(i == 1, d, new))
+        f = radius_one(robot_s, x_s, y_s, at, signs, rays, samples)[0]
+        golden_step = (nlo, nhi, nc, jnp.where(left, f, fd), nd, jnp.where(left, fc, f))
+        first = (lo, hi, c, f, d, fd)
+        second = (lo, hi, c, fc, d, f)
+        return tuple(jnp.where(i == 0, u, jnp.where(i == 1, v, w))
+                     for u, v, w in zip(first, second, golden_step, strict=True))
 
-    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
-    sg = jax.lax.stop_gradient
-    st = jax.lax.fori_loop(0, golden, step, (lo, hi, c, sg(rad(c)), d, sg(rad(d))))
-    a_best = jnp.where(st[3] <= st[5], st[2], st[4])
-    a_best = jnp.where(rad(a_best) < r[k], a_best, al[k])
-    res = one(jax.lax.stop_gradient(a_best))
-    return res + (jax.lax.stop_gradient(a_best),)
+    inf = jnp.asarray(jnp.inf, dt)
+    st = jax.lax.fori_loop(0, golden + 2, step, (lo, hi, c0, inf, d0, inf))
+    a_best = sg(jnp.where(st[3] <= st[5], st[2], st[4]))
+    res = one(a_best)
+    better = res[0] < r[k]
+    pick = lambda u, v: jnp.where(better, u, v)
+    return tuple(pick(u, v[k]) for u, v in zip(res, samples_out, strict=True)) + (pick(a_best, al[k]),)
 
 
 @functools.partial(jax.jit, static_argnames=("rays", "samples", "n_alpha", "golden"))
