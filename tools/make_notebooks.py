@@ -160,17 +160,17 @@ robot = jaxik.Manipulator.paper()"""),
                "(a parallel singularity): all 8 modes in one `ik` call. Then `ik_path` returns continuous "
                "joint angles and the joint rates and accelerations that the pose rates require "
                "(from A pose' = B q')."),
-            code("""t = np.linspace(0, 2 * np.pi, 400)
+            code("""t = np.linspace(0, 2 * np.pi, 40)
 pose = np.stack([0.5 + 0.15 * np.cos(t), 0.3 + 0.15 * np.sin(t), 0.3 * np.sin(2 * t)], -1)
 dot = np.stack([-0.15 * np.sin(t), 0.15 * np.cos(t), 0.6 * np.cos(2 * t)], -1)
 ddot = np.stack([-0.15 * np.cos(t), -0.15 * np.sin(t), -1.2 * np.sin(2 * t)], -1)
-sol = jaxik.ik(robot, *pose.T)  # (400, 8, 3): every mode at once
+sol = jaxik.ik(robot, *pose.T)  # (40, 8, 3): every mode at once
 valid, q = np.asarray(sol.valid), np.where(np.asarray(sol.valid)[..., None], np.asarray(sol.q), 0.0)
-det = np.asarray(jaxik.singularity(robot, q, pose[:, :1], pose[:, 1:2], pose[:, 2:]).det_a)  # (400, 8)
+det = np.asarray(jaxik.singularity(robot, q, pose[:, :1], pose[:, 1:2], pose[:, 2:]).det_a)  # (40, 8)
 for m in range(8):
     print(m, jaxik.MODES[m], 'reachable', bool(valid[:, m].all()),
           'parallel-singularity crossings', int((np.diff(np.sign(det[:, m])) != 0).sum()))
-jp = jaxik.ik_path(robot, pose, 1, dot, ddot)
+jp = jaxik.ik_path(robot, pose, 1, pose_dot=dot, pose_ddot=ddot)
 fig, ax = plt.subplots(1, 2, figsize=(9, 3), layout='constrained')
 ax[0].plot(t, jp.q); ax[0].set(xlabel='t', ylabel='q (rad)')
 ax[1].plot(t, jp.q_dot); ax[1].set(xlabel='t', ylabel="q' (rad per unit t)")
@@ -183,14 +183,14 @@ plt.show()""", figure=True),
 from pathlib import Path
 from IPython.display import Image
 from jaxik import plot
-jp7 = jaxik.ik_path(robot, pose[::10], 7)
+jp7 = jaxik.ik_path(robot, pose, 7)
 print('type-II crossings at samples', np.flatnonzero(np.asarray(jp7.type2_crossing)))
 gif = Path(tempfile.mkdtemp()) / 'circle.gif'
-Image(filename=str(plot.animate_path(robot, jp7, gif, pose=pose[::10], dpi=45)))""", animation=True),
+Image(filename=str(plot.animate_path(robot, jp7, gif, pose=pose, dpi=45)))""", animation=True),
             md("## Back from the joints\n"
                "`fk_path` follows the assembly mode by continuation and refuses steps that disagree with "
                "pose' = J q'; here it recovers the circle from the joint path."),
-            code("""pp = jaxik.fk_path(robot, jp.q, pose[0])
+            code("""pp = jaxik.fk_path(robot, jp.q, start=pose[0])
 print('all accepted:', bool(pp.converged.all()), ' max |pose error|:', np.abs(np.asarray(pp.pose) - pose).max())"""),
             md("## The paper's hold rule along a path of points\n"
                "`position_path` applies the paper's position-only rule sample by sample: crank 1 is held "
@@ -271,8 +271,8 @@ print('free for every alpha in [0, 0.3]:', float(rng.radius), 'least at alpha', 
             code("""xs, ys = np.meshgrid(np.linspace(-0.2, 1.2, 60), np.linspace(-0.3, 1.0, 60), indexing='ij')
 radius = np.asarray(jaxik.singularity_free_radius(robot, xs, ys, 0.1, 0).radius)
 print('poses with a free disc of radius >= 0.1:', int((radius >= 0.1).sum()), 'of', radius.size)
-g = jax.grad(lambda p: jaxik.singularity_free_radius(robot, p[0], p[1], 0.1, 0).radius)(np.array([0.5, 0.3]))
-print('d radius / d (x, y):', np.asarray(g))"""),
+g = jax.grad(lambda v: jaxik.singularity_free_radius(robot, v[0], v[1], v[2], 0).radius)(np.array([0.5, 0.3, 0.1]))
+print('d radius / d (x, y, alpha):', np.asarray(g))"""),
             md("## The singularity-free region\n"
                "The connected part of the mode's workspace, at this orientation, that the centre can reach "
                "without crossing type II: its area (with a bound), boundary and mask, drawn over the "
@@ -287,7 +287,7 @@ plot.singularity_free_region(robot, 0.5, 0.3, 0.1, 0, n=81)""", figure=True),
             code("""start, goal = np.array([0.1, 0.45, 0.3]), np.array([1.1, 0.45, 0.3])
 line = jaxik.ik_path(robot, np.linspace(start, goal, 101), 0)
 print('the straight line crosses type II at', int(np.asarray(line.type2_crossing).sum()), 'samples')
-plan = jaxik.plan_path(robot, start, goal, 0, margin=0.03, samples=120, n=(24, 24, 18))
+plan = jaxik.plan_path(robot, start, goal, 0, margin=0.03, n=(24, 24, 18), samples=50)
 print(plan.message)
 print('least margin to type II along it:', float(np.min(plan.margin)), ' length', float(plan.length))
 print('joint rates finite:', bool(np.isfinite(np.asarray(plan.path.q_dot)).all()))"""),
