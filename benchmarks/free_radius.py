@@ -2,7 +2,7 @@
 the same answer (tests/free_radius_reference.py: rays from the centre, the first failure of each
 kind bisected, the best directions refined), in the same process.
 
-The scan costs about a second per pose, so it runs on a subset (``--n-scan``) and the ratio is
+The scan costs up to seconds per pose, so it runs on a subset (``--n-scan``) and the ratio is
 per pose; the answers are checked against each other on that subset first.
 
     python benchmarks/free_radius.py [--n 100000] [--n-scan 8] [--rounds 3] [--limits]
