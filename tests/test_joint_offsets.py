@@ -111,7 +111,7 @@ def test_position_returns_readings_and_holds_a_reading():
     # the readings are those ik gives at the chosen orientation and mode, and they close the
     # loops through the offsets
     np.testing.assert_allclose(angle_diff(b.q, jaxik.ik(with_off, 0.5, 0.3, b.alpha, int(b.mode)).q), 0, atol=1e-12)
-    np.testing.assert_allclose(jaxik.closure_residual(with_off, b.q, 0.5, 0.3, b.alpha), 0, atol=1e-10)
+    np.testing.assert_allclose(jaxik.closure_residual(with_off, b.q, 0.5, 0.3, b.alpha), 0, atol=1e-12)
     x = jnp.linspace(0.45, 0.5, 4)
     pp = jaxik.position_path(with_off, x, 0.3, float(b.q[0]), int(b.mode))      # q1_start is a reading
     assert np.all(np.asarray(pp.valid)) and np.all(np.asarray(pp.rule) == 2)

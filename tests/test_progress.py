@@ -151,4 +151,4 @@ def test_position_path_optimal_progress_counts_the_samples(monkeypatch):
     assert "position_path" in term.getvalue() and "4/4 [" in term.getvalue()     # every sample counted
     for a, b in zip(shown, plain, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert bool(np.any(np.asarray(plain.valid)))
+    assert bool(np.all(np.asarray(plain.valid)))
